@@ -1,0 +1,155 @@
+"""Robot parameters: dataclasses and the loader of ``models/agriq_parameters.yaml``.
+
+The YAML file is the single home of the robot's numbers. It is read with
+``pydrake.common.yaml.yaml_load_typed`` and then checked: every key of the schema
+must be present (a misspelt key is rejected by the typed loader, a missing one by
+:func:`_check_keys`), and the values must make physical sense.
+"""
+
+
+import dataclasses
+import importlib.resources
+import math
+import typing
+from pathlib import Path
+
+ARM_JOINT_COUNT = 7
+
+
+class ParameterError(ValueError):
+    """A parameter file is missing a key, has an unknown key, or a bad value."""
+
+
+@dataclasses.dataclass
+class Jaco2Lengths:
+    """Link lengths of the Kinova DH convention, metres."""
+
+    D1: float = math.nan
+    D2: float = math.nan
+    D3: float = math.nan
+    D4: float = math.nan
+    D5: float = math.nan
+    D6: float = math.nan
+    D7: float = math.nan
+    e2: float = math.nan
+
+
+@dataclasses.dataclass
+class ArmJointParameters:
+    """One arm joint: position limits (None for a continuous joint), speed limit."""
+
+    name: str = ""
+    lower_deg: typing.Optional[float] = None
+    upper_deg: typing.Optional[float] = None
+    speed_limit_deg_per_s: float = math.nan
+
+    @property
+    def continuous(self) -> bool:
+        return self.lower_deg is None
+
+
+@dataclasses.dataclass
+class Jaco2Parameters:
+    """The Kinova Jaco2 arm (j2s7s300)."""
+
+    model: str = ""
+    lengths: Jaco2Lengths = dataclasses.field(default_factory=Jaco2Lengths)
+    joints: typing.List[ArmJointParameters] = dataclasses.field(default_factory=list)
+
+    def position_limits_rad(self):
+        """(lower, upper) lists in radians; -inf/+inf for continuous joints."""
+        lower = [-math.inf if j.continuous else math.radians(j.lower_deg) for j in self.joints]
+        upper = [math.inf if j.continuous else math.radians(j.upper_deg) for j in self.joints]
+        return lower, upper
+
+    def speed_limits_rad_per_s(self):
+        return [math.radians(j.speed_limit_deg_per_s) for j in self.joints]
+
+
+@dataclasses.dataclass
+class RobotParameters:
+    """Everything in ``models/agriq_parameters.yaml``."""
+
+    arm: Jaco2Parameters = dataclasses.field(default_factory=Jaco2Parameters)
+
+
+def default_parameter_file() -> Path:
+    """Path of the parameter file shipped in ``models/``."""
+    return Path(str(importlib.resources.files("agriq_drake.models").joinpath("agriq_parameters.yaml")))
+
+
+def _schema_fields(schema):
+    hints = typing.get_type_hints(schema)
+    return {f.name: hints[f.name] for f in dataclasses.fields(schema)}
+
+
+def _check_keys(schema, raw, where: str) -> None:
+    """Raise ParameterError if ``raw`` lacks a key of ``schema`` (recursively)."""
+    if not isinstance(raw, dict):
+        raise ParameterError(f"{where}: expected a mapping with keys {sorted(_schema_fields(schema))}, "
+                             f"received {raw!r}")
+    for name, hint in _schema_fields(schema).items():
+        if name not in raw:
+            raise ParameterError(f"{where}: missing key '{name}'")
+        value = raw[name]
+        origin = typing.get_origin(hint)
+        if dataclasses.is_dataclass(hint):
+            _check_keys(hint, value, f"{where}.{name}")
+        elif origin in (list, typing.List):
+            (item,) = typing.get_args(hint)
+            if dataclasses.is_dataclass(item):
+                if not isinstance(value, list):
+                    raise ParameterError(f"{where}.{name}: expected a list, received {value!r}")
+                for k, entry in enumerate(value):
+                    _check_keys(item, entry, f"{where}.{name}[{k}]")
+
+
+def _check_arm(arm: Jaco2Parameters) -> None:
+    for key, value in dataclasses.asdict(arm.lengths).items():
+        if not (math.isfinite(value) and value >= 0.0):
+            raise ParameterError(f"arm.lengths.{key}: expected a finite length >= 0 m, received {value!r}")
+    if len(arm.joints) != ARM_JOINT_COUNT:
+        raise ParameterError(f"arm.joints: expected {ARM_JOINT_COUNT} joints, received {len(arm.joints)}")
+    for k, joint in enumerate(arm.joints):
+        where = f"arm.joints[{k}] ({joint.name})"
+        if (joint.lower_deg is None) != (joint.upper_deg is None):
+            raise ParameterError(f"{where}: expected both limits or neither (continuous), received "
+                                 f"lower_deg={joint.lower_deg!r}, upper_deg={joint.upper_deg!r}")
+        if not joint.continuous:
+            lo, hi = joint.lower_deg, joint.upper_deg
+            if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo < hi <= 360.0):
+                raise ParameterError(f"{where}: expected 0 <= lower_deg < upper_deg <= 360 (raw Kinova "
+                                     f"angles), received lower_deg={lo!r}, upper_deg={hi!r}")
+        if not (math.isfinite(joint.speed_limit_deg_per_s) and joint.speed_limit_deg_per_s > 0.0):
+            raise ParameterError(f"{where}.speed_limit_deg_per_s: expected a finite speed > 0, "
+                                 f"received {joint.speed_limit_deg_per_s!r}")
+
+
+def load_robot_parameters(filename: str | Path | None = None, *, data: str | None = None) -> RobotParameters:
+    """Load and check the robot parameters.
+
+    Parameters
+    ----------
+    filename : path, optional
+        A YAML file; the shipped ``models/agriq_parameters.yaml`` by default.
+    data : str, optional
+        YAML text instead of a file (used by tests).
+
+    Raises
+    ------
+    ParameterError
+        On an unknown, misspelt or missing key, or a value out of its range.
+    """
+    from pydrake.common.yaml import yaml_load, yaml_load_typed
+
+    if data is None:
+        filename = Path(filename) if filename is not None else default_parameter_file()
+        data = filename.read_text()
+    try:
+        raw = yaml_load(data=data)
+        params = yaml_load_typed(schema=RobotParameters, data=data, allow_schema_with_no_yaml=False)
+    except RuntimeError as error:  # pydrake reports unknown keys this way
+        raise ParameterError(f"parameter file: {error}") from None
+    _check_keys(RobotParameters, raw, "parameters")
+    _check_arm(params.arm)
+    return params

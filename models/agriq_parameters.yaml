@@ -1,0 +1,59 @@
+# Parameters of the Agri.Q mobile manipulator. Every number the code uses about
+# the robot lives here; the code holds none of them as literals.
+# Loaded by agriq_drake.params.load_robot_parameters() into dataclasses with
+# pydrake.common.yaml.yaml_load_typed; an unknown, misspelt or missing key is an
+# error that names it.
+#
+# Each value says where it comes from:
+#   [kinova]  Kinova Jaco2 (Gen2) 7-dof spherical-wrist user guide, DH table and
+#             actuator specification; the same figures appear in the authors'
+#             Jaco2SwivelIK (Colucci & Tagliavini, 2022).
+#   [arch]    ../shared/design/ARCHITECTURE.md of this project.
+
+arm:
+  # Kinova model code: Jaco2, spherical wrist, 7 joints, 3-finger hand.
+  model: j2s7s300
+  # Link lengths of the Kinova DH convention, metres [kinova].
+  # The DH table built from them (agriq_drake.kinematics.jaco2):
+  #   d = (-D1, 0, -(D2+D3), -e2, -(D4+D5), 0, -(D6+D7)),
+  #   alpha = (-pi/2 x 6, -pi), a = 0; base rotation X_b0 = rotation pi about x.
+  lengths:
+    D1: 0.2755   # base to shoulder
+    D2: 0.2050   # first half of the upper arm
+    D3: 0.2050   # second half of the upper arm
+    D4: 0.2073   # first part of the forearm
+    D5: 0.1038   # forearm to the first wrist joint
+    D6: 0.1038   # first to second wrist joint
+    D7: 0.1600   # wrist to the end-effector frame (DH frame 7)
+    e2: 0.0098   # elbow offset, along the axis of joint 4
+  # Joint position limits in degrees of the raw Kinova angles; null = continuous
+  # joint [kinova, arch]. Speed limits in degrees per second [kinova, arch].
+  joints:
+    - name: arm_joint_1
+      lower_deg: null
+      upper_deg: null
+      speed_limit_deg_per_s: 36.0
+    - name: arm_joint_2
+      lower_deg: 47.0
+      upper_deg: 313.0
+      speed_limit_deg_per_s: 36.0
+    - name: arm_joint_3
+      lower_deg: null
+      upper_deg: null
+      speed_limit_deg_per_s: 36.0
+    - name: arm_joint_4
+      lower_deg: 30.0
+      upper_deg: 330.0
+      speed_limit_deg_per_s: 36.0
+    - name: arm_joint_5
+      lower_deg: null
+      upper_deg: null
+      speed_limit_deg_per_s: 48.0
+    - name: arm_joint_6
+      lower_deg: 65.0
+      upper_deg: 295.0
+      speed_limit_deg_per_s: 48.0
+    - name: arm_joint_7
+      lower_deg: null
+      upper_deg: null
+      speed_limit_deg_per_s: 48.0
