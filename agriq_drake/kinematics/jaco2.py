@@ -46,6 +46,7 @@ import math
 
 import numpy as np
 
+from agriq_drake.kinematics import _ops
 from agriq_drake.kinematics import manipulability as _manip
 
 TWO_PI = 2.0 * math.pi
@@ -57,7 +58,34 @@ SINGULAR_TOLERANCE = 1e-12
 ORTHONORMAL_TOLERANCE = 1e-6
 BRANCH_COUNT = 8
 _ELBOW_OF_BRANCH = np.array([(b >> 1) & 1 for b in range(BRANCH_COUNT)])
+# Branch b from its primary-shoulder, primary-wrist solution: q_b = q * SIGN + OFFSET.
+# The shoulder flip is (q1 + pi, -q2, q3 + pi), the wrist flip (q5 + pi, -q6, q7 + pi).
+_BRANCH_SIGN = np.ones((BRANCH_COUNT, 7))
+_BRANCH_OFFSET = np.zeros((BRANCH_COUNT, 7))
+for _b in range(BRANCH_COUNT):
+    if _b >> 2:
+        _BRANCH_SIGN[_b, 1] = -1.0
+        _BRANCH_OFFSET[_b, [0, 2]] = math.pi
+    if _b & 1:
+        _BRANCH_SIGN[_b, 5] = -1.0
+        _BRANCH_OFFSET[_b, [4, 6]] = math.pi
+_INV_TWO_PI = 1.0 / TWO_PI
+del _b
+# With limits symmetric about pi, branches 0 (elbow +) and 2 (elbow -) stand for
+# all eight: the flips keep validity and c_mod.
+_DISTINCT_BRANCHES = np.array([0, 2])
+# Batches are solved in blocks of this many poses (measured fastest on 2 cores).
+BLOCK_POSES = 2048
+BEST_BLOCK_POSES = 128
+# best_swivel_ik sampling: coarse grid, then nested zoom grids.
+BEST_GRID = 48
+BEST_ZOOM_POINTS = 25  # odd, so the centre is among them
+BEST_ZOOM_STAGES = 5
+BEST_LOCAL_MAXIMA = 2
+_BEST_GRID_ANGLES = np.arange(BEST_GRID) * (TWO_PI / BEST_GRID)
+_BEST_ZOOM_OFFSETS = np.linspace(-1.0, 1.0, BEST_ZOOM_POINTS)
 # A shoulder flip negates the Jacobian column of joint 2, a wrist flip that of joint 6.
+_ELBOW_SIGNS = np.array([1.0, -1.0])
 _FLIP_COLUMN_SIGNS = np.ones((BRANCH_COUNT, 1, 7))
 _FLIP_COLUMN_SIGNS[[4, 5, 6, 7], :, 1] = -1.0
 _FLIP_COLUMN_SIGNS[[1, 3, 5, 7], :, 5] = -1.0
@@ -91,30 +119,69 @@ def check_joint_positions(q, name="q"):
 
 
 def check_pose(X, name="X_RE"):
-    """Return X as a float array of shape (..., 4, 4) holding rigid transforms."""
+    """Return X as a float array of shape (..., 4, 4) holding rigid transforms.
+
+    Raises ValueError naming ``name``, what was expected and what was received:
+    wrong shape, a NaN or Inf, a last row other than (0, 0, 0, 1), or a rotation
+    block that is not orthonormal within ORTHONORMAL_TOLERANCE with det +1.
+    """
     try:
         X = np.asarray(X, dtype=float)
     except (TypeError, ValueError):
         raise ValueError(f"{name}: expected a numeric array of shape (..., 4, 4), received {X!r}") from None
     if X.ndim < 2 or X.shape[-2:] != (4, 4):
         raise ValueError(f"{name}: expected shape (..., 4, 4), received shape {X.shape}")
+    if X.ndim == 2:
+        _check_one_pose(X, name)
+        return X
     if not np.all(np.isfinite(X)):
         raise ValueError(f"{name}: expected finite entries, received {_first_bad(X)}")
     last_row_error = np.abs(X[..., 3, :] - (0.0, 0.0, 0.0, 1.0)).max(axis=-1)
     if np.any(last_row_error != 0.0):
         index = np.unravel_index(np.argmax(last_row_error), last_row_error.shape)
-        raise ValueError(f"{name}: expected last row (0, 0, 0, 1), received "
-                         f"{X[index][3].tolist()} at index {tuple(int(i) for i in index)}")
+        _raise_last_row(name, X[index][3].tolist(), index)
     R = X[..., :3, :3]
     error = np.abs(R @ np.swapaxes(R, -1, -2) - np.eye(3)).max(axis=(-1, -2))
-    determinant = np.linalg.det(R)
+    determinant = np.sum(R[..., 0, :] * _cross(R[..., 1, :], R[..., 2, :]), axis=-1)
     bad = (error > ORTHONORMAL_TOLERANCE) | (determinant < 0.0)
     if np.any(bad):
         index = np.unravel_index(np.argmax(np.where(bad, error + 1.0, 0.0)), bad.shape)
-        raise ValueError(f"{name}: expected a rotation (R R^T = I within {ORTHONORMAL_TOLERANCE:g}, det +1), "
-                         f"received |R R^T - I| = {float(error[index]):.3g}, det = {float(determinant[index]):.3g} "
-                         f"at index {tuple(int(i) for i in index)}")
+        _raise_rotation(name, float(error[index]), float(determinant[index]), index)
     return X
+
+
+def _check_one_pose(X, name):
+    """check_pose for one 4 x 4 pose, on Python floats (a few microseconds)."""
+    r = X.tolist()
+    for row in r:
+        for x in row:
+            if not math.isfinite(x):
+                raise ValueError(f"{name}: expected finite entries, received {_first_bad(X)}")
+    if r[3] != [0.0, 0.0, 0.0, 1.0]:
+        _raise_last_row(name, r[3], ())
+    a, b, c = r[0][:3], r[1][:3], r[2][:3]
+    error = max(abs(a[0] * a[0] + a[1] * a[1] + a[2] * a[2] - 1.0),
+                abs(b[0] * b[0] + b[1] * b[1] + b[2] * b[2] - 1.0),
+                abs(c[0] * c[0] + c[1] * c[1] + c[2] * c[2] - 1.0),
+                abs(a[0] * b[0] + a[1] * b[1] + a[2] * b[2]),
+                abs(a[0] * c[0] + a[1] * c[1] + a[2] * c[2]),
+                abs(b[0] * c[0] + b[1] * c[1] + b[2] * c[2]))
+    determinant = _dot3(a, _cross3(b, c))
+    if error > ORTHONORMAL_TOLERANCE or determinant < 0.0:
+        _raise_rotation(name, error, determinant, ())
+
+
+def _at(index):
+    return f" at index {tuple(int(i) for i in index)}" if len(index) else ""
+
+
+def _raise_last_row(name, row, index):
+    raise ValueError(f"{name}: expected last row (0, 0, 0, 1), received {row}{_at(index)}")
+
+
+def _raise_rotation(name, error, determinant, index):
+    raise ValueError(f"{name}: expected a rotation (R R^T = I within {ORTHONORMAL_TOLERANCE:g}, det +1), "
+                     f"received |R R^T - I| = {error:.3g}, det = {determinant:.3g}{_at(index)}")
 
 
 def _first_bad(a):
@@ -123,6 +190,10 @@ def _first_bad(a):
 
 
 def _check_swivel(swivel, batch_shape):
+    if batch_shape == () and isinstance(swivel, (float, int)) and not isinstance(swivel, bool):
+        if not math.isfinite(swivel):
+            raise ValueError(f"swivel: expected a finite angle, received {swivel!r}")
+        return np.float64(swivel)
     try:
         swivel = np.asarray(swivel, dtype=float)
     except (TypeError, ValueError):
@@ -138,11 +209,7 @@ def _check_swivel(swivel, batch_shape):
 
 
 # ----------------------------------------------------------------------------------
-# Small vector helpers on (..., 3) arrays.
-
-def _dot(a, b):
-    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
-
+# Vector helpers: (..., 3) arrays for FK, 3-tuples of components for the IK core.
 
 def _cross(a, b):
     return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
@@ -150,11 +217,72 @@ def _cross(a, b):
                      a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
 
 
-def _next_frame(x, y, z, c, s):
-    """Axes of DH frame i from frame i-1 for alpha_i = -pi/2 and a_i = 0."""
-    c = c[..., None]
-    s = s[..., None]
-    return c * x + s * y, -z, c * y - s * x
+def _dot3(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _cross3(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _next_axes(x, y, z, c, s):
+    """Axes of DH frame i from those of frame i-1, for alpha_i = -pi/2, a_i = 0."""
+    return ((c * x[0] + s * y[0], c * x[1] + s * y[1], c * x[2] + s * y[2]),
+            (-z[0], -z[1], -z[2]),
+            (c * y[0] - s * x[0], c * y[1] - s * x[1], c * y[2] - s * x[2]))
+
+
+class _Geometry:
+    """Per-pose quantities of the IK (components: floats or arrays)."""
+
+    __slots__ = ("p", "z_E", "x_E", "W", "n", "u", "v", "ca", "sa", "cos_q4", "reason")
+
+    def __init__(self, p, z_E, x_E, W, n, u, v, ca, sa, cos_q4, reason):
+        self.p, self.z_E, self.x_E, self.W, self.n, self.u, self.v = p, z_E, x_E, W, n, u, v
+        self.ca, self.sa, self.cos_q4, self.reason = ca, sa, cos_q4, reason
+
+    def expand(self, count):
+        """The same geometry with ``count`` unit axes after the batch axes."""
+        def grow(x):
+            return np.reshape(x, np.shape(x) + (1,) * count)
+        vectors = [tuple(grow(c) for c in getattr(self, k)) for k in ("p", "z_E", "x_E", "W", "n", "u", "v")]
+        return _Geometry(*vectors, grow(self.ca), grow(self.sa), grow(self.cos_q4), grow(self.reason))
+
+
+def _take_branches(columns):
+    """Jacobian columns of the 2 elbow solutions spread to the 8 branches."""
+    return tuple(tuple(c[..., _ELBOW_OF_BRANCH] if np.ndim(c) else c for c in col) for col in columns)
+
+
+def _in_blocks(solve_block, X, phi, batch, block):
+    """Run ``solve_block`` over blocks of ``block`` poses (keeps temporaries in
+    cache) and join the results, reshaped to the batch shape."""
+    parts = []
+    for start in range(0, X.shape[0], block):
+        stop = start + block
+        parts.append(solve_block(X[start:stop]) if phi is None else solve_block(X[start:stop], phi[start:stop]))
+    fields = {}
+    for field in dataclasses.fields(parts[0]):
+        joined = np.concatenate([getattr(part, field.name) for part in parts], axis=0)
+        fields[field.name] = joined.reshape(batch + joined.shape[1:])
+    return type(parts[0])(**fields)
+
+
+def _sinusoid_roots(coefficients, level):
+    """Angles in [0, 2 pi) where A + B cos phi + C sin phi = level; (..., 2).
+
+    ``coefficients`` (..., 3) holds (A, B, C). Where there is no root the result
+    repeats 0 (a harmless extra cut).
+    """
+    A, B, C = coefficients[..., 0], coefficients[..., 1], coefficients[..., 2]
+    amplitude = np.sqrt(B * B + C * C)
+    safe = np.where(amplitude > 0.0, amplitude, 1.0)
+    ratio = (level - A) / safe
+    has = (amplitude > 0.0) & (np.abs(ratio) <= 1.0)
+    phase = np.arctan2(C, B)
+    spread = np.arccos(np.clip(ratio, -1.0, 1.0))
+    roots = np.stack([phase - spread, phase + spread], axis=-1)
+    return np.where(has[..., None], np.mod(roots, TWO_PI), 0.0)
 
 
 @dataclasses.dataclass
@@ -262,6 +390,10 @@ class Jaco2Model:
             (not self.limited[j]) or abs(self.lower[j] + self.upper[j] - TWO_PI) < 1e-12 for j in (1, 5))
         # q1..q7 wrapped into [offset, offset + 2 pi): the lower limit, or 0.
         self._wrap_offset = np.where(self.limited, self.lower, 0.0)
+        self._lower_list = self.lower.tolist()
+        self._upper_list = self.upper.tolist()
+        self._offset_list = self._wrap_offset.tolist()
+        self._limited_list = [j for j in range(7) if self.limited[j]]
 
     # ------------------------------------------------------------------------------
     # Forward kinematics and Jacobian.
@@ -329,148 +461,231 @@ class Jaco2Model:
         """
         q = check_joint_positions(q)
         R, p = self._frames(q)
-        return self._jacobian_from(R[..., :7, :, 2], p[..., :7, :], p[..., 7, :])
-
-    @staticmethod
-    def _jacobian_from(axes, origins, tip):
-        """J (..., 6, 7) from joint axes (..., 7, 3), joint origins (..., 7, 3), tip (..., 3)."""
-        linear = _cross(axes, tip[..., None, :] - origins)
+        axes = R[..., :7, :, 2]
+        linear = _cross(axes, p[..., 7:8, :] - p[..., :7, :])
         return np.swapaxes(np.concatenate([linear, axes], axis=-1), -1, -2)
 
     # ------------------------------------------------------------------------------
-    # Swivel IK.
+    # Swivel IK. The core (_geometry, _solve, _c_mod) works on vector components
+    # and runs on Python floats for one pose (ops.FLOAT) or on arrays (ops.ARRAY).
 
-    def _pose_geometry(self, X):
-        """Quantities of each pose that do not depend on the swivel angle."""
-        p = X[..., :3, 3]
-        z_E = X[..., :3, 2]
-        x_E = X[..., :3, 0]
-        W = p + self.d[6] * z_E
-        SW = W - self.shoulder
-        distance = np.sqrt(_dot(SW, SW))
-        reason = np.where(distance > self.reach_max + REACH_TOLERANCE, TOO_FAR,
-                          np.where(distance < self.reach_min - REACH_TOLERANCE, TOO_CLOSE, REACHABLE))
-        safe = np.where(distance > 0.0, distance, 1.0)
-        n = SW / safe[..., None]
-        n = np.where((distance > 0.0)[..., None], n, (0.0, 0.0, 1.0))
-        d3, d4, d5 = self.d[2], self.d[3], self.d[4]
-        U = self.upper_arm
-        cos_q4 = np.clip((d3 * d3 + self.forearm_sq - distance**2) / (2.0 * d3 * d5), -1.0, 1.0)
-        cos_alpha = np.clip((U * U + distance**2 - self.forearm_sq) / (2.0 * U * safe), -1.0, 1.0)
-        sin_alpha = np.sqrt(1.0 - cos_alpha**2)
-        # u = x_R made normal to n, written so that no difference of near-equal
-        # numbers appears: |x - (x.n) n| = sqrt(n_y^2 + n_z^2) =: rho.
-        rho = np.sqrt(n[..., 1] ** 2 + n[..., 2] ** 2)
+    def _geometry(self, ops, p, z_E, x_E):
+        """Quantities of a pose that do not depend on the swivel angle."""
+        d7, Sz = self.d[6], self.shoulder[2]
+        W = (p[0] + d7 * z_E[0], p[1] + d7 * z_E[1], p[2] + d7 * z_E[2])
+        SW = (W[0], W[1], W[2] - Sz)
+        distance_sq = SW[0] * SW[0] + SW[1] * SW[1] + SW[2] * SW[2]
+        distance = ops.sqrt(distance_sq)
+        reason = ops.select(distance > self.reach_max + REACH_TOLERANCE, TOO_FAR,
+                            ops.select(distance < self.reach_min - REACH_TOLERANCE, TOO_CLOSE, REACHABLE))
+        positive = distance > 0.0
+        safe = ops.select(positive, distance, 1.0)
+        n = (SW[0] / safe, SW[1] / safe, ops.select(positive, SW[2] / safe, 1.0))
+        # A wrist centre outside the reach by less than REACH_TOLERANCE (a pose that
+        # FK itself produced at the edge) is moved onto the reach along n, so the
+        # solution is exact for a pose within that tolerance of the target.
+        clipped = ops.clip(distance, self.reach_min, self.reach_max)
+        moved = clipped != distance
+        W = (ops.select(moved, clipped * n[0], W[0]), ops.select(moved, clipped * n[1], W[1]),
+             ops.select(moved, Sz + clipped * n[2], W[2]))
+        p = (ops.select(moved, W[0] - d7 * z_E[0], p[0]), ops.select(moved, W[1] - d7 * z_E[1], p[1]),
+             ops.select(moved, W[2] - d7 * z_E[2], p[2]))
+        distance_sq = ops.select(moved, clipped * clipped, distance_sq)
+        safe = ops.select(moved, clipped, safe)
+        d3, d5, U = self.d[2], self.d[4], self.upper_arm
+        cos_q4 = ops.clip((d3 * d3 + self.forearm_sq - distance_sq) / (2.0 * d3 * d5), -1.0, 1.0)
+        ca = ops.clip((U * U + distance_sq - self.forearm_sq) / (2.0 * U * safe), -1.0, 1.0)
+        sa = ops.sqrt(ops.nonnegative(1.0 - ca * ca))
+        # u = x_R made normal to n, written with no difference of near-equal
+        # numbers: |x - (x.n) n| = sqrt(n_y^2 + n_z^2) =: rho.
+        rho = ops.sqrt(n[1] * n[1] + n[2] * n[2])
         use_x = rho > SINGULAR_TOLERANCE
-        rho_x = np.where(use_x, rho, 1.0)
-        u_x = np.stack([rho, -n[..., 0] * n[..., 1] / rho_x, -n[..., 0] * n[..., 2] / rho_x], axis=-1)
-        rho_y = np.sqrt(n[..., 0] ** 2 + n[..., 2] ** 2)
-        rho_y = np.where(rho_y > 0.0, rho_y, 1.0)
-        u_y = np.stack([-n[..., 1] * n[..., 0] / rho_y, rho_y, -n[..., 1] * n[..., 2] / rho_y], axis=-1)
-        u = np.where(use_x[..., None], u_x, u_y)
-        v = _cross(n, u)
-        return dict(p=p, z_E=z_E, x_E=x_E, W=W, n=n, u=u, v=v, cos_alpha=cos_alpha, sin_alpha=sin_alpha,
-                    cos_q4=cos_q4, reason=reason)
+        rho_x = ops.select(use_x, rho, 1.0)
+        rho_y = ops.sqrt(n[0] * n[0] + n[2] * n[2])
+        rho_y = ops.select(rho_y > 0.0, rho_y, 1.0)
+        u = (ops.select(use_x, rho, -n[1] * n[0] / rho_y),
+             ops.select(use_x, -n[0] * n[1] / rho_x, rho_y),
+             ops.select(use_x, -n[0] * n[2] / rho_x, -n[1] * n[2] / rho_y))
+        v = _cross3(n, u)
+        return _Geometry(p, z_E, x_E, W, n, u, v, ca, sa, cos_q4, reason)
 
-    def _solve(self, g, phi, elbow_sign, with_frames=False):
-        """Primary-shoulder, primary-wrist solution for each (swivel, elbow sign).
+    def _solve(self, ops, g, cos_phi, sin_phi, elbow_sign, jacobian=False):
+        """The primary-shoulder, primary-wrist branch for one elbow sign.
 
-        ``g`` holds pose geometry of shape (..., [3]); ``phi`` and ``elbow_sign``
-        broadcast against g's batch shape. Returns q (..., 7) and optionally the
-        joint axes, origins and tip for the Jacobian.
+        Returns q as a 7-tuple and, with ``jacobian``, the linear and angular
+        Jacobian columns as 7-tuples of 3-tuples.
         """
-        d1, _, d3, d4, d5, _, _ = self.d
-        cp = np.cos(phi)[..., None]
-        sp = np.sin(phi)[..., None]
-        ca = g["cos_alpha"][..., None]
-        sa = g["sin_alpha"][..., None]
-        e = ca * g["n"] + sa * (cp * g["u"] + sp * g["v"])  # unit S -> elbow
-        # z2 = -e; in frame-0 coordinates (x0, y0, z0) = (x_R, -y_R, -z_R):
-        gx, gy, gz = -e[..., 0], e[..., 1], e[..., 2]
-        rho2 = np.sqrt(gx * gx + gy * gy)
-        regular2 = rho2 > SINGULAR_TOLERANCE
-        q1 = np.where(regular2, np.arctan2(-gy, -gx), 0.0)
-        q2 = np.arctan2(rho2, -gz)
-        c1, s1, c2, s2 = np.cos(q1), np.sin(q1), np.cos(q2), np.sin(q2)
-        zeros = np.zeros_like(c1)
-        x1 = np.stack([c1, -s1, zeros], axis=-1)
-        z1 = np.stack([-s1, -c1, zeros], axis=-1)
-        x2 = np.stack([c2 * c1, -c2 * s1, s2], axis=-1)
-        y2 = -z1
-        z2 = np.stack([-s2 * c1, s2 * s1, c2], axis=-1)
-        shoulder = self.shoulder
-        o3 = shoulder + d3 * z2
-        W = g["W"]
-        d = W - o3
-        sin_q4 = elbow_sign * np.sqrt(np.maximum(1.0 - g["cos_q4"] ** 2, 0.0))
-        q3 = np.arctan2(_dot(d, y2), _dot(d, x2)) - np.arctan2(d4, -d5 * sin_q4)
-        x3, y3, z3 = _next_frame(x2, y2, z2, np.cos(q3), np.sin(q3))
-        o4 = o3 + d4 * z3
-        t = (W - o4) / d5
-        q4 = np.arctan2(-_dot(t, x3), _dot(t, y3))
-        x4, y4, z4 = _next_frame(x3, y3, z3, np.cos(q4), np.sin(q4))
-        z6 = -g["z_E"]
-        hx, hy, hz = _dot(z6, x4), _dot(z6, y4), _dot(z6, z4)
-        rho6 = np.sqrt(hx * hx + hy * hy)
-        q5 = np.where(rho6 > SINGULAR_TOLERANCE, np.arctan2(-hy, -hx), 0.0)
-        q6 = np.arctan2(rho6, -hz)
-        x5, y5, z5 = _next_frame(x4, y4, z4, np.cos(q5), np.sin(q5))
-        x6, y6, z6 = _next_frame(x5, y5, z5, np.cos(q6), np.sin(q6))
-        x_E = g["x_E"]
-        q7 = np.arctan2(_dot(x_E, y6), _dot(x_E, x6))
-        q = np.stack(np.broadcast_arrays(q1, q2, q3, q4, q5, q6, q7), axis=-1)
-        if not with_frames:
+        _, _, d3, d4, d5, _, _ = self.d
+        Sz = self.shoulder[2]
+        n, u, v, ca, sa = g.n, g.u, g.v, g.ca, g.sa
+        # Unit vector shoulder -> elbow; z2 = -e, whose frame-0 coordinates are
+        # (gx, gy, gz) = (-e_x, e_y, e_z) since (x0, y0, z0) = (x_R, -y_R, -z_R).
+        ec, es = sa * cos_phi, sa * sin_phi
+        gx = -(ca * n[0] + ec * u[0] + es * v[0])
+        gy = ca * n[1] + ec * u[1] + es * v[1]
+        gz = ca * n[2] + ec * u[2] + es * v[2]
+        rho2 = ops.sqrt(gx * gx + gy * gy)
+        q1 = ops.select(rho2 > SINGULAR_TOLERANCE, ops.atan2(-gy, -gx), 0.0)
+        q2 = ops.atan2(rho2, -gz)
+        c1, s1, c2, s2 = ops.cos(q1), ops.sin(q1), ops.cos(q2), ops.sin(q2)
+        z1 = (-s1, -c1, 0.0)
+        x2 = (c2 * c1, -c2 * s1, s2)
+        y2 = (s1, c1, 0.0)
+        z2 = (-s2 * c1, s2 * s1, c2)
+        o3 = (d3 * z2[0], d3 * z2[1], Sz + d3 * z2[2])
+        W = g.W
+        r3 = (W[0] - o3[0], W[1] - o3[1], W[2] - o3[2])
+        sin_q4 = elbow_sign * ops.sqrt(ops.nonnegative(1.0 - g.cos_q4 * g.cos_q4))
+        q3 = ops.atan2(_dot3(r3, y2), _dot3(r3, x2)) - ops.atan2(d4, -d5 * sin_q4)
+        x3, y3, z3 = _next_axes(x2, y2, z2, ops.cos(q3), ops.sin(q3))
+        o4 = (o3[0] + d4 * z3[0], o3[1] + d4 * z3[1], o3[2] + d4 * z3[2])
+        inv_d5 = 1.0 / d5
+        t = ((W[0] - o4[0]) * inv_d5, (W[1] - o4[1]) * inv_d5, (W[2] - o4[2]) * inv_d5)
+        q4 = ops.atan2(-_dot3(t, x3), _dot3(t, y3))
+        x4, y4, z4 = _next_axes(x3, y3, z3, ops.cos(q4), ops.sin(q4))
+        z_E = g.z_E
+        hx, hy, hz = -_dot3(z_E, x4), -_dot3(z_E, y4), -_dot3(z_E, z4)  # z6 = -z_E in frame 4
+        rho6 = ops.sqrt(hx * hx + hy * hy)
+        q5 = ops.select(rho6 > SINGULAR_TOLERANCE, ops.atan2(-hy, -hx), 0.0)
+        q6 = ops.atan2(rho6, -hz)
+        x5, y5, z5 = _next_axes(x4, y4, z4, ops.cos(q5), ops.sin(q5))
+        x6, y6, z6 = _next_axes(x5, y5, z5, ops.cos(q6), ops.sin(q6))
+        q7 = ops.atan2(_dot3(g.x_E, y6), _dot3(g.x_E, x6))
+        q = (q1, q2, q3, q4, q5, q6, q7)
+        if not jacobian:
             return q
-        shape = z6.shape
-        z0 = np.broadcast_to((0.0, 0.0, -1.0), shape)
-        S = np.broadcast_to(shoulder, shape)
-        Wb = np.broadcast_to(W, shape)
-        axes = np.stack(np.broadcast_arrays(z0, z1, z2, z3, z4, z5, z6), axis=-2)
-        origins = np.stack(np.broadcast_arrays(np.zeros(shape), S, S, o3, o4, Wb, Wb), axis=-2)
-        return q, axes, origins, np.broadcast_to(g["p"], shape)
+        # Columns z_j x (tip - o_j) and z_j, j = 0..6; z0 = -z_R, o0 = 0,
+        # o1 = o2 = S, o5 = o6 = W; the last linear column vanishes (tip on z6).
+        p = g.p
+        r_S = (p[0], p[1], p[2] - Sz)
+        r_W = (p[0] - W[0], p[1] - W[1], p[2] - W[2])
+        linear = ((p[1], -p[0], 0.0), _cross3(z1, r_S), _cross3(z2, r_S),
+                  _cross3(z3, (p[0] - o3[0], p[1] - o3[1], p[2] - o3[2])),
+                  _cross3(z4, (p[0] - o4[0], p[1] - o4[1], p[2] - o4[2])),
+                  _cross3(z5, r_W), (0.0, 0.0, 0.0))
+        angular = ((0.0, 0.0, -1.0), z1, z2, z3, z4, z5, z6)
+        return q, linear, angular
+
+    def _c_mod(self, ops, penalty, linear, angular, variant):
+        """c_mod from Jacobian columns and per-joint penalties (floats or arrays).
+
+        Negating a column (what a shoulder or wrist flip does) leaves the Gram
+        matrix J J^T unchanged, so the flipped branches need only their penalties.
+        """
+        if variant == "authors_code":
+            w = [pj * pj for pj in penalty]
+            G = [0.0] * 6  # a00, a11, a22, a01, a02, a12
+            for j in range(6):  # the 7th linear column is zero
+                lx, ly, lz = linear[j]
+                wj = w[j]
+                wx, wy = wj * lx, wj * ly
+                G[0] = G[0] + wx * lx
+                G[1] = G[1] + wy * ly
+                G[2] = G[2] + wj * lz * lz
+                G[3] = G[3] + wx * ly
+                G[4] = G[4] + wx * lz
+                G[5] = G[5] + wy * lz
+            return _manip.inverse_condition_sym3(ops, *G)
+        entries = [linear[j][r] * penalty[j] for r in range(3) for j in range(7)]
+        entries += [angular[j][r] * penalty[j] for r in range(3) for j in range(7)]
+        entries = np.broadcast_arrays(*entries)
+        J = np.stack(entries, axis=-1).reshape(entries[0].shape + (6, 7))
+        c = _manip._inverse_condition(J)
+        return float(c) if ops is _ops.FLOAT else c
+
+    def _penalties(self, ops, q, alpha, variant):
+        return [_manip.penalty_of(ops, q[j], self.lower[j], self.upper[j], alpha, variant)
+                if self.limited[j] else 1.0 for j in range(7)]
 
     def _wrap(self, q):
         """Limited joints into [lower, lower + 2 pi), continuous ones into [0, 2 pi)."""
-        w = self._wrap_offset + np.mod(q - self._wrap_offset, TWO_PI)
-        return np.where(w >= self._wrap_offset + TWO_PI, self._wrap_offset, w)
+        offset = self._wrap_offset
+        w = q - TWO_PI * np.floor((q - offset) * (1.0 / TWO_PI))
+        return np.where((w >= offset + TWO_PI) | (w < offset), offset, w)
 
     def _within_limits(self, q):
         return np.all((q >= self.lower) & (q <= self.upper), axis=-1)
 
-    @staticmethod
-    def _flip_shoulder(q):
-        return q + (math.pi, 0.0, math.pi, 0.0, 0.0, 0.0, 0.0) - (0.0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0) * q
+    def _swivel_ik_one(self, X, phi, variant, alpha):
+        """swivel_ik for one pose, on Python floats."""
+        rows = X.tolist()
+        g = self._geometry(_ops.FLOAT, (rows[0][3], rows[1][3], rows[2][3]),
+                           (rows[0][2], rows[1][2], rows[2][2]), (rows[0][0], rows[1][0], rows[2][0]))
+        if g.reason != REACHABLE:
+            return SwivelIkResult(q=np.zeros((8, 7)), valid=np.zeros(8, bool), c_mod=np.zeros(8),
+                                  swivel=np.array(phi), reason=np.array(g.reason))
+        cos_phi, sin_phi = math.cos(phi), math.sin(phi)
+        lower, upper, offset = self._lower_list, self._upper_list, self._offset_list
 
-    @staticmethod
-    def _flip_wrist(q):
-        return q + (0.0, 0.0, 0.0, 0.0, math.pi, 0.0, math.pi) - (0.0, 0.0, 0.0, 0.0, 0.0, 2.0, 0.0) * q
+        def wrapped(x, j):
+            x -= TWO_PI * math.floor((x - offset[j]) * _INV_TWO_PI)
+            return offset[j] if (x >= offset[j] + TWO_PI or x < offset[j]) else x
 
-    def _all_branches(self, g, phi, variant, alpha):
-        """q (..., 8, 7), valid (..., 8), c_mod (..., 8) at swivel phi (...)."""
-        elbow = np.array([1.0, -1.0])
-        q_e, axes, origins, tip = self._solve(
-            _expand(g, 1), phi[..., None], elbow, with_frames=True)  # (..., 2, ...)
-        J = self._jacobian_from(axes, origins, tip)  # (..., 2, 6, 7)
-        q_s = self._flip_shoulder(q_e)
-        # (..., elbow, shoulder, wrist, 7) -> branch order 4*shoulder + 2*elbow + wrist.
-        q8 = np.stack([q_e, self._flip_wrist(q_e), q_s, self._flip_wrist(q_s)], axis=-2)
-        q8 = np.swapaxes(q8.reshape(q8.shape[:-2] + (2, 2, 7)), -4, -3)
-        q8 = self._wrap(q8.reshape(q8.shape[:-4] + (8, 7)))
-        reachable = g["reason"] == REACHABLE
-        valid = self._within_limits(q8) & reachable[..., None]
-        rows = _manip.rows_for(variant)
+        def within(values, first_joint):
+            for k, x in enumerate(values):
+                j = first_joint + k
+                if not lower[j] <= x <= upper[j]:
+                    return False
+            return True
+
+        q_out, valid, c_mod = [None] * 8, [False] * 8, [0.0] * 8
+        for elbow, sign in enumerate((1.0, -1.0)):
+            q, linear, angular = self._solve(_ops.FLOAT, g, cos_phi, sin_phi, sign, jacobian=True)
+            # The flips act on joints 1-3 (shoulder) and 5-7 (wrist) only.
+            shoulders = ([wrapped(q[0], 0), wrapped(q[1], 1), wrapped(q[2], 2)],
+                         [wrapped(q[0] + math.pi, 0), wrapped(-q[1], 1), wrapped(q[2] + math.pi, 2)])
+            wrists = ([wrapped(q[4], 4), wrapped(q[5], 5), wrapped(q[6], 6)],
+                      [wrapped(q[4] + math.pi, 4), wrapped(-q[5], 5), wrapped(q[6] + math.pi, 6)])
+            elbow_q = wrapped(q[3], 3)
+            if not lower[3] <= elbow_q <= upper[3]:
+                for branch in (2 * elbow, 2 * elbow + 1, 4 + 2 * elbow, 5 + 2 * elbow):
+                    q_out[branch] = shoulders[branch >> 2] + [elbow_q] + wrists[branch & 1]
+                continue
+            shoulder_ok = (within(shoulders[0], 0), within(shoulders[1], 0))
+            wrist_ok = (within(wrists[0], 4), within(wrists[1], 4))
+            c_shared = None
+            for shoulder in (0, 1):
+                for wrist in (0, 1):
+                    branch = 4 * shoulder + 2 * elbow + wrist
+                    q_b = shoulders[shoulder] + [elbow_q] + wrists[wrist]
+                    q_out[branch] = q_b
+                    valid[branch] = shoulder_ok[shoulder] and wrist_ok[wrist]
+                    if not valid[branch]:
+                        continue
+                    if c_shared is None or not self.flip_symmetric:
+                        c_shared = self._c_mod(_ops.FLOAT, self._penalties(_ops.FLOAT, q_b, alpha, variant),
+                                               linear, angular, variant)
+                    c_mod[branch] = c_shared
+        reason = REACHABLE if any(valid) else JOINT_LIMITS
+        return SwivelIkResult(q=np.array(q_out), valid=np.array(valid), c_mod=np.array(c_mod),
+                              swivel=np.array(phi), reason=np.array(reason))
+
+    def _array_geometry(self, X):
+        return self._geometry(_ops.ARRAY, (X[..., 0, 3], X[..., 1, 3], X[..., 2, 3]),
+                              (X[..., 0, 2], X[..., 1, 2], X[..., 2, 2]),
+                              (X[..., 0, 0], X[..., 1, 0], X[..., 2, 0]))
+
+    def _swivel_ik_block(self, X, phi, variant, alpha):
+        """swivel_ik for a block of poses (N, 4, 4), swivel (N,), on arrays."""
+        g = self._array_geometry(X).expand(1)
+        phi = phi[:, None]
+        q, linear, angular = self._solve(_ops.ARRAY, g, np.cos(phi), np.sin(phi), _ELBOW_SIGNS, jacobian=True)
+        q_e = np.stack(np.broadcast_arrays(*q), axis=-1)  # (N, 2, 7)
+        q8 = self._wrap(q_e[:, _ELBOW_OF_BRANCH, :] * _BRANCH_SIGN + _BRANCH_OFFSET)
+        reachable = g.reason[:, 0] == REACHABLE
+        valid = self._within_limits(q8) & reachable[:, None]
         if self.flip_symmetric:
-            # Flips negate a Jacobian column and keep the penalties: c_mod per elbow.
-            p = _manip._penalty(q8[..., [0, 2], :], self.lower, self.upper, alpha, variant)
-            c2 = _manip._inverse_condition(J[..., rows, :] * p[..., None, :])  # (..., 2)
-            c_mod = c2[..., _ELBOW_OF_BRANCH]
+            penalty = self._penalties(_ops.ARRAY, np.moveaxis(q8[:, [0, 2], :], -1, 0), alpha, variant)
+            c_mod = self._c_mod(_ops.ARRAY, penalty, linear, angular, variant)[:, _ELBOW_OF_BRANCH]
         else:
-            J8 = J[..., _ELBOW_OF_BRANCH, :, :] * _FLIP_COLUMN_SIGNS
-            p = _manip._penalty(q8, self.lower, self.upper, alpha, variant)
-            c_mod = _manip._inverse_condition(J8[..., rows, :] * p[..., None, :])
+            linear8 = _take_branches(linear)
+            angular8 = _take_branches(angular)
+            penalty = self._penalties(_ops.ARRAY, np.moveaxis(q8, -1, 0), alpha, variant)
+            c_mod = self._c_mod(_ops.ARRAY, penalty, linear8, angular8, variant)
         c_mod = np.where(valid, c_mod, 0.0)
-        q8 = np.where(reachable[..., None, None], q8, 0.0)
-        return q8, valid, c_mod
+        q8 = np.where(reachable[:, None, None], q8, 0.0)
+        reason = np.where(reachable & ~valid.any(axis=-1), JOINT_LIMITS, g.reason[:, 0])
+        return SwivelIkResult(q=q8, valid=valid, c_mod=c_mod, swivel=np.array(phi[:, 0]), reason=reason)
 
     def swivel_ik(self, X_RE, swivel, *, variant=_manip.DEFAULT_VARIANT, alpha=_manip.DEFAULT_ALPHA):
         """All eight IK branches of each pose at the given swivel angle.
@@ -492,10 +707,10 @@ class Jaco2Model:
         alpha = _manip._check_alpha(alpha)
         batch = X_RE.shape[:-2]
         phi = _check_swivel(swivel, batch)
-        g = self._pose_geometry(X_RE)
-        q, valid, c_mod = self._all_branches(g, phi, variant, alpha)
-        reason = np.where((g["reason"] == REACHABLE) & ~valid.any(axis=-1), JOINT_LIMITS, g["reason"])
-        return SwivelIkResult(q=q, valid=valid, c_mod=c_mod, swivel=np.array(phi), reason=reason)
+        if batch == ():
+            return self._swivel_ik_one(X_RE, float(phi), variant, alpha)
+        return _in_blocks(lambda X, p: self._swivel_ik_block(X, p, variant, alpha),
+                          X_RE.reshape(-1, 4, 4), phi.reshape(-1), batch, BLOCK_POSES)
 
     def swivel_angle(self, q):
         """Swivel angle (rad, in [0, 2 pi)) of a configuration, the inverse of the IK's phi."""
@@ -504,10 +719,11 @@ class Jaco2Model:
         X = np.zeros(q.shape[:-1] + (4, 4))
         X[..., :3, :3] = R[..., 7, :, :]
         X[..., :3, 3] = p[..., 7, :]
-        g = self._pose_geometry(X)
+        g = self._array_geometry(X)
         e = p[..., 3, :] - self.shoulder  # elbow point minus shoulder
-        radial = e - _dot(e, g["n"])[..., None] * g["n"]
-        return np.mod(np.arctan2(_dot(radial, g["v"]), _dot(radial, g["u"])), TWO_PI)
+        n, u, v = (np.stack(np.broadcast_arrays(*vec), axis=-1) for vec in (g.n, g.u, g.v))
+        radial = e - np.sum(e * n, axis=-1)[..., None] * n
+        return np.mod(np.arctan2(np.sum(radial * v, axis=-1), np.sum(radial * u, axis=-1)), TWO_PI)
 
     # ------------------------------------------------------------------------------
     # Feasible swivel set and best swivel.
@@ -518,66 +734,75 @@ class Jaco2Model:
         Over the swivel circle cos q2 = -e_z(phi) and cos q6 = z_E . z4(phi) are
         sinusoids A + B cos phi + C sin phi (the arm turns rigidly about SW), and
         q4 does not change, so each joint limit cuts the circle at the roots of a
-        sinusoid. Returns breaks (..., 8, 10) and segment validity (..., 8, 9).
+        sinusoid. ``g`` has batch shape (...). Returns breaks (..., 8, 10),
+        segment validity (..., 8, 9) and the extremes of the two sinusoids
+        (..., 8, 4).
         """
-        batch = g["reason"].shape
-        n, u, v = g["n"], g["u"], g["v"]
-        ca, sa = g["cos_alpha"], g["sin_alpha"]
+        batch = np.shape(g.reason)
+        n = np.stack(np.broadcast_arrays(*g.n), axis=-1)
+        u = np.stack(np.broadcast_arrays(*g.u), axis=-1)
+        v = np.stack(np.broadcast_arrays(*g.v), axis=-1)
+        z_E = np.stack(np.broadcast_arrays(*g.z_E), axis=-1)
+        ca, sa = np.asarray(g.ca), np.asarray(g.sa)
         # Joint 2: cos q2 = -e_z = -(ca n_z + sa (u_z cos + v_z sin)).
         j2 = np.stack([-ca * n[..., 2], -sa * u[..., 2], -sa * v[..., 2]], axis=-1)  # (..., 3)
         # Joint 6: z4 at phi = 0 for each elbow branch, turned about n.
-        q0 = self._solve(_expand(g, 1), np.zeros(batch + (1,)), np.array([1.0, -1.0]))  # (..., 2, 7)
-        _, axes, _, _ = self._solve(_expand(g, 1), np.zeros(batch + (1,)), np.array([1.0, -1.0]),
-                                    with_frames=True)
-        z4 = axes[..., 4, :]  # (..., 2, 3)
-        zE = g["z_E"][..., None, :]
+        ge = g.expand(1)
+        q0, _, angular = self._solve(_ops.ARRAY, ge, 1.0, 0.0, _ELBOW_SIGNS, jacobian=True)
+        z4 = np.stack(np.broadcast_arrays(*angular[4]), axis=-1)  # (..., 2, 3)
+        q4 = self._wrap(np.stack(np.broadcast_arrays(*q0), axis=-1))[..., 3]  # (..., 2)
+        zE = z_E[..., None, :]
         nn = n[..., None, :]
-        a6 = _dot(z4, nn) * _dot(zE, nn)
-        j6 = np.stack([a6, _dot(zE, z4) - a6, _dot(zE, _cross(nn, z4))], axis=-1)  # (..., 2, 3)
-        q4 = self._wrap(q0)[..., 3]  # (..., 2)
-        q4_ok = (q4 >= self.lower[3]) & (q4 <= self.upper[3]) if self.limited[3] else np.ones_like(q4, bool)
-
-        def cos_bounds(j, flipped):
-            # The primary branch has q_j in [0, pi]; the flipped one 2 pi - q_j.
-            lo, hi = (self.lower[j], self.upper[j]) if self.limited[j] else (0.0, TWO_PI)
-            a, b = (TWO_PI - hi, TWO_PI - lo) if flipped else (lo, hi)
-            a, b = max(a, 0.0), min(b, math.pi)
-            if a > b:
-                return 2.0, -2.0  # empty
-            return math.cos(b), math.cos(a)
-
-        breaks = []
-        conditions = []
-        for branch in range(BRANCH_COUNT):
-            shoulder, elbow, wrist = branch >> 2, (branch >> 1) & 1, branch & 1
-            lo2, hi2 = cos_bounds(1, shoulder)
-            lo6, hi6 = cos_bounds(5, wrist)
-            s6 = j6[..., elbow, :]
-            roots = [_sinusoid_roots(j2, lo2), _sinusoid_roots(j2, hi2),
-                     _sinusoid_roots(s6, lo6), _sinusoid_roots(s6, hi6)]
-            breaks.append(np.concatenate(roots, axis=-1))
-            conditions.append((j2, lo2, hi2, s6, lo6, hi6, q4_ok[..., elbow]))
-        cuts = np.sort(np.concatenate([np.zeros(batch + (8, 1)), np.stack(breaks, axis=-2),
-                                       np.full(batch + (8, 1), TWO_PI)], axis=-1), axis=-1)
+        a6 = np.sum(z4 * nn, axis=-1) * np.sum(zE * nn, axis=-1)
+        j6 = np.stack([a6, np.sum(zE * z4, axis=-1) - a6, np.sum(zE * _cross(nn, z4), axis=-1)],
+                      axis=-1)  # (..., 2, 3)
+        q4_ok = ((q4 >= self.lower[3]) & (q4 <= self.upper[3])) if self.limited[3] else np.ones(q4.shape, bool)
+        # Per branch: joint-2 and joint-6 sinusoids (..., 8, 3) and cos bounds (8,).
+        shoulder = np.arange(BRANCH_COUNT) >> 2
+        elbow = _ELBOW_OF_BRANCH
+        wrist = np.arange(BRANCH_COUNT) & 1
+        f2 = np.broadcast_to(j2[..., None, :], batch + (BRANCH_COUNT, 3))
+        f6 = j6[..., elbow, :]
+        b2 = np.array([self._cos_bounds(1, s) for s in shoulder])  # (8, 2)
+        b6 = np.array([self._cos_bounds(5, w) for w in wrist])
+        roots = _sinusoid_roots(np.stack([f2, f2, f6, f6], axis=-2),
+                                np.stack([b2[:, 0], b2[:, 1], b6[:, 0], b6[:, 1]], axis=-1))  # (..., 8, 4, 2)
+        cuts = np.sort(np.concatenate([np.zeros(batch + (BRANCH_COUNT, 1)),
+                                       roots.reshape(batch + (BRANCH_COUNT, 8)),
+                                       np.full(batch + (BRANCH_COUNT, 1), TWO_PI)], axis=-1), axis=-1)
         middle = 0.5 * (cuts[..., 1:] + cuts[..., :-1])  # (..., 8, 9)
         cm, sm = np.cos(middle), np.sin(middle)
-        valid = np.empty(middle.shape, bool)
-        for branch, (s2, lo2, hi2, s6, lo6, hi6, ok4) in enumerate(conditions):
-            f2 = s2[..., 0, None] + s2[..., 1, None] * cm[..., branch, :] + s2[..., 2, None] * sm[..., branch, :]
-            f6 = s6[..., 0, None] + s6[..., 1, None] * cm[..., branch, :] + s6[..., 2, None] * sm[..., branch, :]
-            valid[..., branch, :] = ((f2 >= lo2) & (f2 <= hi2) & (f6 >= lo6) & (f6 <= hi6) & ok4[..., None])
-        reachable = (g["reason"] == REACHABLE)[..., None, None]
-        return cuts, valid & reachable
+        v2 = f2[..., 0, None] + f2[..., 1, None] * cm + f2[..., 2, None] * sm
+        v6 = f6[..., 0, None] + f6[..., 1, None] * cm + f6[..., 2, None] * sm
+        valid = ((v2 >= b2[:, 0, None]) & (v2 <= b2[:, 1, None]) & (v6 >= b6[:, 0, None])
+                 & (v6 <= b6[:, 1, None]) & q4_ok[..., elbow, None])
+        reachable = (np.asarray(g.reason) == REACHABLE)[..., None, None]
+        # Where q2 and q6 come closest to pi (the extremes of their sinusoids) the
+        # arm passes nearest a shoulder or wrist singularity: c_mod can have a
+        # narrow peak there, which the best-swivel search must not step over.
+        phase2 = np.arctan2(f2[..., 2], f2[..., 1])
+        phase6 = np.arctan2(f6[..., 2], f6[..., 1])
+        special = np.mod(np.stack([phase2, phase2 + math.pi, phase6, phase6 + math.pi], axis=-1), TWO_PI)
+        return cuts, valid & reachable, special
 
-    def best_swivel_ik(self, X_RE, *, variant=_manip.DEFAULT_VARIANT, alpha=_manip.DEFAULT_ALPHA,
-                       grid=48, zoom_points=24, zoom_stages=5):
+    def _cos_bounds(self, j, flipped):
+        """Interval of cos q_j that keeps joint j in its limits, q_j from the
+        primary branch (in [0, pi]); the flipped branch has 2 pi - q_j."""
+        lo, hi = (self.lower[j], self.upper[j]) if self.limited[j] else (0.0, TWO_PI)
+        a, b = (TWO_PI - hi, TWO_PI - lo) if flipped else (lo, hi)
+        a, b = max(a, 0.0), min(b, math.pi)
+        if a > b:
+            return (2.0, -2.0)  # empty
+        return (math.cos(b), math.cos(a))
+
+    def best_swivel_ik(self, X_RE, *, variant=_manip.DEFAULT_VARIANT, alpha=_manip.DEFAULT_ALPHA):
         """The solution of highest c_mod over all branches and feasible swivel angles.
 
-        The swivel circle is sampled at ``grid`` angles plus the middle of every
-        feasible segment, then the best sample of each distinct branch is refined
-        by ``zoom_stages`` nested grids of ``zoom_points`` angles each, which
-        shrinks the bracket to about 1e-7 rad (c_mod vanishes at every joint
-        limit, so the maximum is inside a feasible segment).
+        The swivel circle is sampled at BEST_GRID angles plus the middle of every
+        feasible segment; the best sample of each distinct branch is then refined
+        by BEST_ZOOM_STAGES nested grids of BEST_ZOOM_POINTS angles, which shrinks
+        the bracket below 1e-7 rad. c_mod vanishes at every joint limit, so the
+        maximum lies inside a feasible segment.
 
         Parameters
         ----------
@@ -591,84 +816,83 @@ class Jaco2Model:
         _manip.check_variant(variant)
         alpha = _manip._check_alpha(alpha)
         batch = X_RE.shape[:-2]
-        g = self._pose_geometry(X_RE)
-        cuts, segment_valid = self._feasible_segments(g)
-        branches = [0, 2] if self.flip_symmetric else list(range(BRANCH_COUNT))
-        elbow_sign = np.array([1.0 if (b >> 1) & 1 == 0 else -1.0 for b in branches])
-        shoulder = np.array([b >> 2 for b in branches])
-        wrist = np.array([b & 1 for b in branches])
+        if batch == ():
+            rows = X_RE.tolist()
+            g = self._geometry(_ops.FLOAT, (rows[0][3], rows[1][3], rows[2][3]),
+                               (rows[0][2], rows[1][2], rows[2][2]), (rows[0][0], rows[1][0], rows[2][0]))
+            return self._best_block(g, (), variant, alpha)
+        return _in_blocks(lambda X: self._best_block(self._array_geometry(X), X.shape[:1], variant, alpha),
+                          X_RE.reshape(-1, 4, 4), None, batch, BEST_BLOCK_POSES)
+
+    def _best_block(self, g, batch, variant, alpha):
+        cuts, segment_valid, special = self._feasible_segments(g)
+        branches = _DISTINCT_BRANCHES if self.flip_symmetric else np.arange(BRANCH_COUNT)
+        gg = g.expand(2) if batch else g
         middles = 0.5 * (cuts[..., 1:] + cuts[..., :-1])[..., branches, :]  # (..., B, 9)
-        uniform = np.broadcast_to(np.arange(grid) * (TWO_PI / grid), batch + (len(branches), grid))
-        phi = np.concatenate([uniform, middles], axis=-1)  # (..., B, K)
-        score = self._score(g, phi, elbow_sign, shoulder, wrist, variant, alpha)
-        best = np.argmax(score, axis=-1)
-        center = np.take_along_axis(phi, best[..., None], axis=-1)[..., 0]
-        value = np.take_along_axis(score, best[..., None], axis=-1)[..., 0]
-        half = np.full(center.shape, TWO_PI / grid)
-        offsets = np.linspace(-1.0, 1.0, zoom_points)
-        for _ in range(zoom_stages):
-            trial = center[..., None] + half[..., None] * offsets
-            s = self._score(g, trial, elbow_sign, shoulder, wrist, variant, alpha)
-            k = np.argmax(s, axis=-1)
-            better = np.take_along_axis(s, k[..., None], axis=-1)[..., 0] > value
-            center = np.where(better, np.take_along_axis(trial, k[..., None], axis=-1)[..., 0], center)
-            value = np.where(better, np.take_along_axis(s, k[..., None], axis=-1)[..., 0], value)
-            half = half * (2.0 / (zoom_points - 1))
+        uniform = np.broadcast_to(_BEST_GRID_ANGLES, batch + (len(branches), BEST_GRID))
+        phi = np.concatenate([uniform, middles, special[..., branches, :]], axis=-1)  # (..., B, K)
+        score = self._score(gg, phi, branches, variant, alpha)
+        # Starts per branch: the best BEST_LOCAL_MAXIMA local maxima of the uniform
+        # grid (two peaks can end within 1e-5 of each other), the best segment
+        # middle (a narrow feasible segment) and the best near-singular sample.
+        uniform_score = score[..., :BEST_GRID]
+        peak = ((uniform_score >= np.roll(uniform_score, 1, axis=-1))
+                & (uniform_score >= np.roll(uniform_score, -1, axis=-1)))
+        ranked = np.argsort(np.where(peak, -uniform_score, 1.0), axis=-1)[..., :BEST_LOCAL_MAXIMA]
+        split = BEST_GRID + middles.shape[-1]
+        start = np.concatenate([ranked, BEST_GRID + np.argmax(score[..., BEST_GRID:split], axis=-1)[..., None],
+                                split + np.argmax(score[..., split:], axis=-1)[..., None]], axis=-1)
+        center = np.take_along_axis(phi, start, axis=-1)
+        value = np.take_along_axis(score, start, axis=-1)
+        half = TWO_PI / BEST_GRID
+        for _ in range(BEST_ZOOM_STAGES):
+            trial = center[..., None] + half * _BEST_ZOOM_OFFSETS  # (..., B, starts, M)
+            s = self._score(gg, trial.reshape(trial.shape[:-2] + (-1,)), branches, variant, alpha)
+            s = s.reshape(trial.shape)
+            k = np.argmax(s, axis=-1)[..., None]
+            found = np.take_along_axis(s, k, axis=-1)[..., 0]
+            better = found > value
+            center = np.where(better, np.take_along_axis(trial, k, axis=-1)[..., 0], center)
+            value = np.where(better, found, value)
+            half *= 2.0 / (BEST_ZOOM_POINTS - 1)
+        k = np.argmax(value, axis=-1)[..., None]
+        center = np.take_along_axis(center, k, axis=-1)[..., 0]
+        value = np.take_along_axis(value, k, axis=-1)[..., 0]
         pick = np.argmax(value, axis=-1)  # first maximum: lowest branch index
         swivel = np.mod(np.take_along_axis(center, pick[..., None], axis=-1)[..., 0], TWO_PI)
-        branch = np.array(branches)[pick]
-        full = self._all_branches(g, swivel, variant, alpha)
-        q8, valid8, c8 = full
+        branch = branches[pick]
+        reachable = np.asarray(g.reason) == REACHABLE
+        # Final solution at the chosen swivel, all branches, then the chosen one.
+        q8, valid8, c8 = self._branches_at(g, swivel, batch, variant, alpha)
         q = np.take_along_axis(q8, branch[..., None, None], axis=-2)[..., 0, :]
-        ok = np.take_along_axis(valid8, branch[..., None], axis=-1)[..., 0]
+        ok = np.take_along_axis(valid8, branch[..., None], axis=-1)[..., 0] & reachable
         c_mod = np.take_along_axis(c8, branch[..., None], axis=-1)[..., 0]
-        reason = np.where((g["reason"] == REACHABLE) & ~ok, JOINT_LIMITS, g["reason"])
+        reason = np.where(reachable & ~ok, JOINT_LIMITS, np.asarray(g.reason))
         return BestSwivelResult(q=np.where(ok[..., None], q, 0.0), swivel=np.where(ok, swivel, 0.0),
                                 branch=np.where(ok, branch, -1), c_mod=np.where(ok, c_mod, 0.0),
-                                success=ok, reason=reason, swivel_breaks=cuts,
+                                success=np.asarray(ok), reason=np.asarray(reason), swivel_breaks=cuts,
                                 swivel_segment_valid=segment_valid)
 
-    def _score(self, g, phi, elbow_sign, shoulder, wrist, variant, alpha):
-        """c_mod (0 when not valid) of branches (B) at swivel angles phi (..., B, K)."""
-        gg = _expand(g, 2)
-        q, axes, origins, tip = self._solve(gg, phi, elbow_sign[:, None], with_frames=True)
-        flip_s = shoulder[:, None, None].astype(bool)
-        flip_w = wrist[:, None, None].astype(bool)
-        q = np.where(flip_s, self._flip_shoulder(q), q)
-        q = self._wrap(np.where(flip_w, self._flip_wrist(q), q))
-        valid = self._within_limits(q) & (g["reason"] == REACHABLE)[..., None, None]
-        rows = _manip.rows_for(variant)
-        J = self._jacobian_from(axes, origins, tip)[..., rows, :]
-        p = _manip._penalty(q, self.lower, self.upper, alpha, variant)
-        c = _manip._inverse_condition(J * p[..., None, :])
-        return np.where(valid, c, 0.0)
+    def _branches_at(self, g, swivel, batch, variant, alpha):
+        """q8, valid8, c_mod8 at one swivel per pose (uses the branch scoring)."""
+        gg = g.expand(2) if batch else g
+        phi = np.broadcast_to(np.asarray(swivel)[..., None, None], batch + (BRANCH_COUNT, 1))
+        q, valid, c = self._score(gg, phi, np.arange(BRANCH_COUNT), variant, alpha, full=True)
+        return q[..., 0, :], valid[..., 0], c[..., 0]
 
-
-def _expand(g, count):
-    """Pose geometry with ``count`` unit axes appended after the batch axes."""
-    out = {}
-    for key, value in g.items():
-        if key in ("p", "z_E", "x_E", "W", "n", "u", "v"):
-            out[key] = value.reshape(value.shape[:-1] + (1,) * count + (3,))
-        else:
-            out[key] = value.reshape(value.shape + (1,) * count)
-    return out
-
-
-def _sinusoid_roots(coefficients, level):
-    """Angles in [0, 2 pi) where A + B cos phi + C sin phi = level; (..., 2).
-
-    Where there is no root the result repeats 0 (a harmless extra cut).
-    """
-    A, B, C = coefficients[..., 0], coefficients[..., 1], coefficients[..., 2]
-    amplitude = np.sqrt(B * B + C * C)
-    safe = np.where(amplitude > 0.0, amplitude, 1.0)
-    ratio = (level - A) / safe
-    has = (amplitude > 0.0) & (np.abs(ratio) <= 1.0)
-    phase = np.arctan2(C, B)
-    spread = np.arccos(np.clip(ratio, -1.0, 1.0))
-    roots = np.stack([phase - spread, phase + spread], axis=-1)
-    return np.where(has[..., None], np.mod(roots, TWO_PI), 0.0)
+    def _score(self, g, phi, branches, variant, alpha, full=False):
+        """c_mod (0 where not valid) of ``branches`` (B) at swivel angles phi (..., B, K)."""
+        elbow = _ELBOW_SIGNS[_ELBOW_OF_BRANCH[branches]][:, None]
+        q, linear, angular = self._solve(_ops.ARRAY, g, np.cos(phi), np.sin(phi), elbow, jacobian=True)
+        q = np.stack(np.broadcast_arrays(*q), axis=-1)
+        q = self._wrap(q * _BRANCH_SIGN[branches][:, None, :] + _BRANCH_OFFSET[branches][:, None, :])
+        reachable = np.asarray(g.reason) == REACHABLE
+        valid = self._within_limits(q) & reachable
+        penalty = self._penalties(_ops.ARRAY, np.moveaxis(q, -1, 0), alpha, variant)
+        c = np.where(valid, self._c_mod(_ops.ARRAY, penalty, linear, angular, variant), 0.0)
+        if full:
+            return np.where(reachable[..., None], q, 0.0), valid, c
+        return c
 
 
 @functools.lru_cache(maxsize=1)

@@ -27,6 +27,8 @@ Only joints with finite limits are penalised; at or beyond a limit p_j = 0.
 
 import numpy as np
 
+from agriq_drake.kinematics import _ops
+
 VARIANTS = ("paper", "authors_code")
 DEFAULT_VARIANT = "authors_code"
 # alpha = 4 as chosen in the paper after Vahrenkamp et al. [25] (sec. 3.1).
@@ -69,23 +71,24 @@ def penalty_factors(q, lower, upper, *, alpha=DEFAULT_ALPHA, variant=DEFAULT_VAR
 def _penalty(q, lower, upper, alpha, variant):
     limited = np.isfinite(lower) & np.isfinite(upper)
     p = np.ones(q.shape)
-    if not limited.any():
-        return p
-    lo = lower[limited]
-    hi = upper[limited]
-    x = q[..., limited]
-    span = hi - lo
+    for j in np.flatnonzero(limited):
+        p[..., j] = penalty_of(_ops.ARRAY, q[..., j], lower[j], upper[j], alpha, variant)
+    return p
+
+
+def penalty_of(ops, x, lo, hi, alpha, variant):
+    """p_j of one limited joint at position x (float or array, per ``ops``)."""
     to_hi = hi - x
     to_lo = x - lo
-    inside = (to_hi > 0.0) & (to_lo > 0.0)
-    denominator = alpha * np.where(inside, to_hi * to_lo, 1.0) ** 2
+    inside = (to_hi > 0.0) & (to_lo > 0.0) if ops is _ops.ARRAY else (to_hi > 0.0 and to_lo > 0.0)
+    span = hi - lo
+    product = ops.select(inside, to_hi * to_lo, 1.0)
     middle = 2.0 * x - hi - lo
     if variant == "paper":
-        gradient = span**2 * middle**2 / denominator
+        gradient = span * span * middle * middle / (alpha * product * product)
     else:
-        gradient = span**2 * np.abs(middle) / denominator
-    p[..., limited] = np.where(inside, 1.0 / np.sqrt(1.0 + gradient), 0.0)
-    return p
+        gradient = span * span * abs(middle) / (alpha * product * product)
+    return ops.select(inside, 1.0 / ops.sqrt(1.0 + gradient), 0.0)
 
 
 def inverse_condition_number(J):
@@ -125,21 +128,34 @@ def _inverse_condition(J):
 
 def _extreme_eigenvalues_3x3(A):
     """Largest and smallest eigenvalue of symmetric 3 x 3 matrices (..., 3, 3)."""
-    a00, a11, a22 = A[..., 0, 0], A[..., 1, 1], A[..., 2, 2]
-    a01, a02, a12 = A[..., 0, 1], A[..., 0, 2], A[..., 1, 2]
+    return extreme_eigenvalues_sym3(_ops.ARRAY, A[..., 0, 0], A[..., 1, 1], A[..., 2, 2],
+                                    A[..., 0, 1], A[..., 0, 2], A[..., 1, 2])
+
+
+def extreme_eigenvalues_sym3(ops, a00, a11, a22, a01, a02, a12):
+    """Largest and smallest eigenvalue of a symmetric 3 x 3 matrix given by entries.
+
+    The trigonometric solution of the characteristic cubic (Smith 1961).
+    """
     mean = (a00 + a11 + a22) / 3.0
     b00, b11, b22 = a00 - mean, a11 - mean, a22 - mean
     off = a01 * a01 + a02 * a02 + a12 * a12
-    scale = np.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * off) / 6.0)
-    safe = np.where(scale > 0.0, scale, 1.0)
-    # half the determinant of (A - mean I) / scale
+    scale = ops.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * off) / 6.0)
+    safe = ops.select(scale > 0.0, scale, 1.0)
     det = (b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02)
            + a02 * (a01 * a12 - b11 * a02))
-    r = np.clip(det / (2.0 * safe**3), -1.0, 1.0)
-    angle = np.arccos(r) / 3.0
-    largest = mean + 2.0 * scale * np.cos(angle)
-    smallest = mean + 2.0 * scale * np.cos(angle + 2.0 * np.pi / 3.0)
+    r = ops.clip(det / (2.0 * safe * safe * safe), -1.0, 1.0)
+    angle = ops.acos(r) / 3.0
+    largest = mean + 2.0 * scale * ops.cos(angle)
+    smallest = mean + 2.0 * scale * ops.cos(angle + 2.0 * np.pi / 3.0)
     return largest, smallest
+
+
+def inverse_condition_sym3(ops, a00, a11, a22, a01, a02, a12):
+    """sqrt(lambda_min / lambda_max) of a 3 x 3 Gram matrix given by entries."""
+    largest, smallest = extreme_eigenvalues_sym3(ops, a00, a11, a22, a01, a02, a12)
+    positive = largest > 0.0
+    return ops.select(positive, ops.sqrt(ops.nonnegative(smallest) / ops.select(positive, largest, 1.0)), 0.0)
 
 
 def rows_for(variant):
