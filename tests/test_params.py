@@ -1,0 +1,54 @@
+"""Tests of the parameter file and its loader (agriq_drake.params)."""
+
+import math
+
+import pytest
+
+from agriq_drake import params as mut
+
+
+def text():
+    return mut.default_parameter_file().read_text()
+
+
+def test_shipped_file_loads_with_the_architecture_values():
+    arm = mut.load_robot_parameters().arm
+    assert arm.model == "j2s7s300"
+    L = arm.lengths
+    assert (L.D1, L.D2, L.D3, L.D4, L.D5, L.D6, L.D7, L.e2) == (0.2755, 0.205, 0.205, 0.2073, 0.1038, 0.1038, 0.16, 0.0098)
+    lower, upper = arm.position_limits_rad()
+    assert [math.degrees(x) for x in lower[1::2]] == pytest.approx([47, 30, 65])
+    assert [math.degrees(x) for x in upper[1::2]] == pytest.approx([313, 330, 295])
+    assert all(math.isinf(x) for x in lower[0::2])
+    assert [math.degrees(x) for x in arm.speed_limits_rad_per_s()] == pytest.approx([36] * 4 + [48] * 3)
+    assert [j.name for j in arm.joints] == [f"arm_joint_{i}" for i in range(1, 8)]
+
+
+def test_misspelt_key_is_named():
+    with pytest.raises(mut.ParameterError, match=r"\['D8'\] were unknown"):
+        mut.load_robot_parameters(data=text().replace("D7:", "D8:"))
+
+
+def test_missing_keys_are_named_at_every_level():
+    with pytest.raises(mut.ParameterError, match=r"\['e2'\] were missing"):
+        mut.load_robot_parameters(data=text().replace("    e2: 0.0098", "    #"))
+    with pytest.raises(mut.ParameterError, match=r"parameters.arm.joints\[1\]: missing key 'upper_deg'"):
+        mut.load_robot_parameters(data=text().replace("      upper_deg: 313.0\n", ""))
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ("D1: 0.2755", "D1: -0.2755", r"arm.lengths.D1: expected a finite length >= 0 m, received -0.2755"),
+    ("upper_deg: 313.0", "upper_deg: 30.0", r"arm.joints\[1\] \(arm_joint_2\): expected 0 <= lower_deg < upper_deg"),
+    ("upper_deg: 313.0", "upper_deg: null", r"expected both limits or neither"),
+    ("speed_limit_deg_per_s: 48.0", "speed_limit_deg_per_s: 0.0", r"speed_limit_deg_per_s: expected a finite speed > 0"),
+])
+def test_bad_values_are_named(old, new, message):
+    with pytest.raises(mut.ParameterError, match=message):
+        mut.load_robot_parameters(data=text().replace(old, new, 1))
+
+
+def test_wrong_joint_count_is_named():
+    data = text()
+    cut = data.index("    - name: arm_joint_7")
+    with pytest.raises(mut.ParameterError, match=r"arm.joints: expected 7 joints, received 6"):
+        mut.load_robot_parameters(data=data[:cut])
