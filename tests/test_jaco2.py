@@ -375,14 +375,17 @@ def test_best_swivel_is_within_1e_6_of_dense_sampling_at_1e_5_rad(variant):
 
 
 def test_best_swivel_single_and_batched_agree():
+    """One pose and a batch refine with different zoom grids; both land within 1e-6."""
     X = mut.forward_kinematics(random_q(20, seed=18))
     batch = mut.best_swivel_ik(X)
+    assert batch.q.shape == (20, 7) and batch.swivel_breaks.shape == (20, 8, 10)
     for i in range(20):
         one = mut.best_swivel_ik(X[i])
-        assert one.branch == batch.branch[i]
-        assert one.c_mod == pytest.approx(batch.c_mod[i], abs=1e-12)
-        np.testing.assert_allclose(one.q, batch.q[i], atol=1e-12)
-    assert batch.q.shape == (20, 7) and batch.swivel_breaks.shape == (20, 8, 10)
+        assert one.success and one.q.shape == (7,) and one.swivel_breaks.shape == (8, 10)
+        assert one.c_mod == pytest.approx(batch.c_mod[i], abs=1e-6)
+        np.testing.assert_array_equal(one.swivel_segment_valid, batch.swivel_segment_valid[i])
+        position, rotation = pose_errors(mut.forward_kinematics(one.q), X[i])
+        assert position < 1e-9 and rotation < 1e-9
 
 
 def test_best_solution_reproduces_the_pose_and_prefers_the_lowest_tied_branch():

@@ -79,11 +79,12 @@ BLOCK_POSES = 2048
 BEST_BLOCK_POSES = 128
 # best_swivel_ik sampling: coarse grid, then nested zoom grids.
 BEST_GRID = 48
-BEST_ZOOM_POINTS = 25  # odd, so the centre is among them
-BEST_ZOOM_STAGES = 5
 BEST_LOCAL_MAXIMA = 2
+# (stages, points per stage) of the zoom; odd counts keep the centre. One pose is
+# bound by numpy's per-call cost (few large stages), a batch by arithmetic.
+BEST_ZOOM_SINGLE = (4, 33)
+BEST_ZOOM_BATCH = (5, 25)
 _BEST_GRID_ANGLES = np.arange(BEST_GRID) * (TWO_PI / BEST_GRID)
-_BEST_ZOOM_OFFSETS = np.linspace(-1.0, 1.0, BEST_ZOOM_POINTS)
 # A shoulder flip negates the Jacobian column of joint 2, a wrist flip that of joint 6.
 _ELBOW_SIGNS = np.array([1.0, -1.0])
 _FLIP_COLUMN_SIGNS = np.ones((BRANCH_COUNT, 1, 7))
@@ -268,21 +269,21 @@ def _in_blocks(solve_block, X, phi, batch, block):
     return type(parts[0])(**fields)
 
 
-def _sinusoid_roots(coefficients, level):
-    """Angles in [0, 2 pi) where A + B cos phi + C sin phi = level; (..., 2).
+def _sinusoid_roots(A, B, C, bounds):
+    """Angles in [0, 2 pi) where A + B cos phi + C sin phi equals each bound.
 
-    ``coefficients`` (..., 3) holds (A, B, C). Where there is no root the result
-    repeats 0 (a harmless extra cut).
+    A, B, C broadcast to (..., 8, 1); bounds (8, 2). Returns (..., 8, 2, 2): two
+    roots per bound, or 0 twice where there is none (a harmless extra cut).
     """
-    A, B, C = coefficients[..., 0], coefficients[..., 1], coefficients[..., 2]
+    A, B, C = A[..., None], B[..., None], C[..., None]
     amplitude = np.sqrt(B * B + C * C)
     safe = np.where(amplitude > 0.0, amplitude, 1.0)
-    ratio = (level - A) / safe
+    ratio = (bounds[..., None] - A) / safe
     has = (amplitude > 0.0) & (np.abs(ratio) <= 1.0)
     phase = np.arctan2(C, B)
     spread = np.arccos(np.clip(ratio, -1.0, 1.0))
-    roots = np.stack([phase - spread, phase + spread], axis=-1)
-    return np.where(has[..., None], np.mod(roots, TWO_PI), 0.0)
+    roots = np.concatenate(np.broadcast_arrays(phase - spread, phase + spread), axis=-1)
+    return np.where(has, np.mod(roots, TWO_PI), 0.0)
 
 
 @dataclasses.dataclass
@@ -394,6 +395,9 @@ class Jaco2Model:
         self._upper_list = self.upper.tolist()
         self._offset_list = self._wrap_offset.tolist()
         self._limited_list = [j for j in range(7) if self.limited[j]]
+        # Per branch, the interval of cos q2 and of cos q6 inside the limits.
+        self._cos_bounds_2 = np.array([self._cos_bounds(1, b >> 2) for b in range(BRANCH_COUNT)])
+        self._cos_bounds_6 = np.array([self._cos_bounds(5, b & 1) for b in range(BRANCH_COUNT)])
 
     # ------------------------------------------------------------------------------
     # Forward kinematics and Jacobian.
@@ -509,11 +513,12 @@ class Jaco2Model:
         v = _cross3(n, u)
         return _Geometry(p, z_E, x_E, W, n, u, v, ca, sa, cos_q4, reason)
 
-    def _solve(self, ops, g, cos_phi, sin_phi, elbow_sign, jacobian=False):
+    def _solve(self, ops, g, cos_phi, sin_phi, elbow_sign, jacobian=False, forearm_only=False):
         """The primary-shoulder, primary-wrist branch for one elbow sign.
 
         Returns q as a 7-tuple and, with ``jacobian``, the linear and angular
-        Jacobian columns as 7-tuples of 3-tuples.
+        Jacobian columns as 7-tuples of 3-tuples; with ``forearm_only``, just q4
+        and the forearm axis z4.
         """
         _, _, d3, d4, d5, _, _ = self.d
         Sz = self.shoulder[2]
@@ -543,6 +548,8 @@ class Jaco2Model:
         t = ((W[0] - o4[0]) * inv_d5, (W[1] - o4[1]) * inv_d5, (W[2] - o4[2]) * inv_d5)
         q4 = ops.atan2(-_dot3(t, x3), _dot3(t, y3))
         x4, y4, z4 = _next_axes(x3, y3, z3, ops.cos(q4), ops.sin(q4))
+        if forearm_only:
+            return q4, z4
         z_E = g.z_E
         hx, hy, hz = -_dot3(z_E, x4), -_dot3(z_E, y4), -_dot3(z_E, z4)  # z6 = -z_E in frame 4
         rho6 = ops.sqrt(hx * hx + hy * hy)
@@ -603,14 +610,21 @@ class Jaco2Model:
         w = q - TWO_PI * np.floor((q - offset) * (1.0 / TWO_PI))
         return np.where((w >= offset + TWO_PI) | (w < offset), offset, w)
 
+    def _wrap_joint(self, x, j):
+        offset = self._wrap_offset[j]
+        w = x - TWO_PI * np.floor((x - offset) * (1.0 / TWO_PI))
+        return np.where((w >= offset + TWO_PI) | (w < offset), offset, w)
+
     def _within_limits(self, q):
         return np.all((q >= self.lower) & (q <= self.upper), axis=-1)
 
-    def _swivel_ik_one(self, X, phi, variant, alpha):
-        """swivel_ik for one pose, on Python floats."""
+    def _float_geometry(self, X):
         rows = X.tolist()
-        g = self._geometry(_ops.FLOAT, (rows[0][3], rows[1][3], rows[2][3]),
-                           (rows[0][2], rows[1][2], rows[2][2]), (rows[0][0], rows[1][0], rows[2][0]))
+        return self._geometry(_ops.FLOAT, (rows[0][3], rows[1][3], rows[2][3]),
+                              (rows[0][2], rows[1][2], rows[2][2]), (rows[0][0], rows[1][0], rows[2][0]))
+
+    def _swivel_ik_from_geometry(self, g, phi, variant, alpha):
+        """swivel_ik for one pose, on Python floats."""
         if g.reason != REACHABLE:
             return SwivelIkResult(q=np.zeros((8, 7)), valid=np.zeros(8, bool), c_mod=np.zeros(8),
                                   swivel=np.array(phi), reason=np.array(g.reason))
@@ -708,7 +722,7 @@ class Jaco2Model:
         batch = X_RE.shape[:-2]
         phi = _check_swivel(swivel, batch)
         if batch == ():
-            return self._swivel_ik_one(X_RE, float(phi), variant, alpha)
+            return self._swivel_ik_from_geometry(self._float_geometry(X_RE), float(phi), variant, alpha)
         return _in_blocks(lambda X, p: self._swivel_ik_block(X, p, variant, alpha),
                           X_RE.reshape(-1, 4, 4), phi.reshape(-1), batch, BLOCK_POSES)
 
@@ -738,52 +752,37 @@ class Jaco2Model:
         segment validity (..., 8, 9) and the extremes of the two sinusoids
         (..., 8, 4).
         """
-        batch = np.shape(g.reason)
-        n = np.stack(np.broadcast_arrays(*g.n), axis=-1)
-        u = np.stack(np.broadcast_arrays(*g.u), axis=-1)
-        v = np.stack(np.broadcast_arrays(*g.v), axis=-1)
-        z_E = np.stack(np.broadcast_arrays(*g.z_E), axis=-1)
-        ca, sa = np.asarray(g.ca), np.asarray(g.sa)
-        # Joint 2: cos q2 = -e_z = -(ca n_z + sa (u_z cos + v_z sin)).
-        j2 = np.stack([-ca * n[..., 2], -sa * u[..., 2], -sa * v[..., 2]], axis=-1)  # (..., 3)
-        # Joint 6: z4 at phi = 0 for each elbow branch, turned about n.
+        n, u, v = g.n, g.u, g.v
+        # Joint 2: cos q2 = -e_z = -(ca n_z + sa (u_z cos phi + v_z sin phi)).
+        j2 = [np.asarray(x)[..., None, None] for x in (-g.ca * n[2], -g.sa * u[2], -g.sa * v[2])]
+        # Joint 6: the forearm axis z4 at phi = 0 for each elbow, turned about n.
         ge = g.expand(1)
-        q0, _, angular = self._solve(_ops.ARRAY, ge, 1.0, 0.0, _ELBOW_SIGNS, jacobian=True)
-        z4 = np.stack(np.broadcast_arrays(*angular[4]), axis=-1)  # (..., 2, 3)
-        q4 = self._wrap(np.stack(np.broadcast_arrays(*q0), axis=-1))[..., 3]  # (..., 2)
-        zE = z_E[..., None, :]
-        nn = n[..., None, :]
-        a6 = np.sum(z4 * nn, axis=-1) * np.sum(zE * nn, axis=-1)
-        j6 = np.stack([a6, np.sum(zE * z4, axis=-1) - a6, np.sum(zE * _cross(nn, z4), axis=-1)],
-                      axis=-1)  # (..., 2, 3)
-        q4_ok = ((q4 >= self.lower[3]) & (q4 <= self.upper[3])) if self.limited[3] else np.ones(q4.shape, bool)
-        # Per branch: joint-2 and joint-6 sinusoids (..., 8, 3) and cos bounds (8,).
-        shoulder = np.arange(BRANCH_COUNT) >> 2
-        elbow = _ELBOW_OF_BRANCH
-        wrist = np.arange(BRANCH_COUNT) & 1
-        f2 = np.broadcast_to(j2[..., None, :], batch + (BRANCH_COUNT, 3))
-        f6 = j6[..., elbow, :]
-        b2 = np.array([self._cos_bounds(1, s) for s in shoulder])  # (8, 2)
-        b6 = np.array([self._cos_bounds(5, w) for w in wrist])
-        roots = _sinusoid_roots(np.stack([f2, f2, f6, f6], axis=-2),
-                                np.stack([b2[:, 0], b2[:, 1], b6[:, 0], b6[:, 1]], axis=-1))  # (..., 8, 4, 2)
-        cuts = np.sort(np.concatenate([np.zeros(batch + (BRANCH_COUNT, 1)),
-                                       roots.reshape(batch + (BRANCH_COUNT, 8)),
-                                       np.full(batch + (BRANCH_COUNT, 1), TWO_PI)], axis=-1), axis=-1)
+        q4, z4 = self._solve(_ops.ARRAY, ge, 1.0, 0.0, _ELBOW_SIGNS, forearm_only=True)  # (..., 2)
+        nn, zE = ge.n, ge.z_E
+        a6 = _dot3(z4, nn) * _dot3(zE, nn)
+        j6 = [x[..., _ELBOW_OF_BRANCH, None] for x in (a6, _dot3(zE, z4) - a6, _dot3(zE, _cross3(nn, z4)))]
+        q4 = self._wrap_joint(q4, 3)
+        q4_ok = ((q4 >= self.lower[3]) & (q4 <= self.upper[3]))[..., _ELBOW_OF_BRANCH, None]  # (..., 8, 1)
+        batch = q4_ok.shape[:-2]
+        b2, b6 = self._cos_bounds_2, self._cos_bounds_6
+        cuts = np.sort(np.concatenate(
+            [np.zeros(batch + (BRANCH_COUNT, 1)),
+             _sinusoid_roots(*j2, b2).reshape(batch + (BRANCH_COUNT, 4)),
+             _sinusoid_roots(*j6, b6).reshape(batch + (BRANCH_COUNT, 4)),
+             np.full(batch + (BRANCH_COUNT, 1), TWO_PI)], axis=-1), axis=-1)
         middle = 0.5 * (cuts[..., 1:] + cuts[..., :-1])  # (..., 8, 9)
         cm, sm = np.cos(middle), np.sin(middle)
-        v2 = f2[..., 0, None] + f2[..., 1, None] * cm + f2[..., 2, None] * sm
-        v6 = f6[..., 0, None] + f6[..., 1, None] * cm + f6[..., 2, None] * sm
-        valid = ((v2 >= b2[:, 0, None]) & (v2 <= b2[:, 1, None]) & (v6 >= b6[:, 0, None])
-                 & (v6 <= b6[:, 1, None]) & q4_ok[..., elbow, None])
-        reachable = (np.asarray(g.reason) == REACHABLE)[..., None, None]
+        v2 = j2[0] + j2[1] * cm + j2[2] * sm
+        v6 = j6[0] + j6[1] * cm + j6[2] * sm
+        valid = ((v2 >= b2[:, :1]) & (v2 <= b2[:, 1:]) & (v6 >= b6[:, :1]) & (v6 <= b6[:, 1:]) & q4_ok
+                 & (np.asarray(g.reason) == REACHABLE)[..., None, None])
         # Where q2 and q6 come closest to pi (the extremes of their sinusoids) the
         # arm passes nearest a shoulder or wrist singularity: c_mod can have a
         # narrow peak there, which the best-swivel search must not step over.
-        phase2 = np.arctan2(f2[..., 2], f2[..., 1])
-        phase6 = np.arctan2(f6[..., 2], f6[..., 1])
+        phase2 = np.broadcast_to(np.arctan2(j2[2], j2[1])[..., 0], batch + (BRANCH_COUNT,))
+        phase6 = np.arctan2(j6[2], j6[1])[..., 0]
         special = np.mod(np.stack([phase2, phase2 + math.pi, phase6, phase6 + math.pi], axis=-1), TWO_PI)
-        return cuts, valid & reachable, special
+        return cuts, valid, special
 
     def _cos_bounds(self, j, flipped):
         """Interval of cos q_j that keeps joint j in its limits, q_j from the
@@ -798,11 +797,12 @@ class Jaco2Model:
     def best_swivel_ik(self, X_RE, *, variant=_manip.DEFAULT_VARIANT, alpha=_manip.DEFAULT_ALPHA):
         """The solution of highest c_mod over all branches and feasible swivel angles.
 
-        The swivel circle is sampled at BEST_GRID angles plus the middle of every
-        feasible segment; the best sample of each distinct branch is then refined
-        by BEST_ZOOM_STAGES nested grids of BEST_ZOOM_POINTS angles, which shrinks
-        the bracket below 1e-7 rad. c_mod vanishes at every joint limit, so the
-        maximum lies inside a feasible segment.
+        Each distinct branch is sampled at BEST_GRID swivel angles, the middle of
+        every feasible segment and the angles nearest the shoulder and wrist
+        singularities; per branch its two best grid peaks, best segment middle and
+        best near-singular sample are refined by nested grids (BEST_ZOOM_SINGLE or
+        BEST_ZOOM_BATCH) down to a bracket below 1e-6 rad. c_mod vanishes at every
+        joint limit, so the maximum lies inside a feasible segment.
 
         Parameters
         ----------
@@ -817,10 +817,7 @@ class Jaco2Model:
         alpha = _manip._check_alpha(alpha)
         batch = X_RE.shape[:-2]
         if batch == ():
-            rows = X_RE.tolist()
-            g = self._geometry(_ops.FLOAT, (rows[0][3], rows[1][3], rows[2][3]),
-                               (rows[0][2], rows[1][2], rows[2][2]), (rows[0][0], rows[1][0], rows[2][0]))
-            return self._best_block(g, (), variant, alpha)
+            return self._best_block(self._float_geometry(X_RE), (), variant, alpha)
         return _in_blocks(lambda X: self._best_block(self._array_geometry(X), X.shape[:1], variant, alpha),
                           X_RE.reshape(-1, 4, 4), None, batch, BEST_BLOCK_POSES)
 
@@ -832,9 +829,9 @@ class Jaco2Model:
         uniform = np.broadcast_to(_BEST_GRID_ANGLES, batch + (len(branches), BEST_GRID))
         phi = np.concatenate([uniform, middles, special[..., branches, :]], axis=-1)  # (..., B, K)
         score = self._score(gg, phi, branches, variant, alpha)
-        # Starts per branch: the best BEST_LOCAL_MAXIMA local maxima of the uniform
-        # grid (two peaks can end within 1e-5 of each other), the best segment
-        # middle (a narrow feasible segment) and the best near-singular sample.
+        # Candidate starts per branch: the best BEST_LOCAL_MAXIMA local maxima of
+        # the uniform grid (two peaks can end within 1e-5 of each other), the best
+        # segment middle (a narrow feasible segment), the best near-singular sample.
         uniform_score = score[..., :BEST_GRID]
         peak = ((uniform_score >= np.roll(uniform_score, 1, axis=-1))
                 & (uniform_score >= np.roll(uniform_score, -1, axis=-1)))
@@ -842,28 +839,34 @@ class Jaco2Model:
         split = BEST_GRID + middles.shape[-1]
         start = np.concatenate([ranked, BEST_GRID + np.argmax(score[..., BEST_GRID:split], axis=-1)[..., None],
                                 split + np.argmax(score[..., split:], axis=-1)[..., None]], axis=-1)
-        center = np.take_along_axis(phi, start, axis=-1)
-        value = np.take_along_axis(score, start, axis=-1)
+        center = np.take_along_axis(phi, start, axis=-1).reshape(batch + (-1,))  # (..., B * starts)
+        value = np.take_along_axis(score, start, axis=-1).reshape(batch + (-1,))
+        # Every start is refined: ranking starts by their sample value drops the
+        # true peak too often (measured: 2 of 300 poses, by up to 0.017).
+        owner = np.repeat(branches, start.shape[-1])  # (B * starts,)
+        stages, points = BEST_ZOOM_BATCH if batch else BEST_ZOOM_SINGLE
+        offsets = np.linspace(-1.0, 1.0, points)
         half = TWO_PI / BEST_GRID
-        for _ in range(BEST_ZOOM_STAGES):
-            trial = center[..., None] + half * _BEST_ZOOM_OFFSETS  # (..., B, starts, M)
-            s = self._score(gg, trial.reshape(trial.shape[:-2] + (-1,)), branches, variant, alpha)
-            s = s.reshape(trial.shape)
+        for _ in range(stages):
+            trial = center[..., None] + half * offsets  # (..., W, M)
+            s = self._score(gg, trial, owner, variant, alpha)
             k = np.argmax(s, axis=-1)[..., None]
             found = np.take_along_axis(s, k, axis=-1)[..., 0]
             better = found > value
             center = np.where(better, np.take_along_axis(trial, k, axis=-1)[..., 0], center)
             value = np.where(better, found, value)
-            half *= 2.0 / (BEST_ZOOM_POINTS - 1)
-        k = np.argmax(value, axis=-1)[..., None]
-        center = np.take_along_axis(center, k, axis=-1)[..., 0]
-        value = np.take_along_axis(value, k, axis=-1)[..., 0]
-        pick = np.argmax(value, axis=-1)  # first maximum: lowest branch index
+            half *= 2.0 / (points - 1)
+        # Highest c_mod; among equal ones the lowest branch index.
+        pick = np.argmax(np.where(value == value.max(axis=-1, keepdims=True), -owner, -BRANCH_COUNT), axis=-1)
         swivel = np.mod(np.take_along_axis(center, pick[..., None], axis=-1)[..., 0], TWO_PI)
-        branch = branches[pick]
+        branch = owner[pick]
         reachable = np.asarray(g.reason) == REACHABLE
         # Final solution at the chosen swivel, all branches, then the chosen one.
-        q8, valid8, c8 = self._branches_at(g, swivel, batch, variant, alpha)
+        if batch:
+            q8, valid8, c8 = self._branches_at(g, swivel, batch, variant, alpha)
+        else:
+            one = self._swivel_ik_from_geometry(g, float(swivel), variant, alpha)
+            q8, valid8, c8 = one.q, one.valid, one.c_mod
         q = np.take_along_axis(q8, branch[..., None, None], axis=-2)[..., 0, :]
         ok = np.take_along_axis(valid8, branch[..., None], axis=-1)[..., 0] & reachable
         c_mod = np.take_along_axis(c8, branch[..., None], axis=-1)[..., 0]
@@ -881,11 +884,12 @@ class Jaco2Model:
         return q[..., 0, :], valid[..., 0], c[..., 0]
 
     def _score(self, g, phi, branches, variant, alpha, full=False):
-        """c_mod (0 where not valid) of ``branches`` (B) at swivel angles phi (..., B, K)."""
-        elbow = _ELBOW_SIGNS[_ELBOW_OF_BRANCH[branches]][:, None]
+        """c_mod (0 where not valid) at swivel angles phi (..., K) of ``branches``,
+        an integer array broadcastable to phi's shape without its last axis."""
+        elbow = _ELBOW_SIGNS[_ELBOW_OF_BRANCH[branches]][..., None]
         q, linear, angular = self._solve(_ops.ARRAY, g, np.cos(phi), np.sin(phi), elbow, jacobian=True)
         q = np.stack(np.broadcast_arrays(*q), axis=-1)
-        q = self._wrap(q * _BRANCH_SIGN[branches][:, None, :] + _BRANCH_OFFSET[branches][:, None, :])
+        q = self._wrap(q * _BRANCH_SIGN[branches][..., None, :] + _BRANCH_OFFSET[branches][..., None, :])
         reachable = np.asarray(g.reason) == REACHABLE
         valid = self._within_limits(q) & reachable
         penalty = self._penalties(_ops.ARRAY, np.moveaxis(q, -1, 0), alpha, variant)
