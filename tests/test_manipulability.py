@@ -76,3 +76,16 @@ def test_bad_arguments_are_named():
         mut.inverse_condition_number(np.full((3, 7), np.nan))
     with pytest.raises(ValueError, match=r"J: expected shape \(\.\.\., 6, n\), received \(3, 7\)"):
         mut.modified_manipulability(np.zeros((3, 7)), np.zeros(7), MODEL.lower, MODEL.upper)
+
+
+def test_why_the_default_is_the_authors_code():
+    """The paper's thresholds (0.4-0.6) are out of reach of the 6-row reading."""
+    rng = np.random.default_rng(2)
+    q = rng.uniform(np.where(MODEL.limited, MODEL.lower, 0), np.where(MODEL.limited, MODEL.upper, 6.28), (200, 7))
+    X = jaco2.forward_kinematics(q)
+    paper = jaco2.best_swivel_ik(X, variant="paper")
+    code = jaco2.best_swivel_ik(X, variant="authors_code")
+    assert paper.success.all() and code.success.all()
+    unpenalised = mut.inverse_condition_number(jaco2.geometric_jacobian(paper.q))
+    assert unpenalised.max() < 0.2 and paper.c_mod.max() < 0.2
+    assert np.mean(code.c_mod > 0.4) > 0.1 and code.c_mod.max() > 0.6

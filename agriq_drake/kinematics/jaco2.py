@@ -29,8 +29,9 @@ Singular families, handled without division by a vanishing quantity:
 - wrist straight (sin q6 = 0): q5 and q7 turn about one line; q5 = 0 (pi on the
   flipped wrist) and q7 takes the whole rotation;
 - elbow on the axis of joint 1 (sin q2 = 0): q1 = 0 (pi) and q3 takes it;
-- arm stretched (q4 = pi) and the edge of the workspace: cos q4 is clipped when
-  |SW| exceeds the reach by less than REACH_TOLERANCE, and the elbow branches meet;
+- arm stretched (q4 = pi) and the edge of the workspace: the elbow branches meet;
+  a wrist centre beyond the reach (or inside the inner reach) by less than
+  REACH_TOLERANCE is moved onto it, so such a pose is solved to that tolerance;
 - shoulder-wrist line along x_R, where the authors' reference u is undefined: u is
   built without cancellation and only an exactly parallel line (|n_y|, |n_z| below
   1e-12) switches to the reference y_R.
@@ -69,8 +70,8 @@ for _b in range(BRANCH_COUNT):
     if _b & 1:
         _BRANCH_SIGN[_b, 5] = -1.0
         _BRANCH_OFFSET[_b, [4, 6]] = math.pi
-_INV_TWO_PI = 1.0 / TWO_PI
 del _b
+_INV_TWO_PI = 1.0 / TWO_PI
 # With limits symmetric about pi, branches 0 (elbow +) and 2 (elbow -) stand for
 # all eight: the flips keep validity and c_mod.
 _DISTINCT_BRANCHES = np.array([0, 2])
@@ -85,11 +86,8 @@ BEST_LOCAL_MAXIMA = 2
 BEST_ZOOM_SINGLE = (4, 33)
 BEST_ZOOM_BATCH = (5, 25)
 _BEST_GRID_ANGLES = np.arange(BEST_GRID) * (TWO_PI / BEST_GRID)
-# A shoulder flip negates the Jacobian column of joint 2, a wrist flip that of joint 6.
+# sin q4 of the primary (+) and the second (-) elbow branch.
 _ELBOW_SIGNS = np.array([1.0, -1.0])
-_FLIP_COLUMN_SIGNS = np.ones((BRANCH_COUNT, 1, 7))
-_FLIP_COLUMN_SIGNS[[4, 5, 6, 7], :, 1] = -1.0
-_FLIP_COLUMN_SIGNS[[1, 3, 5, 7], :, 5] = -1.0
 
 REACHABLE = 0
 TOO_FAR = 1
@@ -183,6 +181,13 @@ def _raise_last_row(name, row, index):
 def _raise_rotation(name, error, determinant, index):
     raise ValueError(f"{name}: expected a rotation (R R^T = I within {ORTHONORMAL_TOLERANCE:g}, det +1), "
                      f"received |R R^T - I| = {error:.3g}, det = {determinant:.3g}{_at(index)}")
+
+
+def _check_ik_arguments(X_RE, variant, alpha):
+    """Validate the common IK arguments; returns the pose array and alpha."""
+    X_RE = check_pose(X_RE)
+    _manip.check_variant(variant)
+    return X_RE, _manip._check_alpha(alpha)
 
 
 def _first_bad(a):
@@ -716,9 +721,7 @@ class Jaco2Model:
         -------
         SwivelIkResult
         """
-        X_RE = check_pose(X_RE)
-        _manip.check_variant(variant)
-        alpha = _manip._check_alpha(alpha)
+        X_RE, alpha = _check_ik_arguments(X_RE, variant, alpha)
         batch = X_RE.shape[:-2]
         phi = _check_swivel(swivel, batch)
         if batch == ():
@@ -812,9 +815,7 @@ class Jaco2Model:
         -------
         BestSwivelResult
         """
-        X_RE = check_pose(X_RE)
-        _manip.check_variant(variant)
-        alpha = _manip._check_alpha(alpha)
+        X_RE, alpha = _check_ik_arguments(X_RE, variant, alpha)
         batch = X_RE.shape[:-2]
         if batch == ():
             return self._best_block(self._float_geometry(X_RE), (), variant, alpha)

@@ -16,12 +16,13 @@ Two readings of eq. 21-26 exist and both are provided by name:
     ``(qmax-qmin)^2 (2q-qmax-qmin) / (alpha (qmax-q)^2 (q-qmin)^2)`` (unsquared;
     their code has the factor 4, which is ``alpha=4``).
 
-The default is ``authors_code``. Measured (``python benchmarks/run.py``, 300
-random reachable poses): with the full 6x7 Jacobian even the unpenalised best c
-stays below 0.13, because linear (m) and angular (rad) rows differ in scale, so
-the paper's own thresholds (c_mod > 0.5, 0.6 in Fig. 6, c_mod_min = 0.4 in
-sec. 3.3) can only have come from the 3-row reading, where the best c_mod spans
-0.04-0.88. The paper reading stays available by name.
+The default is ``authors_code``. With the full 6x7 Jacobian even the unpenalised
+best c of a pose stays near 0.1, because linear (m) and angular (rad) rows differ
+in scale, so the paper's own thresholds (c_mod > 0.5, 0.6 in Fig. 6,
+c_mod_min = 0.4 in sec. 3.3) can only have come from the 3-row reading, whose best
+c_mod reaches well above 0.4 (measured over random poses by
+``tests/test_manipulability.py::test_why_the_default_is_the_authors_code``).
+The paper reading stays available by name.
 Only joints with finite limits are penalised; at or beyond a limit p_j = 0.
 """
 
