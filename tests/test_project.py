@@ -16,7 +16,8 @@ def test_ci_runs_the_readme_test_and_main_job_commands_verbatim():
     ci = (ROOT / ".ci" / "run").read_text().splitlines()
     assert readme_command("Run the tests") in ci
     assert readme_command("Run the main job") in ci
-    assert ci.index(readme_command("Run the tests")) < ci.index(readme_command("Run the main job"))
+    # the tests last, so that pytest's summary closes the output
+    assert ci.index(readme_command("Run the main job")) < ci.index(readme_command("Run the tests"))
     assert "set -euo pipefail" in ci
 
 
