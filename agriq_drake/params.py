@@ -67,10 +67,53 @@ class Jaco2Parameters:
 
 
 @dataclasses.dataclass
+class BaseParameters:
+    """The articulated two-module base (paper sec. 2.2). SI units, angles as named."""
+
+    wheel_radius: float = math.nan
+    track_width: float = math.nan
+    module_distance: float = math.nan
+    articulation_limit_deg: float = math.nan
+    wheel_speed_limit: float = math.nan
+    yaw_rate_limit: float = math.nan
+    control_period: float = math.nan
+
+    @property
+    def articulation_limit(self) -> float:
+        """|delta| limit, rad."""
+        return math.radians(self.articulation_limit_deg)
+
+
+@dataclasses.dataclass
+class PitchParameters:
+    """The panel pitch hinge about j_B."""
+
+    hinge_position: typing.List[float] = dataclasses.field(default_factory=list)
+    lower_deg: float = math.nan
+    upper_deg: float = math.nan
+    rate_limit: float = math.nan
+
+    @property
+    def limits(self):
+        """(lower, upper) of gamma, rad."""
+        return math.radians(self.lower_deg), math.radians(self.upper_deg)
+
+
+@dataclasses.dataclass
+class MountParameters:
+    """Offset of the arm base frame {R} from the pitch hinge, in the panel frame."""
+
+    offset: typing.List[float] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
 class RobotParameters:
     """Everything in ``models/agriq_parameters.yaml``."""
 
     arm: Jaco2Parameters = dataclasses.field(default_factory=Jaco2Parameters)
+    base: BaseParameters = dataclasses.field(default_factory=BaseParameters)
+    pitch: PitchParameters = dataclasses.field(default_factory=PitchParameters)
+    mount: MountParameters = dataclasses.field(default_factory=MountParameters)
 
 
 def default_parameter_file() -> Path:
@@ -125,6 +168,30 @@ def _check_arm(arm: Jaco2Parameters) -> None:
                                  f"received {joint.speed_limit_deg_per_s!r}")
 
 
+def _check_positive(where, value, what="a finite number > 0"):
+    if not (math.isfinite(value) and value > 0.0):
+        raise ParameterError(f"{where}: expected {what}, received {value!r}")
+
+
+def _check_vector(where, value):
+    if len(value) != 3 or not all(math.isfinite(x) for x in value):
+        raise ParameterError(f"{where}: expected 3 finite numbers (m), received {value!r}")
+
+
+def _check_base(base: BaseParameters, pitch: PitchParameters, mount: MountParameters) -> None:
+    for key, value in dataclasses.asdict(base).items():
+        _check_positive(f"base.{key}", value)
+    if base.articulation_limit_deg >= 90.0:
+        raise ParameterError(f"base.articulation_limit_deg: expected < 90, received {base.articulation_limit_deg!r}")
+    _check_vector("pitch.hinge_position", pitch.hinge_position)
+    lo, hi = pitch.lower_deg, pitch.upper_deg
+    if not (math.isfinite(lo) and math.isfinite(hi) and -90.0 < lo < hi < 90.0):
+        raise ParameterError(f"pitch: expected -90 < lower_deg < upper_deg < 90, received "
+                             f"lower_deg={lo!r}, upper_deg={hi!r}")
+    _check_positive("pitch.rate_limit", pitch.rate_limit)
+    _check_vector("mount.offset", mount.offset)
+
+
 def load_robot_parameters(filename: str | Path | None = None, *, data: str | None = None) -> RobotParameters:
     """Load and check the robot parameters.
 
@@ -152,4 +219,5 @@ def load_robot_parameters(filename: str | Path | None = None, *, data: str | Non
         raise ParameterError(f"parameter file: {error}") from None
     _check_keys(RobotParameters, raw, "parameters")
     _check_arm(params.arm)
+    _check_base(params.base, params.pitch, params.mount)
     return params

@@ -57,3 +57,27 @@ arm:
       lower_deg: null
       upper_deg: null
       speed_limit_deg_per_s: 48.0
+
+# The articulated base (paper sec. 2.2). Sources:
+#   [firmware]   the Agri.Q robot's low-level firmware (ARCHITECTURE.md);
+#   [estimated]  not published; a plausible value, to be replaced by a measurement.
+base:
+  wheel_radius: 0.2032               # m, 16 in tyre [firmware]
+  track_width: 0.845                 # m, i of eq. 10 [firmware]
+  module_distance: 0.70              # m, b of eq. 4-5, {F} to {B} [estimated; 0.5-0.9 plausible]
+  articulation_limit_deg: 40.0       # |delta| <= this [firmware]
+  wheel_speed_limit: 6.32            # rad/s, |omega_L|, |omega_R| (1.285 m/s) [firmware]
+  yaw_rate_limit: 1.08               # rad/s, |phi1_dot| (teleoperation cap) [firmware]
+  control_period: 0.01               # s, the base's wheel-speed loop [firmware]
+
+# The panel pitch mechanism (paper Fig. 4), modelled as a hinge about j_B.
+pitch:
+  hinge_position: [0.0, 0.0, 0.45]   # m, p_BH in {B} [estimated]
+  lower_deg: -5.44                   # gamma range [firmware, sensor calibration]
+  upper_deg: 33.0
+  rate_limit: 0.1                    # rad/s, |gamma_dot| [estimated]
+
+# The arm's base frame {R} on the panel: offset (x0, y0, z0) from the hinge in the
+# panel frame, axes parallel to the panel's.
+mount:
+  offset: [0.0, 0.0, 0.08]           # m [estimated: puts {R} about 0.53 m above the ground]

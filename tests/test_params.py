@@ -49,6 +49,23 @@ def test_bad_values_are_named(old, new, message):
 
 def test_wrong_joint_count_is_named():
     data = text()
-    cut = data.index("    - name: arm_joint_7")
+    start = data.index("    - name: arm_joint_7")
+    end = data.index("\n\n", start)
     with pytest.raises(mut.ParameterError, match=r"arm.joints: expected 7 joints, received 6"):
-        mut.load_robot_parameters(data=data[:cut])
+        mut.load_robot_parameters(data=data[:start] + data[end:])
+
+
+def test_base_pitch_and_mount_values_load_and_are_checked():
+    p = mut.load_robot_parameters()
+    assert p.base.wheel_radius == 0.2032 and p.base.track_width == 0.845 and p.base.module_distance == 0.70
+    assert p.pitch.hinge_position == [0.0, 0.0, 0.45] and p.mount.offset == [0.0, 0.0, 0.08]
+    assert [math.degrees(x) for x in p.pitch.limits] == pytest.approx([-5.44, 33.0])
+    for old, new, message in [
+        ("track_width: 0.845", "track_width: .nan", r"base.track_width: expected a finite number > 0"),
+        ("hinge_position: [0.0, 0.0, 0.45]", "hinge_position: [0.0, 0.45]", r"pitch.hinge_position: expected 3"),
+        ("lower_deg: -5.44", "lower_deg: 40.0", r"pitch: expected -90 < lower_deg < upper_deg < 90"),
+        ("articulation_limit_deg: 40.0", "articulation_limit_deg: 95.0", r"base.articulation_limit_deg: expected < 90"),
+        ("  rate_limit: 0.1", "  rate_limt: 0.1", r"\['rate_limt'\] were unknown"),
+    ]:
+        with pytest.raises(mut.ParameterError, match=message):
+            mut.load_robot_parameters(data=text().replace(old, new, 1))
