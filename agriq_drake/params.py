@@ -107,6 +107,22 @@ class MountParameters:
 
 
 @dataclasses.dataclass
+class BodyParameters:
+    """Shapes and masses of the base for the robot description (no kinematics)."""
+
+    module_length: float = math.nan
+    module_width: float = math.nan
+    module_height: float = math.nan
+    module_bottom_height: float = math.nan
+    wheel_spacing: float = math.nan
+    wheel_width: float = math.nan
+    module_mass: float = math.nan
+    wheel_mass: float = math.nan
+    panel_size: typing.List[float] = dataclasses.field(default_factory=list)
+    panel_mass: float = math.nan
+
+
+@dataclasses.dataclass
 class RobotParameters:
     """Everything in ``models/agriq_parameters.yaml``."""
 
@@ -114,6 +130,7 @@ class RobotParameters:
     base: BaseParameters = dataclasses.field(default_factory=BaseParameters)
     pitch: PitchParameters = dataclasses.field(default_factory=PitchParameters)
     mount: MountParameters = dataclasses.field(default_factory=MountParameters)
+    body: BodyParameters = dataclasses.field(default_factory=BodyParameters)
 
 
 def default_parameter_file() -> Path:
@@ -192,6 +209,15 @@ def _check_base(base: BaseParameters, pitch: PitchParameters, mount: MountParame
     _check_vector("mount.offset", mount.offset)
 
 
+def _check_body(body: BodyParameters) -> None:
+    for key, value in dataclasses.asdict(body).items():
+        if key == "panel_size":
+            if len(value) != 3 or not all(math.isfinite(x) and x > 0.0 for x in value):
+                raise ParameterError(f"body.panel_size: expected 3 finite sizes > 0 (m), received {value!r}")
+        else:
+            _check_positive(f"body.{key}", value)
+
+
 def load_robot_parameters(filename: str | Path | None = None, *, data: str | None = None) -> RobotParameters:
     """Load and check the robot parameters.
 
@@ -220,4 +246,5 @@ def load_robot_parameters(filename: str | Path | None = None, *, data: str | Non
     _check_keys(RobotParameters, raw, "parameters")
     _check_arm(params.arm)
     _check_base(params.base, params.pitch, params.mount)
+    _check_body(params.body)
     return params

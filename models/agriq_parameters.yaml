@@ -81,3 +81,18 @@ pitch:
 # panel frame, axes parallel to the panel's.
 mount:
   offset: [0.0, 0.0, 0.08]           # m [estimated: puts {R} about 0.53 m above the ground]
+
+# Shapes and masses of the base for the robot description (models/agriq.sdf).
+# They do not enter the kinematics. All [estimated] from photographs of the
+# prototype (paper Fig. 2): replace with measurements when available.
+body:
+  module_length: 0.60          # m, along i of each module, centred on its virtual axle
+  module_width: 0.60           # m
+  module_height: 0.22          # m
+  module_bottom_height: 0.20   # m above the ground
+  wheel_spacing: 0.42          # m, between the two wheels of one side, along i
+  wheel_width: 0.10            # m
+  module_mass: 55.0            # kg, each module without wheels
+  wheel_mass: 3.0              # kg, each of the 8 wheels
+  panel_size: [1.00, 0.80, 0.04]  # m, along i, j, k of the panel frame; its lower face on the hinge
+  panel_mass: 8.0              # kg

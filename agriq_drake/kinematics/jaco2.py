@@ -47,7 +47,7 @@ import math
 
 import numpy as np
 
-from agriq_drake.kinematics import _ops
+from agriq_drake.kinematics import _checks, _ops
 from agriq_drake.kinematics import manipulability as _manip
 
 TWO_PI = 2.0 * math.pi
@@ -106,15 +106,7 @@ REASONS = {
 
 def check_joint_positions(q, name="q"):
     """Return q as a float array of shape (..., 7), or raise ValueError."""
-    try:
-        q = np.asarray(q, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a numeric array of shape (..., 7), received {q!r}") from None
-    if q.ndim < 1 or q.shape[-1] != 7:
-        raise ValueError(f"{name}: expected shape (..., 7), received shape {q.shape}")
-    if not np.all(np.isfinite(q)):
-        raise ValueError(f"{name}: expected finite joint positions, received {_first_bad(q)}")
-    return q
+    return _checks.check_vectors(q, name, 7, "joint positions")
 
 
 def check_pose(X, name="X_RE"):
@@ -134,7 +126,7 @@ def check_pose(X, name="X_RE"):
         _check_one_pose(X, name)
         return X
     if not np.all(np.isfinite(X)):
-        raise ValueError(f"{name}: expected finite entries, received {_first_bad(X)}")
+        raise ValueError(f"{name}: expected finite entries, received {_checks.first_bad(X)}")
     last_row_error = np.abs(X[..., 3, :] - (0.0, 0.0, 0.0, 1.0)).max(axis=-1)
     if np.any(last_row_error != 0.0):
         index = np.unravel_index(np.argmax(last_row_error), last_row_error.shape)
@@ -155,7 +147,7 @@ def _check_one_pose(X, name):
     for row in r:
         for x in row:
             if not math.isfinite(x):
-                raise ValueError(f"{name}: expected finite entries, received {_first_bad(X)}")
+                raise ValueError(f"{name}: expected finite entries, received {_checks.first_bad(X)}")
     if r[3] != [0.0, 0.0, 0.0, 1.0]:
         _raise_last_row(name, r[3], ())
     a, b, c = r[0][:3], r[1][:3], r[2][:3]
@@ -190,11 +182,6 @@ def _check_ik_arguments(X_RE, variant, alpha):
     return X_RE, _manip._check_alpha(alpha)
 
 
-def _first_bad(a):
-    index = np.unravel_index(np.argmax(~np.isfinite(a)), a.shape)
-    return f"{a[index]} at index {tuple(int(i) for i in index)}"
-
-
 def _check_swivel(swivel, batch_shape):
     if batch_shape == () and isinstance(swivel, (float, int)) and not isinstance(swivel, bool):
         if not math.isfinite(swivel):
@@ -206,7 +193,7 @@ def _check_swivel(swivel, batch_shape):
         raise ValueError(f"swivel: expected a number or an array broadcastable to {batch_shape}, "
                          f"received {swivel!r}") from None
     if not np.all(np.isfinite(swivel)):
-        raise ValueError(f"swivel: expected finite angles, received {_first_bad(swivel)}")
+        raise ValueError(f"swivel: expected finite angles, received {_checks.first_bad(swivel)}")
     try:
         return np.broadcast_to(swivel, batch_shape)
     except ValueError:
