@@ -1,0 +1,256 @@
+"""Kinematic model of the Agri.Q's articulated base (paper sec. 2.2, eq. 1-11).
+
+Platform coordinates q_P = (x1, y1, phi1, delta, gamma) (eq. 1): the pose of the
+front module {F} in the ground plane, the articulation angle delta = phi1 - phi2
+(eq. 2) and the panel pitch gamma. Commands u_P = (omega_L, omega_R, gamma_dot):
+the wheel speeds of the left and right sides of the front module (each side's two
+wheels share one motor) and the pitch rate.
+
+The front module is a differential drive (eq. 9-10):
+    v1 = R (omega_L + omega_R) / 2,   phi1_dot = R (omega_R - omega_L) / i,
+and the back module is towed without lateral slip (eq. 6), which gives eq. 7:
+    delta_dot = phi1_dot - v1 sin(delta) / b,
+with v1 signed (the paper writes |v1| for forward driving; the derivation holds
+for either sign). Together, q_P_dot = G(q_P) u_P with G of eq. 11.
+
+:meth:`BaseModel.step` integrates the model over a step with u_P held constant:
+the front module's arc in closed form and delta by fourth-order Runge-Kutta on
+substeps of at most STEP_SUBSTEP (the only equation without a simple closed
+form), gamma exactly. It saturates commands to the parameter file's limits and
+reports what it saturated, so a control loop never sees an exception from it.
+"""
+
+import dataclasses
+import functools
+import math
+
+import numpy as np
+
+from agriq_drake.kinematics import _checks
+
+PLATFORM_COUNT = 5
+COMMAND_COUNT = 3
+# Largest Runge-Kutta substep for delta: global error about 1e-12 rad over 10 s.
+STEP_SUBSTEP = 1e-3  # s
+
+
+@dataclasses.dataclass
+class WheelSpeeds:
+    """Wheel speeds for a desired front-module motion.
+
+    Attributes
+    ----------
+    omega_L, omega_R : ndarray (...), rad/s
+    scale : ndarray (...)
+        1 when the request was within the limits; otherwise the factor (< 1) by
+        which speed and yaw rate were both scaled, keeping the path's curvature.
+    limited_by : ndarray of str (...)
+        "" within the limits, else "wheel speed" or "yaw rate" (the binding one).
+    """
+
+    omega_L: np.ndarray
+    omega_R: np.ndarray
+    scale: np.ndarray
+    limited_by: np.ndarray
+
+
+@dataclasses.dataclass
+class StepResult:
+    """One integration step of the base model.
+
+    Attributes
+    ----------
+    q_P : ndarray (..., 5)
+        Platform coordinates at the end of the step.
+    u_applied : ndarray (..., 3)
+        The command actually integrated, after saturation to the limits.
+    saturated : ndarray of bool (..., 3)
+        Which components of u_P were outside their limits and clipped.
+    at_limit : ndarray of bool (..., 2)
+        delta or gamma reached the end of its range during the step and was held
+        there (the real robot's mechanical stop).
+    """
+
+    q_P: np.ndarray
+    u_applied: np.ndarray
+    saturated: np.ndarray
+    at_limit: np.ndarray
+
+
+class BaseModel:
+    """The base model of one Agri.Q, from its :class:`~agriq_drake.params.BaseParameters`
+    and :class:`~agriq_drake.params.PitchParameters`."""
+
+    def __init__(self, base, pitch):
+        self.wheel_radius = base.wheel_radius
+        self.track_width = base.track_width
+        self.module_distance = base.module_distance
+        self.articulation_limit = base.articulation_limit
+        self.wheel_speed_limit = base.wheel_speed_limit
+        self.yaw_rate_limit = base.yaw_rate_limit
+        self.control_period = base.control_period
+        self.pitch_lower, self.pitch_upper = pitch.limits
+        self.pitch_rate_limit = pitch.rate_limit
+
+    # ------------------------------------------------------------------------------
+    # Validation.
+
+    def check_articulation(self, delta, name="delta"):
+        _checks.check_within(delta, name, -self.articulation_limit, self.articulation_limit)
+
+    def check_pitch(self, gamma, name="gamma"):
+        _checks.check_within(gamma, name, self.pitch_lower, self.pitch_upper)
+
+    def check_platform(self, q_P, name="q_P"):
+        q_P = _checks.check_vectors(q_P, name, PLATFORM_COUNT, "coordinates")
+        self.check_articulation(q_P[..., 3], f"{name}[3] (delta)")
+        self.check_pitch(q_P[..., 4], f"{name}[4] (gamma)")
+        return q_P
+
+    # ------------------------------------------------------------------------------
+    # The model.
+
+    def G(self, q_P):
+        """The 5 x 3 matrix of eq. 11, (..., 5, 3)."""
+        return self._G(self.check_platform(q_P))
+
+    def _G(self, q_P):
+        R, i, b = self.wheel_radius, self.track_width, self.module_distance
+        phi1, delta = q_P[..., 2], q_P[..., 3]
+        G = np.zeros(q_P.shape[:-1] + (PLATFORM_COUNT, COMMAND_COUNT))
+        G[..., 0, 0] = G[..., 0, 1] = 0.5 * R * np.cos(phi1)
+        G[..., 1, 0] = G[..., 1, 1] = 0.5 * R * np.sin(phi1)
+        G[..., 2, 0] = -R / i
+        G[..., 2, 1] = R / i
+        tow = 0.5 * R * np.sin(delta) / b
+        G[..., 3, 0] = -R / i - tow
+        G[..., 3, 1] = R / i - tow
+        G[..., 4, 2] = 1.0
+        return G
+
+    def q_P_dot(self, q_P, u_P):
+        """q_P_dot = G(q_P) u_P (eq. 3), (..., 5)."""
+        q_P = self.check_platform(q_P)
+        u_P = _checks.check_vectors(u_P, "u_P", COMMAND_COUNT, "commands")
+        return np.einsum("...ij,...j->...i", self._G(q_P), u_P)
+
+    def front_motion(self, u_P):
+        """(v1, phi1_dot) of the front module for commands u_P (eq. 9-10)."""
+        u_P = np.asarray(u_P, dtype=float)
+        R, i = self.wheel_radius, self.track_width
+        return 0.5 * R * (u_P[..., 0] + u_P[..., 1]), R * (u_P[..., 1] - u_P[..., 0]) / i
+
+    def saturate(self, u_P):
+        """Clip u_P to the wheel-speed and pitch-rate limits; (u, saturated (..., 3))."""
+        limit = np.array([self.wheel_speed_limit, self.wheel_speed_limit, self.pitch_rate_limit])
+        clipped = np.clip(u_P, -limit, limit)
+        return clipped, clipped != u_P
+
+    def step(self, q_P, u_P, dt):
+        """Integrate the model over ``dt`` seconds with u_P held constant.
+
+        Parameters
+        ----------
+        q_P : array-like (..., 5)
+        u_P : array-like (..., 3)
+            Out-of-limit components are clipped and reported in the result.
+        dt : float > 0
+
+        Returns
+        -------
+        StepResult
+        """
+        q_P = self.check_platform(q_P)
+        u_P = _checks.check_vectors(u_P, "u_P", COMMAND_COUNT, "commands")
+        dt = float(dt)
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt: expected a finite duration > 0 s, received {dt!r}")
+        q_P, u_P = _broadcast_pair(q_P, u_P)
+        u, saturated = self.saturate(u_P)
+        v, w = self.front_motion(u)
+        x1, y1, phi1, delta, gamma = (q_P[..., k] for k in range(PLATFORM_COUNT))
+        # Front module: an exact circular arc (a segment when w = 0).
+        half = 0.5 * w * dt
+        chord = v * dt * np.sinc(half / np.pi)  # numpy's sinc is sin(pi x) / (pi x)
+        heading = phi1 + half
+        x1 = x1 + chord * np.cos(heading)
+        y1 = y1 + chord * np.sin(heading)
+        phi1 = phi1 + w * dt
+        # Back module: delta_dot = w - (v / b) sin(delta), v and w constant.
+        k = v / self.module_distance
+        substeps = max(1, math.ceil(dt / STEP_SUBSTEP - 1e-9))
+        h = dt / substeps
+        for _ in range(substeps):
+            k1 = w - k * np.sin(delta)
+            k2 = w - k * np.sin(delta + 0.5 * h * k1)
+            k3 = w - k * np.sin(delta + 0.5 * h * k2)
+            k4 = w - k * np.sin(delta + h * k3)
+            delta = delta + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        gamma = gamma + u[..., 2] * dt
+        delta_stop = np.abs(delta) > self.articulation_limit
+        delta = np.clip(delta, -self.articulation_limit, self.articulation_limit)
+        gamma_stop = (gamma < self.pitch_lower) | (gamma > self.pitch_upper)
+        gamma = np.clip(gamma, self.pitch_lower, self.pitch_upper)
+        q_next = np.stack([x1, y1, phi1, delta, gamma], axis=-1)
+        return StepResult(q_P=q_next, u_applied=u, saturated=saturated,
+                          at_limit=np.stack([delta_stop, gamma_stop], axis=-1))
+
+    def integrate(self, q_P0, u_sequence, dt):
+        """Apply each row of ``u_sequence`` (N, 3) for ``dt``; returns (N + 1, 5) states
+        and the N step results' ``saturated`` (N, 3) and ``at_limit`` (N, 2)."""
+        u_sequence = _checks.check_vectors(u_sequence, "u_sequence", COMMAND_COUNT, "commands")
+        if u_sequence.ndim != 2:
+            raise ValueError(f"u_sequence: expected shape (N, 3), received shape {u_sequence.shape}")
+        states = [self.check_platform(q_P0, "q_P0")]
+        saturated, at_limit = [], []
+        for u in u_sequence:
+            result = self.step(states[-1], u, dt)
+            states.append(result.q_P)
+            saturated.append(result.saturated)
+            at_limit.append(result.at_limit)
+        return np.array(states), np.array(saturated), np.array(at_limit)
+
+    def wheel_speeds(self, speed, yaw_rate):
+        """Wheel speeds giving front-module speed ``speed`` (m/s) and ``yaw_rate`` (rad/s).
+
+        The inverse of eq. 9-10. A request beyond the wheel-speed or yaw-rate
+        limit is scaled down, speed and yaw rate by the same factor so that the
+        path keeps its curvature, and the result says so.
+        """
+        speed = np.asarray(speed, dtype=float)
+        yaw_rate = np.asarray(yaw_rate, dtype=float)
+        for name, value in (("speed", speed), ("yaw_rate", yaw_rate)):
+            if not np.all(np.isfinite(value)):
+                raise ValueError(f"{name}: expected finite values, received {_checks.first_bad(np.atleast_1d(value))}")
+        speed, yaw_rate = np.broadcast_arrays(speed, yaw_rate)
+        R, i = self.wheel_radius, self.track_width
+        omega_L = (speed - 0.5 * i * yaw_rate) / R
+        omega_R = (speed + 0.5 * i * yaw_rate) / R
+        largest = np.maximum(np.abs(omega_L), np.abs(omega_R))
+        with np.errstate(divide="ignore"):
+            by_wheels = np.where(largest > self.wheel_speed_limit, self.wheel_speed_limit / largest, 1.0)
+            by_yaw = np.where(np.abs(yaw_rate) > self.yaw_rate_limit, self.yaw_rate_limit / np.abs(yaw_rate), 1.0)
+        scale = np.minimum(by_wheels, by_yaw)
+        limited_by = np.where(scale >= 1.0, "", np.where(by_wheels <= by_yaw, "wheel speed", "yaw rate"))
+        return WheelSpeeds(omega_L=omega_L * scale, omega_R=omega_R * scale, scale=scale, limited_by=limited_by)
+
+    def back_module_pose(self, q_P):
+        """(x2, y2, phi2) of the back module (eq. 2, 4, 5), (..., 3)."""
+        q_P = self.check_platform(q_P)
+        phi2 = q_P[..., 2] - q_P[..., 3]
+        b = self.module_distance
+        return np.stack([q_P[..., 0] - b * np.cos(phi2), q_P[..., 1] - b * np.sin(phi2), phi2], axis=-1)
+
+
+def _broadcast_pair(q_P, u_P):
+    shape = np.broadcast_shapes(q_P.shape[:-1], u_P.shape[:-1])
+    return np.broadcast_to(q_P, shape + (PLATFORM_COUNT,)), np.broadcast_to(u_P, shape + (COMMAND_COUNT,))
+
+
+@functools.lru_cache(maxsize=1)
+def default_base():
+    """The base of ``models/agriq_parameters.yaml``, loaded once."""
+    from agriq_drake.params import load_robot_parameters
+
+    params = load_robot_parameters()
+    return BaseModel(params.base, params.pitch)
