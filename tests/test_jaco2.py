@@ -527,3 +527,15 @@ def test_property_best_swivel_on_any_rigid_pose_is_finite_and_consistent(positio
         assert best.c_mod > 0.0
     else:
         assert best.reason != mut.REACHABLE and best.c_mod == 0.0
+
+
+def test_batch_mixing_reachable_and_unreachable_poses_matches_single_calls():
+    X = mut.forward_kinematics(random_q(12, seed=20))
+    X[::3, :3, 3] += 3.0  # every third pose out of reach
+    batch = mut.best_swivel_ik(X)
+    assert not batch.success[::3].any() and np.all(batch.reason[::3] == mut.TOO_FAR)
+    assert np.all(batch.branch[::3] == -1) and np.all(batch.q[::3] == 0.0)
+    for i in range(12):
+        one = mut.best_swivel_ik(X[i])
+        assert one.success == batch.success[i] and one.reason == batch.reason[i]
+        assert one.c_mod == pytest.approx(batch.c_mod[i], abs=1e-6)

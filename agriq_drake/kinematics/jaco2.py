@@ -234,6 +234,11 @@ class _Geometry:
         self.p, self.z_E, self.x_E, self.W, self.n, self.u, self.v = p, z_E, x_E, W, n, u, v
         self.ca, self.sa, self.cos_q4, self.reason = ca, sa, cos_q4, reason
 
+    def take(self, index):
+        """The geometry of the poses ``index`` (arrays only)."""
+        vectors = [tuple(c[index] for c in getattr(self, k)) for k in ("p", "z_E", "x_E", "W", "n", "u", "v")]
+        return _Geometry(*vectors, self.ca[index], self.sa[index], self.cos_q4[index], self.reason[index])
+
     def expand(self, count):
         """The same geometry with ``count`` unit axes after the batch axes."""
         def grow(x):
@@ -811,6 +816,24 @@ class Jaco2Model:
 
     def _best_block(self, g, batch, variant, alpha):
         cuts, segment_valid, special = self._feasible_segments(g)
+        feasible = segment_valid.any(axis=(-1, -2))
+        if np.all(feasible):
+            return self._best_search(g, batch, cuts, segment_valid, special, variant, alpha)
+        # Poses with an empty feasible set (out of reach, or no orientation within
+        # the limits) fail without a search; the others are searched together.
+        reason = np.where(np.asarray(g.reason) == REACHABLE, JOINT_LIMITS, g.reason)
+        result = BestSwivelResult(q=np.zeros(batch + (7,)), swivel=np.zeros(batch), branch=np.full(batch, -1),
+                                  c_mod=np.zeros(batch), success=np.zeros(batch, bool), reason=reason,
+                                  swivel_breaks=cuts, swivel_segment_valid=segment_valid)
+        if batch and feasible.any():
+            index = np.flatnonzero(feasible)
+            found = self._best_search(g.take(index), index.shape, cuts[index], segment_valid[index],
+                                      special[index], variant, alpha)
+            for name in ("q", "swivel", "branch", "c_mod", "success", "reason"):
+                getattr(result, name)[index] = getattr(found, name)
+        return result
+
+    def _best_search(self, g, batch, cuts, segment_valid, special, variant, alpha):
         branches = _DISTINCT_BRANCHES if self.flip_symmetric else np.arange(BRANCH_COUNT)
         gg = g.expand(2) if batch else g
         middles = 0.5 * (cuts[..., 1:] + cuts[..., :-1])[..., branches, :]  # (..., B, 9)
