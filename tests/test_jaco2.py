@@ -539,3 +539,18 @@ def test_batch_mixing_reachable_and_unreachable_poses_matches_single_calls():
         one = mut.best_swivel_ik(X[i])
         assert one.success == batch.success[i] and one.reason == batch.reason[i]
         assert one.c_mod == pytest.approx(batch.c_mod[i], abs=1e-6)
+
+
+def test_objective_c_maximises_the_unpenalised_index_within_the_limits():
+    from agriq_drake.kinematics import manipulability
+
+    X = mut.forward_kinematics(random_q(30, seed=21))
+    best_c = mut.best_swivel_ik(X, objective="c")
+    best_c_mod = mut.best_swivel_ik(X)
+    assert best_c.success.all()
+    rows = manipulability.rows_for(manipulability.DEFAULT_VARIANT)
+    c_of = lambda q: manipulability.inverse_condition_number(mut.geometric_jacobian(q)[..., rows, :])  # noqa: E731
+    np.testing.assert_allclose(best_c.c_mod, c_of(best_c.q), atol=1e-9)
+    assert np.all(best_c.c_mod >= c_of(best_c_mod.q) - 1e-6)  # c at the c_mod optimum is no better
+    with pytest.raises(ValueError, match=r"objective: expected 'c_mod' or 'c', received 'cmod'"):
+        mut.best_swivel_ik(X[0], objective="cmod")

@@ -789,7 +789,8 @@ class Jaco2Model:
             return (2.0, -2.0)  # empty
         return (math.cos(b), math.cos(a))
 
-    def best_swivel_ik(self, X_RE, *, variant=_manip.DEFAULT_VARIANT, alpha=_manip.DEFAULT_ALPHA):
+    def best_swivel_ik(self, X_RE, *, variant=_manip.DEFAULT_VARIANT, alpha=_manip.DEFAULT_ALPHA,
+                       objective="c_mod"):
         """The solution of highest c_mod over all branches and feasible swivel angles.
 
         Each distinct branch is sampled at BEST_GRID swivel angles, the middle of
@@ -802,12 +803,21 @@ class Jaco2Model:
         Parameters
         ----------
         X_RE : array-like, shape (..., 4, 4)
+        variant, alpha : see :mod:`agriq_drake.kinematics.manipulability`.
+        objective : "c_mod" (default) or "c"
+            What is maximised: the joint-limit-penalised index of eq. 26, or the
+            plain c = 1/kappa of eq. 21 (still within the joint limits; the
+            result's ``c_mod`` field then holds c).
 
         Returns
         -------
         BestSwivelResult
         """
         X_RE, alpha = _check_ik_arguments(X_RE, variant, alpha)
+        if objective not in ("c_mod", "c"):
+            raise ValueError(f"objective: expected 'c_mod' or 'c', received {objective!r}")
+        if objective == "c":
+            alpha = math.inf  # the penalty's gradient vanishes: p_j = 1 inside the limits
         batch = X_RE.shape[:-2]
         if batch == ():
             return self._best_block(self._float_geometry(X_RE), (), variant, alpha)
@@ -933,9 +943,9 @@ def swivel_ik(X_RE, swivel, *, variant=_manip.DEFAULT_VARIANT, alpha=_manip.DEFA
     return default_model().swivel_ik(X_RE, swivel, variant=variant, alpha=alpha)
 
 
-def best_swivel_ik(X_RE, *, variant=_manip.DEFAULT_VARIANT, alpha=_manip.DEFAULT_ALPHA):
+def best_swivel_ik(X_RE, *, variant=_manip.DEFAULT_VARIANT, alpha=_manip.DEFAULT_ALPHA, objective="c_mod"):
     """See :meth:`Jaco2Model.best_swivel_ik` (default arm)."""
-    return default_model().best_swivel_ik(X_RE, variant=variant, alpha=alpha)
+    return default_model().best_swivel_ik(X_RE, variant=variant, alpha=alpha, objective=objective)
 
 
 def swivel_angle(q):
