@@ -64,7 +64,10 @@ arm:
 base:
   wheel_radius: 0.2032               # m, 16 in tyre [firmware]
   track_width: 0.845                 # m, i of eq. 10 [firmware]
-  module_distance: 0.70              # m, b of eq. 4-5, {F} to {B} [estimated; 0.5-0.9 plausible]
+  # m, b of eq. 4-5, {F} to {B} [estimated; 0.5-0.9 plausible]. ARCHITECTURE.md's
+  # estimate is 0.70, but with two 16 in wheels per side on each module (centres
+  # 0.44 m apart) the modules' wheels would overlap by 12 cm; 0.90 leaves 5 cm.
+  module_distance: 0.90
   articulation_limit_deg: 40.0       # |delta| <= this [firmware]
   wheel_speed_limit: 6.32            # rad/s, |omega_L|, |omega_R| (1.285 m/s) [firmware]
   yaw_rate_limit: 1.08               # rad/s, |phi1_dot| (teleoperation cap) [firmware]
@@ -90,7 +93,7 @@ body:
   module_width: 0.60           # m
   module_height: 0.22          # m
   module_bottom_height: 0.20   # m above the ground
-  wheel_spacing: 0.42          # m, between the two wheels of one side, along i
+  wheel_spacing: 0.44          # m, between the two wheels of one side, along i (3 cm between tyres)
   wheel_width: 0.10            # m
   module_mass: 55.0            # kg, each module without wheels
   wheel_mass: 3.0              # kg, each of the 8 wheels

@@ -57,7 +57,7 @@ def test_wrong_joint_count_is_named():
 
 def test_base_pitch_and_mount_values_load_and_are_checked():
     p = mut.load_robot_parameters()
-    assert p.base.wheel_radius == 0.2032 and p.base.track_width == 0.845 and p.base.module_distance == 0.70
+    assert p.base.wheel_radius == 0.2032 and p.base.track_width == 0.845 and p.base.module_distance == 0.90
     assert p.pitch.hinge_position == [0.0, 0.0, 0.45] and p.mount.offset == [0.0, 0.0, 0.08]
     assert [math.degrees(x) for x in p.pitch.limits] == pytest.approx([-5.44, 33.0])
     for old, new, message in [

@@ -1,0 +1,47 @@
+# A simulation world: flat ground and one vineyard row with grape-bunch targets.
+# Loaded by agriq_drake.world.load_vineyard() into dataclasses with
+# pydrake.common.yaml.yaml_load_typed; an unknown, misspelt or missing key is an
+# error that names it. `python -m agriq_drake.world` writes models/vineyard_row.sdf
+# from this file.
+#
+# Frame: {O}, the world, z up. The row runs along j_O; the robot drives along the
+# j_O axis through the origin (ARCHITECTURE.md: the base does not move along i_O
+# during placement), so the row's lateral offset is its distance from that path.
+# Every number here is [estimated]: typical of a vertical-shoot-positioned (VSP)
+# trellis, not a survey of a real vineyard.
+
+ground:
+  size: [20.0, 40.0]         # m, along i_O and j_O, centred on the origin
+  thickness: 0.10            # m; the top face is the plane z = 0
+
+row:
+  lateral_offset: 1.0        # m, x of the row's centre line in {O} (1.0-1.2 m typical)
+  first_post_y: -5.0         # m, y of the first post
+  post_count: 5              # posts at first_post_y + k post_spacing
+  post_spacing: 5.0          # m (4-6 m typical)
+  post_height: 1.8           # m above the ground
+  post_radius: 0.04          # m
+  wire_height: 1.0           # m, the fruiting (cordon) wire, at the top of the fruit zone
+  wire_radius: 0.003         # m
+  canopy_bottom_height: 0.55 # m; the canopy volume is visual only (no collision)
+  canopy_top_height: 1.8     # m
+  canopy_thickness: 0.40     # m, across the row, centred on its centre line
+
+# Grape bunches: spheres, each a static link whose frame (named as the target) is at
+# the bunch's centre, axes parallel to {O}'s. Six along 4 m of the row, on the
+# canopy's face towards the path (x = 0.8 m), in the fruit zone 0.6-1.0 m high.
+grapes:
+  radius: 0.06               # m
+  targets:
+    - name: grape_0
+      position: [0.85, 0.40, 0.78]
+    - name: grape_1
+      position: [0.88, 1.05, 0.66]
+    - name: grape_2
+      position: [0.83, 1.70, 0.90]
+    - name: grape_3
+      position: [0.86, 2.35, 0.72]
+    - name: grape_4
+      position: [0.90, 3.00, 0.84]
+    - name: grape_5
+      position: [0.84, 3.65, 0.62]
