@@ -139,8 +139,7 @@ class AgriQKinematics:
 
     def X_OE(self, q):
         """End effector {E} in {O} (eq. 14): (..., 4, 4)."""
-        q = self.check_coordinates(q)
-        return self._X_OR(q[..., :PLATFORM_COUNT]) @ self.arm.forward_kinematics(q[..., PLATFORM_COUNT:])
+        return self._chain(self.check_coordinates(q))
 
     # ------------------------------------------------------------------------------
     # Jacobians.
@@ -155,37 +154,78 @@ class AgriQKinematics:
         return self._jacobian(q)
 
     def _jacobian(self, q):
-        q_P, q_R = q[..., :PLATFORM_COUNT], q[..., PLATFORM_COUNT:]
-        X_OF = self.X_OF(q_P[..., 0], q_P[..., 1], q_P[..., 2])
-        X_OB = X_OF @ self._X_FB(q_P[..., 3])
-        X_OR = X_OB @ self._X_BR(q_P[..., 4])
-        R_arm, p_arm = self.arm._frames(q_R)  # DH frames 0..7 in {R}
-        R_OR, p_OR = X_OR[..., :3, :3], X_OR[..., :3, 3]
-        p_E = p_OR + np.einsum("...ij,...j->...i", R_OR, p_arm[..., 7, :])
-        J = np.zeros(q.shape[:-1] + (6, COORDINATE_COUNT))
-        k = np.array([0.0, 0.0, 1.0])
-        r_F = p_E - X_OF[..., :3, 3]
-        # x1, y1: translation of the whole robot in the ground plane.
-        J[..., 0, 0] = 1.0
-        J[..., 1, 1] = 1.0
-        # phi1 turns everything about k through the origin of {F}; delta turns the
-        # back module (and all it carries) the other way about the same axis.
-        turn = np.cross(k, r_F)
-        J[..., :3, 2] = turn
-        J[..., 5, 2] = 1.0
-        J[..., :3, 3] = -turn
-        J[..., 5, 3] = -1.0
+        return self._chain(q, jacobian=True)[1]
+
+    def _chain(self, q, jacobian=False):
+        """X_OE (..., 4, 4) and, with ``jacobian``, (X_OE, J (..., 6, 12)).
+
+        Works on components (each an array of the batch shape, contiguous): one
+        pass over the base, the hinge and the seven DH frames, already expressed
+        in {O}, with no per-pose matrix products. The outputs are filled with the
+        batch axes last and returned as views with the batch axes first.
+        """
+        batch = q.shape[:-1]
+        q = np.ascontiguousarray(np.moveaxis(q, -1, 0))  # (12, ...)
+        x1, y1, phi1, delta, gamma = q[:PLATFORM_COUNT]
+        b = self.module_distance
+        hx, hy, hz = self.hinge
+        mx, my, mz = self.mount
+        c2, s2 = np.cos(phi1 - delta), np.sin(phi1 - delta)  # phi2 = phi1 - delta (eq. 2)
+        cos, sin = np.cos(q[4:]), np.sin(q[4:])  # gamma, q1..q7: one call each
+        cg, sg = cos[0], sin[0]
+        # Hinge point H and the panel axes (= axes of {R}) in {O}.
+        Hx = x1 - b * c2 + c2 * hx - s2 * hy
+        Hy = y1 - b * s2 + s2 * hx + c2 * hy
+        xR = (c2 * cg, s2 * cg, -sg)
+        yR = (-s2, c2, 0.0)  # the hinge axis j_B
+        zR = (c2 * sg, s2 * sg, cg)
+        pR = (Hx + mx * xR[0] + my * yR[0] + mz * zR[0],
+              Hy + mx * xR[1] + my * yR[1] + mz * zR[1],
+              hz + mx * xR[2] + mz * zR[2])
+        # DH frame 0 = {R} turned by pi about x; then frames 1..7.
+        x, y, z = xR, (-yR[0], -yR[1], 0.0), (-zR[0], -zR[1], -zR[2])
+        d = self.arm.d
+        axes, origins = [z], [pR]
+        o = pR
+        for i in range(6):  # alpha_i = -pi/2
+            o = (o[0] + d[i] * z[0], o[1] + d[i] * z[1], o[2] + d[i] * z[2])
+            c, s = cos[1 + i], sin[1 + i]
+            x, y, z = (c * x[0] + s * y[0], c * x[1] + s * y[1], c * x[2] + s * y[2]), \
+                (-z[0], -z[1], -z[2]), (c * y[0] - s * x[0], c * y[1] - s * x[1], c * y[2] - s * x[2])
+            axes.append(z)
+            origins.append(o)
+        pE = (o[0] + d[6] * z[0], o[1] + d[6] * z[1], o[2] + d[6] * z[2])
+        c, s = cos[7], sin[7]  # alpha_7 = -pi
+        xE = (c * x[0] + s * y[0], c * x[1] + s * y[1], c * x[2] + s * y[2])
+        yE = (s * x[0] - c * y[0], s * x[1] - c * y[1], s * x[2] - c * y[2])
+        zE = (-z[0], -z[1], -z[2])
+        X = np.zeros((4, 4) + batch)
+        for r in range(3):
+            X[r, 0], X[r, 1], X[r, 2], X[r, 3] = xE[r], yE[r], zE[r], pE[r]
+        X[3, 3] = 1.0
+        X = np.moveaxis(X, (0, 1), (-2, -1))
+        if not jacobian:
+            return X
+        J = np.zeros((6, COORDINATE_COUNT) + batch)
+        # x1, y1: translation in the ground plane. phi1 turns everything about k
+        # through the origin of {F}; delta turns the back module the other way.
+        J[0, 0] = 1.0
+        J[1, 1] = 1.0
+        rx, ry = pE[0] - x1, pE[1] - y1
+        J[0, 2], J[1, 2], J[5, 2] = -ry, rx, 1.0
+        J[0, 3], J[1, 3], J[5, 3] = ry, -rx, -1.0
         # gamma turns the panel about j_B through the hinge.
-        axis = X_OB[..., :3, 1]
-        p_H = X_OB[..., :3, 3] + np.einsum("...ij,j->...i", X_OB[..., :3, :3], self.hinge)
-        J[..., :3, 4] = np.cross(axis, p_E - p_H)
-        J[..., 3:, 4] = axis
-        # the arm: its geometric Jacobian turned into {O}.
-        axes = R_arm[..., :7, :, 2]
-        linear = np.cross(axes, p_arm[..., 7:8, :] - p_arm[..., :7, :])
-        J[..., :3, 5:] = np.einsum("...ij,...kj->...ik", R_OR, linear)
-        J[..., 3:, 5:] = np.einsum("...ij,...kj->...ik", R_OR, axes)
-        return J
+        columns = [(yR, (pE[0] - Hx, pE[1] - Hy, pE[2] - hz))]
+        columns += [(axes[j], (pE[0] - origins[j][0], pE[1] - origins[j][1], pE[2] - origins[j][2]))
+                    for j in range(6)]  # the arm's joints 1..6 (joint 7 moves no point of z6)
+        for k, (a, r) in enumerate(columns):
+            col = PLATFORM_COUNT - 1 + k
+            J[0, col] = a[1] * r[2] - a[2] * r[1]
+            J[1, col] = a[2] * r[0] - a[0] * r[2]
+            J[2, col] = a[0] * r[1] - a[1] * r[0]
+            J[3, col], J[4, col], J[5, col] = a[0], a[1], a[2]
+        J[3, -1], J[4, -1], J[5, -1] = axes[6][0], axes[6][1], axes[6][2]
+        return X, np.moveaxis(J, (0, 1), (-2, -1))
 
     def jacobian_split(self, q):
         """(J_P (..., 6, 5), J_R (..., 6, 7)) of eq. 20."""
