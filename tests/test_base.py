@@ -148,3 +148,17 @@ def test_back_module_pose_is_eq_4_and_5():
 def test_bad_input_is_named(call, message):
     with pytest.raises(ValueError, match=message):
         call()
+
+
+def test_drive_straight_is_the_closed_form_of_the_step_integration():
+    q_P = np.array([0.3, -1.0, 1.2, 0.3, 0.1])
+    for distance in (1.5, -0.4):
+        speed = math.copysign(2.0, distance)  # wheel speed, rad/s
+        seconds = abs(distance) / (speed / math.copysign(1, distance) * R)
+        steps = int(round(seconds / 0.001))
+        state = q_P
+        for _ in range(steps):
+            state = BASE.step(state, [speed, speed, 0.0], seconds / steps).q_P
+        np.testing.assert_allclose(BASE.drive_straight(q_P, distance), state, atol=1e-9)
+    with pytest.raises(ValueError, match=r"delta after the drive: expected within"):
+        BASE.drive_straight([0, 0, 0, 0.6, 0], -2.0)  # reversing folds the base

@@ -234,6 +234,24 @@ class BaseModel:
         limited_by = np.where(scale >= 1.0, "", np.where(by_wheels <= by_yaw, "wheel speed", "yaw rate"))
         return WheelSpeeds(omega_L=omega_L * scale, omega_R=omega_R * scale, scale=scale, limited_by=limited_by)
 
+    def drive_straight(self, q_P, distance):
+        """The base state after the front module drives ``distance`` metres straight
+        ahead (negative: backwards) with the wheels turning together.
+
+        Closed form: with phi1_dot = 0, eq. 7 gives d delta / d s = -sin(delta) / b,
+        so tan(delta / 2) decays as exp(-s / b); gamma is unchanged. Raises
+        ValueError if delta would leave its range (reversing can fold the base).
+        """
+        q_P = self.check_platform(q_P)
+        distance = np.asarray(distance, dtype=float)
+        if not np.all(np.isfinite(distance)):
+            raise ValueError(f"distance: expected finite lengths (m), received {distance!r}")
+        x1, y1, phi1, delta, gamma = np.broadcast_arrays(*(q_P[..., k] for k in range(PLATFORM_COUNT)), distance)[:5]
+        distance = np.broadcast_to(distance, x1.shape)
+        delta = 2.0 * np.arctan(np.tan(0.5 * delta) * np.exp(-distance / self.module_distance))
+        self.check_articulation(delta, "delta after the drive")
+        return np.stack([x1 + distance * np.cos(phi1), y1 + distance * np.sin(phi1), phi1, delta, gamma], axis=-1)
+
     def back_module_pose(self, q_P):
         """(x2, y2, phi2) of the back module (eq. 2, 4, 5), (..., 3)."""
         q_P = self.check_platform(q_P)
