@@ -84,7 +84,7 @@ BEST_LOCAL_MAXIMA = 2
 # (stages, points per stage) of the zoom; odd counts keep the centre. One pose is
 # bound by numpy's per-call cost (few large stages), a batch by arithmetic.
 BEST_ZOOM_SINGLE = (4, 33)
-BEST_ZOOM_BATCH = (5, 25)
+BEST_ZOOM_BATCH = (11, 7)
 _BEST_GRID_ANGLES = np.arange(BEST_GRID) * (TWO_PI / BEST_GRID)
 # sin q4 of the primary (+) and the second (-) elbow branch.
 _ELBOW_SIGNS = np.array([1.0, -1.0])
@@ -510,12 +510,13 @@ class Jaco2Model:
         v = _cross3(n, u)
         return _Geometry(p, z_E, x_E, W, n, u, v, ca, sa, cos_q4, reason)
 
-    def _solve(self, ops, g, cos_phi, sin_phi, elbow_sign, jacobian=False, forearm_only=False):
+    def _solve(self, ops, g, cos_phi, sin_phi, elbow_sign, jacobian=False, forearm_only=False, with_q7=True):
         """The primary-shoulder, primary-wrist branch for one elbow sign.
 
         Returns q as a 7-tuple and, with ``jacobian``, the linear and angular
         Jacobian columns as 7-tuples of 3-tuples; with ``forearm_only``, just q4
-        and the forearm axis z4.
+        and the forearm axis z4. ``with_q7=False`` skips q7 (returned as 0), which
+        neither the Jacobian nor the limits need.
         """
         _, _, d3, d4, d5, _, _ = self.d
         Sz = self.shoulder[2]
@@ -553,8 +554,11 @@ class Jaco2Model:
         q5 = ops.select(rho6 > SINGULAR_TOLERANCE, ops.atan2(-hy, -hx), 0.0)
         q6 = ops.atan2(rho6, -hz)
         x5, y5, z5 = _next_axes(x4, y4, z4, ops.cos(q5), ops.sin(q5))
-        x6, y6, z6 = _next_axes(x5, y5, z5, ops.cos(q6), ops.sin(q6))
-        q7 = ops.atan2(_dot3(g.x_E, y6), _dot3(g.x_E, x6))
+        if with_q7:
+            x6, y6, z6 = _next_axes(x5, y5, z5, ops.cos(q6), ops.sin(q6))
+            q7 = ops.atan2(_dot3(g.x_E, y6), _dot3(g.x_E, x6))
+        else:
+            z6, q7 = (-z_E[0], -z_E[1], -z_E[2]), 0.0  # z6 = -z_E by construction
         q = (q1, q2, q3, q4, q5, q6, q7)
         if not jacobian:
             return q
@@ -862,25 +866,41 @@ class Jaco2Model:
                                 split + np.argmax(score[..., split:], axis=-1)[..., None]], axis=-1)
         center = np.take_along_axis(phi, start, axis=-1).reshape(batch + (-1,))  # (..., B * starts)
         value = np.take_along_axis(score, start, axis=-1).reshape(batch + (-1,))
-        # Every start is refined: ranking starts by their sample value drops the
-        # true peak too often (measured: 2 of 300 poses, by up to 0.017).
-        owner = np.repeat(branches, start.shape[-1])  # (B * starts,)
+        is_peak = np.take_along_axis(peak, ranked, axis=-1)
+        value[..., :] = np.where(np.concatenate([is_peak, np.ones(ranked.shape[:-1] + (2,), bool)], axis=-1)
+                                 .reshape(value.shape), value, 0.0)
+        owner = np.broadcast_to(np.repeat(branches, start.shape[-1]), value.shape)
+        # Every start with a valid sample is refined (ranking starts by their value
+        # and refining only the best drops the true peak: measured on 2 of 300
+        # poses, by up to 0.017); starts without one are dropped. The windows of
+        # all poses are refined together as one flat list.
+        keep = value > 0.0
+        pose = np.nonzero(keep)[0] if batch else None
+        center, value, owner = center[keep], value[keep], owner[keep]
+        gw = g.take(pose).expand(1) if batch else g
         stages, points = BEST_ZOOM_BATCH if batch else BEST_ZOOM_SINGLE
         offsets = np.linspace(-1.0, 1.0, points)
         half = TWO_PI / BEST_GRID
         for _ in range(stages):
-            trial = center[..., None] + half * offsets  # (..., W, M)
-            s = self._score(gg, trial, owner, variant, alpha)
-            k = np.argmax(s, axis=-1)[..., None]
-            found = np.take_along_axis(s, k, axis=-1)[..., 0]
+            trial = center[:, None] + half * offsets  # (windows, points)
+            s = self._score(gw, trial, owner, variant, alpha)
+            k = np.argmax(s, axis=-1)[:, None]
+            found = np.take_along_axis(s, k, axis=-1)[:, 0]
             better = found > value
-            center = np.where(better, np.take_along_axis(trial, k, axis=-1)[..., 0], center)
+            center = np.where(better, np.take_along_axis(trial, k, axis=-1)[:, 0], center)
             value = np.where(better, found, value)
             half *= 2.0 / (points - 1)
-        # Highest c_mod; among equal ones the lowest branch index.
-        pick = np.argmax(np.where(value == value.max(axis=-1, keepdims=True), -owner, -BRANCH_COUNT), axis=-1)
-        swivel = np.mod(np.take_along_axis(center, pick[..., None], axis=-1)[..., 0], TWO_PI)
-        branch = owner[pick]
+        # Per pose the highest c_mod; among equal ones the lowest branch index.
+        if batch:
+            order = np.lexsort((owner, -value, pose))
+            first = order[np.r_[True, pose[order][1:] != pose[order][:-1]]]
+            swivel = np.zeros(batch)
+            branch = np.zeros(batch, int)
+            swivel[pose[first]] = np.mod(center[first], TWO_PI)
+            branch[pose[first]] = owner[first]
+        else:
+            pick = np.lexsort((owner, -value))[0]
+            swivel, branch = np.mod(center[pick], TWO_PI), owner[pick]
         reachable = np.asarray(g.reason) == REACHABLE
         # Final solution at the chosen swivel, all branches, then the chosen one.
         if batch:
@@ -906,14 +926,28 @@ class Jaco2Model:
 
     def _score(self, g, phi, branches, variant, alpha, full=False):
         """c_mod (0 where not valid) at swivel angles phi (..., K) of ``branches``,
-        an integer array broadcastable to phi's shape without its last axis."""
+        an integer array broadcastable to phi's shape without its last axis.
+
+        With ``full`` also the wrapped q (..., K, 7) and validity; otherwise only
+        the limited joints are wrapped, which is all c_mod and validity need.
+        """
         elbow = _ELBOW_SIGNS[_ELBOW_OF_BRANCH[branches]][..., None]
-        q, linear, angular = self._solve(_ops.ARRAY, g, np.cos(phi), np.sin(phi), elbow, jacobian=True)
-        q = np.stack(np.broadcast_arrays(*q), axis=-1)
-        q = self._wrap(q * _BRANCH_SIGN[branches][..., None, :] + _BRANCH_OFFSET[branches][..., None, :])
+        q, linear, angular = self._solve(_ops.ARRAY, g, np.cos(phi), np.sin(phi), elbow, jacobian=True,
+                                         with_q7=full)
         reachable = np.asarray(g.reason) == REACHABLE
-        valid = self._within_limits(q) & reachable
-        penalty = self._penalties(_ops.ARRAY, np.moveaxis(q, -1, 0), alpha, variant)
+        sign, offset = _BRANCH_SIGN[branches], _BRANCH_OFFSET[branches]
+        if full:
+            q = np.stack(np.broadcast_arrays(*q), axis=-1)
+            q = self._wrap(q * sign[..., None, :] + offset[..., None, :])
+            valid = self._within_limits(q) & reachable
+            penalty = self._penalties(_ops.ARRAY, np.moveaxis(q, -1, 0), alpha, variant)
+        else:
+            valid = reachable
+            penalty = [1.0] * 7
+            for j in self._limited_list:
+                x = self._wrap_joint(q[j] * sign[..., j, None] + offset[..., j, None], j)
+                valid = valid & (x >= self.lower[j]) & (x <= self.upper[j])
+                penalty[j] = _manip.penalty_of(_ops.ARRAY, x, self.lower[j], self.upper[j], alpha, variant)
         c = np.where(valid, self._c_mod(_ops.ARRAY, penalty, linear, angular, variant), 0.0)
         if full:
             return np.where(reachable[..., None], q, 0.0), valid, c
