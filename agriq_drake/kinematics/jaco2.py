@@ -77,7 +77,7 @@ _INV_TWO_PI = 1.0 / TWO_PI
 _DISTINCT_BRANCHES = np.array([0, 2])
 # Batches are solved in blocks of this many poses (measured fastest on 2 cores).
 BLOCK_POSES = 2048
-BEST_BLOCK_POSES = 128
+BEST_BLOCK_POSES = 256
 # best_swivel_ik sampling: coarse grid, then nested zoom grids.
 BEST_GRID = 48
 BEST_LOCAL_MAXIMA = 2
