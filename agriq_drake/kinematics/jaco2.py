@@ -800,9 +800,11 @@ class Jaco2Model:
         Each distinct branch is sampled at BEST_GRID swivel angles, the middle of
         every feasible segment and the angles nearest the shoulder and wrist
         singularities; per branch its two best grid peaks, best segment middle and
-        best near-singular sample are refined by nested grids (BEST_ZOOM_SINGLE or
-        BEST_ZOOM_BATCH) down to a bracket below 1e-6 rad. c_mod vanishes at every
-        joint limit, so the maximum lies inside a feasible segment.
+        best near-singular sample (those on a valid sample) are refined by nested
+        grids (BEST_ZOOM_SINGLE or BEST_ZOOM_BATCH) down to a bracket below 1e-6
+        rad. c_mod vanishes at every joint limit, so its maximum lies inside a
+        feasible segment; c need not, and the zoom then closes on the segment's end
+        from inside.
 
         Parameters
         ----------
