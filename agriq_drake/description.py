@@ -339,20 +339,9 @@ def _link_xml(i, layout, base_pose=None):
         lines.append(f'      {_pose_exact(A[:3, 3], (layout.alpha[i - 1], 0.0, 0.0), parent)}')
     body = layout.mass_segments[i]
     mass = shapes.masses[i]
-    ixx, iyy, izz = _cylinder_inertia(mass, body.radius, body.length)
-    lines += [
-        "      <inertial>",
-        f"        <!-- mass [kinova-ros]; centre of mass and inertia [estimated]: solid cylinder "
-        f"r = {_approx(body.radius)} m, l = {_approx(body.length)} m -->",
-        f"        {_pose_approx(body.centre, body.rpy)}",
-        f"        <mass>{_approx(mass)}</mass>",
-        "        <inertia>",
-        f"          <ixx>{_approx(ixx)}</ixx><ixy>0</ixy><ixz>0</ixz>",
-        f"          <iyy>{_approx(iyy)}</iyy><iyz>0</iyz>",
-        f"          <izz>{_approx(izz)}</izz>",
-        "        </inertia>",
-        "      </inertial>",
-    ]
+    lines += _inertial_xml(mass, body.centre, _cylinder_inertia(mass, body.radius, body.length),
+                           f"mass [kinova-ros]; centre of mass and inertia [estimated]: solid cylinder "
+                           f"r = {_approx(body.radius)} m, l = {_approx(body.length)} m", rpy=body.rpy)
     for seg in layout.segments[i]:
         colour = _COLOURS["ring"] if seg.name.startswith("finger") else _COLOURS["arm"]
         geometry = (f"<geometry><capsule><radius>{_approx(seg.radius)}</radius>"
@@ -542,12 +531,13 @@ def _box_inertia(mass, size):
     return mass * (y * y + z * z) / 12.0, mass * (x * x + z * z) / 12.0, mass * (x * x + y * y) / 12.0
 
 
-def _inertial_xml(mass, centre, moments, note):
+def _inertial_xml(mass, centre, moments, note, rpy=(0, 0, 0)):
+    """<inertial> lines: principal moments (ixx, iyy, izz) about axes turned by rpy."""
     ixx, iyy, izz = moments
     return [
         "      <inertial>",
         f"        <!-- {note} -->",
-        f"        {_pose_approx(centre, (0, 0, 0))}",
+        f"        {_pose_approx(centre, rpy)}",
         f"        <mass>{_approx(mass)}</mass>",
         "        <inertia>",
         f"          <ixx>{_approx(ixx)}</ixx><ixy>0</ixy><ixz>0</ixz>",

@@ -13,11 +13,11 @@ import math
 import typing
 from pathlib import Path
 
+from agriq_drake._yaml import ParameterError, load_checked
+
+__all__ = ["ParameterError", "load_robot_parameters", "RobotParameters"]
+
 ARM_JOINT_COUNT = 7
-
-
-class ParameterError(ValueError):
-    """A parameter file is missing a key, has an unknown key, or a bad value."""
 
 
 @dataclasses.dataclass
@@ -138,32 +138,6 @@ def default_parameter_file() -> Path:
     return Path(str(importlib.resources.files("agriq_drake.models").joinpath("agriq_parameters.yaml")))
 
 
-def _schema_fields(schema):
-    hints = typing.get_type_hints(schema)
-    return {f.name: hints[f.name] for f in dataclasses.fields(schema)}
-
-
-def _check_keys(schema, raw, where: str) -> None:
-    """Raise ParameterError if ``raw`` lacks a key of ``schema`` (recursively)."""
-    if not isinstance(raw, dict):
-        raise ParameterError(f"{where}: expected a mapping with keys {sorted(_schema_fields(schema))}, "
-                             f"received {raw!r}")
-    for name, hint in _schema_fields(schema).items():
-        if name not in raw:
-            raise ParameterError(f"{where}: missing key '{name}'")
-        value = raw[name]
-        origin = typing.get_origin(hint)
-        if dataclasses.is_dataclass(hint):
-            _check_keys(hint, value, f"{where}.{name}")
-        elif origin in (list, typing.List):
-            (item,) = typing.get_args(hint)
-            if dataclasses.is_dataclass(item):
-                if not isinstance(value, list):
-                    raise ParameterError(f"{where}.{name}: expected a list, received {value!r}")
-                for k, entry in enumerate(value):
-                    _check_keys(item, entry, f"{where}.{name}[{k}]")
-
-
 def _check_arm(arm: Jaco2Parameters) -> None:
     for key, value in dataclasses.asdict(arm.lengths).items():
         if not (math.isfinite(value) and value >= 0.0):
@@ -233,17 +207,10 @@ def load_robot_parameters(filename: str | Path | None = None, *, data: str | Non
     ParameterError
         On an unknown, misspelt or missing key, or a value out of its range.
     """
-    from pydrake.common.yaml import yaml_load, yaml_load_typed
-
     if data is None:
         filename = Path(filename) if filename is not None else default_parameter_file()
         data = filename.read_text()
-    try:
-        raw = yaml_load(data=data)
-        params = yaml_load_typed(schema=RobotParameters, data=data, allow_schema_with_no_yaml=False)
-    except RuntimeError as error:  # pydrake reports unknown keys this way
-        raise ParameterError(f"parameter file: {error}") from None
-    _check_keys(RobotParameters, raw, "parameters")
+    params = load_checked(RobotParameters, data, "parameters")
     _check_arm(params.arm)
     _check_base(params.base, params.pitch, params.mount)
     _check_body(params.body)

@@ -28,7 +28,6 @@ the j_O axis through the origin, the row runs along j_O at ``row.lateral_offset`
 
 import argparse
 import dataclasses
-import difflib
 import importlib.resources
 import math
 import re
@@ -36,9 +35,9 @@ import sys
 import typing
 from pathlib import Path
 
-from agriq_drake.description import (PACKAGE_NAME, SDF_VERSION, _approx, _exact, _pose_approx,
+from agriq_drake.description import (PACKAGE_NAME, SDF_VERSION, _approx, _pose_approx,
                                      _pose_exact, make_parser, models_directory, write_or_check)
-from agriq_drake.params import ParameterError
+from agriq_drake._yaml import ParameterError, load_checked
 
 VINEYARD_YAML_FILENAME = "vineyard.yaml"
 VINEYARD_SDF_FILENAME = "vineyard_row.sdf"
@@ -118,33 +117,6 @@ def vineyard_sdf_path() -> Path:
 # ----------------------------------------------------------------------------------
 # Loading and checking.
 
-def _check_keys(schema, raw, where):
-    """Raise ParameterError naming the first missing or unknown key under ``where``."""
-    hints = typing.get_type_hints(schema)
-    fields = [f.name for f in dataclasses.fields(schema)]
-    if not isinstance(raw, dict):
-        raise ParameterError(f"{where}: expected a mapping with keys {fields}, received {raw!r}")
-    missing = [name for name in fields if name not in raw]
-    for name in raw:
-        if name not in fields:
-            close = difflib.get_close_matches(str(name), missing, n=1)
-            hint = f"did you mean '{close[0]}'?" if close else f"expected one of {fields}"
-            raise ParameterError(f"{where}: unknown key '{name}' ({hint})")
-    if missing:
-        raise ParameterError(f"{where}: missing key '{missing[0]}'")
-    for name in fields:
-        hint, value = hints[name], raw[name]
-        if dataclasses.is_dataclass(hint):
-            _check_keys(hint, value, f"{where}.{name}")
-        elif typing.get_origin(hint) is list:
-            (item,) = typing.get_args(hint)
-            if dataclasses.is_dataclass(item):
-                if not isinstance(value, list):
-                    raise ParameterError(f"{where}.{name}: expected a list, received {value!r}")
-                for k, entry in enumerate(value):
-                    _check_keys(item, entry, f"{where}.{name}[{k}]")
-
-
 def _finite(where, value, *, positive=False, minimum=None):
     if not math.isfinite(value) or (positive and value <= 0.0) or (minimum is not None and value < minimum):
         what = "a finite number" + (" > 0" if positive else "")
@@ -220,20 +192,10 @@ def load_vineyard(filename: str | Path | None = None, *, data: str | None = None
         On a missing, unknown or misspelt key (named with its path, e.g.
         ``vineyard.row: missing key 'post_spacing'``) or a value out of its range.
     """
-    from pydrake.common.yaml import yaml_load, yaml_load_typed
-
     if data is None:
         filename = Path(filename) if filename is not None else default_vineyard_file()
         data = filename.read_text()
-    try:
-        raw = yaml_load(data=data)
-    except RuntimeError as error:
-        raise ParameterError(f"vineyard file: {error}") from None
-    _check_keys(VineyardParameters, raw, "vineyard")
-    try:
-        params = yaml_load_typed(schema=VineyardParameters, data=data, allow_schema_with_no_yaml=False)
-    except RuntimeError as error:  # e.g. a value of the wrong type
-        raise ParameterError(f"vineyard file: {error}") from None
+    params = load_checked(VineyardParameters, data, "vineyard")
     _check_values(params)
     return params
 

@@ -25,12 +25,12 @@ def test_shipped_file_loads_with_the_architecture_values():
 
 
 def test_misspelt_key_is_named():
-    with pytest.raises(mut.ParameterError, match=r"\['D8'\] were unknown"):
+    with pytest.raises(mut.ParameterError, match=r"parameters.arm.lengths: unknown key 'D8' \(expected one of \['D1'"):
         mut.load_robot_parameters(data=text().replace("D7:", "D8:"))
 
 
 def test_missing_keys_are_named_at_every_level():
-    with pytest.raises(mut.ParameterError, match=r"\['e2'\] were missing"):
+    with pytest.raises(mut.ParameterError, match=r"parameters.arm.lengths: missing key 'e2'"):
         mut.load_robot_parameters(data=text().replace("    e2: 0.0098", "    #"))
     with pytest.raises(mut.ParameterError, match=r"parameters.arm.joints\[1\]: missing key 'upper_deg'"):
         mut.load_robot_parameters(data=text().replace("      upper_deg: 313.0\n", ""))
@@ -65,7 +65,7 @@ def test_base_pitch_and_mount_values_load_and_are_checked():
         ("hinge_position: [0.0, 0.0, 0.45]", "hinge_position: [0.0, 0.45]", r"pitch.hinge_position: expected 3"),
         ("lower_deg: -5.44", "lower_deg: 40.0", r"pitch: expected -90 < lower_deg < upper_deg < 90"),
         ("articulation_limit_deg: 40.0", "articulation_limit_deg: 95.0", r"base.articulation_limit_deg: expected < 90"),
-        ("  rate_limit: 0.1", "  rate_limt: 0.1", r"\['rate_limt'\] were unknown"),
+        ("  rate_limit: 0.1", "  rate_limt: 0.1", r"parameters.pitch: unknown key 'rate_limt' \(did you mean 'rate_limit'\?\)"),
     ]:
         with pytest.raises(mut.ParameterError, match=message):
             mut.load_robot_parameters(data=text().replace(old, new, 1))

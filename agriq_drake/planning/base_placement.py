@@ -35,7 +35,7 @@ import scipy.optimize
 from agriq_drake.kinematics import manipulability as _manip
 from agriq_drake.kinematics.jaco2 import check_pose
 from agriq_drake.kinematics.whole_body import default_kinematics
-from agriq_drake.planning.manipulability_map import DEFAULT_C_MOD_MIN, slice_map, targets_in_arm_frame
+from agriq_drake.planning.manipulability_map import DEFAULT_C_MOD_MIN, slice_map
 
 MODES = ("barycenter", "exact")
 # Allowed row travel of one placement, m: a task setting, not a robot value.
