@@ -81,6 +81,8 @@ BEST_BLOCK_POSES = 256
 # best_swivel_ik sampling: coarse grid, then nested zoom grids.
 BEST_GRID = 48
 BEST_LOCAL_MAXIMA = 2
+# Segment ends are sampled this far inside the analytic boundary, rad.
+_END_INSET = 1e-9
 # (stages, points per stage) of the zoom; odd counts keep the centre. One pose is
 # bound by numpy's per-call cost (few large stages), a batch by arithmetic.
 BEST_ZOOM_SINGLE = (4, 33)
@@ -799,12 +801,13 @@ class Jaco2Model:
 
         Each distinct branch is sampled at BEST_GRID swivel angles, the middle of
         every feasible segment and the angles nearest the shoulder and wrist
-        singularities; per branch its two best grid peaks, best segment middle and
-        best near-singular sample (those on a valid sample) are refined by nested
-        grids (BEST_ZOOM_SINGLE or BEST_ZOOM_BATCH) down to a bracket below 1e-6
-        rad. c_mod vanishes at every joint limit, so its maximum lies inside a
-        feasible segment; c need not, and the zoom then closes on the segment's end
-        from inside.
+        singularities, and just inside both ends of every feasible segment; per
+        branch its two best grid peaks, the best middle of a segment too narrow for
+        the grid, the best near-singular sample and the best segment end (those on
+        a valid sample) are refined by nested grids (BEST_ZOOM_SINGLE or
+        BEST_ZOOM_BATCH) down to a bracket below 1e-6 rad. The maximum can lie on
+        a segment's end: a penalty p_j -> 0 at a joint limit zeroes one column of
+        seven, which need not make the Jacobian ill-conditioned.
 
         Parameters
         ----------
@@ -853,24 +856,41 @@ class Jaco2Model:
         branches = _DISTINCT_BRANCHES if self.flip_symmetric else np.arange(BRANCH_COUNT)
         gg = g.expand(2) if batch else g
         middles = 0.5 * (cuts[..., 1:] + cuts[..., :-1])[..., branches, :]  # (..., B, 9)
+        # Just inside both ends of every segment: c_mod need not vanish at a joint
+        # limit (one penalised column of seven leaves the rows well spanned), so the
+        # maximum can sit on a segment's end.
+        valid_segment = segment_valid[..., branches, :]
+        width = (cuts[..., 1:] - cuts[..., :-1])[..., branches, :]
+        ends = np.concatenate([cuts[..., :-1][..., branches, :] + _END_INSET,
+                               cuts[..., 1:][..., branches, :] - _END_INSET], axis=-1)  # (..., B, 18)
         uniform = np.broadcast_to(_BEST_GRID_ANGLES, batch + (len(branches), BEST_GRID))
-        phi = np.concatenate([uniform, middles, special[..., branches, :]], axis=-1)  # (..., B, K)
+        phi = np.concatenate([uniform, middles, special[..., branches, :], ends], axis=-1)  # (..., B, K)
         score = self._score(gg, phi, branches, variant, alpha)
         # Candidate starts per branch: the best BEST_LOCAL_MAXIMA local maxima of
         # the uniform grid (two peaks can end within 1e-5 of each other), the best
-        # segment middle (a narrow feasible segment), the best near-singular sample.
+        # middle of a segment too narrow for the grid (a wider one shows its peaks
+        # on the grid), the best near-singular sample and the best segment end.
         uniform_score = score[..., :BEST_GRID]
         peak = ((uniform_score >= np.roll(uniform_score, 1, axis=-1))
                 & (uniform_score >= np.roll(uniform_score, -1, axis=-1)))
         ranked = np.argsort(np.where(peak, -uniform_score, 1.0), axis=-1)[..., :BEST_LOCAL_MAXIMA]
-        split = BEST_GRID + middles.shape[-1]
-        start = np.concatenate([ranked, BEST_GRID + np.argmax(score[..., BEST_GRID:split], axis=-1)[..., None],
-                                split + np.argmax(score[..., split:], axis=-1)[..., None]], axis=-1)
+        first_middle = BEST_GRID
+        first_special = first_middle + middles.shape[-1]
+        first_end = first_special + special.shape[-1]
+        narrow = (width > 0.0) & (width < 2.0 * TWO_PI / BEST_GRID) & valid_segment
+        middle_score = np.where(narrow, score[..., first_middle:first_special], 0.0)
+        long_enough = np.concatenate([valid_segment & (width > 2.0 * _END_INSET)] * 2, axis=-1)
+        end_score = np.where(long_enough, score[..., first_end:], 0.0)
+        start = np.concatenate([ranked, first_middle + np.argmax(middle_score, axis=-1)[..., None],
+                                first_special + np.argmax(score[..., first_special:first_end], axis=-1)[..., None],
+                                first_end + np.argmax(end_score, axis=-1)[..., None]], axis=-1)
         center = np.take_along_axis(phi, start, axis=-1).reshape(batch + (-1,))  # (..., B * starts)
-        value = np.take_along_axis(score, start, axis=-1).reshape(batch + (-1,))
+        value = np.take_along_axis(score, start, axis=-1)
         is_peak = np.take_along_axis(peak, ranked, axis=-1)
-        value[..., :] = np.where(np.concatenate([is_peak, np.ones(ranked.shape[:-1] + (2,), bool)], axis=-1)
-                                 .reshape(value.shape), value, 0.0)
+        has_middle = np.take_along_axis(middle_score, start[..., -3:-2] - first_middle, axis=-1) > 0.0
+        has_end = np.take_along_axis(end_score, start[..., -1:] - first_end, axis=-1) > 0.0
+        usable = np.concatenate([is_peak, has_middle, np.ones(has_middle.shape, bool), has_end], axis=-1)
+        value = np.where(usable, value, 0.0).reshape(batch + (-1,))
         owner = np.broadcast_to(np.repeat(branches, start.shape[-1]), value.shape)
         # Every start with a valid sample is refined (ranking starts by their value
         # and refining only the best drops the true peak: measured on 2 of 300
