@@ -554,3 +554,17 @@ def test_objective_c_maximises_the_unpenalised_index_within_the_limits():
     assert np.all(best_c.c_mod >= c_of(best_c_mod.q) - 1e-6)  # c at the c_mod optimum is no better
     with pytest.raises(ValueError, match=r"objective: expected 'c_mod' or 'c', received 'cmod'"):
         mut.best_swivel_ik(X[0], objective="cmod")
+
+
+def test_regression_best_swivel_on_the_end_of_a_feasible_segment():
+    """c_mod need not vanish at a joint limit: here the best swivel sits where q6
+    reaches its 65 deg limit, the end of a feasible segment (a coarser search once
+    missed it by 0.022)."""
+    X = mut.forward_kinematics(random_q(300, seed=16)[124])
+    best = mut.best_swivel_ik(X)
+    ends = [end for lo, hi in best.feasible_intervals(best.branch) for end in (lo, hi)]
+    assert min(abs(best.swivel - end) for end in ends) < 1e-5
+    assert abs(best.q[5] - MODEL.lower[5]) < 1e-4
+    grid = np.arange(0, 2 * np.pi, 1e-4)
+    dense = mut.swivel_ik(np.broadcast_to(X, (grid.size, 4, 4)), grid).c_mod.max()
+    assert best.c_mod >= dense - 1e-9
