@@ -4,12 +4,18 @@ Subcommands:
   ik    closed-form swivel IK of the Jaco2 for one target pose in {R}: every
         branch at a swivel angle, and the solution of best modified
         manipulability over all branches and swivel angles.
+  plan  base placement for one target pose in {O} (paper sec. 3.3): the row
+        travel s and pitch gamma, the arm's goal configuration, and a picture
+        of the manipulability maps before and after (paper Fig. 8).
 """
 
 import argparse
+import dataclasses
 import json
 import math
+import pathlib
 import sys
+import typing
 
 import numpy as np
 
@@ -118,11 +124,223 @@ def _print_ik_report(report):
               f"c_mod {best['c_mod']:.6f}, q [{q}]")
 
 
+# ----------------------------------------------------------------------------------
+# agriq plan
+
+# Default target of `agriq plan` (the one of sims/fig6_*.py and sims/fig8_*.py): a
+# grape cluster 0.45 m to the side of the arm's base line, 0.95 m high, approached
+# across the row and 45 deg downward.
+PLAN_POSITION = (0.45, 0.30, 0.95)  # m, in {O}
+PLAN_RPY_DEG = (0.0, 135.0, 0.0)  # R = Rx Ry Rz
+# x1 m, y1 m, phi1 deg, delta deg, gamma deg: heading along the row, gamma = 0.1 rad.
+PLAN_BASE = (0.0, 0.0, 90.0, 0.0, 5.73)
+PLAN_MAP_STEP = 0.02  # m: about 2 s per map; 0.01 is four times slower
+PLAN_MAP_STEP_RANGE = (0.005, 0.3)  # m: below, a map takes minutes; above, under 4 cells a side
+PLAN_PICTURE = pathlib.Path("out") / "plan.png"
+
+
+@dataclasses.dataclass
+class PlanFile:
+    """The YAML file of ``agriq plan --file``; every key optional, none other allowed.
+
+    A value given on the command line wins over the file's.
+    """
+
+    position: typing.Optional[list[float]] = None  # target in {O}, m: [x, y, z]
+    rpy: typing.Optional[list[float]] = None  # target orientation, deg, R = Rx Ry Rz
+    base: typing.Optional[list[float]] = None  # [x1 m, y1 m, phi1 deg, delta deg, gamma deg]
+
+
+class _BadInput(Exception):
+    """A bad argument: the message names it; exit code 2."""
+
+
+def _add_plan_parser(subparsers):
+    parser = subparsers.add_parser(
+        "plan", help="base placement for a target pose in {O}",
+        description="Decoupled base placement (paper sec. 3.3): how far the base travels along the row (s) "
+                    "and where the panel pitches (gamma) so that the arm reaches the target with good "
+                    "manipulability; prints the plan and writes a Fig.-8-style picture.")
+    parser.add_argument("--position", nargs=3, type=_finite_float, metavar=("X", "Y", "Z"), default=None,
+                        help=f"target position of {{E}} in {{O}}, m (default {PLAN_POSITION})")
+    parser.add_argument("--rpy", nargs=3, type=_finite_float, metavar=("ROLL", "PITCH", "YAW"), default=None,
+                        help=f"target orientation in {{O}}, degrees, R = Rx Ry Rz (default {PLAN_RPY_DEG})")
+    parser.add_argument("--base", nargs=5, type=_finite_float, default=None,
+                        metavar=("X1", "Y1", "PHI1", "DELTA", "GAMMA"),
+                        help=f"current base state: x1, y1 in m, phi1, delta, gamma in degrees (default {PLAN_BASE})")
+    parser.add_argument("--file", type=pathlib.Path, default=None, metavar="PLAN.yaml",
+                        help="YAML with any of the keys position, rpy, base (same units); the command line wins")
+    parser.add_argument("--mode", choices=("barycenter", "exact"), default="exact",
+                        help="exact: best actual c_mod at the target over (s, gamma); barycenter: the paper's, "
+                             "moves the optimal area's barycenter onto the target (default %(default)s)")
+    parser.add_argument("--c-mod-min", type=_finite_float, default=0.4, metavar="C",
+                        help="threshold of the optimal area and of a good placement (default %(default)s, the "
+                             "paper's)")
+    parser.add_argument("--travel", nargs=2, type=_finite_float, default=(-1.5, 1.5), metavar=("MIN", "MAX"),
+                        help="allowed row travel s, m (default %(default)s)")
+    parser.add_argument("--map-step", type=_finite_float, default=PLAN_MAP_STEP, metavar="M",
+                        help="grid step of the manipulability maps, m (default %(default)s)")
+    parser.add_argument("--picture", type=pathlib.Path, default=PLAN_PICTURE, metavar="PATH",
+                        help="PNG to write (default %(default)s)")
+    parser.add_argument("--no-picture", action="store_true", help="write no picture (and skip its maps)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    parser.set_defaults(run=_run_plan)
+
+
+def _load_plan_file(path):
+    import yaml
+    from pydrake.common.yaml import yaml_load_typed
+
+    known = ", ".join(field.name for field in dataclasses.fields(PlanFile))
+    try:
+        loaded = yaml_load_typed(schema=PlanFile, filename=str(path), allow_schema_with_no_yaml=True)
+    except OSError as error:
+        raise _BadInput(f"--file {path}: cannot read it: {error.strerror or error}") from None
+    except (RuntimeError, TypeError, ValueError, yaml.YAMLError) as error:
+        message = " ".join(str(error).split())
+        raise _BadInput(f"--file {path}: {message} (known keys: {known}, each a list of numbers)") from None
+    for field, count in (("position", 3), ("rpy", 3), ("base", 5)):
+        value = getattr(loaded, field)
+        if value is not None and (len(value) != count or not all(math.isfinite(v) for v in value)):
+            raise _BadInput(f"--file {path}: {field}: expected {count} finite numbers, received {value}")
+    return loaded
+
+
+def _plan_inputs(args, kinematics):
+    """(position, rpy, base) merged from the command line, the file and the defaults; checked."""
+    loaded = _load_plan_file(args.file) if args.file is not None else PlanFile()
+    source = {}
+    values = {}
+    for field, default in (("position", PLAN_POSITION), ("rpy", PLAN_RPY_DEG), ("base", PLAN_BASE)):
+        if getattr(args, field) is not None:
+            values[field], source[field] = list(getattr(args, field)), f"--{field}"
+        elif getattr(loaded, field) is not None:
+            values[field], source[field] = list(getattr(loaded, field)), f"--file {args.file}: {field}"
+        else:
+            values[field], source[field] = list(default), f"--{field}"
+    base = kinematics.base
+    _, _, _, delta, gamma = values["base"]
+    limit = math.degrees(base.articulation_limit)
+    if not -limit <= delta <= limit:
+        raise _BadInput(f"{source['base']}: delta: expected within [{-limit:.2f}, {limit:.2f}] deg, "
+                        f"received {delta:g}")
+    lower, upper = math.degrees(base.pitch_lower), math.degrees(base.pitch_upper)
+    if not lower <= gamma <= upper:
+        raise _BadInput(f"{source['base']}: gamma: expected within [{lower:.2f}, {upper:.2f}] deg, "
+                        f"received {gamma:g}")
+    if not 0.0 <= args.c_mod_min < 1.0:
+        raise _BadInput(f"--c-mod-min: expected a number in [0, 1), received {args.c_mod_min:g}")
+    if not args.travel[0] <= 0.0 <= args.travel[1]:
+        raise _BadInput(f"--travel: expected MIN <= 0 <= MAX, m, received {args.travel[0]:g} {args.travel[1]:g}")
+    lo, hi = PLAN_MAP_STEP_RANGE
+    if not lo <= args.map_step <= hi:
+        raise _BadInput(f"--map-step: expected a grid step in [{lo:g}, {hi:g}] m, received {args.map_step:g}")
+    return values["position"], values["rpy"], values["base"]
+
+
+def _base_from_degrees(base):
+    x1, y1, phi1, delta, gamma = base
+    return np.array([x1, y1, math.radians(phi1), math.radians(delta), math.radians(gamma)])
+
+
+def _base_to_degrees(q_P):
+    x1, y1, phi1, delta, gamma = (float(v) for v in q_P)
+    return [x1, y1, math.degrees(phi1), math.degrees(delta), math.degrees(gamma)]
+
+
+def _run_plan(args):
+    from agriq_drake.kinematics.whole_body import default_kinematics
+    from agriq_drake.planning import pictures
+    from agriq_drake.planning.base_placement import plan_placement
+    from agriq_drake.planning.manipulability_map import slice_map
+
+    kinematics = default_kinematics()
+    try:
+        position, rpy, base = _plan_inputs(args, kinematics)
+    except _BadInput as error:
+        print(f"agriq plan: {error}", file=sys.stderr)
+        return 2
+    X_OT = np.eye(4)
+    X_OT[:3, :3] = rotation_from_xyz_deg(*rpy)
+    X_OT[:3, 3] = position
+    q_P = _base_from_degrees(base)
+    maps = dict(step=args.map_step, c_mod_min=args.c_mod_min, with_c=False, kinematics=kinematics)
+    before = None
+    if args.mode == "barycenter" or not args.no_picture:
+        before = slice_map(X_OT, q_P, **maps)
+    plan = plan_placement(X_OT, q_P, mode=args.mode, c_mod_min=args.c_mod_min, travel=args.travel,
+                          cached_map=before if args.mode == "barycenter" else None, map_step=args.map_step,
+                          kinematics=kinematics)
+    picture, picture_note = None, None
+    if not args.no_picture:
+        after = slice_map(X_OT, plan.q_P_final, **maps) if plan.feasible and plan.mode != "none" else None
+        try:
+            picture = str(pictures.figure_8(before, plan, args.picture, after, target=X_OT,
+                                            kinematics=kinematics))
+        except ValueError as error:
+            picture_note = str(error)
+    report = {
+        "target": {"position_m": list(position), "rpy_deg": list(rpy)},
+        "base_initial": _base_to_degrees(q_P),
+        "settings": {"mode": args.mode, "c_mod_min": args.c_mod_min, "travel_m": list(args.travel),
+                     "map_step_m": args.map_step},
+        "feasible": bool(plan.feasible),
+        "mode": plan.mode,
+        "reason": plan.reason,
+        "s_m": float(plan.s),
+        "gamma_deg": math.degrees(plan.gamma),
+        "c_mod": float(plan.c_mod),
+        "branch": int(plan.branch) if plan.feasible else None,
+        "swivel_deg": math.degrees(plan.swivel) if plan.feasible else None,
+        "q_deg": np.degrees(plan.q).tolist() if plan.feasible else None,
+        "base_final": _base_to_degrees(plan.q_P_final),
+        "barycenter_m": None if plan.barycenter is None else np.asarray(plan.barycenter, float).tolist(),
+        "picture": picture,
+    }
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        _print_plan_report(report)
+    if picture_note is not None:
+        print(f"agriq plan: no picture: {picture_note}", file=sys.stderr)
+    if not plan.feasible:
+        print(f"agriq plan: no placement: {plan.reason}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _base_text(base):
+    x1, y1, phi1, delta, gamma = base
+    return (f"x1 {x1:.3f} m, y1 {y1:.3f} m, phi1 {phi1:.2f} deg, delta {delta:.2f} deg, "
+            f"gamma {gamma:.2f} deg")
+
+
+def _print_plan_report(report):
+    t, settings = report["target"], report["settings"]
+    print(f"target in {{O}}: position {t['position_m']} m, rpy {t['rpy_deg']} deg")
+    print(f"base now: {_base_text(report['base_initial'])}")
+    print(f"plan ({settings['mode']} mode, c_mod_min {settings['c_mod_min']:g}, travel "
+          f"{settings['travel_m']} m, map step {settings['map_step_m']:g} m): "
+          f"{'feasible' if report['feasible'] else 'infeasible'}, mode {report['mode']}")
+    print(f"  reason: {report['reason']}")
+    if report["feasible"]:
+        q = " ".join(f"{x:9.4f}" for x in report["q_deg"])
+        print(f"  row travel s {report['s_m']:+.4f} m, pitch gamma {report['gamma_deg']:.4f} deg")
+        print(f"  predicted c_mod at the target {report['c_mod']:.4f}")
+        print(f"  arm goal: branch {report['branch']}, swivel {report['swivel_deg']:.4f} deg, q [{q}] deg")
+        print(f"  base after: {_base_text(report['base_final'])}")
+    if report["barycenter_m"] is not None:
+        print(f"  barycenter C (eq. 29) before the motion: {np.round(report['barycenter_m'], 4).tolist()} m")
+    if report["picture"] is not None:
+        print(f"picture: {report['picture']}")
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="agriq", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     subparsers = parser.add_subparsers(dest="command", required=True)
     _add_ik_parser(subparsers)
+    _add_plan_parser(subparsers)
     args = parser.parse_args(argv)
     return args.run(args)
 
