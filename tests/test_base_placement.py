@@ -94,8 +94,23 @@ def test_a_cached_map_gives_the_same_plan():
     a = mut.plan_placement(X, Q_P, c_mod_min=C_MOD_MIN, cached_map=m)
     b = mut.plan_placement(X, Q_P, c_mod_min=C_MOD_MIN, map_step=STEP)
     assert (a.feasible, a.reason, a.s, a.gamma) == (b.feasible, b.reason, b.s, b.gamma)
-    with pytest.raises(ValueError, match="cached_map: expected the map of this target's orientation"):
+    with pytest.raises(ValueError, match=r"cached_map: expected the map of this target .* whose base state differ"):
         mut.plan_placement(X, Q_P + [0, 0.1, 0, 0, 0], c_mod_min=C_MOD_MIN, cached_map=m)
+    elsewhere = X.copy()
+    elsewhere[0, 3] = 0.9
+    with pytest.raises(ValueError, match=r"whose plane differ"):
+        mut.plan_placement(elsewhere, Q_P, c_mod_min=C_MOD_MIN, cached_map=m)
+    with pytest.raises(ValueError, match=r"whose c_mod_min differ"):
+        mut.plan_placement(X, Q_P, c_mod_min=0.25, cached_map=m)
+
+
+def test_an_infeasible_result_reports_what_was_tried():
+    X = side_target([0.5, 0.3, 0.7])
+    plan = mut.plan_placement(X, Q_P, mode="barycenter", c_mod_min=C_MOD_MIN, map_step=STEP)
+    assert not plan.feasible and "barycenter moved onto the target" in plan.reason
+    s, gamma, c_mod = plan.attempted
+    assert s != 0.0 and 0.0 < c_mod <= C_MOD_MIN and f"{c_mod:.3f}" in plan.reason
+    assert plan.s == 0.0  # nothing moves
 
 
 def test_no_motion_when_the_target_is_already_reachable_well():

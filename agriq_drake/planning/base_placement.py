@@ -76,6 +76,9 @@ class Placement:
         The target in {R} after the placement.
     barycenter : ndarray (3,) or None
         C of eq. 29 in {O} before the motion (barycenter mode).
+    attempted : (s, gamma, c_mod) or None
+        On an infeasible result, the placement that was tried and the best c_mod
+        it gave at the target (0 if unreachable); None when nothing was tried.
     """
 
     feasible: bool
@@ -91,6 +94,7 @@ class Placement:
     q: np.ndarray
     X_RT: np.ndarray
     barycenter: object = None
+    attempted: object = None
 
 
 def plan_placement(X_OT, q_P, *, mode="barycenter", c_mod_min=DEFAULT_C_MOD_MIN, travel=DEFAULT_TRAVEL,
@@ -184,16 +188,17 @@ class _Planner:
         if not ok:
             what = ("the target is not reachable with its orientation there" if not best.success[0]
                     else f"c_mod at the target would be {best.c_mod[0]:.3f}, not above {self.c_mod_min}")
-            return self.infeasible(mode, f"{reason}; but {what}", barycenter)
+            return self.infeasible(mode, f"{reason}; but {what}", barycenter,
+                                   attempted=(float(s), float(gamma), float(best.c_mod[0])))
         return Placement(feasible=True, mode=mode, reason=reason, s=float(s), gamma=float(gamma),
                          q_P_initial=self.q_P.copy(), q_P_final=self.final_state(s, gamma),
                          c_mod=float(best.c_mod[0]), branch=int(best.branch[0]), swivel=float(best.swivel[0]),
                          q=best.q[0].copy(), X_RT=best.X_RT[0].copy(), barycenter=barycenter)
 
-    def infeasible(self, mode, reason, barycenter=None):
+    def infeasible(self, mode, reason, barycenter=None, attempted=None):
         return Placement(feasible=False, mode=mode, reason=reason, s=0.0, gamma=float(self.q_P[4]),
                          q_P_initial=self.q_P.copy(), q_P_final=self.q_P.copy(), c_mod=0.0, branch=-1,
-                         swivel=0.0, q=np.zeros(7), X_RT=np.eye(4), barycenter=barycenter)
+                         swivel=0.0, q=np.zeros(7), X_RT=np.eye(4), barycenter=barycenter, attempted=attempted)
 
     # -- the paper's method ----------------------------------------------------------
 
@@ -202,8 +207,16 @@ class _Planner:
             kwargs = {} if map_step is None else {"step": map_step}
             cached_map = slice_map(self.X_OT, self.q_P, c_mod_min=self.c_mod_min, variant=self.variant,
                                    alpha=self.alpha, with_c=False, kinematics=self.kinematics, **kwargs)
-        elif not (np.allclose(cached_map.q_P, self.q_P) and np.allclose(cached_map.R_OT, self.X_OT[:3, :3])):
-            raise ValueError("cached_map: expected the map of this target's orientation for this base state")
+        else:
+            matches = {"base state": np.allclose(cached_map.q_P, self.q_P),
+                       "orientation": np.allclose(cached_map.R_OT, self.X_OT[:3, :3]),
+                       "plane": abs(cached_map.plane_x - self.X_OT[0, 3]) < 1e-9,
+                       "c_mod_min": cached_map.c_mod_min == self.c_mod_min}
+            wrong = [name for name, ok in matches.items() if not ok]
+            if wrong:
+                raise ValueError(f"cached_map: expected the map of this target (orientation, plane x = "
+                                 f"{self.X_OT[0, 3]:.6g} m, c_mod_min = {self.c_mod_min}) for this base state; "
+                                 f"received one whose {', '.join(wrong)} differ")
         C = cached_map.barycenter()
         if C is None:
             return self.infeasible("barycenter", f"the optimal area (c_mod > {self.c_mod_min}) of the "
