@@ -76,3 +76,12 @@ def test_bad_target_and_base_state_are_named():
         mut.slice_map(X, Q_P)
     with pytest.raises(ValueError, match=r"q_P\[4\] \(gamma\): expected within"):
         mut.slice_map(side_target([0.5, -0.6, 0.7]), [0, 0, 0, 0, 1.0])
+
+
+def test_a_map_shared_between_processes_is_the_same_map(coarse_map):
+    m = mut.slice_map(side_target([0.5, -0.6, 0.7]), Q_P, step=0.05, c_mod_min=0.2, workers=2)
+    np.testing.assert_array_equal(m.c_mod, coarse_map.c_mod)
+    np.testing.assert_array_equal(m.c, coarse_map.c)
+    np.testing.assert_array_equal(m.reachable, coarse_map.reachable)
+    with pytest.raises(ValueError, match=r"workers: expected a count >= 1, received 0"):
+        mut.slice_map(side_target([0.5, -0.6, 0.7]), Q_P, step=0.05, workers=0)

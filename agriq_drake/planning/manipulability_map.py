@@ -12,6 +12,8 @@ manipulability barycenter is eq. 29:
 
 import dataclasses
 import math
+import multiprocessing
+import os
 
 import numpy as np
 
@@ -23,6 +25,10 @@ from agriq_drake.kinematics.whole_body import default_kinematics
 DEFAULT_C_MOD_MIN = 0.4
 DEFAULT_STEP = 0.01  # m
 DEFAULT_EXTENT = (1.2, 1.2)  # m along j_O and k_O
+# Maps of at least this many cells are shared between processes (below, the
+# cost of forking outweighs the gain).
+PARALLEL_MIN_CELLS = 4000
+MAX_WORKERS = 8
 
 
 @dataclasses.dataclass
@@ -77,7 +83,7 @@ class SliceMap:
 
 def slice_map(X_OT, q_P, *, step=DEFAULT_STEP, extent=DEFAULT_EXTENT, center=None,
               c_mod_min=DEFAULT_C_MOD_MIN, variant=_manip.DEFAULT_VARIANT, alpha=_manip.DEFAULT_ALPHA,
-              with_c=True, kinematics=None):
+              with_c=True, kinematics=None, workers=None):
     """Compute the :class:`SliceMap` of a target pose for a base state.
 
     Parameters
@@ -94,6 +100,9 @@ def slice_map(X_OT, q_P, *, step=DEFAULT_STEP, extent=DEFAULT_EXTENT, center=Non
         (y, z) of the grid centre in {O}; by default the arm's shoulder.
     with_c : bool
         Also compute the best unpenalised c (doubles the cost).
+    workers : int, optional
+        Processes to share the cells between; by default all cores (at most
+        MAX_WORKERS) for maps of PARALLEL_MIN_CELLS cells or more, else 1.
     """
     kinematics = kinematics or default_kinematics()
     X_OT = check_pose(X_OT, "X_OT")
@@ -118,14 +127,44 @@ def slice_map(X_OT, q_P, *, step=DEFAULT_STEP, extent=DEFAULT_EXTENT, center=Non
     result = SliceMap(plane_x=float(X_OT[0, 3]), y=y, z=z, R_OT=X_OT[:3, :3].copy(), q_P=np.array(q_P, float),
                       c_mod=None, c=None, reachable=None, c_mod_min=float(c_mod_min))
     X_RE = targets_in_arm_frame(X_OR, result.R_OT, result.cell_positions())
-    best = kinematics.arm.best_swivel_ik(X_RE, variant=variant, alpha=alpha)
-    result.reachable = best.success
-    result.c_mod = best.c_mod
-    if with_c:
-        result.c = kinematics.arm.best_swivel_ik(X_RE, variant=variant, alpha=alpha, objective="c").c_mod
-    else:
-        result.c = np.zeros_like(best.c_mod)
+    objectives = ("c_mod", "c") if with_c else ("c_mod",)
+    found = _best_over_cells(kinematics.arm, X_RE, variant, alpha, objectives, workers)
+    result.reachable, result.c_mod = found["c_mod"]
+    result.c = found["c"][1] if with_c else np.zeros_like(result.c_mod)
     return result
+
+
+def _best_chunk(arm, X_RE, variant, alpha, objective):
+    best = arm.best_swivel_ik(X_RE, variant=variant, alpha=alpha, objective=objective)
+    return best.success, best.c_mod
+
+
+def _best_over_cells(arm, X_RE, variant, alpha, objectives, workers):
+    """{objective: (success, best index)} over the cells (nz, ny, 4, 4).
+
+    Python runs one core at a time; a large map is split between ``workers``
+    forked processes (each cell is independent), a small one is not worth it.
+    """
+    shape = X_RE.shape[:-2]
+    cells = int(np.prod(shape))
+    if workers is None:
+        workers = min(os.cpu_count() or 1, MAX_WORKERS) if cells >= PARALLEL_MIN_CELLS else 1
+    workers = int(workers)
+    if workers < 1:
+        raise ValueError(f"workers: expected a count >= 1, received {workers}")
+    flat = X_RE.reshape(-1, 4, 4)
+    jobs = [(objective, chunk) for objective in objectives for chunk in np.array_split(flat, workers)]
+    if workers == 1 or "fork" not in multiprocessing.get_all_start_methods():
+        parts = [_best_chunk(arm, chunk, variant, alpha, objective) for objective, chunk in jobs]
+    else:
+        with multiprocessing.get_context("fork").Pool(workers) as pool:
+            parts = pool.starmap(_best_chunk, [(arm, chunk, variant, alpha, objective) for objective, chunk in jobs])
+    out = {}
+    for k, objective in enumerate(objectives):
+        mine = parts[k * workers:(k + 1) * workers]
+        out[objective] = (np.concatenate([p[0] for p in mine]).reshape(shape),
+                          np.concatenate([p[1] for p in mine]).reshape(shape))
+    return out
 
 
 def targets_in_arm_frame(X_OR, R_OT, p_OT):
