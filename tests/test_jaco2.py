@@ -568,3 +568,33 @@ def test_regression_best_swivel_on_the_end_of_a_feasible_segment():
     grid = np.arange(0, 2 * np.pi, 1e-4)
     dense = mut.swivel_ik(np.broadcast_to(X, (grid.size, 4, 4)), grid).c_mod.max()
     assert best.c_mod >= dense - 1e-9
+
+
+def test_asymmetric_limits_use_all_eight_branches():
+    """With limits not symmetric about pi a flip changes validity and c_mod, so no
+    branch may stand for another (the general path of swivel_ik and best_swivel_ik)."""
+    import copy
+
+    from agriq_drake.kinematics import manipulability
+
+    params = copy.deepcopy(PARAMS)
+    params.joints[1].lower_deg = 40.0  # q2 in [40, 313] deg
+    params.joints[5].upper_deg = 300.0  # q6 in [65, 300] deg
+    model = mut.Jaco2Model(params)
+    assert not model.flip_symmetric
+    X = mut.forward_kinematics(random_q(60, seed=22))
+    batch = model.swivel_ik(X, 1.3)
+    inside = np.all((batch.q >= model.lower) & (batch.q <= model.upper), axis=-1)
+    np.testing.assert_array_equal(batch.valid, inside)
+    J = mut.geometric_jacobian(batch.q)
+    expected = manipulability.modified_manipulability(J, batch.q, model.lower, model.upper)
+    np.testing.assert_allclose(batch.c_mod, np.where(batch.valid, expected, 0.0), atol=1e-9)
+    for i in range(0, 60, 9):
+        one = model.swivel_ik(X[i], 1.3)
+        np.testing.assert_array_equal(one.valid, batch.valid[i])
+        np.testing.assert_allclose(one.c_mod, batch.c_mod[i], atol=1e-12)
+    best = model.best_swivel_ik(X[:8])
+    grid = np.arange(0, 2 * np.pi, 2e-3)
+    for i in range(8):
+        dense = model.swivel_ik(np.broadcast_to(X[i], (grid.size, 4, 4)), grid).c_mod.max()
+        assert best.c_mod[i] >= dense - 1e-9

@@ -249,9 +249,11 @@ class _Geometry:
         return _Geometry(*vectors, grow(self.ca), grow(self.sa), grow(self.cos_q4), grow(self.reason))
 
 
-def _take_branches(columns):
-    """Jacobian columns of the 2 elbow solutions spread to the 8 branches."""
-    return tuple(tuple(c[..., _ELBOW_OF_BRANCH] if np.ndim(c) else c for c in col) for col in columns)
+def _take_branches(columns, shape):
+    """Jacobian columns of the 2 elbow solutions (components broadcastable to
+    ``shape`` = (..., 2)) spread to the 8 branches."""
+    return tuple(tuple(np.broadcast_to(c, shape)[..., _ELBOW_OF_BRANCH] if np.ndim(c) else c for c in col)
+                 for col in columns)
 
 
 def _in_blocks(solve_block, X, phi, batch, block):
@@ -695,8 +697,8 @@ class Jaco2Model:
             penalty = self._penalties(_ops.ARRAY, np.moveaxis(q8[:, [0, 2], :], -1, 0), alpha, variant)
             c_mod = self._c_mod(_ops.ARRAY, penalty, linear, angular, variant)[:, _ELBOW_OF_BRANCH]
         else:
-            linear8 = _take_branches(linear)
-            angular8 = _take_branches(angular)
+            linear8 = _take_branches(linear, q_e.shape[:-1])
+            angular8 = _take_branches(angular, q_e.shape[:-1])
             penalty = self._penalties(_ops.ARRAY, np.moveaxis(q8, -1, 0), alpha, variant)
             c_mod = self._c_mod(_ops.ARRAY, penalty, linear8, angular8, variant)
         c_mod = np.where(valid, c_mod, 0.0)
