@@ -19,6 +19,11 @@ import typing
 
 import numpy as np
 
+from agriq_drake.poses import (PLAN_BASE, PLAN_C_MOD_MIN, PLAN_POSITION, PLAN_RPY_DEG, base_state_from_degrees,
+                               base_state_to_degrees, pose_from_position_rpy)
+# Re-exported: rotation_from_xyz_deg lived here before agriq_drake.poses, and callers import it from here.
+from agriq_drake.poses import rotation_from_xyz_deg  # noqa: F401
+
 # The authors' example pose (Jaco2SwivelIK, TestSwivelIK.m): position
 # (0.3, -0.4, 0.8) m in {R}, orientation eul2tform([pi/2 0 pi/2], 'XYZ').
 EXAMPLE_POSITION = (0.3, -0.4, 0.8)
@@ -33,15 +38,6 @@ def _finite_float(text):
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"expected a finite number, received {text!r}")
     return value
-
-
-def rotation_from_xyz_deg(roll, pitch, yaw):
-    """R = Rx(roll) Ry(pitch) Rz(yaw) (intrinsic X-Y-Z, as Matlab's eul2tform 'XYZ')."""
-    a, b, c = np.radians([roll, pitch, yaw])
-    Rx = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
-    Ry = np.array([[np.cos(b), 0, np.sin(b)], [0, 1, 0], [-np.sin(b), 0, np.cos(b)]])
-    Rz = np.array([[np.cos(c), -np.sin(c), 0], [np.sin(c), np.cos(c), 0], [0, 0, 1]])
-    return Rx @ Ry @ Rz
 
 
 def _add_ik_parser(subparsers):
@@ -70,9 +66,7 @@ def _run_ik(args):
     if args.alpha <= 0.0:
         print(f"agriq ik: --alpha: expected a number > 0, received {args.alpha}", file=sys.stderr)
         return 2
-    X = np.eye(4)
-    X[:3, :3] = rotation_from_xyz_deg(*args.rpy)
-    X[:3, 3] = args.position
+    X = pose_from_position_rpy(args.position, args.rpy)
     best = jaco2.best_swivel_ik(X, variant=args.variant, alpha=args.alpha)
     swivel = math.radians(args.swivel) if args.swivel is not None else float(best.swivel)
     branches = jaco2.swivel_ik(X, swivel, variant=args.variant, alpha=args.alpha)
@@ -127,13 +121,9 @@ def _print_ik_report(report):
 # ----------------------------------------------------------------------------------
 # agriq plan
 
-# Default target of `agriq plan` (the one of sims/fig6_*.py and sims/fig8_*.py): a
-# grape cluster 0.45 m to the side of the arm's base line, 0.95 m high, approached
-# across the row and 45 deg downward.
-PLAN_POSITION = (0.45, 0.30, 0.95)  # m, in {O}
-PLAN_RPY_DEG = (0.0, 135.0, 0.0)  # R = Rx Ry Rz
-# x1 m, y1 m, phi1 deg, delta deg, gamma deg: heading along the row, gamma = 0.1 rad.
-PLAN_BASE = (0.0, 0.0, 90.0, 0.0, 5.73)
+# The default target, base and c_mod_min of `agriq plan` are agriq_drake.poses's
+# PLAN_POSITION, PLAN_RPY_DEG, PLAN_BASE and PLAN_C_MOD_MIN (those of sims/fig6_*.py
+# and sims/fig8_*.py).
 PLAN_MAP_STEP = 0.02  # m: about 2 s per map; 0.01 is four times slower
 PLAN_MAP_STEP_RANGE = (0.005, 0.3)  # m: below, a map takes minutes; above, under 4 cells a side
 PLAN_PICTURE = pathlib.Path("out") / "plan.png"
@@ -173,7 +163,7 @@ def _add_plan_parser(subparsers):
     parser.add_argument("--mode", choices=("barycenter", "exact"), default="exact",
                         help="exact: best actual c_mod at the target over (s, gamma); barycenter: the paper's, "
                              "moves the optimal area's barycenter onto the target (default %(default)s)")
-    parser.add_argument("--c-mod-min", type=_finite_float, default=0.4, metavar="C",
+    parser.add_argument("--c-mod-min", type=_finite_float, default=PLAN_C_MOD_MIN, metavar="C",
                         help="threshold of the optimal area and of a good placement (default %(default)s, the "
                              "paper's)")
     parser.add_argument("--travel", nargs=2, type=_finite_float, default=(-1.5, 1.5), metavar=("MIN", "MAX"),
@@ -238,16 +228,6 @@ def _plan_inputs(args, kinematics):
     return values["position"], values["rpy"], values["base"]
 
 
-def _base_from_degrees(base):
-    x1, y1, phi1, delta, gamma = base
-    return np.array([x1, y1, math.radians(phi1), math.radians(delta), math.radians(gamma)])
-
-
-def _base_to_degrees(q_P):
-    x1, y1, phi1, delta, gamma = (float(v) for v in q_P)
-    return [x1, y1, math.degrees(phi1), math.degrees(delta), math.degrees(gamma)]
-
-
 def _run_plan(args):
     from agriq_drake.kinematics.whole_body import default_kinematics
     from agriq_drake.planning import pictures
@@ -260,10 +240,8 @@ def _run_plan(args):
     except _BadInput as error:
         print(f"agriq plan: {error}", file=sys.stderr)
         return 2
-    X_OT = np.eye(4)
-    X_OT[:3, :3] = rotation_from_xyz_deg(*rpy)
-    X_OT[:3, 3] = position
-    q_P = _base_from_degrees(base)
+    X_OT = pose_from_position_rpy(position, rpy)
+    q_P = base_state_from_degrees(base)
     maps = dict(step=args.map_step, c_mod_min=args.c_mod_min, with_c=False, kinematics=kinematics)
     before = None
     if args.mode == "barycenter" or not args.no_picture:
@@ -281,7 +259,7 @@ def _run_plan(args):
             picture_note = str(error)
     report = {
         "target": {"position_m": list(position), "rpy_deg": list(rpy)},
-        "base_initial": _base_to_degrees(q_P),
+        "base_initial": base_state_to_degrees(q_P),
         "settings": {"mode": args.mode, "c_mod_min": args.c_mod_min, "travel_m": list(args.travel),
                      "map_step_m": args.map_step},
         "feasible": bool(plan.feasible),
@@ -293,7 +271,7 @@ def _run_plan(args):
         "branch": int(plan.branch) if plan.feasible else None,
         "swivel_deg": math.degrees(plan.swivel) if plan.feasible else None,
         "q_deg": np.degrees(plan.q).tolist() if plan.feasible else None,
-        "base_final": _base_to_degrees(plan.q_P_final),
+        "base_final": base_state_to_degrees(plan.q_P_final),
         "barycenter_m": None if plan.barycenter is None else np.asarray(plan.barycenter, float).tolist(),
         "picture": picture,
     }

@@ -42,28 +42,12 @@ import time
 
 import numpy as np
 
-from agriq_drake.cli import rotation_from_xyz_deg
 from agriq_drake.planning import pictures
 from agriq_drake.planning.base_placement import DEFAULT_TRAVEL, MODES, plan_placement
 from agriq_drake.planning.manipulability_map import slice_map
+from agriq_drake.poses import PLAN_BASE, add_target_arguments, base_state_from_degrees, pose_from_position_rpy
 
-DEFAULT_POSITION = (0.45, 0.30, 0.95)  # m, in {O}
-DEFAULT_RPY_DEG = (0.0, 135.0, 0.0)  # R = Rx Ry Rz
-DEFAULT_BASE = (0.0, 0.0, 90.0, 0.0, 5.73)  # x1 m, y1 m, phi1 deg, delta deg, gamma deg
-DEFAULT_C_MOD_MIN = 0.4  # the paper's (sec. 3.3)
 FILE_NAME = "fig8_base_placement_{mode}.png"
-
-
-def target_pose(position, rpy_deg):
-    X = np.eye(4)
-    X[:3, :3] = rotation_from_xyz_deg(*rpy_deg)
-    X[:3, 3] = position
-    return X
-
-
-def base_state(base):
-    x1, y1, phi1, delta, gamma = base
-    return np.array([x1, y1, math.radians(phi1), math.radians(delta), math.radians(gamma)])
 
 
 def main(argv=None):
@@ -71,18 +55,13 @@ def main(argv=None):
     parser.add_argument("--output", type=pathlib.Path, default=pathlib.Path("out"),
                         help="folder for the PNGs (default %(default)s)")
     parser.add_argument("--step", type=float, default=0.01, help="grid step of the maps, m (default %(default)s)")
-    parser.add_argument("--position", type=float, nargs=3, default=DEFAULT_POSITION, metavar=("X", "Y", "Z"),
-                        help="target P in {O}, m (default %(default)s)")
-    parser.add_argument("--rpy", type=float, nargs=3, default=DEFAULT_RPY_DEG, metavar=("R", "P", "Y"),
-                        help="end-effector orientation, deg, R = Rx Ry Rz (default %(default)s)")
-    parser.add_argument("--c-mod-min", type=float, default=DEFAULT_C_MOD_MIN,
-                        help="threshold of the optimal area (default %(default)s)")
+    add_target_arguments(parser)
     args = parser.parse_args(argv)
     if not (math.isfinite(args.step) and 0.0 < args.step <= 0.3):
         parser.error(f"--step: expected a grid step in (0, 0.3] m, received {args.step}")
 
-    X_OT = target_pose(args.position, args.rpy)
-    q_P = base_state(DEFAULT_BASE)
+    X_OT = pose_from_position_rpy(args.position, args.rpy)
+    q_P = base_state_from_degrees(PLAN_BASE)
     start = time.perf_counter()
     before = slice_map(X_OT, q_P, step=args.step, c_mod_min=args.c_mod_min, with_c=False)
     C = before.barycenter()
