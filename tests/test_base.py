@@ -162,3 +162,11 @@ def test_drive_straight_is_the_closed_form_of_the_step_integration():
         np.testing.assert_allclose(BASE.drive_straight(q_P, distance), state, atol=1e-9)
     with pytest.raises(ValueError, match=r"delta after the drive: expected within"):
         BASE.drive_straight([0, 0, 0, 0.6, 0], -2.0)  # reversing folds the base
+
+
+def test_q_P_dot_is_G_u_and_drive_straight_checks_its_distance():
+    q_P = random_platform(4, 7)
+    u = np.random.default_rng(8).uniform(-3, 3, (4, 3))
+    np.testing.assert_allclose(BASE.q_P_dot(q_P, u), np.einsum("nij,nj->ni", BASE.G(q_P), u))
+    with pytest.raises(ValueError, match=r"distance: expected finite lengths \(m\), received"):
+        BASE.drive_straight(np.zeros(5), np.nan)

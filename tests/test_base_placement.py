@@ -162,3 +162,20 @@ def test_bad_target_and_base_state_are_named():
         mut.plan_placement(X, Q_P)
     with pytest.raises(ValueError, match=r"q_P\[3\] \(delta\): expected within"):
         mut.plan_placement(side_target([0.5, 0.3, 0.7]), [0, 0, 1.5, 0.9, 0])
+
+
+def test_travel_that_would_fold_the_articulation_is_excluded():
+    """Reversing with delta near its limit makes delta grow (eq. 7): those (s, gamma)
+    are left out of the exact search and the barycenter fit, never returned."""
+    folded = np.array([0.0, 0.0, np.pi / 2, 0.6, 0.1])
+    X = side_target([0.45, -1.8, 0.75])  # behind the arm: needs s < 0
+    exact = mut.plan_placement(X, folded, mode="exact", c_mod_min=0.2)
+    barycenter = mut.plan_placement(X, folded, mode="barycenter", c_mod_min=0.2, map_step=STEP)
+    for plan in (exact, barycenter):
+        assert plan.reason
+        if plan.feasible:
+            assert abs(plan.q_P_final[3]) <= KIN.base.articulation_limit
+            np.testing.assert_allclose(reached(plan), X, atol=1e-9)
+    limit_s = -KIN.base.module_distance * math.log(math.tan(KIN.base.articulation_limit / 2) / math.tan(0.3))
+    if exact.feasible:
+        assert exact.s >= limit_s - 1e-9
