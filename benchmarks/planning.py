@@ -19,19 +19,15 @@ Measures, for the Agri.Q base at q_P = (0, 0, pi/2, 0, 0.1) (heading along the r
 and prints one table with each figure, its target, pass/fail and ratios, the machine and
 the code state (commit, uncommitted changes, hash of the sources measured).
 
-    python benchmarks/planning.py                 # full run (about 45 s)
+    python benchmarks/run.py --suite planning     # this suite (``python benchmarks/run.py``: all three)
+    python benchmarks/planning.py                 # the same, standalone (about 45 s)
     python benchmarks/planning.py --quick         # smoke run, sizes below the targets' minimums
     python benchmarks/planning.py --json out.json
 """
 
-import argparse
-import datetime
 import gc
-import hashlib
-import json
 import math
 import os
-import subprocess
 import sys
 import time
 
@@ -39,9 +35,10 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from run import AUTHORS_GRID, OtherLoad, format_table, machine_info, one_branch_optimize, verdict  # noqa: E402
+import _common  # noqa: E402  (benchmarks/_common.py)
+from _common import OtherLoad, Steps, Suite, format_table, summary_row, verdict  # noqa: E402
+from ik import AUTHORS_GRID, one_branch_optimize  # noqa: E402  (benchmarks/ik.py)
 
-import agriq_drake  # noqa: E402
 from agriq_drake.kinematics import jaco2  # noqa: E402
 from agriq_drake.kinematics.whole_body import default_kinematics  # noqa: E402
 from agriq_drake.planning.base_placement import plan_placement  # noqa: E402
@@ -83,33 +80,6 @@ def pose(R, p):
     X[:3, :3] = R
     X[:3, 3] = p
     return X
-
-
-def code_state():
-    """Commit, local changes and a hash of the sources measured (others may be editing them)."""
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-
-    def git(*a):
-        try:
-            return subprocess.run(["git", "-C", root, *a], capture_output=True, text=True, timeout=10).stdout.strip()
-        except (OSError, subprocess.SubprocessError):
-            return ""
-    package = os.path.dirname(agriq_drake.__file__)
-    digest = hashlib.sha256()
-    for sub in ("kinematics", "planning"):
-        folder = os.path.join(package, sub)
-        for name in sorted(os.listdir(folder)):
-            if name.endswith(".py"):
-                with open(os.path.join(folder, name), "rb") as fp:
-                    digest.update(name.encode() + b"\0" + fp.read())
-    changed = git("status", "--porcelain", "--", "agriq_drake")
-    diff = git("diff", "HEAD", "--", "agriq_drake")
-    return {"commit": git("rev-parse", "--short", "HEAD"),
-            "commit_subject": git("log", "-1", "--format=%s"),
-            "package_uncommitted_changes": changed.splitlines() if changed else [],
-            "package_diff_sha256_12": hashlib.sha256(diff.encode()).hexdigest()[:12] if diff else None,
-            "package_diff_lines": len(diff.splitlines()) if diff else 0,
-            "kinematics_planning_sha256_12": digest.hexdigest()[:12]}
 
 
 def percentile_ms(seconds, q):
@@ -280,47 +250,13 @@ def bench_placement(m, rng, count):
 
 # ----------------------------------------------------------------------------------
 
-def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="short smoke run (sizes below the targets' minimums)")
-    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    parser.add_argument("--json", metavar="PATH", help="also write the figures as JSON to PATH")
-    args = parser.parse_args(argv)
-    sizes = QUICK if args.quick else FULL
-    run_start = time.perf_counter()
-    started = datetime.datetime.now(datetime.timezone.utc)
-    machine = machine_info()
-    code = code_state()
-    rng = np.random.default_rng(args.seed)
-    command = "python benchmarks/planning.py" + "".join(f" {a}" for a in (sys.argv[1:] if argv is None else argv))
-
-    print(f"Planning benchmark, {'QUICK (smoke) run' if args.quick else 'full run'}, seed {args.seed}, "
-          f"{started:%Y-%m-%d %H:%M:%S} UTC")
-    print(f"machine: {machine['cpu']}, {machine['cores']} cores ({machine['cores_usable']} usable), "
-          f"Python {machine['python']}, numpy {machine['numpy']}, drake {machine['drake']}")
-    print(f"         {machine['platform']}")
-    changes = code["package_uncommitted_changes"]
-    print(f"code:    commit {code['commit']} ({code['commit_subject']}); uncommitted changes in agriq_drake: "
-          f"{len(changes)} file(s){' ' + ', '.join(c.split()[-1] for c in changes) if changes else ''}"
-          + (f" (diff {code['package_diff_lines']} lines, sha256 {code['package_diff_sha256_12']})"
-             if changes else ""))
-    print(f"         kinematics/ + planning/ sources sha256 {code['kinematics_planning_sha256_12']}")
-    print(f"command: {command}")
+def run(quick, seed):
+    """The planning suite: prints its steps and table; returns its record (see benchmarks/_common.py)."""
+    sizes = QUICK if quick else FULL
+    rng = np.random.default_rng(seed)
     print(f"setup:   q_P = (0, 0, pi/2, 0, 0.1); slice x = {PLANE_X} m; gripper across the row tilted "
           f"{TILT_DEG:g} deg up; c_mod_min = {C_MOD_MIN}")
-    sys.stdout.flush()
-
-    other = OtherLoad()
-    other_by_step = []
-
-    def step(label):
-        if other_by_step:
-            other_by_step[-1]["other_cores"] = other.step()
-            print(f"           (other processes used {other_by_step[-1]['other_cores']:.2f} cores meanwhile)")
-        else:
-            other.step()
-        print(f"  [{time.perf_counter() - run_start:6.1f} s] {label}", flush=True)
-        other_by_step.append({"step": label})
+    step = Steps()
 
     X_map = pose(across_row(TILT_DEG), [PLANE_X, -0.5, 0.8])
     f = {}
@@ -331,10 +267,7 @@ def main(argv=None):
     f["baseline"] = bench_baseline(m, rng, sizes["baseline_cells"], sizes["baseline_check"])
     step(f"(c) plan_placement on {sizes['targets']} targets: barycenter (cached map), then exact")
     f["placement"] = bench_placement(m, rng, sizes["targets"])
-    step("done")
-    other_by_step.pop()
-    total = time.perf_counter() - run_start
-    other_total = other.total()
+    total, other_total = step.done()
 
     # ------------------------------------------------------------------------------
     fm, fb, fp = f["map"], f["baseline"], f["placement"]
@@ -406,22 +339,38 @@ def main(argv=None):
     small = [k for k, v in MINIMUM.items() if sizes[k] < v] + ([] if full_map else ["map_step"])
     if small:
         print(f"NOTE: sizes below the required minimums ({', '.join(small)}): smoke run only, not a measurement.")
-    print(f"total run time {total:.1f} s; other processes used {other_total:.2f} of {machine['cores']} cores "
-          f"on average meanwhile (max over steps {max(x['other_cores'] for x in other_by_step):.2f})")
+    print(f"total run time {total:.1f} s; other processes used {other_total:.2f} of {os.cpu_count()} cores "
+          f"on average meanwhile (max over steps {step.max_other():.2f})")
 
-    if args.json:
-        out = {"date_utc": started.isoformat(timespec="seconds"), "command": command, "seed": args.seed,
-               "quick": args.quick, "sizes": sizes, "machine": machine, "code": code, "total_seconds": total,
-               "setup": {"q_P": Q_P.tolist(), "plane_x": PLANE_X, "tilt_deg": TILT_DEG, "c_mod_min": C_MOD_MIN,
-                         "R_OT": m.R_OT.tolist(), "target_y": TARGET_Y, "target_z": TARGET_Z},
-               "targets": {"map_s": TARGET_MAP_S, "barycenter_ms": TARGET_BARYCENTER_MS,
-                           "exact_ms": TARGET_EXACT_MS},
-               "checks": checks, "figures": f,
-               "other_processes_cores": {"mean": other_total, "by_step": other_by_step}}
-        with open(args.json, "w") as fp_out:
-            json.dump(out, fp_out, indent=2)
-        print(f"wrote {args.json}")
-    return 0
+    at = "" if full_map else " (smoke size: n/a)"
+    summary = [
+        summary_row(f"(a) slice_map {ny}x{nz}, with_c={with_c}", f"{fm[key]['seconds']:.2f} s",
+                    f"<= {TARGET_MAP_S:g} s" + at,
+                    verdict(fm[key]["seconds"] <= TARGET_MAP_S) if full_map else "n/a",
+                    f"baseline/this = {base_s / fm[key]['seconds']:.1f}x")
+        for key, with_c in (("with_c_False", False), ("with_c_True", True))]
+    summary.append(summary_row("(c) plan_placement barycenter (map cached), median", f"{b_ms:.1f} ms",
+                               f"<= {TARGET_BARYCENTER_MS:g} ms", verdict(checks["barycenter_median"]),
+                               f"p90 {fp['barycenter']['p90_ms']:.1f} ms; uncached (map + query) "
+                               f"{map_s + b_ms / 1e3:.2f} s"))
+    summary.append(summary_row("(c) plan_placement exact, median", f"{e_ms:.1f} ms", f"<= {TARGET_EXACT_MS:g} ms",
+                               verdict(checks["exact_median"]),
+                               f"p90 {fp['exact']['p90_ms']:.1f} ms; exact/barycenter (cached) = "
+                               f"{e_ms / b_ms:.1f}x; exact c_mod higher on {fp['exact_higher_count']}/"
+                               f"{fp['both_feasible']} both-feasible, worse on {fp['exact_worse_count']}"))
+    return {"sizes": sizes, "total_seconds": total,
+            "setup": {"q_P": Q_P.tolist(), "plane_x": PLANE_X, "tilt_deg": TILT_DEG, "c_mod_min": C_MOD_MIN,
+                      "R_OT": m.R_OT.tolist(), "target_y": TARGET_Y, "target_z": TARGET_Z},
+            "targets": {"map_s": TARGET_MAP_S, "barycenter_ms": TARGET_BARYCENTER_MS, "exact_ms": TARGET_EXACT_MS},
+            "checks": checks, "figures": f, "summary": summary,
+            "other_processes_cores": {"mean": other_total, "by_step": step.log}}
+
+
+SUITE = Suite("planning", "Planning benchmark", ("agriq_drake/kinematics", "agriq_drake/planning"), run)
+
+
+def main(argv=None):
+    return _common.main(__doc__.split("\n\n")[0], [SUITE], argv, script="benchmarks/planning.py")
 
 
 if __name__ == "__main__":

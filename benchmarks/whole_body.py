@@ -17,17 +17,15 @@ call (the plant has no batched form). Target: the analytic Jacobian at least 5x
 faster per evaluation than the plant's; judged separately per call and batched.
 It also checks that both give the same numbers on the q it timed.
 
-    python benchmarks/whole_body.py            # about 15 s
-    python benchmarks/whole_body.py --quick    # smoke run
+    python benchmarks/run.py --suite whole_body   # this suite (``python benchmarks/run.py``: all three)
+    python benchmarks/whole_body.py               # the same, standalone (about 15 s)
+    python benchmarks/whole_body.py --quick       # smoke run
+    python benchmarks/whole_body.py --json out.json
 """
 
-import argparse
-import datetime
 import gc
-import hashlib
 import math
 import os
-import subprocess
 import sys
 import time
 
@@ -35,7 +33,8 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from run import OtherLoad, machine_info  # noqa: E402  (benchmarks/run.py)
+import _common  # noqa: E402  (benchmarks/_common.py)
+from _common import OtherLoad, Suite, summary_row, verdict  # noqa: E402
 
 from agriq_drake import description  # noqa: E402
 from agriq_drake.kinematics import base, whole_body  # noqa: E402
@@ -45,26 +44,6 @@ TARGET_SPEEDUP = 5.0  # MultibodyPlant time / analytic time, per evaluation
 BATCH = 1000
 FULL = dict(rounds=5, single=2000, batch_repeats=30, plant=2000, warmup=200)
 QUICK = dict(rounds=1, single=300, batch_repeats=3, plant=300, warmup=20)
-
-
-def code_state():
-    """Commit and local changes of what is measured (others may be editing it)."""
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-
-    def git(*a):
-        try:
-            return subprocess.run(["git", "-C", root, *a], capture_output=True, text=True, timeout=10).stdout.strip()
-        except (OSError, subprocess.SubprocessError):
-            return ""
-    digest = hashlib.sha256()
-    kinematics = os.path.dirname(whole_body.__file__)
-    for name in ("whole_body.py", "base.py", "jaco2.py", "_checks.py"):
-        with open(os.path.join(kinematics, name), "rb") as fp:
-            digest.update(fp.read())
-    changed = git("status", "--porcelain", "--", "agriq_drake", "models")
-    return {"commit": git("rev-parse", "--short", "HEAD"),
-            "uncommitted": changed.splitlines() if changed else [],
-            "sha256_12": digest.hexdigest()[:12]}
 
 
 def random_q(params, rng, count):
@@ -120,28 +99,17 @@ def fmt_us(seconds):
     return f"{seconds * 1e6:.2f} us"
 
 
-def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true", help="smoke run (small sizes)")
-    parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args(argv)
-    sizes = QUICK if args.quick else FULL
+def run(quick, seed):
+    """The whole-body suite: prints its rounds and table; returns its record (see benchmarks/_common.py)."""
+    sizes = QUICK if quick else FULL
     started = time.perf_counter()
     load = OtherLoad()
-    info, code = machine_info(), code_state()
-    stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
-    print(f"Whole-body kinematics benchmark{' (quick)' if args.quick else ''}, seed {args.seed}, {stamp}")
-    print(f"machine: {info['cpu']}, {info['cores']} cores ({info['cores_usable']} usable), Python {info['python']}, "
-          f"numpy {info['numpy']}, drake {info['drake']}")
-    print(f"         {info['platform']}")
-    print(f"code:    commit {code['commit']}, uncommitted changes in agriq_drake/ and models/: "
-          f"{len(code['uncommitted'])} file(s), whole_body+base+jaco2+_checks sha256 {code['sha256_12']}")
-    print(f"command: python benchmarks/whole_body.py{' --quick' if args.quick else ''}")
+    by_round = []
 
     params = load_robot_parameters()
     kinematics = whole_body.default_kinematics()
     base_model = base.default_base()
-    rng = np.random.default_rng(args.seed)
+    rng = np.random.default_rng(seed)
     singles = random_q(params, rng, sizes["single"])
     batch = random_q(params, rng, BATCH)
 
@@ -185,9 +153,10 @@ def main(argv=None):
             each = time_each(function, list(plant_q), sizes["warmup"])
             rows[name] = (float(np.median(each)), float(np.percentile(each, 90)), math.nan)
         rounds.append(rows)
+        by_round.append(load.step())
         print(f"  [{time.perf_counter() - started:6.1f} s] round {r + 1} of {sizes['rounds']}: "
               f"{len(analytic)} analytic functions per call and batched of {BATCH}, 2 plant paths "
-              f"(other processes used {load.step():.2f} cores meanwhile)")
+              f"(other processes used {by_round[-1]:.2f} cores meanwhile)")
 
     # Same numbers? (on the timed q)
     check = min(200, sizes["plant"])
@@ -218,14 +187,16 @@ def main(argv=None):
     print(f"(p90 of single calls, median over rounds: jacobian {fmt_us(p90[0])}, plant Jacobian {fmt_us(p90[1])})")
     print()
     verdicts = {}
+    ratios_by = {}
     for name, plant_name in (("X_OE(q)", PLANT_X), ("jacobian(q)", PLANT_J)):
         for mode, column in (("per call", 0), (f"batched ({BATCH})", 2)):
             ratios = np.array([rows[plant_name][0] / rows[name][column] for rows in rounds])
             ratio = float(np.median(ratios))
+            ratios_by[f"{name} {mode}"] = {"median": ratio, "min": float(ratios.min()), "max": float(ratios.max())}
             line = (f"plant / analytic, {name:12s} {mode:15s}: {ratio:7.2f}x "
                     f"[{ratios.min():.2f}-{ratios.max():.2f}]")
             if name == "jacobian(q)":
-                verdicts[mode] = "PASS" if ratio >= TARGET_SPEEDUP else "FAIL"
+                verdicts[mode] = verdict(ratio >= TARGET_SPEEDUP)
                 line += f"  target >= {TARGET_SPEEDUP:g}x: {verdicts[mode]}"
             print(line)
     g_call, g_batched = across("G(q_P)", 0)[0], across("G(q_P)", 2)[0]
@@ -235,9 +206,48 @@ def main(argv=None):
           f"max |jacobian - plant| = {worst_J:.1e}")
     print(f"target (analytic Jacobian >= {TARGET_SPEEDUP:g}x faster than the plant per evaluation): "
           + ", ".join(f"{mode} {verdict}" for mode, verdict in verdicts.items()))
-    print(f"total run time {time.perf_counter() - started:.1f} s; other processes used {load.total():.2f} "
-          f"of {info['cores']} cores on average meanwhile")
-    return 0
+    if quick:
+        print("NOTE: quick sizes: smoke run only, not a measurement.")
+    total, other_total = time.perf_counter() - started, load.total()
+    print(f"total run time {total:.1f} s; other processes used {other_total:.2f} "
+          f"of {os.cpu_count()} cores on average meanwhile")
+
+    figures = {name: {"per_call_median_s": across(name, 0), "per_call_p90_s": across(name, 1),
+                      "batched_per_evaluation_s": across(name, 2)} for name in rounds[0]}
+    # (median, min, max) over rounds of each round's figure; batched is NaN for the plant paths.
+    figures = {name: {key: dict(zip(("median", "min", "max"), value)) for key, value in entry.items()}
+               for name, entry in figures.items()}
+    for entry in figures.values():
+        for key, value in entry.items():
+            entry[key] = {k: (None if math.isnan(v) else v) for k, v in value.items()}
+    figures["plant_over_analytic"] = ratios_by
+    figures["agreement"] = {"q": check, "max_abs_X_OE": worst_X, "max_abs_jacobian": worst_J}
+    checks = {"jacobian_per_call": verdicts["per call"] == "PASS",
+              "jacobian_batched": verdicts[f"batched ({BATCH})"] == "PASS"}
+    j_call, j_batched = across("jacobian(q)", 0)[0], across("jacobian(q)", 2)[0]
+    plant_j = across(PLANT_J, 0)[0]
+    summary = [
+        summary_row("jacobian(q) per call: plant / analytic", f"{ratios_by['jacobian(q) per call']['median']:.2f}x",
+                    f">= {TARGET_SPEEDUP:g}x", verdicts["per call"],
+                    f"analytic {fmt_us(j_call)}, plant {fmt_us(plant_j)} per evaluation"),
+        summary_row(f"jacobian(q) batched ({BATCH}): plant / analytic",
+                    f"{ratios_by[f'jacobian(q) batched ({BATCH})']['median']:.2f}x", f">= {TARGET_SPEEDUP:g}x",
+                    verdicts[f"batched ({BATCH})"],
+                    f"analytic {fmt_us(j_batched)}, plant {fmt_us(plant_j)} per evaluation; "
+                    f"X_OE batched: plant / analytic = {ratios_by[f'X_OE(q) batched ({BATCH})']['median']:.2f}x"),
+    ]
+    return {"sizes": dict(sizes, batch=BATCH), "total_seconds": total, "targets": {"plant_over_analytic": TARGET_SPEEDUP},
+            "checks": checks, "figures": figures, "summary": summary,
+            "other_processes_cores": {"mean": other_total, "by_round": by_round}}
+
+
+SUITE = Suite("whole_body", "Whole-body kinematics benchmark",
+              ("agriq_drake/kinematics/whole_body.py", "agriq_drake/kinematics/base.py",
+               "agriq_drake/kinematics/jaco2.py", "agriq_drake/kinematics/_checks.py"), run)
+
+
+def main(argv=None):
+    return _common.main(__doc__.split("\n\n")[0], [SUITE], argv, script="benchmarks/whole_body.py")
 
 
 if __name__ == "__main__":

@@ -53,12 +53,13 @@ TIE = 1e-6  # c_mod differences below this are ties
 
 
 def _benchmark_helpers():
-    """machine_info and code_state of benchmarks/planning.py (which imports benchmarks/run.py)."""
-    path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks", "planning.py")
-    spec = importlib.util.spec_from_file_location("planning_benchmark", path)
+    """machine_info and code_state (of kinematics/ and planning/) from benchmarks/_common.py."""
+    path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks", "_common.py")
+    spec = importlib.util.spec_from_file_location("benchmarks_common", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    return module.machine_info, module.code_state
+    return module.machine_info, lambda: module.code_state(("agriq_drake/kinematics", "agriq_drake/planning"),
+                                                          watch=("agriq_drake",))
 
 
 def across_row(tilt_deg):
@@ -243,10 +244,10 @@ def main(argv=None):
     print(f"band x {BAND_X} m, y {BAND_Y} m, z {BAND_Z} m, gripper across the row, tilt uniform in "
           f"+-{args.max_tilt:g} deg about j_O; q_P = (0, 0, pi/2, 0, 0.1); thresholds {thresholds}; "
           f"barycenter map step {args.map_step * 100:g} cm")
-    changes = code["package_uncommitted_changes"]
+    changes = code["uncommitted"]
     print(f"code: commit {code['commit']}, uncommitted changes in agriq_drake: {len(changes)} file(s)"
           f"{' ' + ', '.join(c.split()[-1] for c in changes) if changes else ''}; kinematics/ + planning/ sha256 "
-          f"{code['kinematics_planning_sha256_12']}; machine {machine['cpu']}, {machine['cores']} cores")
+          f"{code['sources_sha256_12']}; machine {machine['cpu']}, {machine['cores']} cores")
     print(f"command: {command}", flush=True)
 
     if args.mount_offset:
