@@ -142,7 +142,9 @@ class OtherLoad:
     The machine has 2 cores; anything else running (a test suite, say) competes
     with the measurements, so each step reports how busy the rest of the machine was.
     Accurate to a few hundredths of a core (clock ticks of 10 ms); small negative
-    values are that rounding.
+    values are that rounding. This process's own children (the forked workers of a
+    large slice map) count as this process once they have ended and been waited for,
+    so a step that spans them is right; a reading taken while they run is not.
     """
 
     def __init__(self):
@@ -158,7 +160,7 @@ class OtherLoad:
         except (OSError, ValueError, IndexError):
             busy = math.nan
         t = os.times()
-        return time.perf_counter(), busy, t.user + t.system
+        return time.perf_counter(), busy, t.user + t.system + t.children_user + t.children_system
 
     @staticmethod
     def between(a, b):
