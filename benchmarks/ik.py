@@ -17,7 +17,7 @@ the baselines measured in the same run. Targets are stated for the default varia
 ("authors_code"); the "paper" variant is timed for information.
 
     python benchmarks/run.py --suite ik           # this suite (``python benchmarks/run.py``: all three)
-    python benchmarks/ik.py                       # the same, standalone (about 50 s)
+    python benchmarks/ik.py                       # the same, standalone (about 45 s)
     python benchmarks/ik.py --quick               # smoke run, sizes below the targets' minimums
     python benchmarks/ik.py --json out.json
 """

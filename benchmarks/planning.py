@@ -20,7 +20,7 @@ and prints one table with each figure, its target, pass/fail and ratios, the mac
 the code state (commit, uncommitted changes, hash of the sources measured).
 
     python benchmarks/run.py --suite planning     # this suite (``python benchmarks/run.py``: all three)
-    python benchmarks/planning.py                 # the same, standalone (about 45 s)
+    python benchmarks/planning.py                 # the same, standalone (about 30 s)
     python benchmarks/planning.py --quick         # smoke run, sizes below the targets' minimums
     python benchmarks/planning.py --json out.json
 """

@@ -11,7 +11,7 @@ baselines measured in the same run, then a summary table of every target:
 - planning (benchmarks/planning.py): the slice manipulability map against the
   authors' method, and the two base-placement modes.
 
-    python benchmarks/run.py                          # all three (about 2 min)
+    python benchmarks/run.py                          # all three (about 90 s)
     python benchmarks/run.py --suite planning         # one (--suite again for more)
     python benchmarks/run.py --quick                  # smoke run, sizes below the targets' minimums
     python benchmarks/run.py --json benchmarks/results.json   # also every suite's figures, one file
