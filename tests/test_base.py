@@ -170,3 +170,9 @@ def test_q_P_dot_is_G_u_and_drive_straight_checks_its_distance():
     np.testing.assert_allclose(BASE.q_P_dot(q_P, u), np.einsum("nij,nj->ni", BASE.G(q_P), u))
     with pytest.raises(ValueError, match=r"distance: expected finite lengths \(m\), received"):
         BASE.drive_straight(np.zeros(5), np.nan)
+
+
+def test_step_without_saturation_integrates_the_command_as_given():
+    result = BASE.step(np.zeros(5), [10.0, 10.0, 0.0], 0.1, saturate=False)
+    assert not result.saturated.any()
+    assert result.q_P[0] == pytest.approx(10.0 * R * 0.1)

@@ -146,7 +146,7 @@ class BaseModel:
         clipped = np.clip(u_P, -limit, limit)
         return clipped, clipped != u_P
 
-    def step(self, q_P, u_P, dt):
+    def step(self, q_P, u_P, dt, *, saturate=True):
         """Integrate the model over ``dt`` seconds with u_P held constant.
 
         Parameters
@@ -155,6 +155,8 @@ class BaseModel:
         u_P : array-like (..., 3)
             Out-of-limit components are clipped and reported in the result.
         dt : float > 0
+        saturate : bool
+            False integrates u_P as given (odometry of measured wheel speeds).
 
         Returns
         -------
@@ -166,7 +168,7 @@ class BaseModel:
         if not (math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"dt: expected a finite duration > 0 s, received {dt!r}")
         q_P, u_P = _broadcast_pair(q_P, u_P)
-        u, saturated = self.saturate(u_P)
+        u, saturated = self.saturate(u_P) if saturate else (u_P, np.zeros(u_P.shape, bool))
         v, w = self.front_motion(u)
         x1, y1, phi1, delta, gamma = (q_P[..., k] for k in range(PLATFORM_COUNT))
         # Front module: an exact circular arc (a segment when w = 0).

@@ -1,0 +1,98 @@
+"""BaseOdometry: the base's pose by dead reckoning with the kinematic model (paper eq. 11)."""
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import LeafSystem
+
+from agriq_drake.kinematics.base import PLATFORM_COUNT
+from agriq_drake.kinematics.whole_body import default_kinematics
+
+
+class BaseOdometry(LeafSystem):
+    """Integrates the front module's pose from the measured wheel speeds and takes the
+    articulation and pitch angles from their sensors.
+
+    .. pydrake_system::
+
+        name: BaseOdometry
+        input_ports:
+        - base.wheel_velocity_measured
+        - base.articulation_measured
+        - base.pitch_measured
+        output_ports:
+        - q_P_estimated
+        - X_OR_estimated
+
+    ``base.wheel_velocity_measured`` is (omega_L, omega_R), rad/s; the two angle
+    inputs are delta and gamma, rad. Every ``period`` the front module advances
+    along the exact arc of eq. 9-10 for the wheel speeds held over the period
+    (``BaseModel.step``), and delta and gamma are replaced by their measurements
+    (clipped to their ranges). ``q_P_estimated`` is (x1, y1, phi1, delta, gamma);
+    ``X_OR_estimated`` the arm base {R} in {O}. The angles are latched from the
+    sensors at initialization, never from a default of zeros; a sample with a
+    non-finite value is skipped (the estimate holds) and counted (:meth:`skipped`).
+    Measured wheel speeds are integrated as they are, beyond the command limits too.
+    """
+
+    def __init__(self, *, initial_pose=(0.0, 0.0, 0.0), period=None, kinematics=None):
+        super().__init__()
+        self._kinematics = kinematics or default_kinematics()
+        self._base = self._kinematics.base
+        self._period = float(period if period is not None else self._base.control_period)
+        initial_pose = np.asarray(initial_pose, dtype=float)
+        if initial_pose.shape != (3,) or not np.all(np.isfinite(initial_pose)):
+            raise ValueError(f"initial_pose: expected (x1, y1, phi1) finite, received {initial_pose.tolist()}")
+        if not (np.isfinite(self._period) and self._period > 0.0):
+            raise ValueError(f"period: expected a finite time > 0 s, received {period!r}")
+        self._wheels = self.DeclareVectorInputPort("base.wheel_velocity_measured", 2)
+        self._articulation = self.DeclareVectorInputPort("base.articulation_measured", 1)
+        self._pitch = self.DeclareVectorInputPort("base.pitch_measured", 1)
+        # state: q_P (5) and the count of skipped samples (1)
+        self._state = self.DeclareDiscreteState(np.concatenate([initial_pose, [0.0, 0.0, 0.0]]))
+        self.DeclareInitializationDiscreteUpdateEvent(self._latch_angles)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._advance)
+        self.DeclareVectorOutputPort("q_P_estimated", PLATFORM_COUNT, self._output_q_P,
+                                     prerequisites_of_calc={self.xd_ticket()})
+        self.DeclareAbstractOutputPort("X_OR_estimated", lambda: AbstractValue.Make(RigidTransform()),
+                                       self._output_X_OR, prerequisites_of_calc={self.xd_ticket()})
+
+    def skipped(self, context):
+        """How many samples were skipped because a measurement was not finite."""
+        return int(context.get_discrete_state(self._state).value()[PLATFORM_COUNT])
+
+    def _measured_angles(self, context):
+        delta = float(self._articulation.Eval(context)[0])
+        gamma = float(self._pitch.Eval(context)[0])
+        limit = self._base.articulation_limit
+        return (np.clip(delta, -limit, limit), np.clip(gamma, self._base.pitch_lower, self._base.pitch_upper),
+                np.isfinite(delta) and np.isfinite(gamma))
+
+    def _latch_angles(self, context, discrete_state):
+        x = context.get_discrete_state(self._state).value().copy()
+        delta, gamma, finite = self._measured_angles(context)
+        if finite:
+            x[3:5] = delta, gamma
+        else:
+            x[PLATFORM_COUNT] += 1.0
+        discrete_state.set_value(self._state, x)
+
+    def _advance(self, context, discrete_state):
+        x = context.get_discrete_state(self._state).value().copy()
+        wheels = self._wheels.Eval(context)
+        delta, gamma, finite = self._measured_angles(context)
+        if not (finite and np.all(np.isfinite(wheels))):
+            x[PLATFORM_COUNT] += 1.0
+            discrete_state.set_value(self._state, x)
+            return
+        step = self._base.step(x[:PLATFORM_COUNT], [wheels[0], wheels[1], 0.0], self._period, saturate=False)
+        x[:3] = step.q_P[:3]
+        x[3:5] = delta, gamma
+        discrete_state.set_value(self._state, x)
+
+    def _output_q_P(self, context, output):
+        output.SetFromVector(context.get_discrete_state(self._state).value()[:PLATFORM_COUNT])
+
+    def _output_X_OR(self, context, output):
+        q_P = context.get_discrete_state(self._state).value()[:PLATFORM_COUNT]
+        output.set_value(RigidTransform(self._kinematics.X_OR(q_P)))

@@ -1,0 +1,89 @@
+"""Tests of the BaseOdometry and SwivelIkSystem LeafSystems, each alone."""
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform
+from pydrake.systems.analysis import Simulator
+
+from agriq_drake.kinematics import jaco2
+from agriq_drake.kinematics.whole_body import default_kinematics
+from agriq_drake.systems.base_odometry import BaseOdometry
+from agriq_drake.systems.swivel_ik_system import SwivelIkSystem
+
+KIN = default_kinematics()
+
+
+def odometry_context(dut, wheels, delta, gamma):
+    context = dut.CreateDefaultContext()
+    dut.GetInputPort("base.wheel_velocity_measured").FixValue(context, wheels)
+    dut.GetInputPort("base.articulation_measured").FixValue(context, [delta])
+    dut.GetInputPort("base.pitch_measured").FixValue(context, [gamma])
+    return context
+
+
+def test_odometry_latches_the_angles_and_follows_the_model():
+    dut = BaseOdometry(initial_pose=(1.0, 2.0, math.pi / 2))
+    assert [dut.get_input_port(i).get_name() for i in range(3)] == [
+        "base.wheel_velocity_measured", "base.articulation_measured", "base.pitch_measured"]
+    context = odometry_context(dut, [2.0, 3.0], 0.1, 0.2)
+    simulator = Simulator(dut, context)
+    simulator.Initialize()
+    q_P = dut.GetOutputPort("q_P_estimated").Eval(context)
+    np.testing.assert_allclose(q_P, [1.0, 2.0, math.pi / 2, 0.1, 0.2])  # latched, not zeros
+    simulator.AdvanceTo(1.0)
+    expected = np.array([1.0, 2.0, math.pi / 2, 0.1, 0.2])
+    for _ in range(100):
+        expected = KIN.base.step(expected, [2.0, 3.0, 0.0], 0.01).q_P
+        expected[3:] = 0.1, 0.2
+    np.testing.assert_allclose(dut.GetOutputPort("q_P_estimated").Eval(context), expected, atol=1e-12)
+    X_OR = dut.GetOutputPort("X_OR_estimated").Eval(context)
+    np.testing.assert_allclose(X_OR.GetAsMatrix4(), KIN.X_OR(expected), atol=1e-12)
+
+
+def test_odometry_skips_non_finite_samples_and_clips_angles():
+    dut = BaseOdometry()
+    context = odometry_context(dut, [1.0, np.nan], 2.0, 0.0)
+    simulator = Simulator(dut, context)
+    simulator.AdvanceTo(0.05)
+    q_P = dut.GetOutputPort("q_P_estimated").Eval(context)
+    assert np.all(np.isfinite(q_P)) and np.all(q_P[:3] == 0.0)
+    assert q_P[3] == pytest.approx(KIN.base.articulation_limit)  # the sensor's 2 rad clipped to the range
+    assert dut.skipped(context) >= 5
+
+
+def test_odometry_bad_arguments_are_named():
+    with pytest.raises(ValueError, match=r"initial_pose: expected \(x1, y1, phi1\) finite"):
+        BaseOdometry(initial_pose=(0.0, np.nan, 0.0))
+    with pytest.raises(ValueError, match=r"period: expected a finite time > 0 s, received 0"):
+        BaseOdometry(period=0)
+
+
+def test_swivel_ik_system_gives_the_best_goal_and_holds_it_on_an_infeasible_target():
+    dut = SwivelIkSystem(period=0.1)
+    context = dut.CreateDefaultContext()
+    q = np.radians([10, 150, 20, 100, 30, 120, 40])
+    X = jaco2.forward_kinematics(q)
+    dut.GetInputPort("X_RT").FixValue(context, RigidTransform(X))
+    simulator = Simulator(dut, context)
+    simulator.Initialize()
+    goal = dut.GetOutputPort("q_goal").Eval(context)
+    assert dut.GetOutputPort("feasible").Eval(context)[0] == 1.0
+    best = jaco2.best_swivel_ik(X)
+    np.testing.assert_allclose(goal, best.q, atol=1e-12)
+    assert dut.GetOutputPort("c_mod").Eval(context)[0] == pytest.approx(best.c_mod)
+    assert dut.GetOutputPort("branch").Eval(context)[0] == best.branch
+    np.testing.assert_allclose(jaco2.forward_kinematics(goal), X, atol=1e-9)
+    far = X.copy()
+    far[:3, 3] += [2.0, 0.0, 0.0]
+    dut.GetInputPort("X_RT").FixValue(context, RigidTransform(far))
+    simulator.AdvanceTo(0.25)
+    assert dut.GetOutputPort("feasible").Eval(context)[0] == 0.0
+    np.testing.assert_allclose(dut.GetOutputPort("q_goal").Eval(context), goal)  # the last goal holds
+    assert "too far" in dut.reason(context)
+
+
+def test_swivel_ik_system_bad_period_is_named():
+    with pytest.raises(ValueError, match=r"period: expected a finite time > 0 s, received -1.0"):
+        SwivelIkSystem(period=-1.0)
