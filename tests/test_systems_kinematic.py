@@ -87,3 +87,44 @@ def test_swivel_ik_system_gives_the_best_goal_and_holds_it_on_an_infeasible_targ
 def test_swivel_ik_system_bad_period_is_named():
     with pytest.raises(ValueError, match=r"period: expected a finite time > 0 s, received -1.0"):
         SwivelIkSystem(period=-1.0)
+
+
+def side_target(position):
+    X = np.eye(4)
+    X[:3, :3] = np.column_stack([[0, 0, -1], [0, 1, 0], [1, 0, 0]])
+    X[:3, 3] = position
+    return X
+
+
+def test_base_placement_planner_plans_when_the_target_changes():
+    from agriq_drake.planning.base_placement import plan_placement
+    from agriq_drake.systems.base_placement_planner import BasePlacementPlanner
+
+    dut = BasePlacementPlanner(mode="exact", c_mod_min=0.3)
+    context = dut.CreateDefaultContext()
+    q_P = np.array([0.0, 0.0, np.pi / 2, 0.0, 0.1])
+    X = side_target([0.5, 0.3, 0.7])
+    dut.GetInputPort("X_OT").FixValue(context, RigidTransform(X))
+    dut.GetInputPort("q_P").FixValue(context, q_P)
+    simulator = Simulator(dut, context)
+    simulator.Initialize()
+    expected = plan_placement(X, q_P, mode="exact", c_mod_min=0.3)
+    placement = dut.GetOutputPort("placement").Eval(context)
+    assert placement.feasible and expected.feasible
+    assert dut.GetOutputPort("s").Eval(context)[0] == pytest.approx(expected.s)
+    assert dut.GetOutputPort("gamma").Eval(context)[0] == pytest.approx(expected.gamma)
+    assert dut.GetOutputPort("feasible").Eval(context)[0] == 1.0
+    # an unreachable target: reported, no motion, no exception
+    dut.GetInputPort("X_OT").FixValue(context, RigidTransform(side_target([0.5, 5.0, 0.7])))
+    simulator.AdvanceTo(0.15)
+    assert dut.GetOutputPort("feasible").Eval(context)[0] == 0.0
+    assert dut.GetOutputPort("s").Eval(context)[0] == 0.0
+    assert dut.GetOutputPort("gamma").Eval(context)[0] == pytest.approx(0.1)
+    assert dut.GetOutputPort("placement").Eval(context).reason
+    # a malformed base state (gamma out of range): refused with the message
+    dut.GetInputPort("q_P").FixValue(context, [0.0, 0.0, np.pi / 2, 0.0, 2.0])
+    dut.GetInputPort("X_OT").FixValue(context, RigidTransform(side_target([0.5, 0.2, 0.7])))
+    simulator.AdvanceTo(0.25)
+    assert "gamma" in dut.GetOutputPort("placement").Eval(context).reason
+    with pytest.raises(ValueError, match=r"mode: expected one of \('barycenter', 'exact'\), received 'fast'"):
+        BasePlacementPlanner(mode="fast")

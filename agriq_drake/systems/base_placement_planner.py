@@ -1,0 +1,93 @@
+"""BasePlacementPlanner: a target pose in {O} and the base state to a base placement (paper sec. 3.3)."""
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import LeafSystem
+
+from agriq_drake.kinematics.base import PLATFORM_COUNT
+from agriq_drake.planning.base_placement import MODES, plan_placement
+
+
+class BasePlacementPlanner(LeafSystem):
+    """Plans the row travel s and the pitch gamma for a target.
+
+    .. pydrake_system::
+
+        name: BasePlacementPlanner
+        input_ports:
+        - X_OT
+        - q_P
+        output_ports:
+        - placement
+        - s
+        - gamma
+        - feasible
+
+    ``X_OT`` (a RigidTransform) is the target in {O}; ``q_P`` the base state
+    (x1, y1, phi1, delta, gamma). When the target changes (checked at
+    initialization and every ``period`` seconds) the planner runs in an
+    unrestricted update with the base state of that moment, and the outputs copy
+    its result: ``placement`` is the whole
+    :class:`~agriq_drake.planning.base_placement.Placement`, the other three its
+    s (m), gamma (rad) and feasibility (0/1). An infeasible target gives s = 0,
+    gamma unchanged and the reason in the placement, never an exception out of
+    the simulation; a malformed target or base state is reported the same way.
+    """
+
+    def __init__(self, *, mode="exact", period=0.1, c_mod_min=None, travel=None, kinematics=None):
+        super().__init__()
+        if mode not in MODES:
+            raise ValueError(f"mode: expected one of {MODES}, received {mode!r}")
+        period = float(period)
+        if not (np.isfinite(period) and period > 0.0):
+            raise ValueError(f"period: expected a finite time > 0 s, received {period!r}")
+        self._options = {k: v for k, v in (("c_mod_min", c_mod_min), ("travel", travel), ("kinematics", kinematics))
+                         if v is not None}
+        self._mode = mode
+        self._target = self.DeclareAbstractInputPort("X_OT", AbstractValue.Make(RigidTransform()))
+        self._q_P = self.DeclareVectorInputPort("q_P", PLATFORM_COUNT)
+        self._plan = self.DeclareAbstractState(AbstractValue.Make((None, None)))  # (target, Placement)
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._update)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
+        state = {self.abstract_state_ticket(self._plan)}
+        self.DeclareAbstractOutputPort("placement", lambda: AbstractValue.Make(None),
+                                       lambda c, o: o.set_value(self._placement(c)), prerequisites_of_calc=state)
+        for name in ("s", "gamma", "feasible"):
+            self.DeclareVectorOutputPort(name, 1, self._scalar_output(name), prerequisites_of_calc=state)
+
+    def _placement(self, context):
+        return context.get_abstract_state(self._plan).get_value()[1]
+
+    def _scalar_output(self, name):
+        def calc(context, output):
+            placement = self._placement(context)
+            if placement is None:
+                value = 0.0
+            elif name == "gamma" and not placement.feasible:
+                value = float(placement.q_P_initial[4])
+            else:
+                value = float(getattr(placement, name))
+            output.SetAtIndex(0, value)
+        return calc
+
+    def _update(self, context, state):
+        target, _ = context.get_abstract_state(self._plan).get_value()
+        pose = self._target.Eval(context).GetAsMatrix4()
+        if target is not None and np.array_equal(pose, target):
+            return
+        q_P = self._q_P.Eval(context)
+        try:
+            placement = plan_placement(pose, q_P, mode=self._mode, **self._options)
+        except ValueError as error:  # a malformed target or base state
+            placement = _refused(q_P, self._mode, str(error))
+        state.get_mutable_abstract_state(self._plan).set_value((pose, placement))
+
+
+def _refused(q_P, mode, reason):
+    from agriq_drake.planning.base_placement import Placement
+
+    q_P = np.array(q_P, dtype=float)
+    return Placement(feasible=False, mode=mode, reason=reason, s=0.0, gamma=float(q_P[4]) if q_P.size > 4 else 0.0,
+                     q_P_initial=q_P, q_P_final=q_P, c_mod=0.0, branch=-1, swivel=0.0, q=np.zeros(7),
+                     X_RT=np.eye(4))
