@@ -1,0 +1,96 @@
+"""BaseMotionController: drive along the row to a goal and pitch the panel (paper sec. 3, base motion)."""
+
+import math
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from agriq_drake.kinematics.base import PLATFORM_COUNT
+from agriq_drake.kinematics.whole_body import default_kinematics
+
+# Along-row motion: a task choice, below the base's 1.285 m/s wheel-speed cap.
+DEFAULT_SPEED = 0.3  # m/s
+DEFAULT_ACCELERATION = 0.3  # m/s^2
+# Row keeping: heading and lateral gains of the steering law (1/s, 1/m^2).
+HEADING_GAIN = 2.0
+LATERAL_GAIN = 10.0
+PITCH_GAIN = 2.0  # 1/s, before the pitch-rate limit
+POSITION_TOLERANCE = 0.005  # m
+PITCH_TOLERANCE = math.radians(0.2)
+
+
+class BaseMotionController(LeafSystem):
+    """Drives the front module along the row line to a goal and pitches the panel.
+
+    .. pydrake_system::
+
+        name: BaseMotionController
+        input_ports:
+        - q_P_estimated
+        - base.goal
+        output_ports:
+        - base.wheel_velocity_commanded
+        - base.pitch_rate_commanded
+        - done
+
+    ``base.goal`` is (x_row, y1_goal, gamma_goal): the row line x = x_row that the
+    front module keeps to, heading along +j_O or -j_O (whichever it faces), the
+    y1 to stop at, and the pitch. Every ``period`` the speed along the row follows
+    a braking curve v = min(speed, sqrt(2 a |y1_goal - y1|)) whose changes are
+    limited to ``acceleration``; the yaw rate steers back onto the row,
+    omega = -k_h e_heading - k_l v e_lateral; both become wheel speeds within the
+    wheel-speed and yaw-rate limits (scaled together, keeping the curvature), and
+    the pitch rate is k (gamma_goal - gamma) within its limit. ``done`` is 1 once
+    y1, the row line and gamma are within tolerance. A non-finite input commands
+    zero motion for that tick.
+    """
+
+    def __init__(self, *, speed=DEFAULT_SPEED, acceleration=DEFAULT_ACCELERATION, period=None, kinematics=None):
+        super().__init__()
+        self._base = (kinematics or default_kinematics()).base
+        self._period = float(period if period is not None else self._base.control_period)
+        for name, value in (("speed", speed), ("acceleration", acceleration), ("period", self._period)):
+            if not (np.isfinite(value) and value > 0.0):
+                raise ValueError(f"{name}: expected a finite number > 0, received {value!r}")
+        self._speed, self._acceleration = float(speed), float(acceleration)
+        self._q_P = self.DeclareVectorInputPort("q_P_estimated", PLATFORM_COUNT)
+        self._goal = self.DeclareVectorInputPort("base.goal", 3)
+        # state: omega_L, omega_R, gamma_dot, done, v (the last speed along the heading)
+        self._state = self.DeclareDiscreteState(np.array([0.0, 0.0, 0.0, 0.0, 0.0]))
+        self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
+        tickets = {self.xd_ticket()}
+        self.DeclareVectorOutputPort("base.wheel_velocity_commanded", 2,
+                                     lambda c, o: o.SetFromVector(self._x(c)[:2]), prerequisites_of_calc=tickets)
+        self.DeclareVectorOutputPort("base.pitch_rate_commanded", 1,
+                                     lambda c, o: o.SetFromVector(self._x(c)[2:3]), prerequisites_of_calc=tickets)
+        self.DeclareVectorOutputPort("done", 1, lambda c, o: o.SetFromVector(self._x(c)[3:4]),
+                                     prerequisites_of_calc=tickets)
+
+    def _x(self, context):
+        return context.get_discrete_state(self._state).value()
+
+    def _update(self, context, discrete_state):
+        q_P = self._q_P.Eval(context)
+        goal = self._goal.Eval(context)
+        previous_speed = self._x(context)[4]
+        if not (np.all(np.isfinite(q_P)) and np.all(np.isfinite(goal))):
+            discrete_state.set_value(self._state, np.zeros(5))
+            return
+        x1, y1, phi1, _, gamma = q_P
+        x_row, y_goal, gamma_goal = goal
+        forward = 1.0 if math.sin(phi1) >= 0.0 else -1.0  # the heading's direction along j_O
+        heading_error = math.remainder(phi1 - forward * math.pi / 2, 2 * math.pi)
+        lateral = -(x1 - x_row) * forward  # offset to the left of the direction of travel
+        along = (y_goal - y1) * forward  # distance still to go, along the heading
+        wanted = math.copysign(min(self._speed, math.sqrt(2.0 * self._acceleration * abs(along))), along)
+        step = self._acceleration * self._period
+        speed = min(max(wanted, previous_speed - step), previous_speed + step)
+        yaw_rate = -HEADING_GAIN * heading_error - LATERAL_GAIN * speed * lateral
+        wheels = self._base.wheel_speeds(speed, yaw_rate)
+        speed *= float(wheels.scale)
+        pitch_rate = float(np.clip(PITCH_GAIN * (gamma_goal - gamma), -self._base.pitch_rate_limit,
+                                   self._base.pitch_rate_limit))
+        done = (abs(along) < POSITION_TOLERANCE and abs(lateral) < POSITION_TOLERANCE
+                and abs(gamma_goal - gamma) < PITCH_TOLERANCE)
+        discrete_state.set_value(self._state, np.array([float(wheels.omega_L), float(wheels.omega_R), pitch_rate,
+                                                        float(done), speed]))
