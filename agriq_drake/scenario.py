@@ -1,0 +1,118 @@
+"""The Scenario of a runnable diagram and its loader (``diagrams/scenarios.yaml``).
+
+A scenario file holds named scenarios; each lists only the fields that differ
+from the defaults below. ``load_scenario`` reads one by name with
+``yaml_load_typed`` and applies an optional override text on top (the command
+line's ``--scenario_text``), as Drake's hardware_sim does. A misspelt key is an
+error that names it; values are checked against their ranges.
+"""
+
+import dataclasses
+import importlib.resources
+import math
+import typing
+from pathlib import Path
+
+from agriq_drake._yaml import ParameterError
+
+STATIONS = ("dynamic", "kinematic", "hardware")
+PLACEMENT_MODES = ("exact", "barycenter")
+
+
+class ScenarioError(ParameterError):
+    """A scenario file or override has an unknown key or a value out of range."""
+
+
+@dataclasses.dataclass
+class Scenario:
+    # Which station the controller drives: "dynamic" (MultibodyPlant, SAP),
+    # "kinematic" (integrated kinematics) or "hardware" (LCM drivers).
+    station: str = "dynamic"
+    # Simulated time the task may take at most, s.
+    simulation_duration: float = 300.0
+    # The MultibodyPlant's discrete time step, s (dynamic station).
+    plant_time_step: float = 0.002
+    # The controller's period, s: the Jaco2 expects commands at 100 Hz.
+    control_period: float = 0.01
+    # Grape targets of the world to sample, by name; empty: all of them, in order.
+    targets: typing.List[str] = dataclasses.field(default_factory=list)
+    # Initial base state: x1 (m), y1 (m), phi1 (deg), delta (deg), gamma (deg).
+    initial_base: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 90.0, 0.0, 5.73])
+    # Base placement: "exact" (best c_mod at the target) or "barycenter" (the paper's).
+    placement_mode: str = "exact"
+    # Threshold of the optimal area and of "reachable well enough".
+    c_mod_min: float = 0.3
+    # Allowed row travel of one placement, m (min, max).
+    travel: typing.List[float] = dataclasses.field(default_factory=lambda: [-1.5, 1.5])
+    # Perception noise: standard deviation of the target position per axis, m.
+    perception_noise: float = 0.0
+    # Seed of the perception noise.
+    seed: int = 0
+    # LCM bus of the hardware station ("memq://null": no LCM).
+    lcm_url: str = "memq://null"
+    # Folder for the report, the replay and the diagram picture.
+    output_folder: str = "out/sim"
+
+
+def default_scenario_file() -> Path:
+    """Path of ``diagrams/scenarios.yaml`` (installed as ``agriq_drake.diagrams``)."""
+    return Path(str(importlib.resources.files("agriq_drake.diagrams").joinpath("scenarios.yaml")))
+
+
+def load_scenario(filename=None, *, scenario_name="Default", scenario_text="{}"):
+    """Load one named scenario and apply an override on top.
+
+    Parameters
+    ----------
+    filename : path, optional
+        The scenario file; ``diagrams/scenarios.yaml`` by default.
+    scenario_name : str
+        The top-level key of the scenario in the file.
+    scenario_text : str
+        YAML mapping applied over the loaded scenario (e.g. "{station: kinematic}").
+
+    Raises
+    ------
+    ScenarioError
+        Unknown scenario name, unknown or misspelt key, or a value out of range.
+    """
+    from pydrake.common.yaml import yaml_load, yaml_load_typed
+
+    path = Path(filename) if filename is not None else default_scenario_file()
+    text = path.read_text()
+    names = yaml_load(data=text) or {}
+    if scenario_name not in names:
+        raise ScenarioError(f"scenario_name: expected one of {sorted(names)} in {path}, received {scenario_name!r}")
+    try:
+        scenario = yaml_load_typed(schema=Scenario, data=text, child_name=scenario_name)
+        scenario = yaml_load_typed(schema=Scenario, data=scenario_text, defaults=scenario)
+    except RuntimeError as error:  # an unknown key: pydrake names it
+        raise ScenarioError(f"scenario {scenario_name!r}: {error}") from None
+    check_scenario(scenario)
+    return scenario
+
+
+def check_scenario(scenario):
+    """Raise ScenarioError naming the first field out of its range."""
+    def fail(field, expected):
+        raise ScenarioError(f"scenario.{field}: expected {expected}, received {getattr(scenario, field)!r}")
+
+    if scenario.station not in STATIONS:
+        fail("station", f"one of {STATIONS}")
+    if scenario.placement_mode not in PLACEMENT_MODES:
+        fail("placement_mode", f"one of {PLACEMENT_MODES}")
+    for field in ("simulation_duration", "plant_time_step", "control_period"):
+        value = getattr(scenario, field)
+        if not (math.isfinite(value) and value > 0.0):
+            fail(field, "a finite time > 0 s")
+    if not (0.0 <= scenario.c_mod_min < 1.0):
+        fail("c_mod_min", "a number in [0, 1)")
+    if not (math.isfinite(scenario.perception_noise) and scenario.perception_noise >= 0.0):
+        fail("perception_noise", "a finite length >= 0 m")
+    if len(scenario.initial_base) != 5 or not all(math.isfinite(x) for x in scenario.initial_base):
+        fail("initial_base", "5 finite numbers (x1 m, y1 m, phi1 deg, delta deg, gamma deg)")
+    travel = scenario.travel
+    if len(travel) != 2 or not all(math.isfinite(x) for x in travel) or not travel[0] <= 0.0 <= travel[1]:
+        fail("travel", "(min, max) finite m with min <= 0 <= max")
+    if len(set(scenario.targets)) != len(scenario.targets):
+        fail("targets", "distinct names")

@@ -1,0 +1,1 @@
+"""Scenario files of the runnable diagrams (installed as ``agriq_drake.diagrams``)."""

@@ -1,0 +1,19 @@
+# Scenarios of the crop-sampling task, loaded by agriq_drake.scenario.load_scenario()
+# into the Scenario dataclass with pydrake.common.yaml.yaml_load_typed: a misspelt
+# or unknown key is an error that names it. Every field is explained in
+# agriq_drake/scenario.py; a scenario lists only what differs from the defaults.
+
+# The default: the dynamic station (a discrete MultibodyPlant of models/agriq.sdf in
+# the vineyard row of models/vineyard.yaml), every grape target of the row.
+Default:
+  station: dynamic
+
+# The same task on the kinematic station (integrated kinematics, no dynamics):
+# much faster, for planning and controller work.
+Kinematic:
+  station: kinematic
+
+# The same task with 5 mm of perception noise (standard deviation per axis).
+NoisyPerception:
+  station: dynamic
+  perception_noise: 0.005
