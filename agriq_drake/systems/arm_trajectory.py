@@ -1,0 +1,172 @@
+"""ArmTrajectory: stream a limited, synchronized joint move to the arm at 100 Hz (paper sec. 3, arm move).
+
+A thin LeafSystem over :class:`agriq_drake.planning.trajectories.JointMove`.
+"""
+
+import dataclasses
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem
+
+from agriq_drake.params import load_robot_parameters
+from agriq_drake.planning.trajectories import JointMove
+
+__all__ = ["ArmTrajectory", "DEFAULT_ACCELERATION_LIMIT", "DEFAULT_PERIOD"]
+
+# rad/s^2 for every joint. The parameter file has no acceleration limit for the
+# Jaco2: this is our choice, gentle enough for a sampling task (full speed, 0.63-0.84
+# rad/s, is reached in under a second).
+DEFAULT_ACCELERATION_LIMIT = 1.0
+# s; the Jaco2 expects joint commands streamed at 100 Hz.
+DEFAULT_PERIOD = 0.01
+ARM_JOINT_COUNT = 7
+
+
+@dataclasses.dataclass(frozen=True)
+class _Activity:
+    """Abstract state: the last accepted goal, and the move towards it (None when holding)."""
+
+    goal: np.ndarray | None = None
+    move: JointMove | None = None
+    start_time: float = 0.0
+
+
+class ArmTrajectory(LeafSystem):
+    """Joint-space moves of the Jaco2 within its speed and acceleration limits.
+
+    .. pydrake_system::
+
+        name: ArmTrajectory
+        input_ports:
+        - arm.position_measured
+        - arm.goal
+        - go
+        output_ports:
+        - arm.position_commanded
+        - arm.velocity_commanded
+        - done
+
+    ``arm.position_measured`` (7) and ``arm.goal`` (7) are raw Kinova joint angles,
+    rad; ``go`` (1) says whether ``arm.goal`` is valid (> 0.5), so that
+    ``SwivelIkSystem``'s ``q_goal`` and ``feasible`` outputs connect directly. All
+    inputs are vector ports, so they can be fixed, logged and exported like any
+    other signal.
+
+    Every ``period`` seconds (an unrestricted update; the outputs copy state and
+    have no direct feedthrough):
+
+    - when ``go`` is set and ``arm.goal`` differs from the last accepted goal, a
+      :class:`JointMove` starts from the measured position of that instant to the
+      goal (continuous joints the short way round) and the goal is accepted;
+    - during a move the state is the move's position and velocity at the current
+      time and ``done`` is 0;
+    - when it is over, the state holds the move's end (the goal, or for a continuous
+      joint its equivalent nearest the start) with zero velocity and ``done`` = 1.
+
+    Before any goal the system holds the measured position latched once in the
+    initialization event (never a default of zeros), with zero velocity and
+    ``done`` = 1. A new goal during a move restarts from the measured position
+    at rest (the commanded velocity then drops to zero for that sample).
+
+    A goal outside the joint position limits, or non-finite, raises ValueError
+    from the update: a move is never started partially.
+
+    Parameters
+    ----------
+    period : float
+        Update period, s (default 0.01: the arm's 100 Hz).
+    acceleration_limits : float or array-like, shape (7,)
+        rad/s^2, default :data:`DEFAULT_ACCELERATION_LIMIT` (a choice: the
+        parameter file has none).
+    parameters : RobotParameters, optional
+        Source of the speed and position limits; default the shipped file.
+    """
+
+    def __init__(self, *, period=DEFAULT_PERIOD, acceleration_limits=DEFAULT_ACCELERATION_LIMIT,
+                 parameters=None):
+        super().__init__()
+        period = float(period)
+        if not (np.isfinite(period) and period > 0.0):
+            raise ValueError(f"period: expected a finite time > 0 s, received {period!r}")
+        arm = (parameters or load_robot_parameters()).arm
+        self._speed_limits = np.asarray(arm.speed_limits_rad_per_s(), dtype=float)
+        lower, upper = (np.asarray(limit, dtype=float) for limit in arm.position_limits_rad())
+        self._lower, self._upper = lower, upper
+        self._continuous = ~np.isfinite(lower)
+        acceleration = np.asarray(acceleration_limits, dtype=float)
+        if acceleration.shape not in ((), (ARM_JOINT_COUNT,)):
+            raise ValueError(f"acceleration_limits: expected a scalar or shape ({ARM_JOINT_COUNT},), "
+                             f"received shape {acceleration.shape}")
+        acceleration = np.broadcast_to(acceleration, (ARM_JOINT_COUNT,))
+        if not np.all(np.isfinite(acceleration) & (acceleration > 0.0)):
+            raise ValueError(f"acceleration_limits: expected finite limits > 0 rad/s^2 (a scalar or "
+                             f"{ARM_JOINT_COUNT} values), received {acceleration_limits!r}")
+        self._acceleration_limits = acceleration.copy()
+
+        self._position_measured = self.DeclareVectorInputPort("arm.position_measured", ARM_JOINT_COUNT)
+        self._goal = self.DeclareVectorInputPort("arm.goal", ARM_JOINT_COUNT)
+        self._go = self.DeclareVectorInputPort("go", 1)
+
+        self._position = self.DeclareDiscreteState(ARM_JOINT_COUNT)
+        self._velocity = self.DeclareDiscreteState(ARM_JOINT_COUNT)
+        self._done = self.DeclareDiscreteState(np.ones(1))
+        self._activity = self.DeclareAbstractState(AbstractValue.Make(_Activity()))
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._latch)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
+
+        self.DeclareStateOutputPort("arm.position_commanded", self._position)
+        self.DeclareStateOutputPort("arm.velocity_commanded", self._velocity)
+        self.DeclareStateOutputPort("done", self._done)
+
+    @property
+    def acceleration_limits(self):
+        """rad/s^2, shape (7,)."""
+        return self._acceleration_limits.copy()
+
+    @property
+    def speed_limits(self):
+        """rad/s, shape (7,), from the parameter file."""
+        return self._speed_limits.copy()
+
+    def move(self, context):
+        """The JointMove in progress or last finished (None before any goal)."""
+        return context.get_abstract_state(self._activity).get_value().move
+
+    def _hold(self, state, position, done=True):
+        state.get_mutable_discrete_state(self._position).SetFromVector(position)
+        state.get_mutable_discrete_state(self._velocity).SetFromVector(np.zeros(ARM_JOINT_COUNT))
+        state.get_mutable_discrete_state(self._done).SetAtIndex(0, 1.0 if done else 0.0)
+
+    def _latch(self, context, state):
+        self._hold(state, self._position_measured.Eval(context))
+
+    def _check_goal(self, goal):
+        if not np.all(np.isfinite(goal)):
+            raise ValueError(f"arm.goal: expected finite joint angles, received {goal.tolist()}")
+        outside = (goal < self._lower) | (goal > self._upper)
+        if np.any(outside):
+            k = int(np.argmax(outside))
+            raise ValueError(f"arm.goal: joint {k + 1} at {goal[k]:.6g} rad is outside its limits "
+                             f"[{self._lower[k]:.6g}, {self._upper[k]:.6g}] rad")
+
+    def _update(self, context, state):
+        activity = context.get_abstract_state(self._activity).get_value()
+        time = context.get_time()
+        if self._go.Eval(context)[0] > 0.5:
+            goal = np.array(self._goal.Eval(context))
+            if activity.goal is None or not np.array_equal(goal, activity.goal):
+                self._check_goal(goal)
+                move = JointMove(self._position_measured.Eval(context), goal, self._speed_limits,
+                                 self._acceleration_limits, self._continuous)
+                activity = _Activity(goal=goal, move=move, start_time=time)
+                state.get_mutable_abstract_state(self._activity).set_value(activity)
+        if activity.move is None:
+            return  # holding the latched measurement
+        elapsed = time - activity.start_time
+        if elapsed >= activity.move.duration:
+            self._hold(state, activity.move.q_end)
+            return
+        state.get_mutable_discrete_state(self._position).SetFromVector(activity.move.position(elapsed))
+        state.get_mutable_discrete_state(self._velocity).SetFromVector(activity.move.velocity(elapsed))
+        state.get_mutable_discrete_state(self._done).SetAtIndex(0, 0.0)

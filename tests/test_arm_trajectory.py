@@ -1,0 +1,114 @@
+"""ArmTrajectory: hold before a goal, a limited move at 100 Hz, done 0 -> 1."""
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from agriq_drake.systems import arm_trajectory as mut
+
+DEG = np.pi / 180.0
+Q_MEASURED = np.array([10.0, 180.0, 5.0, 180.0, 0.0, 180.0, 0.0]) * DEG
+Q_GOAL = np.array([40.0, 150.0, -60.0, 120.0, 20.0, 200.0, 15.0]) * DEG
+PERIOD = 0.01
+
+
+def make(go=0.0, goal=Q_GOAL, **kwargs):
+    dut = mut.ArmTrajectory(**kwargs)
+    context = dut.CreateDefaultContext()
+    dut.GetInputPort("arm.position_measured").FixValue(context, Q_MEASURED)
+    dut.GetInputPort("arm.goal").FixValue(context, goal)
+    dut.GetInputPort("go").FixValue(context, [go])
+    simulator = Simulator(dut, context)
+    simulator.Initialize()
+    return dut, context, simulator
+
+
+def outputs(dut, context):
+    return (dut.GetOutputPort("arm.position_commanded").Eval(context),
+            dut.GetOutputPort("arm.velocity_commanded").Eval(context),
+            dut.GetOutputPort("done").Eval(context)[0])
+
+
+def test_ports_and_defaults():
+    dut = mut.ArmTrajectory()
+    assert [dut.get_input_port(i).get_name() for i in range(dut.num_input_ports())] == [
+        "arm.position_measured", "arm.goal", "go"]
+    assert [dut.get_output_port(i).get_name() for i in range(dut.num_output_ports())] == [
+        "arm.position_commanded", "arm.velocity_commanded", "done"]
+    assert all(dut.get_output_port(i).size() == n for i, n in enumerate((7, 7, 1)))
+    np.testing.assert_allclose(dut.speed_limits, [36 * DEG] * 4 + [48 * DEG] * 3)
+    np.testing.assert_array_equal(dut.acceleration_limits, np.full(7, mut.DEFAULT_ACCELERATION_LIMIT))
+    assert not any(dut.HasDirectFeedthrough(i, o) for i in range(3) for o in range(3))
+
+
+def test_hold_before_any_goal_is_the_latched_measurement():
+    dut, context, simulator = make(go=0.0)
+    q, v, done = outputs(dut, context)
+    np.testing.assert_array_equal(q, Q_MEASURED)
+    np.testing.assert_array_equal(v, np.zeros(7))
+    assert done == 1.0
+    # the latch happened once: a later measurement does not move the hold
+    dut.GetInputPort("arm.position_measured").FixValue(context, Q_MEASURED + 0.1)
+    simulator.AdvanceTo(0.1)
+    q, v, done = outputs(dut, context)
+    np.testing.assert_array_equal(q, Q_MEASURED)
+    assert done == 1.0 and dut.move(context) is None
+
+
+def test_a_goal_is_reached_within_the_speed_limits_at_every_sample():
+    dut, context, simulator = make(go=1.0)
+    simulator.AdvanceTo(PERIOD / 2)  # the update at t = 0 accepts the goal
+    move = dut.move(context)
+    assert move is not None and move.duration > 1.0
+    np.testing.assert_array_equal(move.q_start, Q_MEASURED)
+    done_trace, q_trace = [], []
+    steps = int(np.ceil((move.duration + 0.2) / PERIOD))
+    for k in range(steps):
+        simulator.AdvanceTo(PERIOD / 2 + k * PERIOD)
+        q, v, done = outputs(dut, context)
+        assert np.all(np.abs(v) <= dut.speed_limits + 1e-12), f"at t = {context.get_time()}"
+        done_trace.append(done)
+        q_trace.append(q.copy())
+    np.testing.assert_array_equal(q_trace[-1], Q_GOAL)
+    np.testing.assert_array_equal(outputs(dut, context)[1], np.zeros(7))
+    # done: 0 while moving, then 1 for good
+    first_done = done_trace.index(1.0)
+    assert first_done > 0 and done_trace[0] == 0.0 and all(done_trace[first_done:])
+    assert first_done * PERIOD == pytest.approx(move.duration, abs=2 * PERIOD)
+    # the commanded positions step by no more than the speed limits allow
+    steps_taken = np.abs(np.diff(q_trace, axis=0))
+    assert np.all(steps_taken <= dut.speed_limits * PERIOD + 1e-12)
+
+
+def test_a_new_goal_restarts_from_the_measured_position():
+    dut, context, simulator = make(go=1.0)
+    simulator.AdvanceTo(0.5)
+    first = dut.move(context)
+    q_measured_now = Q_MEASURED + 0.01
+    dut.GetInputPort("arm.position_measured").FixValue(context, q_measured_now)
+    second_goal = Q_MEASURED.copy()
+    dut.GetInputPort("arm.goal").FixValue(context, second_goal)
+    simulator.AdvanceTo(0.515)
+    second = dut.move(context)
+    assert second is not first
+    np.testing.assert_array_equal(second.q_start, q_measured_now)
+    np.testing.assert_array_equal(second.q_end, second_goal)
+    assert outputs(dut, context)[2] == 0.0
+
+
+def test_a_goal_outside_the_limits_raises():
+    goal = Q_GOAL.copy()
+    goal[1] = 10.0 * DEG  # joint 2 lives in [47, 313] deg
+    dut, context, simulator = make(go=1.0, goal=goal)
+    with pytest.raises(ValueError, match="arm.goal: joint 2 at 0.174533 rad is outside its limits"):
+        simulator.AdvanceTo(PERIOD)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(period=0.0), "period: expected a finite time > 0 s"),
+    (dict(acceleration_limits=[1.0] * 6), r"acceleration_limits: expected a scalar or shape \(7,\)"),
+    (dict(acceleration_limits=0.0), "acceleration_limits: expected finite limits > 0"),
+])
+def test_constructor_validation(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        mut.ArmTrajectory(**kwargs)
