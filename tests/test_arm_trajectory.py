@@ -96,12 +96,26 @@ def test_a_new_goal_restarts_from_the_measured_position():
     assert outputs(dut, context)[2] == 0.0
 
 
-def test_a_goal_outside_the_limits_raises():
+def test_a_goal_outside_the_limits_or_not_finite_is_refused_and_the_hold_goes_on():
     goal = Q_GOAL.copy()
     goal[1] = 10.0 * DEG  # joint 2 lives in [47, 313] deg
     dut, context, simulator = make(go=1.0, goal=goal)
-    with pytest.raises(ValueError, match="arm.goal: joint 2 at 0.174533 rad is outside its limits"):
-        simulator.AdvanceTo(PERIOD)
+    held = outputs(dut, context)[0].copy()
+    simulator.AdvanceTo(5 * PERIOD)  # no exception out of the loop
+    assert dut.move(context) is None
+    assert "arm.goal: joint 2 at 0.174533 rad is outside its limits" in dut.refusal(context)
+    position, velocity, done = outputs(dut, context)
+    np.testing.assert_array_equal(position, held)
+    assert np.all(velocity == 0.0) and done == 1.0
+    bad = Q_GOAL.copy()
+    bad[3] = np.nan
+    dut.GetInputPort("arm.goal").FixValue(context, bad)
+    simulator.AdvanceTo(7 * PERIOD)
+    assert "arm.goal: expected finite joint angles" in dut.refusal(context) and dut.move(context) is None
+    # a valid goal afterwards starts a move
+    dut.GetInputPort("arm.goal").FixValue(context, Q_GOAL)
+    simulator.AdvanceTo(9 * PERIOD)
+    assert dut.move(context) is not None
 
 
 @pytest.mark.parametrize("kwargs, match", [

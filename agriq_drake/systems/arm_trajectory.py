@@ -30,6 +30,8 @@ class _Activity:
     goal: np.ndarray | None = None
     move: JointMove | None = None
     start_time: float = 0.0
+    refused: np.ndarray | None = None  # the last goal refused, not retried until it changes
+    refusal: str = ""
 
 
 class ArmTrajectory(LeafSystem):
@@ -69,8 +71,10 @@ class ArmTrajectory(LeafSystem):
     ``done`` = 1. A new goal during a move restarts from the measured position
     at rest (the commanded velocity then drops to zero for that sample).
 
-    A goal outside the joint position limits, or non-finite, raises ValueError
-    from the update: a move is never started partially.
+    A goal outside the joint position limits, or non-finite (or a non-finite
+    measured position to start from), is refused: no move starts, the current
+    hold or move goes on, and :meth:`refusal` says why; the control loop never
+    sees an exception and never a partial move.
 
     Parameters
     ----------
@@ -129,6 +133,10 @@ class ArmTrajectory(LeafSystem):
         """rad/s, shape (7,), from the parameter file."""
         return self._speed_limits.copy()
 
+    def refusal(self, context):
+        """Why the last refused goal was refused ("" if none was)."""
+        return context.get_abstract_state(self._activity).get_value().refusal
+
     def move(self, context):
         """The JointMove in progress or last finished (None before any goal)."""
         return context.get_abstract_state(self._activity).get_value().move
@@ -155,11 +163,16 @@ class ArmTrajectory(LeafSystem):
         time = context.get_time()
         if self._go.Eval(context)[0] > 0.5:
             goal = np.array(self._goal.Eval(context))
-            if activity.goal is None or not np.array_equal(goal, activity.goal):
-                self._check_goal(goal)
-                move = JointMove(self._position_measured.Eval(context), goal, self._speed_limits,
-                                 self._acceleration_limits, self._continuous)
-                activity = _Activity(goal=goal, move=move, start_time=time)
+            new = activity.goal is None or not np.array_equal(goal, activity.goal)
+            if new and not (activity.refused is not None and np.array_equal(goal, activity.refused)):
+                try:
+                    self._check_goal(goal)
+                    move = JointMove(self._position_measured.Eval(context), goal, self._speed_limits,
+                                     self._acceleration_limits, self._continuous)
+                except ValueError as error:
+                    activity = dataclasses.replace(activity, refused=goal, refusal=str(error))
+                else:
+                    activity = _Activity(goal=goal, move=move, start_time=time)
                 state.get_mutable_abstract_state(self._activity).set_value(activity)
         if activity.move is None:
             return  # holding the latched measurement
