@@ -1,0 +1,109 @@
+"""MakeController: the controller Diagram, and MakeSimulation: it wired to a station.
+
+The controller exports the station's outputs as its inputs and the station's
+inputs as its outputs, with the same names, so the same Diagram can be wired to
+the kinematic station now and to the dynamic and hardware stations later.
+"""
+
+
+import numpy as np
+from pydrake.systems.framework import DiagramBuilder
+
+from agriq_drake.kinematics.whole_body import default_kinematics
+from agriq_drake.poses import base_state_from_degrees
+from agriq_drake.systems.arm_trajectory import ArmTrajectory
+from agriq_drake.systems.base_motion_controller import BaseMotionController
+from agriq_drake.systems.base_odometry import BaseOdometry
+from agriq_drake.systems.base_placement_planner import BasePlacementPlanner
+from agriq_drake.systems.pick_supervisor import PickSupervisor
+from agriq_drake.systems.swivel_ik_system import SwivelIkSystem
+
+# The arm's stowed pose at the start, raw Kinova angles (deg): elbow folded.
+STOW_DEG = (0.0, 180.0, 0.0, 90.0, 0.0, 180.0, 0.0)
+
+# Station outputs the controller reads, and station inputs it drives.
+READS = ("base.wheel_velocity_measured", "base.articulation_measured", "base.pitch_measured",
+         "arm.position_measured", "perception.X_RT", "perception.target_id")
+DRIVES = ("base.wheel_velocity_commanded", "base.pitch_rate_commanded", "arm.position_commanded",
+          "arm.velocity_commanded", "perception.request")
+
+
+def MakeController(scenario, target_count, kinematics=None):
+    """The controller Diagram for ``scenario`` over ``target_count`` targets."""
+    kinematics = kinematics or default_kinematics()
+    builder = DiagramBuilder()
+    q_P0 = base_state_from_degrees(scenario.initial_base)
+    odometry = builder.AddNamedSystem("odometry", BaseOdometry(initial_pose=q_P0[:3], kinematics=kinematics))
+    planner = builder.AddNamedSystem("planner", BasePlacementPlanner(
+        mode=scenario.placement_mode, c_mod_min=scenario.c_mod_min, travel=scenario.travel, kinematics=kinematics))
+    motion = builder.AddNamedSystem("base_motion", BaseMotionController(kinematics=kinematics))
+    ik = builder.AddNamedSystem("swivel_ik", SwivelIkSystem(arm=kinematics.arm))
+    arm = builder.AddNamedSystem("arm_trajectory", ArmTrajectory(period=scenario.control_period))
+    supervisor = builder.AddNamedSystem("supervisor", PickSupervisor(target_count, period=scenario.control_period,
+                                                                      arm=kinematics.arm))
+
+    def connect(source, output, sink, input_):
+        builder.Connect(source.GetOutputPort(output), sink.GetInputPort(input_))
+
+    connect(odometry, "q_P_estimated", planner, "q_P")
+    connect(odometry, "q_P_estimated", motion, "q_P_estimated")
+    connect(odometry, "q_P_estimated", supervisor, "q_P_estimated")
+    connect(odometry, "X_OR_estimated", supervisor, "X_OR_estimated")
+    connect(supervisor, "planner.X_OT", planner, "X_OT")
+    connect(planner, "placement", supervisor, "placement")
+    connect(supervisor, "base.goal", motion, "base.goal")
+    connect(motion, "done", supervisor, "base.done")
+    connect(supervisor, "ik.X_RT", ik, "X_RT")
+    for name in ("q_goal", "feasible", "c_mod"):
+        connect(ik, name, supervisor, f"ik.{name}")
+    connect(supervisor, "arm.goal", arm, "arm.goal")
+    connect(supervisor, "arm.go", arm, "go")
+    connect(arm, "done", supervisor, "arm.done")
+    # Station outputs in: one exported input may feed several systems.
+    for name in ("base.wheel_velocity_measured", "base.articulation_measured", "base.pitch_measured"):
+        builder.ExportInput(odometry.GetInputPort(name), name)
+    measured = builder.ExportInput(arm.GetInputPort("arm.position_measured"), "arm.position_measured")
+    builder.ConnectInput(measured, supervisor.GetInputPort("arm.position_measured"))
+    builder.ExportInput(supervisor.GetInputPort("perception.X_RT"), "perception.X_RT")
+    builder.ExportInput(supervisor.GetInputPort("perception.target_id"), "perception.target_id")
+    # Station inputs out.
+    builder.ExportOutput(motion.GetOutputPort("base.wheel_velocity_commanded"), "base.wheel_velocity_commanded")
+    builder.ExportOutput(motion.GetOutputPort("base.pitch_rate_commanded"), "base.pitch_rate_commanded")
+    builder.ExportOutput(arm.GetOutputPort("arm.position_commanded"), "arm.position_commanded")
+    builder.ExportOutput(arm.GetOutputPort("arm.velocity_commanded"), "arm.velocity_commanded")
+    builder.ExportOutput(supervisor.GetOutputPort("perception.request"), "perception.request")
+    builder.ExportOutput(supervisor.GetOutputPort("report"), "report")
+    builder.ExportOutput(supervisor.GetOutputPort("phase"), "phase")
+    diagram = builder.Build()
+    diagram.set_name("controller")
+    return diagram
+
+
+def initial_coordinates(scenario):
+    """q (12) at the start: the scenario's base state and the stowed arm."""
+    return np.concatenate([base_state_from_degrees(scenario.initial_base), np.radians(STOW_DEG)])
+
+
+def MakeSimulation(scenario, target_poses, *, with_geometry=False):
+    """(diagram, station, controller): the controller wired to the scenario's station."""
+    from agriq_drake.stations.kinematic_station import MakeKinematicStation
+
+    if scenario.station != "kinematic":
+        raise ValueError(f"scenario.station: expected 'kinematic' (the only station so far), "
+                         f"received {scenario.station!r}")
+    builder = DiagramBuilder()
+    station = builder.AddNamedSystem("station", MakeKinematicStation(
+        initial_coordinates(scenario), perception_noise=scenario.perception_noise, seed=scenario.seed,
+        period=scenario.control_period, with_geometry=with_geometry, target_poses=target_poses))
+    controller = builder.AddNamedSystem("controller", MakeController(scenario, len(target_poses)))
+    for name in READS:
+        builder.Connect(station.GetOutputPort(name), controller.GetInputPort(name))
+    for name in DRIVES:
+        builder.Connect(controller.GetOutputPort(name), station.GetInputPort(name))
+    builder.ExportOutput(controller.GetOutputPort("report"), "report")
+    builder.ExportOutput(controller.GetOutputPort("phase"), "phase")
+    builder.ExportOutput(station.GetOutputPort("state.q"), "state.q")
+    diagram = builder.Build()
+    return diagram, station, controller
+
+

@@ -1,0 +1,261 @@
+"""PickSupervisor: the paper's pipeline (sec. 3) as a state machine over a list of targets.
+
+For each target: first perception, base placement planning, base motion, second
+perception, arm IK, arm motion to the grasp, a dwell for the grasp, retreat to
+the arm's stowed pose; then the next target. An infeasible target is reported
+and skipped with no arm motion; a phase that outlasts its timeout is reported as
+failed and the supervisor moves on after stowing the arm.
+"""
+
+import dataclasses
+import enum
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import LeafSystem
+
+from agriq_drake.kinematics.base import PLATFORM_COUNT
+from agriq_drake.kinematics.jaco2 import default_model
+
+# The planner and the IK system solve in periodic updates (0.1 s by default): a
+# result is read this long after its request.
+SETTLE_TIME = 0.25  # s
+GRASP_DWELL = 0.5  # s
+PHASE_TIMEOUT = 60.0  # s
+
+
+class Phase(enum.IntEnum):
+    START = 0
+    PERCEIVE = 1
+    PLAN_BASE = 2
+    MOVE_BASE = 3
+    CLEAR_PERCEPTION = 4
+    PERCEIVE_AGAIN = 5
+    SOLVE_ARM = 6
+    MOVE_ARM = 7
+    GRASP = 8
+    RETREAT = 9
+    DONE = 10
+
+
+@dataclasses.dataclass
+class TargetOutcome:
+    """What happened to one target."""
+
+    index: int
+    reached: bool = False
+    reason: str = ""
+    s: float = 0.0
+    gamma: float = 0.0
+    c_mod: float = 0.0
+    position_error: float = float("nan")  # m, at the grasp, as the controller sees it
+    orientation_error: float = float("nan")  # rad
+    phase_times: dict = dataclasses.field(default_factory=dict)  # phase name -> s
+
+
+@dataclasses.dataclass
+class _Memory:
+    phase: Phase = Phase.START
+    target: int = 0  # index into the target list
+    entered: float = 0.0  # time the phase was entered
+    stow: np.ndarray = None  # the arm's pose at start
+    base_goal: np.ndarray = dataclasses.field(default_factory=lambda: np.full(3, np.nan))
+    arm_goal: np.ndarray = None
+    X_OT: np.ndarray = None
+    X_RT: np.ndarray = None
+    seen_busy: bool = False
+    outcomes: list = dataclasses.field(default_factory=list)
+
+
+class PickSupervisor(LeafSystem):
+    """The crop-sampling pipeline over ``target_count`` targets.
+
+    .. pydrake_system::
+
+        name: PickSupervisor
+        input_ports:
+        - perception.X_RT
+        - perception.target_id
+        - X_OR_estimated
+        - q_P_estimated
+        - arm.position_measured
+        - placement
+        - base.done
+        - ik.q_goal
+        - ik.feasible
+        - ik.c_mod
+        - arm.done
+        output_ports:
+        - perception.request
+        - planner.X_OT
+        - base.goal
+        - ik.X_RT
+        - arm.goal
+        - arm.go
+        - phase
+        - report
+
+    Wiring: ``perception.*`` from the station; ``X_OR_estimated`` and
+    ``q_P_estimated`` from BaseOdometry; ``placement`` from BasePlacementPlanner
+    (whose ``X_OT`` input is ``planner.X_OT``); ``base.done`` from and ``base.goal``
+    to BaseMotionController; ``ik.*`` with SwivelIkSystem; ``arm.*`` with
+    ArmTrajectory. Perception requests follow the station's contract: k asks for
+    target k - 1; to look again, 0 for one period and then k. Results of the
+    planner and the IK system are read SETTLE_TIME after their request. Until
+    the base has a goal, ``base.goal`` holds the current position (no motion);
+    until the arm has one, ``arm.go`` is 0. ``report`` is the list of
+    :class:`TargetOutcome`; ``phase`` the current :class:`Phase`.
+    """
+
+    def __init__(self, target_count, *, period=0.01, arm=None):
+        super().__init__()
+        if int(target_count) < 0:
+            raise ValueError(f"target_count: expected a count >= 0, received {target_count!r}")
+        self._count = int(target_count)
+        self._arm = arm or default_model()
+        self._perceived = self.DeclareAbstractInputPort("perception.X_RT", AbstractValue.Make(RigidTransform()))
+        self._perceived_id = self.DeclareVectorInputPort("perception.target_id", 1)
+        self._X_OR = self.DeclareAbstractInputPort("X_OR_estimated", AbstractValue.Make(RigidTransform()))
+        self._q_P = self.DeclareVectorInputPort("q_P_estimated", PLATFORM_COUNT)
+        self._q_arm = self.DeclareVectorInputPort("arm.position_measured", 7)
+        self._placement = self.DeclareAbstractInputPort("placement", AbstractValue.Make(None))
+        self._base_done = self.DeclareVectorInputPort("base.done", 1)
+        self._q_goal = self.DeclareVectorInputPort("ik.q_goal", 7)
+        self._ik_feasible = self.DeclareVectorInputPort("ik.feasible", 1)
+        self._ik_c_mod = self.DeclareVectorInputPort("ik.c_mod", 1)
+        self._arm_done = self.DeclareVectorInputPort("arm.done", 1)
+        self._memory = self.DeclareAbstractState(AbstractValue.Make(_Memory()))
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._start)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._tick)
+        state = {self.abstract_state_ticket(self._memory)}
+
+        def vector(name, size, calc):
+            self.DeclareVectorOutputPort(name, size, lambda c, o: o.SetFromVector(calc(self._get(c))),
+                                         prerequisites_of_calc=state)
+
+        def abstract(name, model, calc):
+            self.DeclareAbstractOutputPort(name, lambda: AbstractValue.Make(model),
+                                           lambda c, o: o.set_value(calc(self._get(c))),
+                                           prerequisites_of_calc=state)
+
+        vector("perception.request", 1, lambda m: [self._request(m)])
+        abstract("planner.X_OT", RigidTransform(), lambda m: RigidTransform(m.X_OT if m.X_OT is not None
+                                                                             else np.eye(4)))
+        vector("base.goal", 3, lambda m: m.base_goal)
+        abstract("ik.X_RT", RigidTransform(), lambda m: RigidTransform(m.X_RT if m.X_RT is not None else np.eye(4)))
+        vector("arm.goal", 7, lambda m: m.arm_goal if m.arm_goal is not None else m.stow)
+        vector("arm.go", 1, lambda m: [1.0 if m.arm_goal is not None else 0.0])
+        vector("phase", 1, lambda m: [float(m.phase)])
+        abstract("report", [], lambda m: list(m.outcomes))
+
+    def _get(self, context):
+        return context.get_abstract_state(self._memory).get_value()
+
+    def _request(self, memory):
+        if memory.phase in (Phase.PERCEIVE, Phase.PERCEIVE_AGAIN):
+            return float(memory.target + 1)
+        if memory.phase in (Phase.PLAN_BASE, Phase.MOVE_BASE):
+            return float(memory.target + 1)  # keep the first observation
+        return 0.0
+
+    def _start(self, context, state):
+        q_P = self._q_P.Eval(context)
+        memory = _Memory(stow=np.array(self._q_arm.Eval(context)),
+                         base_goal=np.array([q_P[0], q_P[1], q_P[4]]))
+        memory.phase = Phase.PERCEIVE if self._count > 0 else Phase.DONE
+        memory.entered = context.get_time()
+        memory.outcomes = [TargetOutcome(index=k) for k in range(self._count)]
+        state.get_mutable_abstract_state(self._memory).set_value(memory)
+
+    def _enter(self, memory, phase, now):
+        outcome = memory.outcomes[memory.target] if memory.target < self._count else None
+        if outcome is not None:
+            name = memory.phase.name.lower()
+            outcome.phase_times[name] = outcome.phase_times.get(name, 0.0) + now - memory.entered
+        memory.phase, memory.entered, memory.seen_busy = phase, now, False
+
+    def _finish_target(self, memory, now, reached, reason):
+        outcome = memory.outcomes[memory.target]
+        outcome.reached, outcome.reason = reached, reason
+        if memory.arm_goal is not None and not np.array_equal(memory.arm_goal, memory.stow):
+            memory.arm_goal = memory.stow.copy()  # stow before the base moves again
+            self._enter(memory, Phase.RETREAT, now)
+            return
+        self._next(memory, now)
+
+    def _next(self, memory, now):
+        self._enter(memory, Phase.PERCEIVE, now)
+        memory.target += 1
+        memory.X_OT = memory.X_RT = None
+        if memory.target >= self._count:
+            memory.phase = Phase.DONE
+
+    def _tick(self, context, state):
+        memory = dataclasses.replace(self._get(context))
+        memory.outcomes = [dataclasses.replace(o, phase_times=dict(o.phase_times)) for o in memory.outcomes]
+        now = context.get_time()
+        waited = now - memory.entered
+        phase = memory.phase
+        if phase == Phase.DONE:
+            return
+        if waited > PHASE_TIMEOUT and phase == Phase.RETREAT:
+            self._next(memory, now)  # the outcome is already written
+        elif waited > PHASE_TIMEOUT:
+            self._finish_target(memory, now, False, f"timeout in phase {phase.name.lower()}")
+        elif phase == Phase.PERCEIVE:
+            if int(round(self._perceived_id.Eval(context)[0])) == memory.target:
+                X_OR = self._X_OR.Eval(context).GetAsMatrix4()
+                memory.X_OT = X_OR @ self._perceived.Eval(context).GetAsMatrix4()
+                self._enter(memory, Phase.PLAN_BASE, now)
+        elif phase == Phase.PLAN_BASE:
+            if waited >= SETTLE_TIME:
+                placement = self._placement.Eval(context)
+                outcome = memory.outcomes[memory.target]
+                if placement is None or not placement.feasible:
+                    reason = placement.reason if placement is not None else "no placement"
+                    self._finish_target(memory, now, False, f"infeasible: {reason}")
+                else:
+                    outcome.s, outcome.gamma = placement.s, placement.gamma
+                    q_P = self._q_P.Eval(context)
+                    memory.base_goal = np.array([q_P[0], q_P[1] + placement.s, placement.gamma])
+                    self._enter(memory, Phase.MOVE_BASE, now)
+        elif phase == Phase.MOVE_BASE:
+            done = self._base_done.Eval(context)[0] > 0.5
+            memory.seen_busy |= not done
+            if done and (memory.seen_busy or waited >= SETTLE_TIME):
+                self._enter(memory, Phase.CLEAR_PERCEPTION, now)
+        elif phase == Phase.CLEAR_PERCEPTION:
+            if int(round(self._perceived_id.Eval(context)[0])) == -1:
+                self._enter(memory, Phase.PERCEIVE_AGAIN, now)
+        elif phase == Phase.PERCEIVE_AGAIN:
+            if int(round(self._perceived_id.Eval(context)[0])) == memory.target:
+                memory.X_RT = self._perceived.Eval(context).GetAsMatrix4()
+                self._enter(memory, Phase.SOLVE_ARM, now)
+        elif phase == Phase.SOLVE_ARM:
+            if waited >= SETTLE_TIME:
+                if self._ik_feasible.Eval(context)[0] > 0.5:
+                    memory.arm_goal = np.array(self._q_goal.Eval(context))
+                    memory.outcomes[memory.target].c_mod = float(self._ik_c_mod.Eval(context)[0])
+                    self._enter(memory, Phase.MOVE_ARM, now)
+                else:
+                    self._finish_target(memory, now, False, "infeasible: no IK solution after the placement")
+        elif phase == Phase.MOVE_ARM:
+            done = self._arm_done.Eval(context)[0] > 0.5
+            memory.seen_busy |= not done
+            if done and (memory.seen_busy or waited >= SETTLE_TIME):
+                outcome = memory.outcomes[memory.target]
+                X_RE = self._arm.forward_kinematics(self._q_arm.Eval(context))
+                outcome.position_error = float(np.linalg.norm(X_RE[:3, 3] - memory.X_RT[:3, 3]))
+                R = X_RE[:3, :3].T @ memory.X_RT[:3, :3]
+                outcome.orientation_error = float(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))
+                self._enter(memory, Phase.GRASP, now)
+        elif phase == Phase.GRASP:
+            if waited >= GRASP_DWELL:
+                self._finish_target(memory, now, True, "reached")
+        elif phase == Phase.RETREAT:
+            done = self._arm_done.Eval(context)[0] > 0.5
+            memory.seen_busy |= not done
+            if done and (memory.seen_busy or waited >= SETTLE_TIME):
+                self._next(memory, now)
+        state.get_mutable_abstract_state(self._memory).set_value(memory)
