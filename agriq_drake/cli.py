@@ -19,6 +19,8 @@ import typing
 
 import numpy as np
 
+from agriq_drake import sim_command
+
 from agriq_drake.poses import (PLAN_BASE, PLAN_C_MOD_MIN, PLAN_POSITION, PLAN_RPY_DEG, base_state_from_degrees,
                                base_state_to_degrees, pose_from_position_rpy)
 # Re-exported: rotation_from_xyz_deg lived here before agriq_drake.poses, and callers import it from here.
@@ -319,6 +321,7 @@ def main(argv=None):
     subparsers = parser.add_subparsers(dest="command", required=True)
     _add_ik_parser(subparsers)
     _add_plan_parser(subparsers)
+    sim_command.add_parser(subparsers)
     args = parser.parse_args(argv)
     return args.run(args)
 

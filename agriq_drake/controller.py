@@ -74,6 +74,7 @@ def MakeController(scenario, target_count, kinematics=None):
     builder.ExportOutput(supervisor.GetOutputPort("perception.request"), "perception.request")
     builder.ExportOutput(supervisor.GetOutputPort("report"), "report")
     builder.ExportOutput(supervisor.GetOutputPort("phase"), "phase")
+    builder.ExportOutput(supervisor.GetOutputPort("target"), "target")
     diagram = builder.Build()
     diagram.set_name("controller")
     return diagram
@@ -102,6 +103,7 @@ def MakeSimulation(scenario, target_poses, *, with_geometry=False):
         builder.Connect(controller.GetOutputPort(name), station.GetInputPort(name))
     builder.ExportOutput(controller.GetOutputPort("report"), "report")
     builder.ExportOutput(controller.GetOutputPort("phase"), "phase")
+    builder.ExportOutput(controller.GetOutputPort("target"), "target")
     builder.ExportOutput(station.GetOutputPort("state.q"), "state.q")
     diagram = builder.Build()
     return diagram, station, controller

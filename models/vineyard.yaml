@@ -15,7 +15,7 @@ ground:
   thickness: 0.10            # m; the top face is the plane z = 0
 
 row:
-  lateral_offset: 1.0        # m, x of the row's centre line in {O} (1.0-1.2 m typical)
+  lateral_offset: 0.75       # m, x of the row's centre line in {O}: the canopy's face 0.55 m from the path
   first_post_y: -5.0         # m, y of the first post
   post_count: 5              # posts at first_post_y + k post_spacing
   post_spacing: 5.0          # m (4-6 m typical)
@@ -28,20 +28,22 @@ row:
   canopy_thickness: 0.40     # m, across the row, centred on its centre line
 
 # Grape bunches: spheres, each a static link whose frame (named as the target) is at
-# the bunch's centre, axes parallel to {O}'s. Six along 4 m of the row, on the
-# canopy's face towards the path (x = 0.8 m), in the fruit zone 0.6-1.0 m high.
+# the bunch's centre, axes parallel to {O}'s. Five within reach along 4 m of the
+# row, on the canopy's face towards the path, at 0.6-0.9 m, each needing base
+# travel and pitch from where the last left the robot; the sixth, at 1.5 m, is
+# out of the arm's reach with a horizontal approach (the infeasible one).
 grapes:
   radius: 0.06               # m
   targets:
     - name: grape_0
-      position: [0.85, 0.40, 0.78]
+      position: [0.50, -1.60, 0.70]
     - name: grape_1
-      position: [0.88, 1.05, 0.66]
+      position: [0.55, -0.40, 0.85]
     - name: grape_2
-      position: [0.83, 1.70, 0.90]
+      position: [0.50, 0.20, 0.65]
     - name: grape_3
-      position: [0.86, 2.35, 0.72]
+      position: [0.50, 0.80, 0.60]
     - name: grape_4
-      position: [0.90, 3.00, 0.84]
+      position: [0.55, 1.40, 0.90]
     - name: grape_5
-      position: [0.84, 3.65, 0.62]
+      position: [0.50, 2.40, 1.50]

@@ -25,7 +25,8 @@ def run(targets, scenario_text="{c_mod_min: 0.3}", seconds=80.0):
         phase = diagram.GetOutputPort("phase").Eval(context)[0]
         report = diagram.GetOutputPort("report").Eval(context)
         if phase == Phase.GRASP:
-            current = next(i for i, o in enumerate(report) if not o.reason)
+            current = int(diagram.GetOutputPort("target").Eval(context)[0])
+            assert not report[current].reason  # still in progress
             grasps[current] = KIN.X_OE(diagram.GetOutputPort("state.q").Eval(context))
         if phase == Phase.DONE:
             break

@@ -312,7 +312,8 @@ def test_world_and_robot_load_together_and_targets_are_where_the_file_says(viney
         np.testing.assert_array_equal(X.rotation().matrix(), np.eye(3))
     names = [t.name for t in vineyard.grapes.targets]
     assert len(names) == 6 and names == [f"grape_{k}" for k in range(6)]
-    assert all(0.6 <= t.position[2] <= 1.0 for t in vineyard.grapes.targets)  # the fruit zone
+    assert all(0.6 <= t.position[2] <= 1.0 for t in vineyard.grapes.targets[:5])  # the fruit zone
+    assert vineyard.grapes.targets[5].position[2] > 1.2  # the one out of reach
     # The robot on its path (along j_O), arm folded: it touches nothing but the ground.
     q = np.zeros(12)
     q[2] = math.pi / 2
@@ -340,11 +341,11 @@ def test_vineyard_loader_names_a_missing_or_misspelt_key_and_bad_values():
     with pytest.raises(ParameterError, match=misspelt):
         world.load_vineyard(data=text.replace("  radius: 0.06", "  raduis: 0.06"))
     with pytest.raises(ParameterError, match=r"vineyard\.grapes\.targets\[1\]: missing key 'position'"):
-        world.load_vineyard(data=text.replace("      position: [0.88, 1.05, 0.66]\n", ""))
+        world.load_vineyard(data=text.replace("      position: [0.55, -0.40, 0.85]\n", ""))
     with pytest.raises(ParameterError, match=r"targets\[1\]\.name: 'grape_0' is used twice"):
         world.load_vineyard(data=text.replace("name: grape_1", "name: grape_0"))
     with pytest.raises(ParameterError, match=r"must be above the ground"):
-        world.load_vineyard(data=text.replace("[0.85, 0.40, 0.78]", "[0.85, 0.40, 0.03]"))
+        world.load_vineyard(data=text.replace("[0.50, -1.60, 0.70]", "[0.50, -1.60, 0.03]"))
     with pytest.raises(ParameterError, match=r"wire_height"):
         world.load_vineyard(data=text.replace("wire_height: 1.0", "wire_height: 2.0"))
 

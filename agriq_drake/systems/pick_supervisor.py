@@ -94,6 +94,7 @@ class PickSupervisor(LeafSystem):
         - arm.goal
         - arm.go
         - phase
+        - target
         - report
 
     Wiring: ``perception.*`` from the station; ``X_OR_estimated`` and
@@ -105,7 +106,8 @@ class PickSupervisor(LeafSystem):
     planner and the IK system are read SETTLE_TIME after their request. Until
     the base has a goal, ``base.goal`` holds the current position (no motion);
     until the arm has one, ``arm.go`` is 0. ``report`` is the list of
-    :class:`TargetOutcome`; ``phase`` the current :class:`Phase`.
+    :class:`TargetOutcome`; ``phase`` the current :class:`Phase`; ``target`` the index of
+    the target being worked on.
     """
 
     def __init__(self, target_count, *, period=0.01, arm=None):
@@ -147,6 +149,7 @@ class PickSupervisor(LeafSystem):
         vector("arm.goal", 7, lambda m: m.arm_goal if m.arm_goal is not None else m.stow)
         vector("arm.go", 1, lambda m: [1.0 if m.arm_goal is not None else 0.0])
         vector("phase", 1, lambda m: [float(m.phase)])
+        vector("target", 1, lambda m: [float(m.target)])
         abstract("report", [], lambda m: list(m.outcomes))
 
     def _get(self, context):

@@ -1,0 +1,112 @@
+"""``agriq sim``: the crop-sampling task on a scenario's station (paper sec. 3).
+
+Loads a scenario (``diagrams/scenarios.yaml`` by default), builds the controller
+Diagram wired to the scenario's station with the vineyard row's grape targets,
+runs it with progress on stderr, prints a table per target and writes a JSON
+report into the scenario's output folder. Exits 1 if a target that the planner
+declared feasible was not reached, 2 on a bad scenario.
+"""
+
+import dataclasses
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def add_parser(subparsers):
+    parser = subparsers.add_parser("sim", help="run the crop-sampling task on a scenario",
+                                   description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario_file", default=None, help="scenario file (default diagrams/scenarios.yaml)")
+    parser.add_argument("--scenario_name", default="Default", help="scenario in the file (default %(default)s)")
+    parser.add_argument("--scenario_text", default="{}", help="YAML applied over the scenario, e.g. "
+                                                              "\"{station: kinematic}\"")
+    parser.add_argument("--graphviz", action="store_true", help="also write the diagram as Graphviz (.dot)")
+    parser.set_defaults(run=run)
+
+
+def run(args):
+    from pydrake.systems.analysis import Simulator
+
+    from agriq_drake.controller import MakeSimulation
+    from agriq_drake.scenario import ScenarioError, load_scenario
+    from agriq_drake.stations.perception import vineyard_grasp_poses
+    from agriq_drake.systems.pick_supervisor import Phase
+
+    try:
+        scenario = load_scenario(args.scenario_file, scenario_name=args.scenario_name,
+                                 scenario_text=args.scenario_text)
+    except (ScenarioError, OSError) as error:
+        print(f"agriq sim: {error}", file=sys.stderr)
+        return 2
+    if scenario.station != "kinematic":
+        print(f"agriq sim: scenario.station: the {scenario.station!r} station is not built yet; the kinematic "
+              "one is (--scenario_name Kinematic)", file=sys.stderr)
+        return 2
+    names, poses = vineyard_grasp_poses()
+    if scenario.targets:
+        unknown = [n for n in scenario.targets if n not in names]
+        if unknown:
+            print(f"agriq sim: scenario.targets: expected names among {names}, received {unknown}",
+                  file=sys.stderr)
+            return 2
+        chosen = [names.index(n) for n in scenario.targets]
+        names, poses = [names[k] for k in chosen], poses[chosen]
+    diagram, _, _ = MakeSimulation(scenario, list(poses))
+    output = Path(scenario.output_folder)
+    output.mkdir(parents=True, exist_ok=True)
+    if args.graphviz:
+        (output / "diagram.dot").write_text(diagram.GetGraphvizString())
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    started = time.perf_counter()
+    last = None
+    step = 0.5
+    while context.get_time() < scenario.simulation_duration:
+        simulator.AdvanceTo(min(context.get_time() + step, scenario.simulation_duration))
+        phase = Phase(int(diagram.GetOutputPort("phase").Eval(context)[0]))
+        current = int(diagram.GetOutputPort("target").Eval(context)[0])
+        if (current, phase) != last:
+            where = names[current] if current < len(names) else "-"
+            print(f"[{context.get_time():7.2f} s] {where}: {phase.name.lower()}", file=sys.stderr)
+            last = (current, phase)
+        if phase == Phase.DONE:
+            break
+    wall = time.perf_counter() - started
+    report = diagram.GetOutputPort("report").Eval(context)
+    rows = [_row(name, outcome) for name, outcome in zip(names, report)]
+    _print_table(rows)
+    summary = {"scenario": dataclasses.asdict(scenario), "simulated_time_s": context.get_time(),
+               "wall_time_s": wall, "finished": phase == Phase.DONE, "targets": rows}
+    (output / "report.json").write_text(json.dumps(summary, indent=2))
+    print(f"simulated {context.get_time():.1f} s in {wall:.1f} s of wall time; report: {output / 'report.json'}")
+    failed = [r["target"] for r in rows if not r["reached"] and not r["reason"].startswith("infeasible")]
+    if failed or phase != Phase.DONE:
+        print(f"agriq sim: not reached although feasible: {failed or 'the task did not finish'}",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+def _row(name, outcome):
+    def finite(x):
+        return None if x is None or not math.isfinite(x) else float(x)
+    return {"target": name, "reached": bool(outcome.reached), "reason": outcome.reason,
+            "position_error_m": finite(outcome.position_error),
+            "orientation_error_deg": finite(np.degrees(outcome.orientation_error)),
+            "c_mod": float(outcome.c_mod), "s_m": float(outcome.s), "gamma_deg": float(np.degrees(outcome.gamma)),
+            "phase_times_s": {k: round(v, 3) for k, v in outcome.phase_times.items()}}
+
+
+def _print_table(rows):
+    print(f"{'target':8} {'outcome':9} {'pos err mm':>10} {'ori err deg':>11} {'c_mod':>6} {'s m':>7} "
+          f"{'gamma deg':>9} {'time s':>7}  reason")
+    for r in rows:
+        pos = f"{1000 * r['position_error_m']:.3f}" if r["position_error_m"] is not None else "-"
+        ori = f"{r['orientation_error_deg']:.4f}" if r["orientation_error_deg"] is not None else "-"
+        total = sum(r["phase_times_s"].values())
+        print(f"{r['target']:8} {'reached' if r['reached'] else 'not':9} {pos:>10} {ori:>11} {r['c_mod']:6.3f} "
+              f"{r['s_m']:7.3f} {r['gamma_deg']:9.2f} {total:7.2f}  {r['reason']}")

@@ -1,0 +1,34 @@
+"""Tests of ``agriq sim`` on the kinematic station."""
+
+import json
+import subprocess
+import sys
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "agriq_drake.cli", "sim", *args], capture_output=True, text=True,
+                          timeout=300)
+
+
+def test_sim_runs_the_task_prints_a_table_and_writes_the_report(tmp_path):
+    done = run("--scenario_name", "Kinematic", "--graphviz",
+               "--scenario_text", f"{{targets: [grape_2, grape_5], output_folder: '{tmp_path}'}}")
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert lines[0].split()[:2] == ["target", "outcome"]
+    assert lines[1].startswith("grape_2  reached") and lines[2].startswith("grape_5  not")
+    assert "infeasible:" in lines[2]
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert [t["target"] for t in report["targets"]] == ["grape_2", "grape_5"] and report["finished"]
+    assert report["targets"][0]["position_error_m"] < 0.01
+    assert (tmp_path / "diagram.dot").read_text().startswith("digraph")
+    assert "grape_2: move_base" in done.stderr  # progress
+
+
+def test_sim_refuses_bad_scenarios_clearly():
+    done = run("--scenario_text", "{statoin: kinematic}")
+    assert done.returncode == 2 and "['statoin'] were unknown" in done.stderr
+    done = run("--scenario_name", "Kinematic", "--scenario_text", "{targets: [grape_9]}")
+    assert done.returncode == 2 and "scenario.targets: expected names among" in done.stderr
+    done = run()
+    assert done.returncode == 2 and "the 'dynamic' station is not built yet" in done.stderr
