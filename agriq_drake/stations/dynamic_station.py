@@ -1,0 +1,288 @@
+"""DynamicStation: the Agri.Q as a discrete MultibodyPlant (SAP) in the vineyard row.
+
+The same station contract as :mod:`agriq_drake.stations.kinematic_station`
+(``STATION_INPUTS``, ``STATION_OUTPUTS``, sim-only ``state.q`` and ``query_object``),
+but the robot is a multibody model of ``models/agriq.sdf`` whose front module is
+FREE (a 6-dof floating body) on the ground of ``models/vineyard_row.sdf``; it moves
+only through wheel-ground contact.
+
+Actuation (joint actuators' implicit PD controllers, which only a discrete SAP plant
+honours):
+
+- the four front wheels: velocity control (kp = 0, kd > 0), desired velocity
+  omega_L for the left wheels and omega_R for the right ones (positive = rolling
+  forward, the sign of the wheel joints in ``agriq.sdf``); saturated to the wheel
+  speed limit as the drivers do. The back wheels and the articulation are passive.
+- the pitch joint: tracks a desired angle integrated from
+  ``base.pitch_rate_commanded`` (rate-limited, clipped to the pitch range), with
+  the rate as desired velocity.
+- the arm: each joint tracks a desired angle integrated from
+  ``arm.velocity_commanded`` every ``period`` (100 Hz; speed-limited, clipped to
+  the joint limits), with the command as desired velocity: a zero command holds.
+
+Measured outputs come from the plant's state: ``base.wheel_velocity_measured`` is
+the mean of each side's two front wheel speeds. Perception sees the TRUE arm base
+pose X_OR (body pose of the arm's base link, on which frame ``arm_base`` sits).
+"""
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+from pydrake.multibody.tree import PdControllerGains
+from pydrake.geometry import CollisionFilterDeclaration
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
+
+from agriq_drake.description import (ARM_BASE_FRAME, ARM_JOINT_COUNT, ARTICULATION_JOINT, FRONT_MODULE,
+                                     PITCH_JOINT, add_robot, wheel_joint_name, wheel_names)
+from agriq_drake.kinematics.base import PLATFORM_COUNT
+from agriq_drake.kinematics.whole_body import default_kinematics
+from agriq_drake.stations.kinematic_station import (ARM_COUNT, COORDINATE_COUNT, STATION_INPUTS,
+                                                    STATION_OUTPUTS)
+from agriq_drake.stations.perception import SimulatedPerception, vineyard_grasp_poses
+from agriq_drake.world import add_vineyard
+
+ARM_JOINTS = tuple(f"arm_joint_{i}" for i in range(1, ARM_JOINT_COUNT + 1))
+
+# Actuator PD gains (N m/rad, N m s/rad). Wheels: velocity control only. The pitch
+# and the arm: stiff enough that gravity sags them by well under 1 mrad.
+WHEEL_KD = 300.0
+PITCH_KP, PITCH_KD = 2.0e5, 2.0e3
+ARM_KP, ARM_KD = 1.0e5, 1.0e3
+
+# DriveCommand's discrete state.
+_GAMMA = 0
+_ARM = slice(1, 1 + ARM_COUNT)
+_WHEEL_RATES = slice(1 + ARM_COUNT, 3 + ARM_COUNT)
+_GAMMA_DOT = 3 + ARM_COUNT
+_ARM_DOT = slice(4 + ARM_COUNT, 4 + 2 * ARM_COUNT)
+_TIME = 4 + 2 * ARM_COUNT
+_DRIVE_SIZE = 5 + 2 * ARM_COUNT
+
+
+class DriveCommand(LeafSystem):
+    """The commands turned into the desired state of the robot's actuators.
+
+    Every ``period`` the commands are read (non-finite components as zero),
+    saturated as the drivers do (wheel speed, pitch rate, arm joint speeds) and
+    held for the period; the desired pitch and arm angles ramp at those rates from
+    where the last ramp ended (a continuous reference, so the stiff PD does not
+    chase a staircase), their end points clipped to the joint ranges. Output
+    ``x_desired``: the desired state of the robot model instance's actuated joints
+    in actuator order, positions then velocities (a wheel's desired position is 0:
+    its kp is 0).
+    """
+
+    def __init__(self, initial_q, *, period, kinematics, layout):
+        super().__init__()
+        self._period = float(period)
+        self._base = kinematics.base
+        self._arm = kinematics.arm
+        # layout: for each actuated joint of the instance, in actuator order, a role:
+        # ("left"|"right", None), ("pitch", None) or ("arm", k).
+        self._layout = layout
+        self._wheels = self.DeclareVectorInputPort("base.wheel_velocity_commanded", 2)
+        self._pitch_rate = self.DeclareVectorInputPort("base.pitch_rate_commanded", 1)
+        self.DeclareVectorInputPort("arm.position_commanded", ARM_COUNT)  # contract only (see kinematic station)
+        self._arm_velocity = self.DeclareVectorInputPort("arm.velocity_commanded", ARM_COUNT)
+        q0 = np.asarray(initial_q, dtype=float)
+        # (gamma_k, q_k (7), then the rates applied from t_k: wheels (2), gamma_dot,
+        # qdot (7), then t_k): the desired angles ramp from their value at t_k.
+        x0 = np.zeros(_DRIVE_SIZE)
+        x0[_GAMMA] = q0[4]
+        x0[_ARM] = q0[PLATFORM_COUNT:]
+        self._state = self.DeclareDiscreteState(x0)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._step)
+        self.DeclareVectorOutputPort("x_desired", 2 * len(layout), self._output,
+                                     prerequisites_of_calc={self.xd_ticket(), self.time_ticket()})
+
+    def _step(self, context, discrete_state):
+        x = context.get_discrete_state(self._state).value()
+        # Where the ramps of the last period ended (the initial rates are zero).
+        gamma = x[_GAMMA] + x[_GAMMA_DOT] * self._period
+        q = x[_ARM] + x[_ARM_DOT] * self._period
+        wheels = np.array(self._wheels.Eval(context), dtype=float)
+        pitch_rate = float(self._pitch_rate.Eval(context)[0])
+        arm_rate = np.array(self._arm_velocity.Eval(context), dtype=float)
+        wheels = np.where(np.isfinite(wheels), wheels, 0.0)
+        pitch_rate = pitch_rate if np.isfinite(pitch_rate) else 0.0
+        arm_rate = np.where(np.isfinite(arm_rate), arm_rate, 0.0)
+        u, _ = self._base.saturate(np.array([wheels[0], wheels[1], pitch_rate]))
+        gamma_next = float(np.clip(gamma + u[2] * self._period, self._base.pitch_lower, self._base.pitch_upper))
+        limits = self._arm.speed_limits
+        q_next = q + np.clip(arm_rate, -limits, limits) * self._period
+        q_next = np.where(self._arm.limited, np.clip(q_next, self._arm.lower, self._arm.upper), q_next)
+        x_next = np.empty(_DRIVE_SIZE)
+        x_next[_GAMMA], x_next[_ARM] = gamma, q
+        x_next[_WHEEL_RATES] = u[:2]
+        x_next[_GAMMA_DOT] = (gamma_next - gamma) / self._period
+        x_next[_ARM_DOT] = (q_next - q) / self._period
+        x_next[_TIME] = context.get_time()
+        discrete_state.set_value(self._state, x_next)
+
+    def _output(self, context, output):
+        x = context.get_discrete_state(self._state).value()
+        elapsed = float(np.clip(context.get_time() - x[_TIME], 0.0, self._period))
+        gamma_dot, q_dot = x[_GAMMA_DOT], x[_ARM_DOT]
+        gamma, q = x[_GAMMA] + gamma_dot * elapsed, x[_ARM] + q_dot * elapsed
+        wheels = x[_WHEEL_RATES]
+        n = len(self._layout)
+        out = np.zeros(2 * n)
+        for k, (role, j) in enumerate(self._layout):
+            if role == "left":
+                out[n + k] = wheels[0]
+            elif role == "right":
+                out[n + k] = wheels[1]
+            elif role == "pitch":
+                out[k], out[n + k] = gamma, gamma_dot
+            else:
+                out[k], out[n + k] = q[j], q_dot[j]
+        output.SetFromVector(out)
+
+
+class StationMeasurements(LeafSystem):
+    """The measured station outputs and the sim-only ground truth from the plant.
+
+    Inputs: the plant's full ``state`` and its ``body_poses``. Outputs: the contract's
+    measured ports, ``state.q`` (12: x1, y1, phi1 of the front module's pose, yaw
+    from its rotation, then delta, gamma, q1..q7) and ``state.X_OR`` (true pose of
+    the arm base {R}).
+    """
+
+    def __init__(self, plant, robot):
+        super().__init__()
+        nq = plant.num_positions()
+        joint = lambda name: plant.GetJointByName(name, robot)  # noqa: E731
+        self._q_index = np.array([joint(n).position_start() for n in (ARTICULATION_JOINT, PITCH_JOINT, *ARM_JOINTS)])
+        self._v_arm = nq + np.array([joint(n).velocity_start() for n in ARM_JOINTS])
+        self._v_left = nq + np.array([joint(wheel_joint_name(w)).velocity_start()
+                                      for w in wheel_names("front") if "_left_" in w])
+        self._v_right = nq + np.array([joint(wheel_joint_name(w)).velocity_start()
+                                       for w in wheel_names("front") if "_right_" in w])
+        self._front = int(plant.GetBodyByName(FRONT_MODULE, robot).index())
+        frame_R = plant.GetFrameByName(ARM_BASE_FRAME, robot)
+        self._R_body = int(frame_R.body().index())
+        self._X_BR = frame_R.GetFixedPoseInBodyFrame()
+        self._state = self.DeclareVectorInputPort("state", plant.num_multibody_states())
+        self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
+        self.DeclareVectorOutputPort("base.wheel_velocity_measured", 2, self._wheels)
+        self.DeclareVectorOutputPort("base.articulation_measured", 1, self._select(self._q_index[0:1]))
+        self.DeclareVectorOutputPort("base.pitch_measured", 1, self._select(self._q_index[1:2]))
+        self.DeclareVectorOutputPort("arm.position_measured", ARM_COUNT, self._select(self._q_index[2:]))
+        self.DeclareVectorOutputPort("arm.velocity_measured", ARM_COUNT, self._select(self._v_arm))
+        self.DeclareVectorOutputPort("state.q", COORDINATE_COUNT, self._output_q)
+        self.DeclareAbstractOutputPort("state.X_OR", lambda: AbstractValue.Make(RigidTransform()), self._output_X_OR)
+
+    def _select(self, indices):
+        def calc(context, output):
+            output.SetFromVector(self._state.Eval(context)[indices])
+        return calc
+
+    def _wheels(self, context, output):
+        x = self._state.Eval(context)
+        output.SetFromVector([np.mean(x[self._v_left]), np.mean(x[self._v_right])])
+
+    def _output_q(self, context, output):
+        x = self._state.Eval(context)
+        X_WF = self._poses.Eval(context)[self._front]
+        R = X_WF.rotation().matrix()
+        p = X_WF.translation()
+        output.SetFromVector(np.concatenate([[p[0], p[1], np.arctan2(R[1, 0], R[0, 0])], x[self._q_index]]))
+
+    def _output_X_OR(self, context, output):
+        output.set_value(self._poses.Eval(context)[self._R_body] @ self._X_BR)
+
+
+def MakeDynamicStation(initial_q, *, time_step=0.002, perception_noise=0.0, seed=0, period=0.01,
+                       target_poses=None):
+    """The dynamic station Diagram (see the module docstring).
+
+    Parameters
+    ----------
+    initial_q : array-like (12,)
+        (x1, y1, phi1, delta, gamma, q1..q7) at t = 0; the front module is placed on
+        the ground plane (z = 0 at the articulation, wheels touching the ground).
+    time_step : float
+        The discrete MultibodyPlant's step, s.
+    perception_noise, seed, target_poses :
+        As for ``MakeKinematicStation``.
+    period : float
+        Update period of the drive commands (arm and pitch integration) and of
+        perception, s.
+
+    Returns
+    -------
+    Diagram
+        Inputs ``STATION_INPUTS``, outputs ``STATION_OUTPUTS``, sim-only ``state.q``
+        and ``query_object``.
+    """
+    kinematics = default_kinematics()
+    q0 = kinematics.check_coordinates(np.asarray(initial_q, dtype=float), "initial_q")
+    if q0.shape != (COORDINATE_COUNT,):
+        raise ValueError(f"initial_q: expected one vector of {COORDINATE_COUNT} coordinates, "
+                         f"received shape {q0.shape}")
+    if target_poses is None:
+        _, target_poses = vineyard_grasp_poses()
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(
+        MultibodyPlantConfig(time_step=float(time_step), discrete_contact_approximation="sap"), builder)
+    robot = add_robot(plant, base_joint=None)
+    add_vineyard(plant)
+
+    # Actuators: gains before Finalize (the no-argument index list works then).
+    front_wheels = {wheel_joint_name(w): ("left" if "_left_" in w else "right") for w in wheel_names("front")}
+    roles = {}
+    for index in plant.GetJointActuatorIndices():
+        actuator = plant.get_joint_actuator(index)
+        if actuator.model_instance() != robot:
+            continue
+        name = actuator.joint().name()
+        if name in front_wheels:
+            actuator.set_controller_gains(PdControllerGains(p=0.0, d=WHEEL_KD))
+            roles[index] = (front_wheels[name], None)
+        elif name == PITCH_JOINT:
+            actuator.set_controller_gains(PdControllerGains(p=PITCH_KP, d=PITCH_KD))
+            roles[index] = ("pitch", None)
+        elif name in ARM_JOINTS:
+            actuator.set_controller_gains(PdControllerGains(p=ARM_KP, d=ARM_KD))
+            roles[index] = ("arm", ARM_JOINTS.index(name))
+        else:
+            raise ValueError(f"unexpected actuated joint {name!r} in the robot model")
+
+    # Initial pose: joints' defaults and the free front module on the ground.
+    plant.GetJointByName(ARTICULATION_JOINT, robot).set_default_angle(q0[3])
+    plant.GetJointByName(PITCH_JOINT, robot).set_default_angle(q0[4])
+    for k, name in enumerate(ARM_JOINTS):
+        plant.GetJointByName(name, robot).set_default_angle(q0[PLATFORM_COUNT + k])
+    front = plant.GetBodyByName(FRONT_MODULE, robot)
+    plant.SetDefaultFloatingBaseBodyPose(front, RigidTransform(RotationMatrix.MakeZRotation(q0[2]), [q0[0], q0[1], 0.0]))
+    plant.Finalize()
+
+    # The robot's own bodies never collide with each other.
+    bodies = plant.GetBodiesFromModelInstance(robot) if hasattr(plant, "GetBodiesFromModelInstance") else None
+    if bodies is None:
+        bodies = [plant.get_body(i) for i in plant.GetBodyIndices(robot)]
+    geometries = plant.CollectRegisteredGeometries(list(bodies))
+    scene_graph.collision_filter_manager().Apply(CollisionFilterDeclaration().ExcludeWithin(geometries))
+
+    layout = [roles[i] for i in plant.GetJointActuatorIndices(robot)]
+    drive = builder.AddNamedSystem("drive_command", DriveCommand(q0, period=period, kinematics=kinematics,
+                                                                 layout=layout))
+    measure = builder.AddNamedSystem("measurements", StationMeasurements(plant, robot))
+    perception = builder.AddNamedSystem("perception", SimulatedPerception(
+        target_poses, noise=perception_noise, seed=seed, period=period))
+    builder.Connect(drive.GetOutputPort("x_desired"), plant.get_desired_state_input_port(robot))
+    builder.Connect(plant.get_state_output_port(), measure.GetInputPort("state"))
+    builder.Connect(plant.get_body_poses_output_port(), measure.GetInputPort("body_poses"))
+    builder.Connect(measure.GetOutputPort("state.X_OR"), perception.GetInputPort("state.X_OR"))
+    for name in STATION_INPUTS:
+        owner = perception if name.startswith("perception.") else drive
+        builder.ExportInput(owner.GetInputPort(name), name)
+    for name in STATION_OUTPUTS:
+        owner = perception if name.startswith("perception.") else measure
+        builder.ExportOutput(owner.GetOutputPort(name), name)
+    builder.ExportOutput(measure.GetOutputPort("state.q"), "state.q")
+    builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
+    diagram = builder.Build()
+    diagram.set_name("dynamic_station_diagram")
+    return diagram

@@ -1,0 +1,105 @@
+"""The dynamic station: a discrete SAP MultibodyPlant behind the station contract."""
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from agriq_drake.controller import STOW_DEG
+from agriq_drake.kinematics.whole_body import default_kinematics
+from agriq_drake.stations.dynamic_station import MakeDynamicStation
+from agriq_drake.stations.kinematic_station import SIM_ONLY_OUTPUTS, STATION_INPUTS, STATION_OUTPUTS
+from agriq_drake.stations.perception import grasp_pose
+
+KIN = default_kinematics()
+R_WHEEL = KIN.base.wheel_radius
+Q0 = np.concatenate([[0.0, 0.0, np.pi / 2, 0.0, 0.1], np.radians(STOW_DEG)])
+
+
+def simulate(seconds, *, wheels=(0.0, 0.0), pitch_rate=0.0, arm_rate=None, q0=Q0):
+    station = MakeDynamicStation(q0)
+    simulator = Simulator(station)
+    context = simulator.get_mutable_context()
+    station.GetInputPort("base.wheel_velocity_commanded").FixValue(context, np.array(wheels, dtype=float))
+    station.GetInputPort("base.pitch_rate_commanded").FixValue(context, [pitch_rate])
+    station.GetInputPort("arm.position_commanded").FixValue(context, q0[5:])
+    station.GetInputPort("arm.velocity_commanded").FixValue(
+        context, np.zeros(7) if arm_rate is None else np.asarray(arm_rate, dtype=float))
+    station.GetInputPort("perception.request").FixValue(context, [0.0])
+    q_start = station.GetOutputPort("state.q").Eval(context).copy()
+    simulator.AdvanceTo(seconds)
+    return station, context, q_start
+
+
+def test_the_station_exports_exactly_the_contract_ports():
+    station = MakeDynamicStation(Q0)
+    inputs = {station.get_input_port(i).get_name(): station.get_input_port(i).size()
+              for i in range(station.num_input_ports())}
+    outputs = {station.get_output_port(i).get_name(): station.get_output_port(i).size()
+               for i in range(station.num_output_ports())}
+    assert inputs == STATION_INPUTS
+    assert set(outputs) == set(STATION_OUTPUTS) | set(SIM_ONLY_OUTPUTS)
+    for name, size in STATION_OUTPUTS.items():
+        assert outputs[name] == size
+    assert outputs["state.q"] == 12
+
+
+def test_the_initial_state_is_initial_q():
+    station = MakeDynamicStation(Q0)
+    context = station.CreateDefaultContext()
+    np.testing.assert_allclose(station.GetOutputPort("state.q").Eval(context), Q0, atol=1e-12)
+    np.testing.assert_allclose(station.GetOutputPort("arm.position_measured").Eval(context), Q0[5:], atol=1e-12)
+    assert station.GetOutputPort("base.pitch_measured").Eval(context)[0] == pytest.approx(Q0[4])
+
+
+def test_zero_commands_the_robot_stays_put_and_the_arm_holds():
+    station, context, q_start = simulate(2.0)
+    q = station.GetOutputPort("state.q").Eval(context)
+    assert np.hypot(q[0] - q_start[0], q[1] - q_start[1]) < 0.005
+    assert abs(q[2] - q_start[2]) < 1e-3
+    assert np.max(np.abs(q[5:] - q_start[5:])) < 1e-3
+    assert abs(q[4] - q_start[4]) < 1e-3
+    np.testing.assert_allclose(station.GetOutputPort("base.wheel_velocity_measured").Eval(context), 0, atol=1e-3)
+
+
+def test_equal_wheel_speeds_drive_the_front_module_forward_along_its_heading():
+    omega, seconds = 2.0, 3.0
+    station, context, q_start = simulate(seconds, wheels=(omega, omega))
+    q = station.GetOutputPort("state.q").Eval(context)
+    d = q[:2] - q_start[:2]
+    heading = np.array([np.cos(q_start[2]), np.sin(q_start[2])])
+    along, across = d @ heading, abs(heading[0] * d[1] - heading[1] * d[0])
+    assert along == pytest.approx(R_WHEEL * omega * seconds, rel=0.2)
+    assert across < 0.05 * along
+    np.testing.assert_allclose(station.GetOutputPort("base.wheel_velocity_measured").Eval(context), omega, rtol=0.02)
+
+
+def test_a_pitch_rate_command_moves_the_panel_by_rate_times_time():
+    rate, seconds = 0.05, 2.0
+    station, context, q_start = simulate(seconds, pitch_rate=rate)
+    gamma = station.GetOutputPort("base.pitch_measured").Eval(context)[0]
+    assert gamma - q_start[4] == pytest.approx(rate * seconds, rel=0.1)
+
+
+def test_an_arm_velocity_command_moves_the_arm_joints_accordingly():
+    rate = np.array([0.2, -0.1, 0.15, 0.1, -0.2, 0.3, 0.25])
+    seconds = 1.0
+    station, context, q_start = simulate(seconds, arm_rate=rate)
+    q = station.GetOutputPort("arm.position_measured").Eval(context)
+    np.testing.assert_allclose(q - q_start[5:], rate * seconds, atol=0.01)
+    np.testing.assert_allclose(station.GetOutputPort("arm.velocity_measured").Eval(context), rate, atol=0.02)
+
+
+def test_perception_sees_the_target_from_the_true_arm_base():
+    X_OT = grasp_pose([0.5, 0.2, 0.8])
+    station = MakeDynamicStation(Q0, target_poses=[X_OT])
+    simulator = Simulator(station)
+    context = simulator.get_mutable_context()
+    for name, size in STATION_INPUTS.items():
+        station.GetInputPort(name).FixValue(context, np.zeros(size))
+    station.GetInputPort("arm.position_commanded").FixValue(context, Q0[5:])
+    station.GetInputPort("perception.request").FixValue(context, [1.0])
+    simulator.AdvanceTo(0.05)
+    assert station.GetOutputPort("perception.target_id").Eval(context)[0] == 0
+    X_RT = station.GetOutputPort("perception.X_RT").Eval(context).GetAsMatrix4()
+    X_OR = KIN.X_OR(station.GetOutputPort("state.q").Eval(context)[:5])
+    np.testing.assert_allclose(X_OR @ X_RT, X_OT, atol=1e-3)
