@@ -87,15 +87,23 @@ def initial_coordinates(scenario):
 
 def MakeSimulation(scenario, target_poses, *, with_geometry=False):
     """(diagram, station, controller): the controller wired to the scenario's station."""
+    from agriq_drake.stations.dynamic_station import MakeDynamicStation
     from agriq_drake.stations.kinematic_station import MakeKinematicStation
 
-    if scenario.station != "kinematic":
-        raise ValueError(f"scenario.station: expected 'kinematic' (the only station so far), "
-                         f"received {scenario.station!r}")
     builder = DiagramBuilder()
-    station = builder.AddNamedSystem("station", MakeKinematicStation(
-        initial_coordinates(scenario), perception_noise=scenario.perception_noise, seed=scenario.seed,
-        period=scenario.control_period, with_geometry=with_geometry, target_poses=target_poses))
+    if scenario.station == "kinematic":
+        station = MakeKinematicStation(
+            initial_coordinates(scenario), perception_noise=scenario.perception_noise, seed=scenario.seed,
+            period=scenario.control_period, with_geometry=with_geometry, target_poses=target_poses)
+    elif scenario.station == "dynamic":  # always has geometry (the plant's SceneGraph)
+        station = MakeDynamicStation(
+            initial_coordinates(scenario), time_step=scenario.plant_time_step,
+            perception_noise=scenario.perception_noise, seed=scenario.seed, period=scenario.control_period,
+            target_poses=target_poses)
+    else:
+        raise ValueError(f"scenario.station: expected 'kinematic' or 'dynamic' (the stations so far), "
+                         f"received {scenario.station!r}")
+    station = builder.AddNamedSystem("station", station)
     controller = builder.AddNamedSystem("controller", MakeController(scenario, len(target_poses)))
     for name in READS:
         builder.Connect(station.GetOutputPort(name), controller.GetInputPort(name))
