@@ -21,6 +21,9 @@ from agriq_drake.systems.swivel_ik_system import SwivelIkSystem
 # The arm's stowed pose at the start, raw Kinova angles (deg): elbow folded.
 STOW_DEG = (0.0, 180.0, 0.0, 90.0, 0.0, 180.0, 0.0)
 
+# 1/s: the arm's velocity commands close on the planned path (ArmTrajectory).
+ARM_POSITION_GAIN = 5.0
+
 # Station outputs the controller reads, and station inputs it drives.
 READS = ("base.wheel_velocity_measured", "base.articulation_measured", "base.pitch_measured",
          "arm.position_measured", "perception.X_RT", "perception.target_id")
@@ -38,7 +41,8 @@ def MakeController(scenario, target_count, kinematics=None):
         mode=scenario.placement_mode, c_mod_min=scenario.c_mod_min, travel=scenario.travel, kinematics=kinematics))
     motion = builder.AddNamedSystem("base_motion", BaseMotionController(kinematics=kinematics))
     ik = builder.AddNamedSystem("swivel_ik", SwivelIkSystem(arm=kinematics.arm))
-    arm = builder.AddNamedSystem("arm_trajectory", ArmTrajectory(period=scenario.control_period))
+    arm = builder.AddNamedSystem("arm_trajectory", ArmTrajectory(period=scenario.control_period,
+                                                                  position_gain=ARM_POSITION_GAIN))
     supervisor = builder.AddNamedSystem("supervisor", PickSupervisor(target_count, period=scenario.control_period,
                                                                       arm=kinematics.arm))
 

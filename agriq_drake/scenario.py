@@ -41,7 +41,7 @@ class Scenario:
     # Base placement: "exact" (best c_mod at the target) or "barycenter" (the paper's).
     placement_mode: str = "exact"
     # Threshold of the optimal area and of "reachable well enough".
-    c_mod_min: float = 0.3
+    c_mod_min: float = 0.25
     # Allowed row travel of one placement, m (min, max).
     travel: typing.List[float] = dataclasses.field(default_factory=lambda: [-1.5, 1.5])
     # Perception noise: standard deviation of the target position per axis, m.

@@ -42,9 +42,9 @@ def run(args):
     except (ScenarioError, OSError) as error:
         print(f"agriq sim: {error}", file=sys.stderr)
         return 2
-    if scenario.station != "kinematic":
-        print(f"agriq sim: scenario.station: the {scenario.station!r} station is not built yet; the kinematic "
-              "one is (--scenario_name Kinematic)", file=sys.stderr)
+    if scenario.station not in ("kinematic", "dynamic"):
+        print(f"agriq sim: scenario.station: the {scenario.station!r} station is not built yet; the dynamic "
+              "and kinematic ones are", file=sys.stderr)
         return 2
     names, poses = vineyard_grasp_poses()
     if scenario.targets:

@@ -21,7 +21,8 @@ the j_O axis through the origin, the row runs along j_O at ``row.lateral_offset`
   the bunches sit in its face. Posts and wire collide.
 - One link per grape bunch, named as its target (``grapes.targets[k].name``, e.g.
   ``grape_0``): its frame is the target, at the bunch's centre with axes parallel to
-  {O}'s; a sphere of ``grapes.radius`` (visual and collision).
+  {O}'s; a sphere of ``grapes.radius`` (visual only: the gripper's closing on it is
+  not simulated, and a solid bunch at the grasp pose would push the arm away).
 
 :func:`add_vineyard` loads it into a MultibodyPlant through ``package://agriq/``.
 """
@@ -278,8 +279,11 @@ def vineyard_sdf(params: VineyardParameters) -> str:
             f'    <link name="{target.name}">',
             f'      {_pose_exact(target.position, (0, 0, 0), "__model__")}',
         ]
+        # Visual only: the grasp pose is at the bunch's centre and the gripper's
+        # closing is not simulated, so a solid bunch would push the arm away.
         lines += _shape("bunch", _pose_approx((0, 0, 0), (0, 0, 0)),
-                        f"<sphere><radius>{_approx(grapes.radius)}</radius></sphere>", _COLOURS["grape"])
+                        f"<sphere><radius>{_approx(grapes.radius)}</radius></sphere>", _COLOURS["grape"],
+                        collision=False)
         lines.append("    </link>")
     lines += ["  </model>", "</sdf>"]
     return "\n".join(lines) + "\n"

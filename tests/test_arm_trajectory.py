@@ -126,3 +126,24 @@ def test_a_goal_outside_the_limits_or_not_finite_is_refused_and_the_hold_goes_on
 def test_constructor_validation(kwargs, match):
     with pytest.raises(ValueError, match=match):
         mut.ArmTrajectory(**kwargs)
+
+
+def test_a_position_gain_closes_the_velocity_command_on_the_path():
+    dut = mut.ArmTrajectory(position_gain=5.0)
+    context = dut.CreateDefaultContext()
+    held = Q_GOAL.copy()
+    dut.GetInputPort("arm.position_measured").FixValue(context, held)
+    dut.GetInputPort("arm.goal").FixValue(context, Q_GOAL)
+    dut.GetInputPort("go").FixValue(context, [0.0])
+    simulator = Simulator(dut, context)
+    simulator.Initialize()
+    lagging = held - 0.01  # the arm slipped 0.01 rad behind on every joint
+    dut.GetInputPort("arm.position_measured").FixValue(context, lagging)
+    simulator.AdvanceTo(PERIOD)
+    velocity = dut.GetOutputPort("arm.velocity_commanded").Eval(context)
+    np.testing.assert_allclose(velocity, 5.0 * 0.01)
+    dut.GetInputPort("arm.position_measured").FixValue(context, held - 1.0)  # far behind: speed limits bind
+    simulator.AdvanceTo(2 * PERIOD)
+    np.testing.assert_allclose(dut.GetOutputPort("arm.velocity_commanded").Eval(context), dut.speed_limits)
+    with pytest.raises(ValueError, match=r"position_gain: expected a finite gain >= 0 \(1/s\), received -1.0"):
+        mut.ArmTrajectory(position_gain=-1.0)

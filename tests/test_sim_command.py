@@ -30,5 +30,5 @@ def test_sim_refuses_bad_scenarios_clearly():
     assert done.returncode == 2 and "['statoin'] were unknown" in done.stderr
     done = run("--scenario_name", "Kinematic", "--scenario_text", "{targets: [grape_9]}")
     assert done.returncode == 2 and "scenario.targets: expected names among" in done.stderr
-    done = run()
-    assert done.returncode == 2 and "the 'dynamic' station is not built yet" in done.stderr
+    done = run("--scenario_text", "{station: hardware}")
+    assert done.returncode == 2 and "the 'hardware' station is not built yet" in done.stderr

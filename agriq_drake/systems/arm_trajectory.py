@@ -83,11 +83,16 @@ class ArmTrajectory(LeafSystem):
     acceleration_limits : float or array-like, shape (7,)
         rad/s^2, default :data:`DEFAULT_ACCELERATION_LIMIT` (a choice: the
         parameter file has none).
+    position_gain : float
+        1/s. With a gain k > 0 the velocity command becomes v + k (q - q_measured),
+        within the speed limits, during a move and while holding: an arm driven by
+        velocity (the Kinova's mode) then closes on the commanded path instead of
+        keeping whatever it lost. 0 (the default) streams the profile as it is.
     parameters : RobotParameters, optional
         Source of the speed and position limits; default the shipped file.
     """
 
-    def __init__(self, *, period=DEFAULT_PERIOD, acceleration_limits=DEFAULT_ACCELERATION_LIMIT,
+    def __init__(self, *, period=DEFAULT_PERIOD, acceleration_limits=DEFAULT_ACCELERATION_LIMIT, position_gain=0.0,
                  parameters=None):
         super().__init__()
         period = float(period)
@@ -107,6 +112,10 @@ class ArmTrajectory(LeafSystem):
             raise ValueError(f"acceleration_limits: expected finite limits > 0 rad/s^2 (a scalar or "
                              f"{ARM_JOINT_COUNT} values), received {acceleration_limits!r}")
         self._acceleration_limits = acceleration.copy()
+        position_gain = float(position_gain)
+        if not (np.isfinite(position_gain) and position_gain >= 0.0):
+            raise ValueError(f"position_gain: expected a finite gain >= 0 (1/s), received {position_gain!r}")
+        self._position_gain = position_gain
 
         self._position_measured = self.DeclareVectorInputPort("arm.position_measured", ARM_JOINT_COUNT)
         self._goal = self.DeclareVectorInputPort("arm.goal", ARM_JOINT_COUNT)
@@ -141,10 +150,18 @@ class ArmTrajectory(LeafSystem):
         """The JointMove in progress or last finished (None before any goal)."""
         return context.get_abstract_state(self._activity).get_value().move
 
-    def _hold(self, state, position, done=True):
+    def _hold(self, state, position, done=True, measured=None):
         state.get_mutable_discrete_state(self._position).SetFromVector(position)
-        state.get_mutable_discrete_state(self._velocity).SetFromVector(np.zeros(ARM_JOINT_COUNT))
+        state.get_mutable_discrete_state(self._velocity).SetFromVector(
+            self._corrected(np.zeros(ARM_JOINT_COUNT), position, measured))
         state.get_mutable_discrete_state(self._done).SetAtIndex(0, 1.0 if done else 0.0)
+
+    def _corrected(self, velocity, position, measured):
+        """velocity + position_gain (position - measured), within the speed limits."""
+        if self._position_gain == 0.0 or measured is None or not np.all(np.isfinite(measured)):
+            return velocity
+        velocity = velocity + self._position_gain * (position - measured)
+        return np.clip(velocity, -self._speed_limits, self._speed_limits)
 
     def _latch(self, context, state):
         self._hold(state, self._position_measured.Eval(context))
@@ -174,12 +191,18 @@ class ArmTrajectory(LeafSystem):
                 else:
                     activity = _Activity(goal=goal, move=move, start_time=time)
                 state.get_mutable_abstract_state(self._activity).set_value(activity)
-        if activity.move is None:
-            return  # holding the latched measurement
+        measured = np.asarray(self._position_measured.Eval(context))
+        if activity.move is None:  # holding the latched measurement
+            held = context.get_discrete_state(self._position).value()
+            state.get_mutable_discrete_state(self._velocity).SetFromVector(
+                self._corrected(np.zeros(ARM_JOINT_COUNT), held, measured))
+            return
         elapsed = time - activity.start_time
         if elapsed >= activity.move.duration:
-            self._hold(state, activity.move.q_end)
+            self._hold(state, activity.move.q_end, measured=measured)
             return
-        state.get_mutable_discrete_state(self._position).SetFromVector(activity.move.position(elapsed))
-        state.get_mutable_discrete_state(self._velocity).SetFromVector(activity.move.velocity(elapsed))
+        position = activity.move.position(elapsed)
+        state.get_mutable_discrete_state(self._position).SetFromVector(position)
+        state.get_mutable_discrete_state(self._velocity).SetFromVector(
+            self._corrected(activity.move.velocity(elapsed), position, measured))
         state.get_mutable_discrete_state(self._done).SetAtIndex(0, 0.0)

@@ -247,14 +247,14 @@ class PickSupervisor(LeafSystem):
             done = self._arm_done.Eval(context)[0] > 0.5
             memory.seen_busy |= not done
             if done and (memory.seen_busy or waited >= SETTLE_TIME):
+                self._enter(memory, Phase.GRASP, now)
+        elif phase == Phase.GRASP:
+            if waited >= GRASP_DWELL:  # the error is read at the end of the dwell, once the arm settled
                 outcome = memory.outcomes[memory.target]
                 X_RE = self._arm.forward_kinematics(self._q_arm.Eval(context))
                 outcome.position_error = float(np.linalg.norm(X_RE[:3, 3] - memory.X_RT[:3, 3]))
                 R = X_RE[:3, :3].T @ memory.X_RT[:3, :3]
                 outcome.orientation_error = float(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))
-                self._enter(memory, Phase.GRASP, now)
-        elif phase == Phase.GRASP:
-            if waited >= GRASP_DWELL:
                 self._finish_target(memory, now, True, "reached")
         elif phase == Phase.RETREAT:
             done = self._arm_done.Eval(context)[0] > 0.5
