@@ -2,8 +2,9 @@
 
 Loads a scenario (``diagrams/scenarios.yaml`` by default), builds the controller
 Diagram wired to the scenario's station with the vineyard row's grape targets,
-runs it with progress on stderr, prints a table per target and writes a JSON
-report into the scenario's output folder. Exits 1 if a target that the planner
+runs it with progress on stderr, prints a table per target (the errors at the
+grasp are the simulation's ground truth; the report also holds the controller's
+own view) and writes a JSON report into the scenario's output folder. Exits 1 if a target that the planner
 declared feasible was not reached, 2 on a bad scenario.
 """
 
@@ -32,6 +33,7 @@ def run(args):
     from pydrake.systems.analysis import Simulator
 
     from agriq_drake.controller import MakeSimulation
+    from agriq_drake.kinematics.whole_body import default_kinematics
     from agriq_drake.scenario import ScenarioError, load_scenario
     from agriq_drake.stations.perception import vineyard_grasp_poses
     from agriq_drake.systems.pick_supervisor import Phase
@@ -64,11 +66,19 @@ def run(args):
     context = simulator.get_mutable_context()
     started = time.perf_counter()
     last = None
-    step = 0.5
+    step = 0.1
+    truth = {}  # target index -> true end-effector error at the grasp (simulation ground truth)
+    kinematics = default_kinematics()
     while context.get_time() < scenario.simulation_duration:
         simulator.AdvanceTo(min(context.get_time() + step, scenario.simulation_duration))
         phase = Phase(int(diagram.GetOutputPort("phase").Eval(context)[0]))
         current = int(diagram.GetOutputPort("target").Eval(context)[0])
+        if phase == Phase.GRASP:
+            X = kinematics.X_OE(diagram.GetOutputPort("state.q").Eval(context))
+            target = poses[current]
+            R = X[:3, :3].T @ target[:3, :3]
+            truth[current] = (float(np.linalg.norm(X[:3, 3] - target[:3, 3])),
+                              float(np.degrees(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))))
         if (current, phase) != last:
             where = names[current] if current < len(names) else "-"
             print(f"[{context.get_time():7.2f} s] {where}: {phase.name.lower()}", file=sys.stderr)
@@ -77,7 +87,7 @@ def run(args):
             break
     wall = time.perf_counter() - started
     report = diagram.GetOutputPort("report").Eval(context)
-    rows = [_row(name, outcome) for name, outcome in zip(names, report)]
+    rows = [_row(name, outcome, truth.get(k)) for k, (name, outcome) in enumerate(zip(names, report))]
     _print_table(rows)
     summary = {"scenario": dataclasses.asdict(scenario), "simulated_time_s": context.get_time(),
                "wall_time_s": wall, "finished": phase == Phase.DONE, "targets": rows}
@@ -91,10 +101,12 @@ def run(args):
     return 0
 
 
-def _row(name, outcome):
+def _row(name, outcome, truth):
     def finite(x):
         return None if x is None or not math.isfinite(x) else float(x)
     return {"target": name, "reached": bool(outcome.reached), "reason": outcome.reason,
+            "true_position_error_m": truth[0] if truth else None,
+            "true_orientation_error_deg": truth[1] if truth else None,
             "position_error_m": finite(outcome.position_error),
             "orientation_error_deg": finite(np.degrees(outcome.orientation_error)),
             "c_mod": float(outcome.c_mod), "s_m": float(outcome.s), "gamma_deg": float(np.degrees(outcome.gamma)),
@@ -102,11 +114,12 @@ def _row(name, outcome):
 
 
 def _print_table(rows):
+    """One row per target; errors at the grasp are the simulation's ground truth."""
     print(f"{'target':8} {'outcome':9} {'pos err mm':>10} {'ori err deg':>11} {'c_mod':>6} {'s m':>7} "
           f"{'gamma deg':>9} {'time s':>7}  reason")
     for r in rows:
-        pos = f"{1000 * r['position_error_m']:.3f}" if r["position_error_m"] is not None else "-"
-        ori = f"{r['orientation_error_deg']:.4f}" if r["orientation_error_deg"] is not None else "-"
+        pos = f"{1000 * r['true_position_error_m']:.3f}" if r["true_position_error_m"] is not None else "-"
+        ori = f"{r['true_orientation_error_deg']:.4f}" if r["true_orientation_error_deg"] is not None else "-"
         total = sum(r["phase_times_s"].values())
         print(f"{r['target']:8} {'reached' if r['reached'] else 'not':9} {pos:>10} {ori:>11} {r['c_mod']:6.3f} "
               f"{r['s_m']:7.3f} {r['gamma_deg']:9.2f} {total:7.2f}  {r['reason']}")

@@ -21,6 +21,9 @@ def test_sim_runs_the_task_prints_a_table_and_writes_the_report(tmp_path):
     report = json.loads((tmp_path / "report.json").read_text())
     assert [t["target"] for t in report["targets"]] == ["grape_2", "grape_5"] and report["finished"]
     assert report["targets"][0]["position_error_m"] < 0.01
+    assert report["targets"][0]["true_position_error_m"] < 0.01
+    assert report["targets"][0]["true_orientation_error_deg"] < 2.0
+    assert report["targets"][1]["true_position_error_m"] is None
     assert (tmp_path / "diagram.dot").read_text().startswith("digraph")
     assert "grape_2: move_base" in done.stderr  # progress
 
