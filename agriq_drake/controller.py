@@ -21,6 +21,8 @@ from agriq_drake.systems.swivel_ik_system import SwivelIkSystem
 # The arm's stowed pose at the start, raw Kinova angles (deg): elbow folded.
 STOW_DEG = (0.0, 180.0, 0.0, 90.0, 0.0, 180.0, 0.0)
 
+# s between two frames of a Meshcat recording (the replay).
+REPLAY_PERIOD = 0.1
 # 1/s: the arm's velocity commands close on the planned path (ArmTrajectory).
 ARM_POSITION_GAIN = 5.0
 
@@ -89,8 +91,12 @@ def initial_coordinates(scenario):
     return np.concatenate([base_state_from_degrees(scenario.initial_base), np.radians(STOW_DEG)])
 
 
-def MakeSimulation(scenario, target_poses, *, with_geometry=False):
-    """(diagram, station, controller): the controller wired to the scenario's station."""
+def MakeSimulation(scenario, target_poses, *, with_geometry=False, meshcat=None):
+    """(diagram, station, controller, visualizer): the controller wired to the scenario's station.
+
+    With a ``meshcat``, a MeshcatVisualizer of the station's geometry is added
+    (``visualizer``; None otherwise), publishing every REPLAY_PERIOD seconds.
+    """
     from agriq_drake.stations.dynamic_station import MakeDynamicStation
     from agriq_drake.stations.kinematic_station import MakeKinematicStation
 
@@ -98,7 +104,8 @@ def MakeSimulation(scenario, target_poses, *, with_geometry=False):
     if scenario.station == "kinematic":
         station = MakeKinematicStation(
             initial_coordinates(scenario), perception_noise=scenario.perception_noise, seed=scenario.seed,
-            period=scenario.control_period, with_geometry=with_geometry, target_poses=target_poses)
+            period=scenario.control_period, with_geometry=with_geometry or meshcat is not None,
+            target_poses=target_poses)
     elif scenario.station == "dynamic":  # always has geometry (the plant's SceneGraph)
         station = MakeDynamicStation(
             initial_coordinates(scenario), time_step=scenario.plant_time_step,
@@ -117,7 +124,14 @@ def MakeSimulation(scenario, target_poses, *, with_geometry=False):
     builder.ExportOutput(controller.GetOutputPort("phase"), "phase")
     builder.ExportOutput(controller.GetOutputPort("target"), "target")
     builder.ExportOutput(station.GetOutputPort("state.q"), "state.q")
+    visualizer = None
+    if meshcat is not None:
+        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
+
+        params = MeshcatVisualizerParams()
+        params.publish_period = REPLAY_PERIOD
+        visualizer = MeshcatVisualizer.AddToBuilder(builder, station.GetOutputPort("query_object"), meshcat, params)
     diagram = builder.Build()
-    return diagram, station, controller
+    return diagram, station, controller, visualizer
 
 

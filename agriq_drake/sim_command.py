@@ -2,9 +2,11 @@
 
 Loads a scenario (``diagrams/scenarios.yaml`` by default), builds the controller
 Diagram wired to the scenario's station with the vineyard row's grape targets,
-runs it with progress on stderr, prints a table per target (the errors at the
+runs it with progress on stderr (``--meshcat`` also shows it live), prints a table
+per target (the errors at the
 grasp are the simulation's ground truth; the report also holds the controller's
-own view) and writes a JSON report into the scenario's output folder. Exits 1 if a target that the planner
+own view) and writes a JSON report and a Meshcat replay (``replay.html``, a
+static page that plays the recording) into the scenario's output folder. Exits 1 if a target that the planner
 declared feasible was not reached, 2 on a bad scenario.
 """
 
@@ -26,6 +28,9 @@ def add_parser(subparsers):
     parser.add_argument("--scenario_text", default="{}", help="YAML applied over the scenario, e.g. "
                                                               "\"{station: kinematic}\"")
     parser.add_argument("--graphviz", action="store_true", help="also write the diagram as Graphviz (.dot)")
+    parser.add_argument("--no_replay", action="store_true", help="do not write the Meshcat replay (replay.html)")
+    parser.add_argument("--meshcat", action="store_true", help="show the simulation live in Meshcat "
+                                                               "(prints the URL) as well as recording it")
     parser.set_defaults(run=run)
 
 
@@ -57,13 +62,22 @@ def run(args):
             return 2
         chosen = [names.index(n) for n in scenario.targets]
         names, poses = [names[k] for k in chosen], poses[chosen]
-    diagram, _, _ = MakeSimulation(scenario, list(poses))
+    meshcat = None
+    if args.meshcat or not args.no_replay:
+        from pydrake.geometry import Meshcat
+
+        meshcat = Meshcat()
+        if args.meshcat:
+            print(f"agriq sim: Meshcat at {meshcat.web_url()}", file=sys.stderr)
+    diagram, _, _, visualizer = MakeSimulation(scenario, list(poses), meshcat=meshcat)
     output = Path(scenario.output_folder)
     output.mkdir(parents=True, exist_ok=True)
     if args.graphviz:
         (output / "diagram.dot").write_text(diagram.GetGraphvizString())
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
+    if visualizer is not None:
+        visualizer.StartRecording()
     started = time.perf_counter()
     last = None
     step = 0.1
@@ -86,13 +100,20 @@ def run(args):
         if phase == Phase.DONE:
             break
     wall = time.perf_counter() - started
+    if visualizer is not None:
+        visualizer.StopRecording()
+        visualizer.PublishRecording()
+        if not args.no_replay:
+            (output / "replay.html").write_text(meshcat.StaticHtml())
     report = diagram.GetOutputPort("report").Eval(context)
     rows = [_row(name, outcome, truth.get(k)) for k, (name, outcome) in enumerate(zip(names, report))]
     _print_table(rows)
     summary = {"scenario": dataclasses.asdict(scenario), "simulated_time_s": context.get_time(),
                "wall_time_s": wall, "finished": phase == Phase.DONE, "targets": rows}
     (output / "report.json").write_text(json.dumps(summary, indent=2))
-    print(f"simulated {context.get_time():.1f} s in {wall:.1f} s of wall time; report: {output / 'report.json'}")
+    replay = "" if args.no_replay else f"; replay: {output / 'replay.html'}"
+    print(f"simulated {context.get_time():.1f} s in {wall:.1f} s of wall time; report: {output / 'report.json'}"
+          f"{replay}")
     failed = [r["target"] for r in rows if not r["reached"] and not r["reason"].startswith("infeasible")]
     if failed or phase != Phase.DONE:
         print(f"agriq sim: not reached although feasible: {failed or 'the task did not finish'}",

@@ -16,7 +16,7 @@ KIN = default_kinematics()
 
 def run(targets, scenario_text="{c_mod_min: 0.3}", seconds=80.0):
     scenario = load_scenario(scenario_name="Kinematic", scenario_text=scenario_text)
-    diagram, _, _ = MakeSimulation(scenario, targets)
+    diagram, _, _, _ = MakeSimulation(scenario, targets)
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
     grasps = {}  # target index -> true X_OE at the grasp

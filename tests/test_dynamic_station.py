@@ -111,7 +111,7 @@ def test_make_simulation_builds_the_dynamic_station_for_a_dynamic_scenario():
 
     scenario = load_scenario(scenario_name="Default")
     assert scenario.station == "dynamic"
-    diagram, station, _ = MakeSimulation(scenario, [grasp_pose([0.5, -0.6, 0.8])])
+    diagram, station, _, _ = MakeSimulation(scenario, [grasp_pose([0.5, -0.6, 0.8])])
     assert station.get_name() == "station" and station.HasOutputPort("query_object")
     np.testing.assert_allclose(diagram.GetOutputPort("state.q").Eval(diagram.CreateDefaultContext())[:3],
                                [0.0, 0.0, np.pi / 2], atol=1e-12)
@@ -125,7 +125,7 @@ def test_the_controller_reaches_a_target_on_the_dynamic_station():
 
     target = grasp_pose([0.5, -0.6, 0.8])
     scenario = load_scenario(scenario_name="Default", scenario_text="{c_mod_min: 0.3}")
-    diagram, _, _ = MakeSimulation(scenario, [target])
+    diagram, _, _, _ = MakeSimulation(scenario, [target])
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
     errors = []
