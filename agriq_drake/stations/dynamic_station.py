@@ -37,8 +37,7 @@ from agriq_drake.description import (ARM_BASE_FRAME, ARM_JOINT_COUNT, ARTICULATI
                                      PITCH_JOINT, add_robot, wheel_joint_name, wheel_names)
 from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.kinematics.whole_body import default_kinematics
-from agriq_drake.stations.kinematic_station import (ARM_COUNT, COORDINATE_COUNT, STATION_INPUTS,
-                                                    STATION_OUTPUTS)
+from agriq_drake.stations.kinematic_station import ARM_COUNT, COORDINATE_COUNT, export_station_ports
 from agriq_drake.stations.perception import SimulatedPerception, vineyard_grasp_poses
 from agriq_drake.world import add_vineyard
 
@@ -275,12 +274,7 @@ def MakeDynamicStation(initial_q, *, time_step=0.002, perception_noise=0.0, seed
     builder.Connect(plant.get_state_output_port(), measure.GetInputPort("state"))
     builder.Connect(plant.get_body_poses_output_port(), measure.GetInputPort("body_poses"))
     builder.Connect(measure.GetOutputPort("state.X_OR"), perception.GetInputPort("state.X_OR"))
-    for name in STATION_INPUTS:
-        owner = perception if name.startswith("perception.") else drive
-        builder.ExportInput(owner.GetInputPort(name), name)
-    for name in STATION_OUTPUTS:
-        owner = perception if name.startswith("perception.") else measure
-        builder.ExportOutput(owner.GetOutputPort(name), name)
+    export_station_ports(builder, perception, commands=drive, measurements=measure)
     builder.ExportOutput(measure.GetOutputPort("state.q"), "state.q")
     builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
     diagram = builder.Build()

@@ -46,6 +46,18 @@ STATION_OUTPUTS = {
     "perception.X_RT": 0,
     "perception.target_id": 1,
 }
+def export_station_ports(builder, perception, *, commands, measurements):
+    """Export the station contract from ``builder``: the perception ports from
+    ``perception``, the other inputs from ``commands``, the other outputs from
+    ``measurements`` (each a system holding ports of those names)."""
+    for name in STATION_INPUTS:
+        owner = perception if name.startswith("perception.") else commands
+        builder.ExportInput(owner.GetInputPort(name), name)
+    for name in STATION_OUTPUTS:
+        owner = perception if name.startswith("perception.") else measurements
+        builder.ExportOutput(owner.GetOutputPort(name), name)
+
+
 # Ground truth of the simulation: never wired into the controller.
 SIM_ONLY_OUTPUTS = ("state.q", "query_object")
 
@@ -211,12 +223,7 @@ def MakeKinematicStation(initial_q, *, perception_noise=0.0, seed=0, period=None
     perception = builder.AddNamedSystem(
         "perception", SimulatedPerception(target_poses, noise=perception_noise, seed=seed, period=station.period))
     builder.Connect(station.GetOutputPort("state.X_OR"), perception.GetInputPort("state.X_OR"))
-    for name in STATION_INPUTS:
-        owner = perception if name.startswith("perception.") else station
-        builder.ExportInput(owner.GetInputPort(name), name)
-    for name in STATION_OUTPUTS:
-        owner = perception if name.startswith("perception.") else station
-        builder.ExportOutput(owner.GetOutputPort(name), name)
+    export_station_ports(builder, perception, commands=station, measurements=station)
     builder.ExportOutput(station.GetOutputPort("state.q"), "state.q")
     if with_geometry:
         scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
