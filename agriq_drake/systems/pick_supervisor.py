@@ -156,11 +156,18 @@ class PickSupervisor(LeafSystem):
         return context.get_abstract_state(self._memory).get_value()
 
     def _request(self, memory):
-        if memory.phase in (Phase.PERCEIVE, Phase.PERCEIVE_AGAIN):
-            return float(memory.target + 1)
-        if memory.phase in (Phase.PLAN_BASE, Phase.MOVE_BASE):
-            return float(memory.target + 1)  # keep the first observation
-        return 0.0
+        # Held from the first perception through the base motion (the observation
+        # stays), cleared once, then asked again: a new observation after the move.
+        looking = (Phase.PERCEIVE, Phase.PLAN_BASE, Phase.MOVE_BASE, Phase.PERCEIVE_AGAIN)
+        return float(memory.target + 1) if memory.phase in looking else 0.0
+
+    @staticmethod
+    def _finished(memory, done_port, context, waited):
+        """A motion system reports done after this phase began: it was seen busy,
+        or it stayed done past SETTLE_TIME (a motion with nothing to do)."""
+        done = done_port.Eval(context)[0] > 0.5
+        memory.seen_busy |= not done
+        return done and (memory.seen_busy or waited >= SETTLE_TIME)
 
     def _start(self, context, state):
         q_P = self._q_P.Eval(context)
@@ -224,9 +231,7 @@ class PickSupervisor(LeafSystem):
                     memory.base_goal = np.array([q_P[0], q_P[1] + placement.s, placement.gamma])
                     self._enter(memory, Phase.MOVE_BASE, now)
         elif phase == Phase.MOVE_BASE:
-            done = self._base_done.Eval(context)[0] > 0.5
-            memory.seen_busy |= not done
-            if done and (memory.seen_busy or waited >= SETTLE_TIME):
+            if self._finished(memory, self._base_done, context, waited):
                 self._enter(memory, Phase.CLEAR_PERCEPTION, now)
         elif phase == Phase.CLEAR_PERCEPTION:
             if int(round(self._perceived_id.Eval(context)[0])) == -1:
@@ -244,9 +249,7 @@ class PickSupervisor(LeafSystem):
                 else:
                     self._finish_target(memory, now, False, "infeasible: no IK solution after the placement")
         elif phase == Phase.MOVE_ARM:
-            done = self._arm_done.Eval(context)[0] > 0.5
-            memory.seen_busy |= not done
-            if done and (memory.seen_busy or waited >= SETTLE_TIME):
+            if self._finished(memory, self._arm_done, context, waited):
                 self._enter(memory, Phase.GRASP, now)
         elif phase == Phase.GRASP:
             if waited >= GRASP_DWELL:  # the error is read at the end of the dwell, once the arm settled
@@ -257,8 +260,6 @@ class PickSupervisor(LeafSystem):
                 outcome.orientation_error = float(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))
                 self._finish_target(memory, now, True, "reached")
         elif phase == Phase.RETREAT:
-            done = self._arm_done.Eval(context)[0] > 0.5
-            memory.seen_busy |= not done
-            if done and (memory.seen_busy or waited >= SETTLE_TIME):
+            if self._finished(memory, self._arm_done, context, waited):
                 self._next(memory, now)
         state.get_mutable_abstract_state(self._memory).set_value(memory)
