@@ -17,7 +17,10 @@ import threading
 import time
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.systems.lcm import LcmSubscriberSystem, PySerializer
+
+from agriq_drake.stations.lcm.shared import shared_message
 
 __all__ = ["MakeTolerantLcmSubscriber", "MessageRejected", "TolerantSerializer", "decode_message", "message_key",
            "reject", "utime_from_seconds"]
@@ -272,6 +275,9 @@ class TolerantSerializer(PySerializer):
         self._last_failure = ""
         self._last_good = None
 
+    def CreateDefaultValue(self):
+        return AbstractValue.Make(shared_message(self._lcm_type()))
+
     def __repr__(self):
         return f"TolerantSerializer({self._lcm_type.__name__})"
 
@@ -302,7 +308,7 @@ class TolerantSerializer(PySerializer):
                 if data == self._last_good:
                     self._duplicates += 1
                 self._last_good = data
-            abstract_value.set_value(message)
+            abstract_value.set_value(shared_message(message, data))  # data is canonical: decode_message checked
         except MessageRejected as error:
             self._count_failure(str(error))
         except Exception as error:  # noqa: BLE001 - nothing may escape into the Simulator

@@ -19,6 +19,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from agriq_drake.stations.lcm.messages import LOG_PERIOD, MessageRejected, decode_message, message_key, reject
+from agriq_drake.stations.lcm.shared import SharedMessage
 
 __all__ = ["ReceiverMemory", "ValidatingReceiver"]
 
@@ -158,7 +159,8 @@ class ValidatingReceiver(LeafSystem):
 
     # --- machinery -----------------------------------------------------------------------
     def _examine(self, memory, message):
-        key = message_key(message)
+        # A subscriber's message carries its datagram (SharedMessage): no encoding per examination.
+        key = message.wire if isinstance(message, SharedMessage) else message_key(message)
         if key == memory.examined_key or key == b"":  # the same message again, or an empty (default) datagram
             return memory
         try:
