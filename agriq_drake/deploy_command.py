@@ -8,15 +8,16 @@ run, or on any error, it publishes zero velocities to the arm and the base
 (``STOP_REPEATS`` times, one control period apart) before it exits.
 
 How the loop keeps time (``--loop``): by default each controller tick runs as
-soon as the robot's status for it has arrived (the bus is drained, then the
-Diagram is advanced to the next 10 ms tick after the wall clock, never ahead of
-it by more than one tick; with no status it ticks on the wall clock every 20 ms
-at most, so the watchdogs still run). The statuses are taken in by the LCM
-systems' forced updates before the tick's own updates, and the tick's command is
-published at the end of its step, so for the arm the time from a status in to the
-command computed from it is the controller's own computing time (the base's
-command comes one tick later: odometry, then the motion controller). ``--loop clock`` is Drake's real-time pacing
-instead: ticks on a free-running clock, a status waits up to one tick.
+soon as the robot's status for it has arrived (:class:`StatusDrivenLoop`: the
+bus is drained, then the Diagram is advanced to the next 10 ms tick after the
+wall clock, never ahead of it by more than one tick; with no status it ticks on
+the wall clock every 20 ms at most, so the watchdogs still run). The statuses
+are taken in by the subscribers' forced updates before the tick's own updates,
+and the tick's command is published at the end of its step, so for the arm the
+time from a status in to the command computed from it is the controller's own
+computing time (the base's command comes one tick later: odometry, then the
+motion controller). ``--loop clock`` is Drake's real-time pacing instead: ticks
+on a free-running clock, a status waits up to one tick.
 
 ``agriq emulate`` runs the hardware emulator (:mod:`agriq_drake.stations.emulator`):
 the scenario's simulated station behind drivers that behave like the robot's, on
@@ -29,6 +30,7 @@ Both read ``diagrams/hardware.yaml`` by default (scenarios ``Default`` and
 feasible was reached and placed), 1 not, 2 a bad scenario or argument, 130 Ctrl-C.
 """
 
+import gc
 import importlib.resources
 import math
 import sys
@@ -37,8 +39,10 @@ from pathlib import Path
 
 # Zero-velocity commands published on the way out.
 STOP_REPEATS = 5
-# Bus polls (1 ms each at most) after the first datagram of a tick, before the tick runs.
+# Bus polls after the first datagram of a tick, before the tick runs (a flood must not stall it).
 DRAIN_LIMIT = 20
+# s: how long a tick waits for the other status of its period (arm and base drivers publish apart).
+PAIR_WAIT = 0.001
 
 
 def hardware_scenario_file():
@@ -155,14 +159,83 @@ def publish_stop(lcm, q_arm, *, start_time, repeats=STOP_REPEATS, period=0.01):
             time.sleep(period)
 
 
-def _next_tick(lcm, started, period, rate):
-    """Wait for the robot's next datagrams (at most two periods), drain the bus, and
-    return the time of the next tick after the wall clock (s since ``started``, times
-    ``rate``): the Diagram may be advanced there at once."""
-    if lcm.HandleSubscriptions(int(2000 * period)) > 0:
-        for _ in range(DRAIN_LIMIT):  # the rest of this period's statuses; a flood must not stall the tick
-            if lcm.HandleSubscriptions(1) == 0:
+class StatusDrivenLoop:
+    """Runs a controller tick as soon as the robot's status for it has arrived.
+
+    ``simulator``'s Diagram holds the hardware ``station`` and the
+    ``controller``, the station's LCM systems on ``lcm``, which this loop pumps
+    itself. :meth:`wait` blocks until the next datagram (at most ``2 * period``
+    s), then takes the rest of the bus's queue without waiting, and waits (up to
+    ``PAIR_WAIT`` s) only for the other status of the same period (of those the
+    station subscribes to) if it has not come yet. :meth:`tick` then, at the
+    context's current instant t (the end of the last tick, whose commands were
+    just published):
+
+    1. commits the SafetyLimiter's memory of the commands published at t (it is
+       the base of the next tick's step and acceleration limits, so it must be
+       what went out, not what the new statuses would have made of it);
+    2. takes the new messages into the station's subscribers (their forced
+       updates), so the updates at t read them;
+    3. advances the Diagram to ``until``: the updates at t (the controller's
+       periodic updates, from the new statuses), then the publish at ``until`` of
+       the commands they make.
+
+    For the arm, the command computed from a status is published right after it
+    arrived: the loop's latency is the controller's computing time. The base's
+    command reads the odometry updated at the same instant, one tick behind
+    (BaseOdometry, then BaseMotionController).
+    """
+
+    def __init__(self, simulator, lcm, station, controller, period):
+        from pydrake.systems.lcm import LcmSubscriberSystem
+
+        from agriq_drake.lcmtypes import AGRIQ_BASE_STATUS, KINOVA_JACO_STATUS
+
+        self._simulator, self._lcm, self._period = simulator, lcm, float(period)
+        context = simulator.get_mutable_context()
+        self._context = context
+        self._limiter = controller.GetSubsystemByName("safety")
+        self._limiter_context = self._limiter.GetMyContextFromRoot(context)
+        self._subscribers = [(system, system.GetMyContextFromRoot(context)) for system in station.GetSystems()
+                             if isinstance(system, LcmSubscriberSystem)]
+        # Which statuses came in since the last wait (our own handlers, on the same bus).
+        self._arrived = set()
+        # (the station names its subscribers after their channels' messages: stations/lcm/wiring.py)
+        names = {subscriber.get_name() for subscriber, _ in self._subscribers}
+        self._statuses = tuple(channel for channel, name in ((KINOVA_JACO_STATUS, "jaco_status_subscriber"),
+                                                            (AGRIQ_BASE_STATUS, "base_status_subscriber"))
+                               if name in names)
+        self._subscriptions = [lcm.Subscribe(channel, lambda _data, channel=channel: self._arrived.add(channel))
+                               for channel in self._statuses]
+
+    def wait(self):
+        """Block for the robot's next datagrams and drain the bus. True if any arrived."""
+        self._arrived.clear()
+        if self._lcm.HandleSubscriptions(int(2000 * self._period)) == 0:
+            return False
+        polls = 0
+        deadline = time.monotonic() + PAIR_WAIT
+        while polls < DRAIN_LIMIT:  # a flood must not stall the tick
+            polls += 1
+            if self._lcm.HandleSubscriptions(0) > 0:
+                continue
+            if not self._arrived or self._arrived.issuperset(self._statuses) or time.monotonic() >= deadline:
                 break
+            # One status of the period is here and the other is not yet: wait a little for it.
+            if self._lcm.HandleSubscriptions(max(1, int(1000 * PAIR_WAIT))) == 0:
+                break
+        return True
+
+    def tick(self, until):
+        """Steps 1-3 above: commit what was published, take the messages in, advance to ``until``."""
+        self._limiter.ExecuteForcedEvents(self._limiter_context, publish=False)
+        for subscriber, context in self._subscribers:
+            subscriber.ExecuteForcedEvents(context, publish=False)
+        self._simulator.AdvanceTo(until)
+
+
+def _next_tick_time(started, period, rate):
+    """The first tick time after the wall clock (s since ``started``, times ``rate``)."""
     wall = (time.monotonic() - started) * rate
     return (math.floor(wall / period + 1e-9) + 1) * period
 
@@ -187,6 +260,7 @@ def run_deploy(args):
     simulator = Simulator(diagram)
     if args.loop == "clock":
         simulator.set_target_realtime_rate(args.realtime_rate)
+    loop = StatusDrivenLoop(simulator, lcm, station, controller, scenario.control_period)
     context = simulator.get_mutable_context()
     controller_context = controller.GetMyContextFromRoot(context)
     station_context = station.GetMyContextFromRoot(context)
@@ -196,19 +270,20 @@ def run_deploy(args):
     code, phase, last = 1, Phase.START, None
     try:
         simulator.Initialize()
+        # Everything built so far lives as long as the run: keep it out of the garbage
+        # collector's full passes, whose pauses would land inside ticks.
+        gc.collect()
+        gc.freeze()
         started = time.monotonic()
         while context.get_time() < duration:
             if args.loop == "clock":
                 simulator.AdvanceTo(min(context.get_time() + 0.1, duration))
             else:
-                tick = _next_tick(lcm, started, scenario.control_period, args.realtime_rate)
+                loop.wait()
+                tick = _next_tick_time(started, scenario.control_period, args.realtime_rate)
                 if tick <= context.get_time() + 1e-9:
                     continue
-                # Take the statuses in now (the subscribers' and receivers' forced updates), so the
-                # tick's updates use them and the command published at the end of this step
-                # carries them; otherwise they would wait for the next tick.
-                diagram.ExecuteForcedEvents(context, publish=False)
-                simulator.AdvanceTo(min(tick, duration))
+                loop.tick(min(tick, duration))
             phase = Phase(int(controller.GetOutputPort("phase").Eval(controller_context)[0]))
             current = int(controller.GetOutputPort("target").Eval(controller_context)[0])
             if (current, phase) != last:

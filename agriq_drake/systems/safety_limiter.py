@@ -124,6 +124,14 @@ class SafetyLimiter(LeafSystem):
     omitted): the e-stop, a status, a watchdog, or each controller fault of
     ``fault_log``. A ``safety.estop`` left unconnected never stops.
 
+    The memory of "what was handed over last tick" (the base of the acceleration
+    and step limits) is committed at each tick by a periodic update, from the
+    outputs as they are at that instant. A loop that changes the inputs between a
+    tick's publish and its updates (``agriq deploy`` takes the new statuses in
+    there) must first commit what was published: ``ExecuteForcedEvents`` on this
+    system's context commits it, and the periodic update of the same instant then
+    leaves it alone (one commit per instant).
+
     Parameters
     ----------
     period : float
@@ -162,6 +170,7 @@ class SafetyLimiter(LeafSystem):
             prerequisites_of_calc=tickets)
         decided = {self._decision.ticket()}
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._commit)
+        self.DeclareForcedUnrestrictedUpdateEvent(self._commit)  # commit what was published (see above)
         self.DeclareVectorOutputPort("base.wheel_velocity_commanded", 2,
                                      lambda c, o: o.SetFromVector(self._decided(c).wheels),
                                      prerequisites_of_calc=decided)
@@ -299,6 +308,8 @@ class SafetyLimiter(LeafSystem):
                          dataclasses.replace(updated, stopped=False, hold=None))
 
     def _commit(self, context, state):
+        if context.get_abstract_state(self._memory_index).get_value().time == context.get_time():
+            return  # committed at this instant already (a forced commit before the inputs changed)
         decision = self._decided(context)
         memory = dataclasses.replace(decision.memory, wheels=decision.wheels, pitch_rate=decision.pitch_rate,
                                      arm_velocity=decision.arm_velocity, arm_position=decision.arm_position,
