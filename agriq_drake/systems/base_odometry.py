@@ -33,6 +33,13 @@ class BaseOdometry(GuardedLeafSystem):
     sensors at initialization, never from a default of zeros; a sample with a
     non-finite value is skipped (the estimate holds) and counted (:meth:`skipped`).
     Measured wheel speeds are integrated as they are, beyond the command limits too.
+
+    The outputs give the pose dead-reckoned to the current tick and the angles as
+    measured now (direct feedthrough of the two angle inputs, clipped; the
+    state's angles while a sample is not finite): a controller updating at this
+    tick sees the pitch of the status just taken in, not the one of a tick ago.
+    The position cannot do the same: the wheel speeds measured now move the base
+    over the coming period.
     """
 
     def __init__(self, *, initial_pose=(0.0, 0.0, 0.0), period=None, kinematics=None):
@@ -52,10 +59,11 @@ class BaseOdometry(GuardedLeafSystem):
         self._state = self.DeclareDiscreteState(np.concatenate([initial_pose, [0.0, 0.0, 0.0]]))
         self.DeclareInitializationDiscreteUpdateEvent(self._latch_angles)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._advance)
+        tickets = {self.xd_ticket(), self._articulation.ticket(), self._pitch.ticket()}
         self.DeclareVectorOutputPort("q_P_estimated", PLATFORM_COUNT, self._output_q_P,
-                                     prerequisites_of_calc={self.xd_ticket()})
+                                     prerequisites_of_calc=tickets)
         self.DeclareAbstractOutputPort("X_OR_estimated", lambda: AbstractValue.Make(RigidTransform()),
-                                       self._output_X_OR, prerequisites_of_calc={self.xd_ticket()})
+                                       self._output_X_OR, prerequisites_of_calc=tickets)
 
     def skipped(self, context):
         """How many samples were skipped because a measurement was not finite."""
@@ -90,9 +98,15 @@ class BaseOdometry(GuardedLeafSystem):
         x[3:5] = delta, gamma
         discrete_state.set_value(self._state, x)
 
+    def _estimate(self, context):
+        q_P = context.get_discrete_state(self._state).value()[:PLATFORM_COUNT].copy()
+        delta, gamma, finite = self._measured_angles(context)
+        if finite:
+            q_P[3:5] = delta, gamma
+        return q_P
+
     def _output_q_P(self, context, output):
-        output.SetFromVector(context.get_discrete_state(self._state).value()[:PLATFORM_COUNT])
+        output.SetFromVector(self._estimate(context))
 
     def _output_X_OR(self, context, output):
-        q_P = context.get_discrete_state(self._state).value()[:PLATFORM_COUNT]
-        output.set_value(RigidTransform(self._kinematics.X_OR(q_P)))
+        output.set_value(RigidTransform(self._kinematics.X_OR(self._estimate(context))))
