@@ -19,21 +19,15 @@ the row) against the hardware emulator:
     - raw latency, as this suite was asked to define it: each command's arrival
       minus the arrival of the latest status before it, for the arm
       (KINOVA_JACO_STATUS -> KINOVA_JACO_COMMAND) and the base (AGRIQ_BASE_STATUS ->
-      AGRIQ_BASE_COMMAND): p50, p99; target p99 <= 5 ms. What it is: controller and
-      emulator each run a 10 ms periodic loop paced by their own Simulator, free
-      against each other, so this is the phase between the two loops (set when the
-      processes start: anywhere in 0-10 ms) plus the controller's processing. That
-      command was computed before that status was taken in.
+      AGRIQ_BASE_COMMAND): p50, p99; target p99 <= 5 ms. Deploy's default loop
+      (deploy_command.StatusDrivenLoop) runs a tick when a status arrives, so this
+      is mostly the time deploy takes from a status to the command it makes.
     - causal latency, the same target read as cause to effect: each status's arrival
-      minus the arrival of the first command computed from it. Drake's event order (a
-      Simulator with a target real-time rate sleeps at the start of a step;
-      LcmInterfaceSystem takes messages in from its CalcNextUpdateTime, after the
-      step's updates; the periodic publish of t+h happens at the end of the step from
-      t, before the next sleep, with the state of the update at t) means that a
-      status taken in during a step that started at t is first read by the updates
-      at t+h, and after passing through ``d`` periodic updates (the pipeline depth,
-      measured in (1b)) it is in the command stamped (utime) t+(d+1)h, published at
-      the end of the tick t+d*h. The step of each take-in comes from the monitor.
+      minus the arrival of the first command computed from it. Deploy takes a
+      status in while its Diagram is at the end of tick t (the monitor's last step
+      before the take-in), the updates at t read it, and after ``d`` more periodic
+      updates (the pipeline depth, measured in (1b) with deploy's own loop) it is in
+      the command stamped (utime) t+(d+1)h.
     - the controller process's work per tick: CPU time of deploy's main thread
       (time.thread_time at each Simulator step, from the monitor) from the wake-up
       of tick t to the publish of its commands; of it, the controller's own
@@ -48,15 +42,18 @@ the row) against the hardware emulator:
       else reads those): status arrival -> echo arrival at the listener is the bus's
       transport plus one Python process's receive, decode, encode and publish. Ratios
       controller / echo.
-(1b) the pipeline depth ``d`` of each device, in this process, lock-stepped on
-    ``memq://`` (no real time): the controller and the hardware station wired as
-    deploy wires them, the kinematic emulator on a second bus, every message relayed
-    from one bus to the other in the handler. One status is perturbed at a probe time
-    (arm: every joint +1e-3 rad; base: wheel speeds +0.01 rad/s, articulation and
-    pitch +1e-3 rad); the first command whose bytes differ from the unperturbed run
-    is the first one computed from it: stamped t0+(d+1)h. A base probe is tried at
-    several times, as the base's commands follow its status only while a loop is
-    closed (not during an open-loop ramp).
+(1b) the pipeline depth ``d`` of each device, in this process, on ``memq://``
+    (no real time), driven as deploy drives it: the controller and the hardware
+    station on one bus, stepped by deploy's StatusDrivenLoop (wait, commit, take
+    the statuses in, advance one tick), the kinematic emulator on a second bus in
+    a Simulator of its own, the two stepped in turn and every message relayed in
+    the handler. One status is perturbed at a probe time (arm: every joint +1e-3
+    rad; base: wheel speeds +0.01 rad/s, articulation and pitch +1e-3 rad); the
+    controller's time t when it took that status in is stamped; the first command
+    whose bytes differ from the unperturbed run is the first one computed from
+    it: stamped t+(d+1)h. A base probe is tried at several times, as the base's
+    commands follow its status only while a loop is closed and not saturated
+    (not during an open-loop ramp).
 (2) the emulator's real-time margin: the largest real-time factor it reaches, not
     throttled (a Simulator with no target rate), driven on ``memq://`` by the task's
     own command stream: the commands of ``margin_s`` s of the task, recorded from a
@@ -525,15 +522,19 @@ def bench_realtime(sizes, depths):
 # (1b) The pipeline depth, lock-stepped on memq.
 
 def _relayed_run(scenario, poses, until, perturb=None):
-    """Controller + hardware station on bus B, the emulator on bus A, every message relayed; the
-    commands B published, {channel: {utime: bytes}}. ``perturb``: (status channel, utime, edit)."""
+    """Controller + hardware station on bus B, driven as ``agriq deploy`` drives them (its
+    StatusDrivenLoop: wait for the statuses, commit, take them in, advance one tick), against the
+    kinematic emulator on bus A in a Simulator of its own, the two stepped in turn, every message
+    relayed. Returns (commands B published {channel: {utime: bytes}}, {status utime: the controller's
+    context time when it was taken in}). ``perturb``: (status channel, utime, edit)."""
     from drake import lcmt_jaco_status
     from pydrake.lcm import DrakeLcm
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.lcm import LcmInterfaceSystem
 
-    from agriq_drake.controller import DRIVES, READS, MakeController
+    from agriq_drake.controller import MakeController, connect_controller
+    from agriq_drake.deploy_command import StatusDrivenLoop
     from agriq_drake.lcmtypes import (AGRIQ_BASE_COMMAND, AGRIQ_BASE_STATUS, AGRIQ_PERCEPTION_REQUEST, AGRIQ_TARGET,
                                       KINOVA_JACO_COMMAND, KINOVA_JACO_STATUS, lcmt_agriq_base_status)
     from agriq_drake.stations.emulator import MakeEmulator
@@ -542,6 +543,7 @@ def _relayed_run(scenario, poses, until, perturb=None):
     robot, controller_bus = DrakeLcm("memq://"), DrakeLcm("memq://")
     types = {KINOVA_JACO_STATUS: lcmt_jaco_status, AGRIQ_BASE_STATUS: lcmt_agriq_base_status}
     commands = {KINOVA_JACO_COMMAND: {}, AGRIQ_BASE_COMMAND: {}}
+    taken_in = {}
 
     def relay(source, sink, channel):
         def handler(data):
@@ -558,18 +560,32 @@ def _relayed_run(scenario, poses, until, perturb=None):
         relay(controller_bus, robot, channel)
     for channel, log in commands.items():
         controller_bus.Subscribe(channel, lambda data, log=log: log.setdefault(_utime(data), data))
+    robot_side = DiagramBuilder()
+    robot_side.AddNamedSystem("robot_lcm", LcmInterfaceSystem(robot))
+    robot_side.AddNamedSystem("emulator", MakeEmulator(hardware_scenario("KinematicEmulator"), robot,
+                                                       target_poses=poses))
+    emulator = Simulator(robot_side.Build())
     builder = DiagramBuilder()
-    builder.AddNamedSystem("robot_lcm", LcmInterfaceSystem(robot))
-    builder.AddNamedSystem("controller_lcm", LcmInterfaceSystem(controller_bus))
     station = builder.AddNamedSystem("station", MakeHardwareStation(scenario, controller_bus))
     controller = builder.AddNamedSystem("controller", MakeController(scenario, len(poses)))
-    builder.AddNamedSystem("emulator", MakeEmulator(hardware_scenario("KinematicEmulator"), robot, target_poses=poses))
-    for name in READS:
-        builder.Connect(station.GetOutputPort(name), controller.GetInputPort(name))
-    for name in DRIVES:
-        builder.Connect(controller.GetOutputPort(name), station.GetInputPort(name))
-    Simulator(builder.Build()).AdvanceTo(until)
-    return commands
+    connect_controller(builder, station, controller)
+    deploy = Simulator(builder.Build())
+    context = deploy.get_mutable_context()
+    if perturb is not None:  # stamp the take-in of the perturbed status with the controller's time
+        controller_bus.Subscribe(perturb[0], lambda data: taken_in.setdefault(_utime(data), context.get_time()))
+    loop = StatusDrivenLoop(deploy, controller_bus, station, controller, scenario.control_period)
+    emulator.Initialize()
+    deploy.Initialize()
+    period = scenario.control_period
+    k = 0
+    while context.get_time() < until - 1e-9:
+        k += 1
+        emulator.AdvanceTo(k * period)  # the robot's tick k: its statuses are published
+        robot.HandleSubscriptions(0)  # ... and relayed to bus B
+        loop.wait()
+        loop.tick(k * period)  # the controller's tick: commands published on bus B
+        controller_bus.HandleSubscriptions(0)  # ... and relayed to the robot before its next tick
+    return commands, taken_in
 
 
 def _perturb_arm(message):
@@ -592,7 +608,7 @@ def bench_depth(sizes):
     period, poses = scenario.control_period, task_poses()
     horizon = (MAX_DEPTH + 1) * period
     start = time.perf_counter()
-    reference = _relayed_run(scenario, poses, max(sizes["arm_probes_s"] + sizes["base_probes_s"]) + horizon)
+    reference, _ = _relayed_run(scenario, poses, max(sizes["arm_probes_s"] + sizes["base_probes_s"]) + horizon)
     out = {"probes": []}
     for device, status, command, edit, probes in (
             ("arm", KINOVA_JACO_STATUS, KINOVA_JACO_COMMAND, _perturb_arm, sizes["arm_probes_s"]),
@@ -600,10 +616,17 @@ def bench_depth(sizes):
         out[device] = None
         for t0 in probes:
             u0 = int(round(t0 * 1e6))
-            perturbed = _relayed_run(scenario, poses, t0 + horizon, (status, u0, edit))[command]
-            changed = sorted(u for u, data in perturbed.items() if u >= u0 and reference[command].get(u) != data)
-            ticks = round((changed[0] - u0) / (period * 1e6)) if changed else None
-            out["probes"].append({"device": device, "at_s": t0, "first_change_ticks": ticks})
+            perturbed, taken_in = _relayed_run(scenario, poses, t0 + horizon, (status, u0, edit))
+            if u0 not in taken_in:
+                out["probes"].append({"device": device, "at_s": t0, "first_change_ticks": None,
+                                      "note": "no status with that utime was taken in"})
+                continue
+            t_in = int(round(taken_in[u0] * 1e6))  # the controller's time when it took the status in
+            changed = sorted(u for u, data in perturbed[command].items()
+                             if u >= t_in and reference[command].get(u) != data)
+            ticks = round((changed[0] - t_in) / (period * 1e6)) if changed else None
+            out["probes"].append({"device": device, "at_s": t0, "taken_in_at_s": taken_in[u0],
+                                  "first_change_ticks": ticks})
             if ticks is not None and ticks <= MAX_DEPTH:
                 out[device] = ticks - 1  # the command stamped t0 + (d+1)h is the first computed from it
                 break
@@ -828,9 +851,8 @@ def run(quick, seed):
             rows.append(("1", f"raw latency, {name}: status -> next command, p99", ms(r["raw"]),
                          f"<= {TARGET_LATENCY_MS:g} ms",
                          verdict(r["raw"]["p99"] <= TARGET_LATENCY_MS) if full else "n/a",
-                         f"{spread(r['raw'])} commands; raw / echo p50 = {r['raw']['p50'] / echo['p50']:.0f}x; the "
-                         f"phase of the two free-running 10 ms loops plus processing; that command was computed "
-                         f"before that status came in"))
+                         f"{spread(r['raw'])} commands; raw / echo p50 = {r['raw']['p50'] / echo['p50']:.0f}x; with "
+                         f"deploy's status-driven loop, mostly its processing of that status"))
         for d, name in (("arm", "arm"), ("base", "base")):
             r = rt[d]
             if "causal" not in r:
@@ -883,7 +905,7 @@ def run(quick, seed):
                      "n/a" if "skipped" in rt else "FAIL", f"{'skipped' if 'skipped' in rt else 'failed'}: {why}"))
         if "error" in rt:
             checks["latency_raw_p99"] = False
-    rows.append(("1b", "pipeline depth (periodic updates from status to command)",
+    rows.append(("1b", "pipeline depth in deploy's loop (ticks from a status's take-in to its command)",
                  f"arm {depth['arm']}, base {depth['base']}", "-", "-",
                  "probes (device at s: first command changed N ticks after): "
                  + ", ".join(f"{p['device']} {p['at_s']:g}: {p['first_change_ticks']}" for p in depth["probes"])
