@@ -12,11 +12,11 @@ object itself.
 lcm-gen class (same name, same fields, ``isinstance`` still true) that copies
 to itself and carries its own datagram in ``wire``, so a receiver can tell a new
 message from the one it already examined without encoding it again. The promise
-that makes this safe: nobody changes a shared message in place (build a new
-message instead; ``copy_message`` gives a plain, mutable copy).
+that makes this safe: nobody changes a shared message in place (decode its
+``wire`` again for a copy of its own).
 """
 
-__all__ = ["SharedMessage", "copy_message", "shared_message"]
+__all__ = ["SharedMessage", "shared_message"]
 
 
 class SharedMessage:
@@ -44,10 +44,6 @@ def _shared_class(lcm_type):
     return shared
 
 
-def _lcm_type(message):
-    return next(k for k in type(message).__mro__ if k is not SharedMessage and not issubclass(k, SharedMessage))
-
-
 def shared_message(message, wire=None):
     """``message`` (an lcm-gen message, not to be changed afterwards) as a SharedMessage.
 
@@ -62,8 +58,3 @@ def shared_message(message, wire=None):
     shared.wire = bytes(wire) if wire is not None else message.encode()
     return shared
 
-
-def copy_message(message):
-    """A plain (mutable, deep) copy of ``message``, shared or not, of its lcm-gen class."""
-    lcm_type = _lcm_type(message)
-    return lcm_type.decode(message.encode())
