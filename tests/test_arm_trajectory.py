@@ -184,17 +184,30 @@ def test_with_a_position_gain_done_waits_for_the_measured_arm_to_arrive():
     assert outputs(dut, context)[2] == 1.0
 
 
-def test_a_safety_stop_pauses_the_move_and_it_resumes_where_it_was():
+def test_a_safety_stop_interrupts_the_move_and_it_restarts_from_rest_where_the_arm_is():
     dut, context, simulator = make(go=1.0)
     dut.GetInputPort("safety.stopped").FixValue(context, [0.0])
     simulator.AdvanceTo(0.5)
+    first = dut.move(context)
     held = np.array(outputs(dut, context)[0])
+    assert np.max(np.abs(outputs(dut, context)[1])) > 0.1  # moving when the stop comes
     dut.GetInputPort("safety.stopped").FixValue(context, [1.0])
     simulator.AdvanceTo(1.5)
     q, v, done = outputs(dut, context)
     np.testing.assert_allclose(q, held, atol=1e-12)  # the reference did not run on
     assert not np.any(v) and done == 0.0
+    # The arm stood where it was held; the stop ends.
+    dut.GetInputPort("arm.position_measured").FixValue(context, held)
     dut.GetInputPort("safety.stopped").FixValue(context, [0.0])
     simulator.AdvanceTo(1.6)
     q, v, _ = outputs(dut, context)
-    assert np.any(v) and np.all(np.abs(q - held) <= dut.speed_limits * 0.1 + 1e-9)  # on from where it was held
+    again = dut.move(context)
+    np.testing.assert_allclose(again.q_start, held, atol=1e-12)  # from where the arm is ...
+    np.testing.assert_allclose(again.q_end, first.q_end, atol=1e-12)  # ... to the same end
+    # From rest, within the move's own acceleration (0.1 s of it), not at the old profile's speed.
+    assert np.any(v) and np.all(np.abs(v) <= dut.acceleration_limits * 0.1 + 1e-9)
+    # Along the straight line from the held pose to the end.
+    direction = (first.q_end - held) / np.linalg.norm(first.q_end - held)
+    offset = (q - held) - ((q - held) @ direction) * direction
+    assert np.linalg.norm(offset) < 1e-9
+    assert np.all(np.abs(q - held) <= dut.speed_limits * 0.1 + 1e-9)

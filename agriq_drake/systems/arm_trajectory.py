@@ -38,6 +38,7 @@ class _Activity(SharedState):
     refused: np.ndarray | None = None  # the last goal refused, not retried until it changes
     refusal: str = ""
     latched: bool = False  # the hold position was taken from a valid measurement
+    interrupted: bool = False  # a safety stop came during the move: restart it from rest when the stop ends
 
 
 class ArmTrajectory(GuardedLeafSystem):
@@ -83,10 +84,15 @@ class ArmTrajectory(GuardedLeafSystem):
     unconnected ``arm.status_valid`` counts as valid (a simulated arm).
 
     While ``safety.stopped`` (1) is 1 (the SafetyLimiter holds the robot), a move
-    in progress pauses: its clock stops, the position stays where the move was
-    and the velocity is zero, so that when the stop ends the arm resumes the
-    planned path from where it was held instead of chasing a reference that ran on. A new goal during a move restarts from the measured position
-    at rest (the commanded velocity then drops to zero for that sample).
+    in progress is interrupted: the position stays where the move was and the
+    velocity is zero. When the stop ends the move restarts from rest, from the
+    measured position, to the same end (a new JointMove). The arm then picks up
+    speed along one straight joint-space line within this system's acceleration
+    limits, instead of being handed the old profile at full speed, which the
+    SafetyLimiter would ramp up joint by joint and so bend the gripper's path
+    (centimetres, with the status stops of a lossy link). A new goal during a
+    move also restarts from the measured position at rest (the commanded
+    velocity then drops to zero for that sample).
 
     A goal outside the joint position limits, or non-finite (or a non-finite
     measured position to start from), is refused: no move starts, the current
@@ -205,6 +211,18 @@ class ArmTrajectory(GuardedLeafSystem):
         else:  # nothing to hold yet: stand still
             self._hold(state, context.get_discrete_state(self._position).value())
 
+    def _restart(self, context, activity, time):
+        """The interrupted move again, from rest at the measured position to its end, from ``time``."""
+        measured = np.array(self._position_measured.Eval(context))
+        try:
+            move = JointMove(measured, activity.move.q_end, self._speed_limits, self._acceleration_limits,
+                             self._continuous)
+        except ValueError:  # no usable measurement: go on from where the reference was held
+            held = context.get_discrete_state(self._position).value().copy()
+            move = JointMove(held, activity.move.q_end, self._speed_limits, self._acceleration_limits,
+                             self._continuous)
+        return dataclasses.replace(activity, move=move, start_time=time, interrupted=False)
+
     def _check_goal(self, goal):
         if not np.all(np.isfinite(goal)):
             raise ValueError(f"arm.goal: expected finite joint angles, received {goal.tolist()}")
@@ -221,11 +239,15 @@ class ArmTrajectory(GuardedLeafSystem):
             return
         time = context.get_time()
         if self._stopped.HasValue(context) and self._stopped.Eval(context)[0] > 0.5:
-            if activity.move is not None and time - activity.start_time < activity.move.duration:
+            if (activity.move is not None and not activity.interrupted
+                    and time - activity.start_time < activity.move.duration):
                 state.get_mutable_abstract_state(self._activity).set_value(
-                    dataclasses.replace(activity, start_time=activity.start_time + self._period))
+                    dataclasses.replace(activity, interrupted=True))
             state.get_mutable_discrete_state(self._velocity).SetFromVector(np.zeros(ARM_JOINT_COUNT))
             return
+        if activity.interrupted:
+            activity = self._restart(context, activity, time)
+            state.get_mutable_abstract_state(self._activity).set_value(activity)
         if self._go.Eval(context)[0] > 0.5:
             goal = np.array(self._goal.Eval(context))
             new = activity.goal is None or not np.array_equal(goal, activity.goal)
