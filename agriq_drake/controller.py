@@ -128,20 +128,35 @@ def connect_controller(builder, station, controller):
         builder.Connect(controller.GetOutputPort(name), station.GetInputPort(name))
 
 
-def MakeSimulation(scenario, target_poses, *, with_geometry=False, meshcat=None):
+def MakeSimulation(scenario, target_poses, *, with_geometry=False, meshcat=None, faults=None):
     """(diagram, station, controller, visualizer): the controller wired to the scenario's station.
 
     With a ``meshcat``, a MeshcatVisualizer of the station's geometry is added
     (``visualizer``; None otherwise), publishing every REPLAY_PERIOD seconds.
+    With ``faults`` (a :class:`~agriq_drake.stations.lcm.fault_injector.LinkFaults`)
+    every port of READS and DRIVES passes a
+    :class:`~agriq_drake.stations.port_fault_injector.PortFaultInjector` (the
+    subsystem "fault_injector", also ``diagram.fault_injector``; None without
+    faults), which treats each channel's values at each control tick as one
+    message of a faulty link.
     """
     from agriq_drake.stations.kinematic_station import ESTOP_REQUEST
+    from agriq_drake.stations.port_fault_injector import PortFaultInjector
     from agriq_drake.stations.station import MakeStation
 
     builder = DiagramBuilder()
+    injector = None
+    if faults is not None:  # first: a bad ``faults`` is refused before anything is built
+        injector = PortFaultInjector(faults, period=scenario.control_period)
     station = MakeStation(scenario, target_poses=target_poses, with_geometry=with_geometry or meshcat is not None)
     station = builder.AddNamedSystem("station", station)
     controller = builder.AddNamedSystem("controller", MakeController(scenario, len(target_poses)))
-    connect_controller(builder, station, controller)
+    if injector is None:
+        connect_controller(builder, station, controller)
+    else:  # the injector is a station to the controller and a controller to the station
+        builder.AddNamedSystem("fault_injector", injector)
+        connect_controller(builder, station, injector)
+        connect_controller(builder, injector, controller)
     builder.ExportInput(station.GetInputPort(ESTOP_REQUEST), ESTOP_REQUEST)
     for name in ("safety.stopped", "safety.reasons"):
         builder.ExportOutput(controller.GetOutputPort(name), name)
@@ -157,6 +172,7 @@ def MakeSimulation(scenario, target_poses, *, with_geometry=False, meshcat=None)
         params.publish_period = REPLAY_PERIOD
         visualizer = MeshcatVisualizer.AddToBuilder(builder, station.GetOutputPort("query_object"), meshcat, params)
     diagram = builder.Build()
+    diagram.fault_injector = injector
     return diagram, station, controller, visualizer
 
 

@@ -7,11 +7,14 @@ network or a busy driver would. It runs inside the Diagram (a periodic event eve
 ``step``, in simulated time), so a faulty link is as reproducible as the rest of
 the simulation: same seed, same faults.
 
-The faults, per channel and per datagram, drawn from one seeded generator:
+The faults, per channel and per datagram, drawn from one seeded generator by
+:func:`draw_fate` (which the injector between the controller and a simulated
+station, :class:`~agriq_drake.stations.port_fault_injector.PortFaultInjector`,
+shares):
 
 - loss: a datagram is dropped with probability ``loss``; with probability
-  ``burst`` a burst starts that drops the next 1..``burst_ticks`` datagrams of
-  that channel too;
+  ``burst`` a burst starts that drops it and the next datagrams of that channel,
+  1..``burst_ticks`` (uniform) in all;
 - delay: each datagram is released ``delay`` +- ``jitter`` (uniform) after it was
   sent;
 - reordering: with probability ``reorder`` a datagram is held one extra
@@ -25,6 +28,7 @@ The faults, per channel and per datagram, drawn from one seeded generator:
 import dataclasses
 import heapq
 import math
+import typing
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem
@@ -32,7 +36,7 @@ from pydrake.systems.framework import LeafSystem
 from agriq_drake.lcmtypes import (AGRIQ_BASE_COMMAND, AGRIQ_BASE_SETPOINT, AGRIQ_BASE_STATUS, AGRIQ_ESTOP,
                                   AGRIQ_PERCEPTION_REQUEST, AGRIQ_TARGET, KINOVA_JACO_COMMAND, KINOVA_JACO_STATUS)
 
-__all__ = ["DOWN_CHANNELS", "LcmFaultInjector", "LinkFaults", "UP_CHANNELS"]
+__all__ = ["ChannelCounts", "DOWN_CHANNELS", "LcmFaultInjector", "LinkFaults", "UP_CHANNELS", "draw_fate"]
 
 # Controller -> robot, and robot (and operator) -> controller.
 DOWN_CHANNELS = (KINOVA_JACO_COMMAND, AGRIQ_BASE_COMMAND, AGRIQ_PERCEPTION_REQUEST, AGRIQ_BASE_SETPOINT)
@@ -72,14 +76,51 @@ class LinkFaults:
             raise ValueError(f"burst_ticks: expected an integer >= 1, received {self.burst_ticks!r}")
 
 
-@dataclasses.dataclass
-class _Channel:
+class ChannelCounts(typing.NamedTuple):
+    """What the link has done to one channel's messages so far (immutable: each change is a new one)."""
+
     sent: int = 0
     delivered: int = 0
     lost: int = 0
     duplicated: int = 0
     reordered: int = 0
-    burst_left: int = 0
+    burst_left: int = 0  # messages the current burst will still drop
+
+    def statistics(self):
+        """{"sent", "delivered", "lost", "duplicated", "reordered"}."""
+        return {k: v for k, v in self._asdict().items() if k != "burst_left"}
+
+    def delivering(self, count=1):
+        """These counts after ``count`` more copies were delivered."""
+        return self._replace(delivered=self.delivered + count) if count else self
+
+
+def draw_fate(faults, rng, now, counts, duplicate_gap):
+    """``(counts, releases)``: the faults of one message sent at ``now`` on a channel
+    that has ``counts`` so far, drawn from ``rng`` (a numpy Generator) as the module
+    docstring says. ``releases`` are the times its copies reach the receiver: empty
+    when it is lost, two (``duplicate_gap`` apart) when it is duplicated. The draws
+    come in a fixed order (burst, loss, jitter, reorder, duplicate; none in an outage
+    or a running burst), so one seed gives one sequence of faults.
+    """
+    f = faults
+    sent, lost = counts.sent + 1, counts.lost + 1
+    if any(start <= now < end for start, end in f.outages):
+        return counts._replace(sent=sent, lost=lost), ()
+    if counts.burst_left > 0:
+        return counts._replace(sent=sent, lost=lost, burst_left=counts.burst_left - 1), ()
+    if rng.random() < f.burst:
+        return counts._replace(sent=sent, lost=lost, burst_left=int(rng.integers(1, f.burst_ticks + 1)) - 1), ()
+    if rng.random() < f.loss:
+        return counts._replace(sent=sent, lost=lost), ()
+    release = now + f.delay + (rng.uniform(-f.jitter, f.jitter) if f.jitter > 0.0 else 0.0)
+    reordered = rng.random() < f.reorder
+    if reordered:
+        release += f.reorder_lag
+    duplicated = rng.random() < f.duplicate
+    counts = counts._replace(sent=sent, reordered=counts.reordered + reordered,
+                             duplicated=counts.duplicated + duplicated)
+    return counts, ((release, release + duplicate_gap) if duplicated else (release,))
 
 
 class LcmFaultInjector(LeafSystem):
@@ -114,14 +155,13 @@ class LcmFaultInjector(LeafSystem):
         for direction, channels in (("down", DOWN_CHANNELS), ("up", UP_CHANNELS)):
             source, target = self._lcms[direction]
             for channel in channels:
-                self._channels[channel] = _Channel()
+                self._channels[channel] = ChannelCounts()
                 source.Subscribe(channel, self._receiver(channel, target))
         self.DeclarePeriodicPublishEvent(step, 0.0, self._pump)
 
     def statistics(self):
         """{channel: {"sent", "delivered", "lost", "duplicated", "reordered"}}."""
-        return {name: {k: v for k, v in dataclasses.asdict(c).items() if k != "burst_left"}
-                for name, c in self._channels.items()}
+        return {name: counts.statistics() for name, counts in self._channels.items()}
 
     def _receiver(self, channel, target):
         def receive(data):
@@ -129,30 +169,10 @@ class LcmFaultInjector(LeafSystem):
         return receive
 
     def _arrived(self, channel, data, target):
-        f, c, rng = self._faults, self._channels[channel], self._rng
-        c.sent += 1
-        if any(start <= self._now < end for start, end in f.outages):
-            c.lost += 1
-            return
-        if c.burst_left > 0:
-            c.burst_left -= 1
-            c.lost += 1
-            return
-        if rng.random() < f.burst:
-            c.burst_left = int(rng.integers(1, f.burst_ticks + 1)) - 1
-            c.lost += 1
-            return
-        if rng.random() < f.loss:
-            c.lost += 1
-            return
-        release = self._now + f.delay + (rng.uniform(-f.jitter, f.jitter) if f.jitter > 0.0 else 0.0)
-        if rng.random() < f.reorder:
-            release += f.reorder_lag
-            c.reordered += 1
-        self._push(release, channel, data, target)
-        if rng.random() < f.duplicate:
-            c.duplicated += 1
-            self._push(release + self._step, channel, data, target)
+        self._channels[channel], releases = draw_fate(self._faults, self._rng, self._now, self._channels[channel],
+                                                      self._step)
+        for release in releases:
+            self._push(release, channel, data, target)
 
     def _push(self, release, channel, data, target):
         self._order += 1
@@ -165,4 +185,4 @@ class LcmFaultInjector(LeafSystem):
         while self._queue and self._queue[0][0] <= self._now + 1e-12:
             _, _, channel, data, target = heapq.heappop(self._queue)
             target.Publish(channel, data)
-            self._channels[channel].delivered += 1
+            self._channels[channel] = self._channels[channel].delivering()
