@@ -44,10 +44,11 @@ CHANNELS = sf.make_channels()
 BY_KEY = {ch.key: ch for ch in CHANNELS}
 RECEIVED = [ch for ch in CHANNELS if ch.side != "bridge"]
 
-# Findings of the campaign (benchmarks/SAFETY_RESULTS.md); each is pinned by an xfail(strict) test below.
+# Findings of the campaign (benchmarks/SAFETY_RESULTS.md), each pinned by a test below.
 # F1 and F2 (a corrupted string terminator accepted; a scaled joint rate overflowing
 # to inf) are fixed: decode_message requires the canonical encoding, and
-# check_jaco_status rejects a rate that is not finite once scaled.
+# check_jaco_status rejects a rate that is not finite once scaled. F4 (a zero-length
+# or non-UTF-8 string rejected without naming its field) is fixed: the rejection names it.
 KNOWN = ()
 
 
@@ -167,7 +168,8 @@ def test_a_target_whose_frame_name_lost_its_terminator_is_rejected():
 
     data = bytearray(_target_datagram())
     data[8 + 12 + 4 + len(sf.FRAME) - 1] = ord("X")  # b"arm_baseX": the terminator replaced
-    with pytest.raises(MessageRejected, match=r"datagram: expected the canonical encoding .* byte \d+ = 0x58"):
+    with pytest.raises(MessageRejected, match=r"^frame_name: expected a NUL terminator at byte 32 .*, "
+                       r"received 0x58$"):
         decode_message(BY_KEY["AGRIQ_TARGET"].lcm_type, bytes(data))
     receiver = TargetReceiver()
     context = receiver.CreateDefaultContext()
@@ -202,10 +204,9 @@ def test_a_base_command_rejection_names_the_message_field():
     assert error.value.field == "right_wheel_velocity"
 
 
-@pytest.mark.xfail(strict=True, reason="F4: a string of length 0 (no room for its terminator) is decoded by "
-                   "lcm-gen as '' and then rejected as 'datagram: expected 81 bytes ..., received 80 bytes "
-                   "(trailing bytes)': the reason does not name frame_name and says trailing for a short datagram")
 def test_a_zero_length_frame_name_is_rejected_naming_the_frame():
+    # F4 (fixed): lcm-gen decodes a string of length 0 (no room for its terminator)
+    # as ''; the rejection said "datagram: ... (trailing bytes)" for a short datagram.
     from agriq_drake.stations.lcm import MessageRejected, decode_message
 
     data = bytearray(_target_datagram(frame_name=b"\0"))
@@ -214,6 +215,35 @@ def test_a_zero_length_frame_name_is_rejected_naming_the_frame():
     with pytest.raises(MessageRejected) as error:
         decode_message(BY_KEY["AGRIQ_TARGET"].lcm_type, data)
     assert error.value.field == "frame_name" and "trailing" not in str(error.value)
+    assert str(error.value) == ("frame_name: expected a string length of 1 to 56 bytes (its text and a NUL "
+                                "terminator), received length 0 (no room for the terminator)")
+
+
+@pytest.mark.parametrize("wire, received", [
+    (b"\xff" + sf.FRAME, r"byte 0 of the string = 0xff \(invalid start byte\)"),
+    (b"arm_\xc3base\0", r"byte 4 of the string = 0xc3 \(invalid continuation byte\)"),
+    (b"arm_base\xed\xa0\x80\0", r"byte 8 of the string = 0xed \(invalid continuation byte\)"),
+])
+def test_a_frame_name_that_is_not_utf8_is_rejected_naming_the_frame(wire, received):
+    from pydrake.common.value import AbstractValue
+
+    from agriq_drake.stations.lcm import MessageRejected, TargetReceiver, decode_message
+
+    data = _target_datagram(frame_name=wire)
+    with pytest.raises(MessageRejected, match=rf"^frame_name: expected UTF-8 text, received {received}$"):
+        decode_message(BY_KEY["AGRIQ_TARGET"].lcm_type, data)
+    receiver = TargetReceiver()
+    context = receiver.CreateDefaultContext()
+    receiver.get_input_port(0).FixValue(context, AbstractValue.Make(data))
+    receiver.ExecuteForcedEvents(context)
+    assert receiver.accepted(context) == 0 and receiver.last_rejection(context).startswith("frame_name: ")
+
+
+def test_a_target_with_trailing_bytes_is_still_rejected_as_trailing():
+    from agriq_drake.stations.lcm import MessageRejected, decode_message
+
+    with pytest.raises(MessageRejected, match=r"^datagram: expected 89 bytes .*, received 90 bytes \(trailing bytes\)$"):
+        decode_message(BY_KEY["AGRIQ_TARGET"].lcm_type, _target_datagram() + b"\0")
 
 
 def test_an_undecodable_datagram_is_logged(caplog):

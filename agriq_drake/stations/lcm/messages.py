@@ -138,9 +138,22 @@ def _diagnose(lcm_type, data):
                 (length,) = struct.unpack_from(">I", data, offset)
                 offset += 4
                 remaining -= 4
-                if length < 1 or length > remaining:
-                    return MessageRejected(name, f"a string of 1 to {remaining} bytes (with its terminator)",
-                                           f"length {length}")
+                if length < 1:
+                    return MessageRejected(name, f"a string length of 1 to {remaining} bytes (its text and a "
+                                           "NUL terminator)", "length 0 (no room for the terminator)")
+                if length > remaining:
+                    return MessageRejected(name, f"a string length of 1 to {remaining} bytes (its text and a "
+                                           "NUL terminator)", f"length {length} (truncated datagram)")
+                wire = data[offset:offset + length]
+                if wire[-1] != 0:
+                    return MessageRejected(name, f"a NUL terminator at byte {offset + length - 1} (the last of "
+                                           f"its {length})", f"0x{wire[-1]:02x}")
+                try:
+                    wire[:-1].decode("utf-8")
+                except UnicodeDecodeError as error:
+                    return MessageRejected(name, "UTF-8 text",
+                                           f"byte {error.start} of the string = 0x{wire[error.start]:02x} "
+                                           f"({error.reason})")
                 offset += length
                 remaining -= length
             continue
@@ -165,8 +178,9 @@ def decode_message(lcm_type, data):
 
     Rejected: not bytes; shorter than the 8-byte fingerprint; another type's
     fingerprint; a negative count, a count larger than the datagram holds, or any
-    other truncation (the reason names the field); bytes left over after the
-    message. Never raises anything else.
+    other truncation (the reason names the field); a string of length 0 (no room
+    for its terminator), without its NUL terminator or not UTF-8 (the reason names
+    the string field); bytes left over after the message. Never raises anything else.
 
     >>> from agriq_drake.lcmtypes import lcmt_agriq_base_command
     >>> try:
@@ -197,6 +211,16 @@ def decode_message(lcm_type, data):
         encoded = message.encode()
     except Exception:  # noqa: BLE001
         encoded = data
+    if encoded != data:
+        # lcm-gen's decoder takes a string of length 0 as "" and skips a string's
+        # terminator and its UTF-8 unchecked ('replace'): name the field if a string
+        # is at fault, before the generic reasons below.
+        try:
+            diagnosis = _diagnose(lcm_type, data)
+        except Exception:  # noqa: BLE001
+            diagnosis = None
+        if diagnosis is not None:
+            raise diagnosis
     if len(encoded) != len(data):
         reject("datagram", f"{len(encoded)} bytes (one {lcm_type.__name__})", f"{len(data)} bytes (trailing bytes)")
     if encoded != data:
