@@ -8,6 +8,7 @@ and the IK system give fixed answers per target.
 """
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -293,6 +294,44 @@ def test_an_infeasible_placement_is_reported_without_arm_motion_and_skipped(give
     # the next target is asked for at once
     assert world.entries(target=1)[0]["request"] == 2.0
     assert second.reached and second.placed and second.reason == "reached and placed"
+
+
+def _planned(position, z_E=(1.0, 0.0, 0.0)):
+    """BasePlacementPlanner's placement (exact mode, c_mod_min 0.3) of a target at ``position`` in {O}."""
+    from agriq_drake.planning.base_placement import plan_placement
+
+    X = np.eye(4)
+    z = np.array(z_E, dtype=float)
+    x = np.array([0.0, 0.0, -1.0]) if abs(z[2]) < 0.5 else np.array([1.0, 0.0, 0.0])
+    X[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+    X[:3, 3] = position
+    return plan_placement(X, [0.0, 0.0, math.pi / 2, 0.0, 0.1], mode="exact", c_mod_min=0.3)
+
+
+@pytest.mark.parametrize("position, z_E, expected", [
+    ([5.0, -0.9, 0.7], (1, 0, 0), r"out of the arm's workspace: target lateral position \(x in \{O\}, across the "
+                                  r"row\): expected -?\d+\.\d+ to \d+\.\d+ m, received 5\.000 m"),
+    ([0.5, -0.9, 3.0], (1, 0, 0), r"out of the arm's workspace: target height \(z in \{O\}\): expected "
+                                  r"-?\d+\.\d+ to \d+\.\d+ m, received 3\.000 m"),
+    ([0.5, 5.0, 0.7], (1, 0, 0), r"out of the arm's workspace: target position along the row \(y in \{O\}\): "
+                                 r"expected -\d+\.\d+ to \d+\.\d+ m, received 5\.000 m"),
+    ([0.3, -0.9, 0.5], (-1, 0, 0), r"reaches the target with its orientation: no IK solution within the joint "
+                                   r"limits: the target's wrist centre is within the arm's reach at \d+ of the \d+ "
+                                   r"placements searched"),
+])
+def test_the_planner_s_reason_for_a_refused_target_is_reported_behind_infeasible(position, z_E, expected):
+    given = _planned(position, z_E)
+    assert not given.feasible
+    world = World(1, placements=[given])
+    world.run()
+    [outcome] = world.report()
+    assert outcome.reason == f"infeasible: {given.reason}"
+    assert re.search(expected, outcome.reason), outcome.reason
+    assert "collision" not in outcome.reason
+    assert world.phases() == [Phase.PERCEIVE, Phase.PLAN_BASE, Phase.DONE]
+    assert all(entry["arm_go"] == 0.0 for entry in world.entries())  # no arm motion
+    for entry in world.entries():  # no base motion
+        np.testing.assert_allclose(entry["base_goal"], [Q_P0[0], Q_P0[1], Q_P0[4]])
 
 
 def test_an_infeasible_ik_after_the_base_motion_is_reported_without_arm_motion_and_skipped():

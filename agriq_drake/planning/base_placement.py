@@ -21,6 +21,23 @@ Every plan is checked before it is returned: the target must be reachable after
 the placement with c_mod > c_mod_min, or the result is infeasible and says why
 (nothing has moved; no exception, no partial plan).
 
+Why, for a target no placement can serve, in this order (:func:`plan_placement`):
+
+- **out of the workspace**: the wrist centre W of the target (W is fixed in {O}
+  by the target's pose: ``-d7`` behind it along z_E) is beyond the arm's reach
+  from its shoulder for every base placement of the travel and pitch ranges. The
+  reason names the target's coordinate at fault (across the row x_O, height z_O,
+  along the row y_O), the range of it the arm can reach with the target's
+  orientation from some placement, and the value received; or, when each
+  coordinate is within its range but no placement is, the shoulder-wrist distance
+  against the reach. Checked before the search, so a far target costs no search.
+- **no IK solution** (exact mode): the wrist centre is in reach from some
+  placements, but the target's orientation is outside the joint limits at each.
+- **c_mod**: reachable, but the best c_mod over the placements is not above c_mod_min.
+
+Barycenter mode keeps the paper's method's own reasons for a target in the
+workspace (its placement can fail where exact mode succeeds).
+
 While travelling, the front module drives straight (both wheels together); the
 back module's articulation angle then decays in closed form
 (:meth:`agriq_drake.kinematics.base.BaseModel.drive_straight`).
@@ -33,7 +50,7 @@ import numpy as np
 import scipy.optimize
 
 from agriq_drake.kinematics import manipulability as _manip
-from agriq_drake.kinematics.jaco2 import check_pose
+from agriq_drake.kinematics.jaco2 import JOINT_LIMITS, check_pose
 from agriq_drake.kinematics.whole_body import default_kinematics
 from agriq_drake.planning.manipulability_map import DEFAULT_C_MOD_MIN, slice_map
 
@@ -52,6 +69,14 @@ EXACT_TRAVEL_STEP = 0.05  # m
 EXACT_PITCH_CELLS = 11
 EXACT_REFINE = 7
 EXACT_REFINE_STAGES = 2
+# The workspace check: the shoulder's positions over a grid of (s, gamma) of this
+# travel step and pitch cells, and the margin by which a target must be outside the
+# reach of all of them to be refused before the search (the grid's extremes miss
+# the true ones by second-order terms, well below it).
+WORKSPACE_TRAVEL_STEP = 0.025  # m
+WORKSPACE_PITCH_CELLS = 41
+WORKSPACE_MARGIN = 0.005  # m
+OUT_OF_WORKSPACE = "no (s, gamma) within the travel and pitch ranges reaches the target: out of the arm's workspace"
 
 
 @dataclasses.dataclass
@@ -141,6 +166,9 @@ def plan_placement(X_OT, q_P, *, mode="barycenter", c_mod_min=DEFAULT_C_MOD_MIN,
         return planner.result("none", 0.0, q_P[4], "target already reachable with c_mod above the threshold")
     if abs(math.sin(q_P[2])) < MIN_ALONG_ROW:
         return planner.infeasible(mode, f"the base heads {math.degrees(q_P[2]):.1f} deg, not along the row (j_O)")
+    workspace = planner.workspace()
+    if workspace.outside:
+        return planner.infeasible(mode, workspace.reason())
     if mode == "barycenter":
         return planner.barycenter(cached_map, map_step)
     return planner.exact()
@@ -183,6 +211,48 @@ class _Planner:
         best = self.kinematics.arm.best_swivel_ik(X_RT, variant=self.variant, alpha=self.alpha)
         best.X_RT = X_RT
         return best
+
+    # -- the workspace ---------------------------------------------------------------
+
+    def workspace(self):
+        """Where the target's wrist centre stands against the arm's reach over the
+        placements (a :class:`_Workspace`), from the shoulder's positions on a grid
+        of (s, gamma): the travel range (its part that keeps the articulation in
+        range, ends included) by WORKSPACE_TRAVEL_STEP, the pitch range in
+        WORKSPACE_PITCH_CELLS."""
+        base, arm = self.kinematics.base, self.kinematics.arm
+        s_lo, s_hi = self._admissible_travel()
+        s = np.linspace(s_lo, s_hi, max(2, int(math.ceil((s_hi - s_lo) / WORKSPACE_TRAVEL_STEP)) + 1))
+        gamma = np.linspace(*self.gamma_range, WORKSPACE_PITCH_CELLS)
+        S, G = np.meshgrid(s, gamma, indexing="ij")
+        x1, y1, phi1, delta, _ = self.q_P
+        distance = S / math.sin(phi1)
+        state = np.stack([x1 + distance * math.cos(phi1), y1 + distance * math.sin(phi1), np.full(S.shape, phi1),
+                          2.0 * np.arctan(math.tan(0.5 * delta) * np.exp(-distance / base.module_distance)), G],
+                         axis=-1)
+        state[..., 3] = np.clip(state[..., 3], -base.articulation_limit, base.articulation_limit)  # rounding
+        X_OR = self.kinematics._X_OR(state)
+        shoulder = X_OR[..., :3, :3] @ arm.shoulder + X_OR[..., :3, 3]
+        offset = arm.d[6] * self.X_OT[:3, 2]  # W - P: the wrist centre is -d7 behind the target along z_E
+        return _Workspace(self.X_OT[:3, 3], offset, shoulder.reshape(-1, 3), S.ravel(), G.ravel(), arm.reach_min,
+                          arm.reach_max, (s_lo, s_hi), self.gamma_range)
+
+    def _admissible_travel(self):
+        """The part of the travel range whose drive keeps the articulation in its range
+        (reversing with delta != 0 makes |delta| grow, eq. 7)."""
+        base = self.kinematics.base
+        s_lo, s_hi = (float(t) for t in self.travel)
+        half = abs(math.tan(0.5 * self.q_P[3]))
+        if half == 0.0:
+            return s_lo, s_hi
+        # |delta| <= limit  <=>  distance >= -b ln(tan(limit / 2) / |tan(delta / 2)|)  (<= 0)
+        limit = -base.module_distance * math.log(math.tan(0.5 * base.articulation_limit) / half)
+        sine = math.sin(self.q_P[2])
+        if sine > 0.0:
+            s_lo = min(max(s_lo, limit * sine), 0.0)
+        else:
+            s_hi = max(min(s_hi, limit * sine), 0.0)
+        return s_lo, s_hi
 
     # -- results -------------------------------------------------------------------
 
@@ -258,11 +328,13 @@ class _Planner:
         s_step, g_step = s_grid[1] - s_grid[0], g_grid[1] - g_grid[0]
         best_s, best_g, best_c = None, None, 0.0
         S, G = np.meshgrid(s_grid, g_grid, indexing="ij")
+        coarse = None
         for stage in range(EXACT_REFINE_STAGES + 1):
             try:
                 found = self.evaluate(S, G)
             except ValueError:  # the articulation would leave its range on part of the grid
                 found = self._evaluate_admissible(S, G)
+            coarse = found if coarse is None else coarse
             score = np.where(found.success, found.c_mod, 0.0)
             k = np.unravel_index(np.argmax(score), score.shape)
             if score[k] > best_c:
@@ -274,10 +346,30 @@ class _Planner:
             g_local = np.clip(best_g + g_step * (np.arange(EXACT_REFINE) - EXACT_REFINE // 2), g_lo, g_hi)
             S, G = np.meshgrid(s_local, g_local, indexing="ij")
         if best_s is None:
-            return self.infeasible("exact", "no (s, gamma) within the travel and pitch ranges reaches the "
-                                            "target with its orientation")
+            return self.infeasible("exact", self._no_ik_reason(coarse))
+        if best_c <= self.c_mod_min:
+            return self.infeasible("exact", f"c_mod at the target: expected above {self.c_mod_min:g} (c_mod_min) "
+                                            f"for some (s, gamma) within the travel and pitch ranges, received at "
+                                            f"best {best_c:.3f} (s = {best_s:.3f} m, gamma = "
+                                            f"{math.degrees(best_g):.1f} deg): reachable, but not well enough",
+                                   attempted=(float(best_s), float(best_g), float(best_c)))
         return self.result("exact", float(best_s), float(best_g),
                            f"best c_mod at the target over (s, gamma): {best_c:.3f}")
+
+    def _no_ik_reason(self, coarse):
+        """Why no cell of the exact search's grid has an IK solution (the target is in
+        the workspace): its orientation, or a sliver of reach between the cells."""
+        reasons = np.asarray(coarse.reason).ravel()
+        in_reach = int(np.count_nonzero(reasons == JOINT_LIMITS))
+        total = reasons.size
+        if in_reach == 0:  # in reach only between the grid's placements: a sliver at the edge of the reach
+            return ("no (s, gamma) within the travel and pitch ranges reaches the target: its wrist centre is "
+                    f"within the arm's reach only at the edge of the workspace, between the {total} placements "
+                    "searched")
+        return ("no (s, gamma) within the travel and pitch ranges reaches the target with its orientation: "
+                f"no IK solution within the joint limits: the target's wrist centre is within the arm's reach at "
+                f"{in_reach} of the {total} placements searched, but its orientation is outside the joint limits at "
+                f"every one")
 
     def _evaluate_admissible(self, S, G):
         """evaluate() where the drive keeps the articulation in range; 0 elsewhere."""
@@ -288,6 +380,60 @@ class _Planner:
         found = self.evaluate(np.where(admissible, S, 0.0), G)
         found.success = found.success & admissible
         return found
+
+
+class _Workspace:
+    """The target's wrist centre W against the arm's reach from the shoulder positions
+    ``shoulder`` (n, 3) of placements (s, gamma) (n each), in {O}. ``position`` is the
+    target P, ``offset`` W - P."""
+
+    # The target's coordinates checked, in this order: (axis of {O}, what it is).
+    COORDINATES = ((0, "lateral position (x in {O}, across the row)"), (2, "height (z in {O})"),
+                   (1, "position along the row (y in {O})"))
+
+    def __init__(self, position, offset, shoulder, s, gamma, reach_min, reach_max, travel, gamma_range):
+        self.position, self.offset = np.asarray(position, dtype=float), np.asarray(offset, dtype=float)
+        self.wrist = self.position + self.offset
+        self.reach_min, self.reach_max = reach_min, reach_max
+        self.travel, self.gamma_range = travel, gamma_range
+        self.s, self.gamma = s, gamma
+        self.distance = np.linalg.norm(shoulder - self.wrist, axis=-1)
+        # The range of each coordinate of P whose W some shoulder position reaches.
+        self.ranges = np.stack([shoulder.min(axis=0) - reach_max, shoulder.max(axis=0) + reach_max], axis=-1)
+        self.ranges -= self.offset[:, None]
+        self.out_of_range = [(axis, name) for axis, name in self.COORDINATES
+                             if not (self.ranges[axis, 0] - WORKSPACE_MARGIN <= self.position[axis]
+                                     <= self.ranges[axis, 1] + WORKSPACE_MARGIN)]
+        #: No placement of the grid has W within the reach, even by WORKSPACE_MARGIN.
+        self.nowhere_in_reach = not np.any((self.distance >= reach_min - WORKSPACE_MARGIN)
+                                           & (self.distance <= reach_max + WORKSPACE_MARGIN))
+        #: Refused before the search: no placement reaches the target's wrist centre.
+        self.outside = bool(self.out_of_range) or self.nowhere_in_reach
+
+    def _placements(self, reach=True):
+        (s_lo, s_hi), (g_lo, g_hi) = self.travel, self.gamma_range
+        reach = (f"the arm reaches {self.reach_max:.3f} m from its shoulder to its wrist centre, which is" if reach
+                 else "the wrist centre is")
+        return (f"over the base placements s in [{s_lo:.2f}, {s_hi:.2f}] m, gamma in "
+                f"[{math.degrees(g_lo):.1f}, {math.degrees(g_hi):.1f}] deg; {reach} "
+                f"{np.linalg.norm(self.offset):.3f} m behind the target along its z_E")
+
+    def reason(self):
+        """Why the target is out of the workspace ("" when it is not)."""
+        if self.out_of_range:
+            parts = [f"target {name}: expected {self.ranges[axis, 0]:.3f} to {self.ranges[axis, 1]:.3f} m, "
+                     f"received {self.position[axis]:.3f} m" for axis, name in self.out_of_range]
+            return f"{OUT_OF_WORKSPACE}: {'; '.join(parts)} ({self._placements()})"
+        if self.nowhere_in_reach:
+            far = self.distance.min() > self.reach_max
+            k = int(np.argmin(self.distance) if far else np.argmax(self.distance))
+            expected = (f"at most {self.reach_max:.3f} m (the arm's reach)" if far
+                        else f"at least {self.reach_min:.3f} m (the arm's inner reach)")
+            return (f"{OUT_OF_WORKSPACE}: distance from the arm's shoulder to the target's wrist centre: expected "
+                    f"{expected} from some placement, received {self.distance[k]:.3f} m from the "
+                    f"{'closest' if far else 'farthest'} (s = {self.s[k]:.3f} m, gamma = "
+                    f"{math.degrees(self.gamma[k]):.1f} deg) ({self._placements(reach=False)})")
+        return ""
 
 
 def _drive_straight(base, q_P, distance):

@@ -107,6 +107,19 @@ def _offset_pose(X_RT, distance):
     return X
 
 
+def _no_ik_reason(arm, X_RT, best):
+    """Why ``X_RT`` has no IK solution, with the wrist centre's distance from the shoulder
+    against the arm's reach (the wrist centre is -d7 behind the target along z_E)."""
+    wrist = X_RT[:3, 3] + arm.d[6] * X_RT[:3, 2]
+    distance = float(np.linalg.norm(wrist - arm.shoulder))
+    reach = f"{arm.reach_min:.3f} to {arm.reach_max:.3f} m"
+    if distance > arm.reach_max or distance < arm.reach_min:
+        return (f"{best.reason_text()}: distance from the shoulder to the wrist centre: expected {reach}, "
+                f"received {distance:.3f} m")
+    return (f"{best.reason_text()}: no IK solution, though the wrist centre is within the arm's reach "
+            f"({distance:.3f} m from the shoulder, in {reach})")
+
+
 def _infeasible(reason, candidates=0, collisions=0):
     return PickPlan(False, reason, np.zeros(7), np.zeros(7), candidates=candidates, collisions=collisions)
 
@@ -162,7 +175,7 @@ def plan_pick(arm, X_RT, q_start, *, q_place=None, approach_distance=DEFAULT_APP
 
     best = arm.best_swivel_ik(X_RT, **ik_options)
     if not best.success:
-        return _infeasible(best.reason_text())
+        return _infeasible(_no_ik_reason(arm, X_RT, best))
     X_RA = _offset_pose(X_RT, approach_distance)
     continuous = ~arm.limited
 
