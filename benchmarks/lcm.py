@@ -33,7 +33,8 @@ the row) against the hardware emulator:
       of tick t to the publish of its commands; of it, the controller's own
       callbacks (CallbackTimer, planning events apart, as in the sim suite); and the
       publish lateness, the wall time from the tick's scheduled instant (the
-      Simulator's start plus t) to the publish.
+      schedule's origin plus t; the origin is the 5th percentile over the run of
+      each tick's wake-up minus its t) to the publish.
     - command period: intervals between consecutive command arrivals, p50/p99, and
       their distance from 10 ms.
     - baseline in the same run: the echo process subscribes to both statuses and, in
@@ -414,8 +415,11 @@ def step_figures(deploy, period, warmup, end):
         if t[j] > t[j - 1] and abs(t[j] / period - round(t[j] / period)) < 1e-6:
             publish[int(round(t[j] * 1e6))] = wall[j]
             starts.append((k, wall[j] - ticks[k]))
-    # The Simulator's start, wall time of its t = 0: wake-up of tick k = start + k*h when on time.
-    origin = min(w - k * period for k, w in starts)
+    # The schedule's origin, wall time of t = 0: wake-up of tick k = origin + k*h when on time. Deploy's
+    # status-driven loop ticks on the statuses, so its phase is the emulator's and a late start-up
+    # makes it advance several ticks at once: the 5th percentile of (wake-up - k*h) over the run, not
+    # the minimum, so that those first ticks do not set the schedule for all the others.
+    origin = float(np.percentile([w - k * period for k, w in starts], 5))
     first, last = _tick(warmup, period), _tick(end, period)
     planning = set(deploy.get("planning_ticks", ()))
     measured = [k for k in sorted(ticks) if first <= k < last and int(round((k + 1) * period * 1e6)) in publish]
