@@ -1,10 +1,17 @@
-"""benchmarks/run.py runs every suite (smoke size), prints each table and the summary, writes one JSON file."""
+"""benchmarks/run.py runs every suite (smoke size), prints each table and the summary, writes one JSON file.
+
+Two runs of benchmarks/run.py --quick: every suite (about 45 s) and the whole_body
+suite alone (about 7 s, most of it imports). The second starts first, in the
+background (fixture ``one_suite_alone``), and runs while the first does: on two
+cores it costs no time.
+"""
 
 import json
 import os
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -15,6 +22,22 @@ _ROOT = Path(__file__).resolve().parents[1]
 _SCRIPT = _ROOT / "benchmarks" / "run.py"
 
 
+@pytest.fixture(scope="module")
+def one_suite_alone(tmp_path_factory):
+    """benchmarks/run.py --quick --suite whole_body, started: (process, start time, stdout file, stderr file)."""
+    folder = tmp_path_factory.mktemp("one_suite_alone")
+    stdout, stderr = folder / "stdout", folder / "stderr"
+    with open(stdout, "w") as out, open(stderr, "w") as err:
+        process = subprocess.Popen([sys.executable, str(_SCRIPT), "--quick", "--suite", "whole_body"], cwd=_ROOT,
+                                   stdout=out, stderr=err, text=True)
+    started = time.monotonic()
+    yield process, started, stdout, stderr
+    if process.poll() is None:
+        process.kill()
+        process.wait()
+
+
+@pytest.mark.usefixtures("one_suite_alone")  # started first, it runs meanwhile
 def test_quick_run_of_every_suite_prints_each_table_and_writes_one_json(tmp_path):
     path = tmp_path / "results.json"
     done = subprocess.run([sys.executable, str(_SCRIPT), "--quick", "--json", str(path)], cwd=_ROOT,
@@ -40,13 +63,19 @@ def test_quick_run_of_every_suite_prints_each_table_and_writes_one_json(tmp_path
     check_lcm_suite(out, record["suites"]["lcm"]["figures"])
 
 
-def test_one_suite_alone():
-    done = subprocess.run([sys.executable, str(_SCRIPT), "--quick", "--suite", "whole_body"], cwd=_ROOT,
-                          capture_output=True, text=True, timeout=30)
-    assert done.returncode == 0, done.stderr[-2000:]
-    assert "Whole-body kinematics benchmark, QUICK" in done.stdout
-    assert "IK benchmark" not in done.stdout and "Planning benchmark" not in done.stdout
-    assert "Summary" not in done.stdout
+def test_one_suite_alone(one_suite_alone):
+    process, started, stdout, stderr = one_suite_alone
+    try:  # within 30 s of its start, as subprocess.run(..., timeout=30) did
+        process.wait(timeout=max(0.01, started + 30 - time.monotonic()))
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait()
+        raise
+    assert process.returncode == 0, stderr.read_text()[-2000:]
+    out = stdout.read_text()
+    assert "Whole-body kinematics benchmark, QUICK" in out
+    assert "IK benchmark" not in out and "Planning benchmark" not in out
+    assert "Summary" not in out
 
 
 def check_sim_suite(out, figures):
@@ -76,9 +105,9 @@ def check_lcm_suite(out, figures):
     for figure in ("pipeline depth", "emulator's real-time margin, kinematic station",
                    "emulator's real-time margin, dynamic station", "station alone", "replayer alone"):
         assert figure in out, figure
-    # The controller's arm command follows its status one periodic update later, the base's two (odometry, then
-    # the motion controller): the first command computed from a status is stamped d + 1 ticks after it.
-    assert figures["depth"]["arm"] == 1
+    # In deploy's loop a status reaches the command published at the end of the tick that took it in (depth 0;
+    # the base through the odometry's fed-through pitch): stamped d + 1 = 1 tick after the take-in.
+    assert figures["depth"]["arm"] == 0
     for station in ("kinematic", "dynamic"):
         e, s = figures[f"emulator_{station}"], figures[f"station_{station}"]
         assert e["simulated_s"] == pytest.approx(0.5) and e["real_time_factor"] > 0 and s["real_time_factor"] > 0

@@ -360,18 +360,72 @@ def test_best_swivel_is_never_below_a_1e_3_grid():
     np.testing.assert_allclose(result.q[np.arange(40), best.branch], best.q, atol=1e-12)
 
 
+FINE_STEP = 1e-5  # rad: the dense grid of the 1e-6 check
+FINE_GRID = np.arange(0, 2 * np.pi, FINE_STEP)  # 628,319 swivel angles
+COARSE_EVERY = 100  # FINE_GRID[::100] is the 1e-3 rad grid
+WINDOW = 2 * COARSE_EVERY  # fine samples on either side of a window's centre: +-2e-3 rad
+
+
+def grid_c_mod(X, swivel, variant):
+    """max over the eight branches of c_mod of the pose X at each swivel angle (in chunks)."""
+    return np.concatenate([mut.swivel_ik(np.broadcast_to(X, (chunk.size, 4, 4)), chunk, variant=variant)
+                           .c_mod.max(axis=-1) for chunk in np.array_split(swivel, max(1, swivel.size // 40_000))])
+
+
+def fine_grid_maximum_near_the_peaks(X, breaks, variant):
+    """The maximum of c_mod over the samples of FINE_GRID where it can peak.
+
+    Those are: every 100th sample (the 1e-3 grid, over the whole circle); and every
+    fine sample within 2e-3 rad of a local maximum of that coarse grid (a smooth
+    peak lies within one coarse step of its coarse local maximum; a peak at the end
+    of a feasible segment is a coarse local maximum too, the next coarse sample
+    being past the end) or of an end of a feasible segment of any branch (the
+    analytic ends ``breaks``, best_swivel_ik's ``swivel_breaks``: a segment narrower
+    than a coarse step may have no coarse sample).
+    """
+    coarse = np.arange(0, FINE_GRID.size, COARSE_EVERY)
+    f = grid_c_mod(X, FINE_GRID[coarse], variant)
+    peaks = coarse[(f > 0.0) & (f >= np.roll(f, 1)) & (f >= np.roll(f, -1))]
+    ends = breaks[np.isfinite(breaks)]
+    centres = np.concatenate([peaks, np.round(ends / FINE_STEP).astype(int)])
+    near = np.unique((centres[:, None] + np.arange(-WINDOW, WINDOW + 1)) % FINE_GRID.size)
+    return max(f.max(), grid_c_mod(X, FINE_GRID[near], variant).max())
+
+
+# Poses whose best swivel sits at the end of a feasible segment (1e-9 rad from it), the
+# hardest case for the refinement: the regression pose below (authors_code), and the
+# second pose of random_q(4, seed=17) (paper).
+SEGMENT_END_POSE = {"authors_code": (300, 16, 124), "paper": (4, 17, 1)}
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("variant", ["authors_code", "paper"])
 def test_best_swivel_is_within_1e_6_of_dense_sampling_at_1e_5_rad(variant):
-    X = mut.forward_kinematics(random_q(4, seed=17))
+    """best_swivel_ik against a 1e-5 rad grid of swivel angles (628,319 per pose).
+
+    The whole grid is evaluated on one pose per variant, one whose optimum sits at
+    the end of a feasible segment (SEGMENT_END_POSE); that pose also checks that the
+    grid's samples near its peaks (fine_grid_maximum_near_the_peaks) find the same
+    maximum as the whole grid. Twelve poses, random_q(12, seed=17) (the first four
+    are those this test checked on the whole grid before), are checked on the grid's
+    samples near their peaks: about 1/60 of the whole grid's work per pose. When
+    this was chosen, the maximum near the peaks equalled the whole grid's on each
+    of these 12 poses and of random_q(40, seed=16), with both variants.
+    """
+    n, seed, index = SEGMENT_END_POSE[variant]
+    X = mut.forward_kinematics(random_q(n, seed=seed)[index])
     best = mut.best_swivel_ik(X, variant=variant)
-    grid = np.arange(0, 2 * np.pi, 1e-5)
-    for i in range(4):
-        dense = 0.0
-        for chunk in np.array_split(grid, 16):
-            dense = max(dense, mut.swivel_ik(np.broadcast_to(X[i], (chunk.size, 4, 4)), chunk,
-                                             variant=variant).c_mod.max())
-        assert best.c_mod[i] >= dense - 1e-6
+    assert best.success and min(abs(best.swivel - end) for lo, hi in best.feasible_intervals(best.branch)
+                                for end in (lo, hi)) < 1e-6  # the pose is what it is chosen for
+    dense = grid_c_mod(X, FINE_GRID, variant).max()
+    assert best.c_mod >= dense - 1e-6
+    assert fine_grid_maximum_near_the_peaks(X, best.swivel_breaks, variant) == pytest.approx(dense, abs=1e-12)
+
+    X = mut.forward_kinematics(random_q(12, seed=17))
+    best = mut.best_swivel_ik(X, variant=variant)
+    assert np.all(best.success)
+    for i in range(12):
+        assert best.c_mod[i] >= fine_grid_maximum_near_the_peaks(X[i], best.swivel_breaks[i], variant) - 1e-6
 
 
 def test_best_swivel_single_and_batched_agree():

@@ -1,14 +1,36 @@
 """The crop-sampling task end to end: the controller on the dynamic station, default scenario.
 
-Every feasible grape of the default row must be grasped within 1 cm and 2 degrees
-of the TRUE target (simulation ground truth, not the controller's own view) and
-its sample placed in the container; the infeasible one is reported with no arm
-motion. Once without and once with 5 mm (RMS) of perception noise. The supervisor
-averages four observations after the base motion, so the aim is off by 2.5 mm RMS;
-on the kinematic station over 12 seeds x 5 targets the true grasp error was 3.4 mm
-on average and 6.4 mm at most (none above 1 cm), so the seeded run below is a
-fair sample, not a lucky one.
+Every feasible grape of the default row must be grasped within 1 cm and 2 degrees of
+the TRUE target (simulation ground truth, not the controller's own view) and its
+sample placed in the container; the infeasible one is reported with no arm motion.
+Once without and once with 5 mm (RMS) of perception noise.
+
+Two simulations, both on the dynamic station, run once for the module (fixture
+``runs``) and read by the tests:
+
+- without noise, the whole default row (six targets): the main job;
+- with 5 mm of noise, three targets of the row (NOISY_TARGETS): grape_2 and grape_4,
+  the lowest and the highest feasible grape (the noise-free row's largest grasp error
+  is at grape_2, 0.7 mm), and grape_5, out of reach by 13 to 16 mm only (from where
+  the base stands), which the noise must not make look reachable. What the noise
+  tests, the aim at the mean of the four observations taken after the base motion
+  (off by 2.5 mm RMS), is the same for every feasible target, so two of them exercise
+  it; the noise-free run has every target of the row.
+
+The noisy simulation runs in a worker process while this one runs the noise-free
+row: on two otherwise idle cores (CI's) the module takes about as long as the row
+alone. The worker is a fresh interpreter ("spawn": no fork of a process holding
+Drake's threads) that imports this module by name: pytest's default "prepend" import
+mode puts tests/ on sys.path, which the worker inherits.
+
+On the kinematic station over 12 seeds, NOISY_TARGETS' true grasp error was 2.3 mm
+on average and 4.0 mm at most (none above 1 cm), the mean of the two above 1 mm for
+every seed (1.45 mm at least); over 12 seeds x 5 targets of the whole row 3.4 mm on
+average and 6.4 mm at most: the seeded run below is a fair sample, not a lucky one.
 """
+
+import concurrent.futures
+import multiprocessing
 
 import numpy as np
 import pytest
@@ -20,23 +42,45 @@ from agriq_drake.stations.perception import vineyard_grasp_poses
 from agriq_drake.systems.pick_supervisor import Phase
 
 INFEASIBLE = "grape_5"  # 1.5 m high: out of reach with a horizontal approach
+NOISE = 0.005
+NOISY_TARGETS = ["grape_2", "grape_4", INFEASIBLE]
 
 
 def run_default(scenario_text):
+    """(names, report, truth, phase) of the Default scenario with ``scenario_text``
+    (at module level: the worker process runs it too)."""
     scenario = load_scenario(scenario_name="Default", scenario_text=scenario_text)
     assert scenario.station == "dynamic"
     names, poses = vineyard_grasp_poses()
+    if scenario.targets:
+        chosen = [names.index(name) for name in scenario.targets]
+        names, poses = [names[k] for k in chosen], poses[chosen]
     diagram, _, _, _ = MakeSimulation(scenario, list(poses))
     report, truth, phase, _ = simulate_task(diagram, poses, scenario.simulation_duration)
     return names, report, truth, phase
 
 
+@pytest.fixture(scope="module")
+def runs():
+    """{noise: (names, report, truth, phase)}: the noisy run in a worker process, the whole row here."""
+    spawn = multiprocessing.get_context("spawn")
+    with concurrent.futures.ProcessPoolExecutor(max_workers=1, mp_context=spawn) as pool:
+        noisy = pool.submit(run_default,
+                            f"{{perception_noise: {NOISE}, seed: 7, targets: [{', '.join(NOISY_TARGETS)}]}}")
+        clean = run_default("{perception_noise: 0.0, seed: 7}")
+        return {0.0: clean, NOISE: noisy.result()}
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("noise", [0.0, 0.005])
-def test_every_feasible_target_is_grasped_within_1_cm_and_2_degrees_and_placed(noise):
-    names, report, truth, phase = run_default(f"{{perception_noise: {noise}, seed: 7}}")
+@pytest.mark.parametrize("noise", [0.0, NOISE])
+def test_every_feasible_target_is_grasped_within_1_cm_and_2_degrees_and_placed(runs, noise):
+    names, report, truth, phase = runs[noise]
     assert phase == Phase.DONE
-    assert len(names) >= 6
+    if noise == 0.0:
+        assert len(names) >= 6  # the whole row
+    else:
+        assert names == NOISY_TARGETS
+    assert INFEASIBLE in names
     errors = []
     for name, outcome in zip(names, report):
         if name == INFEASIBLE:
