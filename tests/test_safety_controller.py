@@ -4,7 +4,12 @@ On the kinematic station (fast); the LCM station's start-up is checked through
 MakeLcmSimulation. Each test looks at what the station RECEIVES.
 """
 
+import concurrent.futures
+import json
+import math
+import multiprocessing
 import os
+import re
 
 import numpy as np
 import pytest
@@ -116,9 +121,28 @@ def test_over_lcm_no_motion_is_published_before_the_first_valid_status():
         assert not any(velocities), (kind, message.utime)
 
 
+def report(campaign, **figures):
+    """Append one JSON line of measured figures to the file AGRIQ_SAFETY_REPORT names (the full
+    campaign's record, benchmarks/safety_campaign.py sums them); nothing without it."""
+    path = os.environ.get("AGRIQ_SAFETY_REPORT")
+    if path:
+        with open(path, "a", encoding="utf-8") as file:
+            file.write(json.dumps({"campaign": campaign, **figures}) + "\n")
+
+
+_BENCH = []  # the bench's controller, built once (~0.3 s): each run has a fresh default Context of it
+
+
 def bench_controller():
-    """The controller alone, its station inputs fixed: the robot stowed and still, all valid."""
-    controller = MakeController(SCENARIO, 1)
+    """The controller alone, its station inputs fixed: the robot stowed and still, all valid.
+
+    Every call returns a fresh default Context (all the controller's state is in it) of one
+    shared controller Diagram. The Diagram's one piece of state outside any Context is its
+    FaultLog: run_bench asserts it stays empty, and a controller that has logged a fault is
+    never reused."""
+    if not _BENCH or len(_BENCH[0].fault_log):
+        _BENCH[:] = [MakeController(SCENARIO, 1)]
+    controller = _BENCH[0]
     context = controller.CreateDefaultContext()
     q0 = initial_coordinates(SCENARIO)
     fixed = {"base.wheel_velocity_measured": np.zeros(2), "base.articulation_measured": [q0[3]],
@@ -130,13 +154,27 @@ def bench_controller():
     return controller, context
 
 
+# The planner's reason, behind "infeasible: ", per kind of bad target.
+OUT_OF_WORKSPACE = ("infeasible: no (s, gamma) within the travel and pitch ranges reaches the target: out of the "
+                    "arm's workspace: ")
+REFUSAL = {
+    # a coordinate out of its range, or (every coordinate within range) the wrist centre out of reach
+    "out of the workspace": (OUT_OF_WORKSPACE + "target ",
+                             OUT_OF_WORKSPACE + "distance from the arm's shoulder to the target's wrist centre: "),
+    "IK-infeasible": OUT_OF_WORKSPACE + "distance from the arm's shoulder to the target's wrist centre: expected at "
+                                        f"most {KIN.arm.reach_max:.3f} m (the arm's reach) from some placement, "
+                                        "received ",
+}
+
+
 def bad_target(rng):
     """A perceived X_RT that must be refused: out of the workspace, or IK-infeasible."""
     if rng.integers(2) == 0:
         X = np.eye(4)
         X[:3, 3] = rng.normal(0.0, 1.0, 3) * 5.0 + [0.0, 0.0, 4.0]  # far out of reach
         return "out of the workspace", X
-    # in reach for some orientation, but not across the row at 1.5 m (grape_5)
+    # in reach for some orientation, but not across the row at 1.5 m (grape_5): each coordinate is within
+    # the reach, the wrist centre is not
     X = np.linalg.inv(KIN.X_OR(initial_coordinates(SCENARIO)[:5])) @ grasp_pose([0.5, rng.uniform(-1, 1), 1.5])
     return "IK-infeasible", X
 
@@ -158,21 +196,34 @@ def bad_message(rng):
 
 def run_bench(X_RT, seconds=3.0):
     """The controller alone, answering its perception requests with X_RT (target 0) or, when
-    X_RT is None, with nothing (what a rejected message leaves); asserts no motion at any tick."""
+    X_RT is None, with nothing (what a rejected message leaves); asserts no motion at any tick
+    (and no controller fault: a fault's safe stop would hide a motion)."""
     controller, context = bench_controller()
     simulator = Simulator(controller, context)
     simulator.Initialize()
+    moved, ticks = [], 0
     for _ in range(int(seconds / 0.01)):
         simulator.AdvanceTo(context.get_time() + 0.01)
+        ticks += 1
         seen = X_RT is not None and controller.GetOutputPort("perception.request").Eval(context)[0] == 1.0
         controller.GetInputPort("perception.target_id").FixValue(context, [0.0 if seen else -1.0])
         controller.GetInputPort("perception.X_RT").FixValue(context, RigidTransform(X_RT) if seen
                                                              else RigidTransform())
         commands = {name: np.array(controller.GetOutputPort(name).Eval(context)) for name in COMMANDS}
-        assert not moving(commands), context.get_time()
+        if moving(commands):
+            moved.append(context.get_time())
         if controller.GetOutputPort("phase").Eval(context)[0] == Phase.DONE:
             break
-    return controller.GetOutputPort("report").Eval(context)[0]
+    outcome = controller.GetOutputPort("report").Eval(context)[0]
+    faults = controller.fault_log.describe()
+    test = os.environ.get("PYTEST_CURRENT_TEST", "run_bench").split("::")[-1].split("[")[0]
+    report(f"{test} (run_bench)", trials=1, ticks=ticks, ticks_moving=len(moved), controller_faults=len(faults),
+           max_simulated_s=context.get_time(),
+           counts={("reached: " if outcome.reached else "not reached: ")
+                   + (re.split(r"received|\d", outcome.reason)[0].strip() or "(no reason given)"): 1})
+    assert not moved, moved[:5]
+    assert not faults, faults
+    return outcome
 
 
 @pytest.mark.parametrize("trial", range(TRIALS))
@@ -181,6 +232,30 @@ def test_a_bad_target_is_refused_before_any_motion(trial):
     kind, X_RT = bad_target(rng)
     outcome = run_bench(X_RT)
     assert not outcome.reached and outcome.reason.startswith("infeasible: "), (kind, outcome.reason)
+    assert outcome.reason.startswith(REFUSAL[kind]), (kind, outcome.reason)
+    assert re.search(r"received -?\d+\.\d{3} m", outcome.reason) and "nan" not in outcome.reason, outcome.reason
+
+
+@pytest.mark.parametrize("position, z_E, expected", [
+    ([5.0, -0.6, 0.8], (1, 0, 0), "target lateral position (x in {O}, across the row): expected -0.457 to 0.985 m, "
+                                  "received 5.000 m"),
+    ([0.5, -0.6, 3.0], (1, 0, 0), "target height (z in {O}): expected 0.029 to 1.527 m, received 3.000 m"),
+    ([0.5, -6.0, 0.8], (1, 0, 0), "target position along the row (y in {O}): expected -3.152 to 1.512 m, "
+                                  "received -6.000 m"),
+    ([0.3, -0.9, 0.5], (-1, 0, 0), "no IK solution within the joint limits: the target's wrist centre is within the "
+                                   "arm's reach at "),
+])
+def test_a_refused_target_says_why_with_the_quantity_its_range_and_its_value(position, z_E, expected):
+    """Through the whole controller: far out across the row, too high, beyond the row travel, and in reach
+    but with an orientation the joint limits forbid (z_E = -i_O, pointing back at the robot)."""
+    z = np.array(z_E, dtype=float)
+    R_OT = np.column_stack([[0.0, 0.0, -1.0], np.cross(z, [0.0, 0.0, -1.0]), z])
+    X_OT = np.eye(4)
+    X_OT[:3, :3], X_OT[:3, 3] = R_OT, position
+    X_RT = np.linalg.inv(KIN.X_OR(initial_coordinates(SCENARIO)[:5])) @ X_OT
+    outcome = run_bench(X_RT, seconds=1.0)
+    assert not outcome.reached and outcome.reason.startswith("infeasible: no (s, gamma)"), outcome.reason
+    assert expected in outcome.reason, outcome.reason
 
 
 @pytest.mark.parametrize("trial", range(TRIALS))
@@ -196,10 +271,17 @@ def test_a_malformed_target_message_is_rejected_with_its_field_named_and_nothing
     assert not outcome.reached
 
 
-@pytest.mark.parametrize("channel", ["arm", "base"])
-def test_status_watchdog_randomized_trials_on_the_lcm_station(channel):
-    """SAFETY.md 3: a status that stops arriving is invalid within STATUS_TIMEOUT plus one tick
-    (measured on the station's status_valid, which the limiter turns into a stop the same tick)."""
+# Each MakeHardwareStation leaks its DrakeLcm (2 file descriptors of the memq:// pipe): pydrake
+# never frees a Python LeafSystem with bound-method callbacks (its receivers), nor so the Diagram
+# and the DrakeLcm it holds. Past FD_SETSIZE (1,024) LCM's select() aborts the process. Beyond
+# this many trials (the full campaign), they run in fresh worker processes ("spawn": no fork of
+# a process that holds Drake's threads), this many in each, which take the leak with them.
+STATION_TRIALS_PER_PROCESS = 200
+
+
+def status_trials(channel, rng, first, count):
+    """Trials first .. first + count - 1 of the status watchdog test, each on a new LCM station;
+    (misses, per trial the oldest age still valid and the first age not, the rng after them)."""
     from drake import lcmt_jaco_status
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.lcm import LcmInterfaceSystem
@@ -207,9 +289,9 @@ def test_status_watchdog_randomized_trials_on_the_lcm_station(channel):
     from agriq_drake.lcmtypes import AGRIQ_BASE_STATUS, KINOVA_JACO_STATUS, lcmt_agriq_base_status
     from agriq_drake.stations.hardware_station import STATUS_TIMEOUT, MakeHardwareStation
 
-    rng = np.random.default_rng(3 if channel == "arm" else 4)
     misses = []
-    for trial in range(TRIALS):
+    valid_ages, invalid_ages = [], []  # per trial, once the status stopped: the oldest still valid, the first not
+    for trial in range(first, first + count):
         lcm = DrakeLcm("memq://")
         builder = DiagramBuilder()
         builder.AddSystem(LcmInterfaceSystem(lcm))
@@ -225,6 +307,7 @@ def test_status_watchdog_randomized_trials_on_the_lcm_station(channel):
         simulator.Initialize()
         stop_tick = int(rng.integers(5, 60))
         last_sent = None
+        ages_valid, ages_invalid = [], []
         for tick in range(stop_tick + 12):
             if tick < stop_tick:
                 if channel == "arm":
@@ -250,6 +333,39 @@ def test_status_watchdog_randomized_trials_on_the_lcm_station(channel):
                 misses.append((trial, tick, "invalid too early"))
             if age > STATUS_TIMEOUT + 0.01 + 1e-9 and is_valid:
                 misses.append((trial, tick, "still valid"))
+            if tick >= stop_tick:
+                (ages_valid if is_valid else ages_invalid).append(age)
+        valid_ages.append(max(ages_valid, default=0.0))
+        invalid_ages.append(min(ages_invalid, default=math.inf))
+    return misses, valid_ages, invalid_ages, rng
+
+
+@pytest.mark.parametrize("channel", ["arm", "base"])
+def test_status_watchdog_randomized_trials_on_the_lcm_station(channel):
+    """SAFETY.md 3: a status that stops arriving is invalid within STATUS_TIMEOUT plus one tick
+    (measured on the station's status_valid, which the limiter turns into a stop the same tick)."""
+    from agriq_drake.stations.hardware_station import STATUS_TIMEOUT
+
+    rng = np.random.default_rng(3 if channel == "arm" else 4)
+    misses, valid_ages, invalid_ages = [], [], []
+    workers = None if TRIALS <= STATION_TRIALS_PER_PROCESS else concurrent.futures.ProcessPoolExecutor(
+        max_workers=1, mp_context=multiprocessing.get_context("spawn"), max_tasks_per_child=1)
+    try:
+        for first in range(0, TRIALS, STATION_TRIALS_PER_PROCESS):  # the same trials, here or in the workers
+            count = min(STATION_TRIALS_PER_PROCESS, TRIALS - first)
+            chunk = (status_trials(channel, rng, first, count) if workers is None
+                     else workers.submit(status_trials, channel, rng, first, count).result())
+            misses += chunk[0]
+            valid_ages += chunk[1]
+            invalid_ages += chunk[2]
+            rng = chunk[3]
+    finally:
+        if workers is not None:
+            workers.shutdown()
+    assert len(valid_ages) == len(invalid_ages) == TRIALS
+    report(f"{channel} status watchdog ({STATUS_TIMEOUT * 1e3:.0f} ms) on the LCM station", trials=TRIALS,
+           misses=len(misses), max_valid_age_ms=1e3 * max(valid_ages), min_invalid_age_ms=1e3 * min(invalid_ages),
+           max_invalid_age_ms=1e3 * max(invalid_ages))
     assert misses == [], misses[:5]
 
 

@@ -4,6 +4,7 @@ Every check is on the limiter's OUTPUTS (what the station receives and the LCM
 station publishes), tick by tick, as the station samples them.
 """
 
+import json
 import math
 import os
 
@@ -32,11 +33,34 @@ TICKS = 8
 EXAMPLES = int(os.environ.get("AGRIQ_SAFETY_EXAMPLES", "80"))
 
 
+def report(campaign, **figures):
+    """Append one JSON line of measured figures to the file AGRIQ_SAFETY_REPORT names (the full
+    campaign's record, benchmarks/safety_campaign.py sums them); nothing without it."""
+    path = os.environ.get("AGRIQ_SAFETY_REPORT")
+    if path:
+        with open(path, "a", encoding="utf-8") as file:
+            file.write(json.dumps({"campaign": campaign, **figures}) + "\n")
+
+
+_SHARED = []  # the one SafetyLimiter without a fault log (building one reads the parameter file: ~10 ms)
+
+
+def shared_limiter():
+    """The SafetyLimiter every Bench without a fault log runs: a System holds no state (its
+    Context does), so each Bench's fresh default Context starts it exactly as a new one would."""
+    if not _SHARED:
+        _SHARED.append(mut.SafetyLimiter(period=PERIOD))
+    return _SHARED[0]
+
+
 class Bench:
-    """The limiter in a Simulator; inputs fixed per tick, outputs read after each tick."""
+    """The limiter in a Simulator; inputs fixed per tick, outputs read after each tick.
+
+    Each Bench has its own fresh default Context (and Simulator) of the shared limiter, so
+    every example and trial starts from the limiter's initial state."""
 
     def __init__(self, fault_log=None, **inputs):
-        self.dut = mut.SafetyLimiter(period=PERIOD, fault_log=fault_log)
+        self.dut = shared_limiter() if fault_log is None else mut.SafetyLimiter(period=PERIOD, fault_log=fault_log)
         self.context = self.dut.CreateDefaultContext()
         defaults = {"base.wheel_velocity_requested": [0.0, 0.0], "base.pitch_rate_requested": [0.0],
                     "arm.position_requested": Q_HOME, "arm.velocity_requested": np.zeros(7),
@@ -83,20 +107,66 @@ def test_a_plain_command_passes_unchanged():
 finite = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False)
 anything = st.one_of(finite, st.just(math.nan), st.just(math.inf), st.just(-math.inf),
                      st.floats(min_value=-10.0, max_value=10.0))
-vector = lambda n: st.lists(anything, min_size=n, max_size=n)  # noqa: E731
+# A request vector is all finite (beyond every limit too) or adversarial value by value: with every
+# value drawn from ``anything`` alone, 3 in 5 requests hold a non-finite value and are refused, and
+# the limits themselves were hardly reached (843 of 800,000 ticks not stopped in the first full run).
+vector = lambda n: st.one_of(st.lists(st.floats(min_value=-10.0, max_value=10.0), min_size=n, max_size=n),  # noqa: E731
+                             st.lists(anything, min_size=n, max_size=n))
+# Ticks of one constant, finite request before the adversarial ones, in some examples: the arm's
+# speed limits are 32 ticks of its acceleration limit away from rest.
+WARMUP = 36
+# Where an example starts: the home pose, or one joint near the inside edge of its margin (the
+# reference starts at the first measurement, so the joint-margin clip is reached).
+LIMITED = [k for k in range(7) if math.isfinite(LOWER[k])]
+start = st.one_of(st.none(), st.tuples(st.sampled_from(LIMITED), st.sampled_from([-1.0, 1.0]),
+                                       st.floats(min_value=0.0, max_value=0.05)))
+
+
+def test_every_published_command_is_within_the_limits():
+    """Adversarial requests (huge, NaN, inf, jumps) for TICKS ticks: zero violations on the outputs.
+
+    Each hypothesis example runs a fresh Bench (a new default Context of the shared limiter)."""
+    figures = {"examples": 0, "ticks": 0, "ticks_not_stopped": 0, "violations": 0, "nonfinite_request_values": 0,
+               "max_wheel_speed_of_limit": 0.0, "max_pitch_rate_of_limit": 0.0, "max_arm_speed_of_limit": 0.0,
+               "max_wheel_step_of_limit": 0.0, "max_arm_velocity_step_of_limit": 0.0,
+               "max_arm_position_step_of_limit": 0.0, "min_joint_clearance_rad": math.inf,
+               "ticks_with_the_pitch_at_a_limit": 0}
+    try:
+        every_published_command_is_within_the_limits(figures)
+    finally:
+        report("limits on the published commands (hypothesis)", **figures)
 
 
 @settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.lists(st.tuples(vector(2), vector(1), vector(7), vector(7), st.floats(-0.2, 0.7)),
-                min_size=TICKS, max_size=TICKS))
-def test_every_published_command_is_within_the_limits(requests):
-    """Adversarial requests (huge, NaN, inf, jumps) for TICKS ticks: zero violations on the outputs."""
-    bench = Bench()
+@given(requests=st.lists(st.tuples(vector(2), vector(1), vector(7), vector(7), st.floats(-0.2, 0.7)),
+                         min_size=TICKS, max_size=TICKS),
+       begin=start, warmup=st.sampled_from([0, 0, 0, WARMUP]), push=st.sampled_from([-10.0, 10.0]))
+def every_published_command_is_within_the_limits(figures, requests, begin, warmup, push):
+    figures["examples"] += 1
+    try:
+        check_the_limits(requests, figures, begin=begin, warmup=warmup, push=push)
+    except AssertionError:
+        figures["violations"] += 1  # (hypothesis then shrinks it and the test fails)
+        raise
+
+
+def check_the_limits(requests, figures, begin=None, warmup=0, push=10.0):
+    q0 = Q_HOME.copy()
+    if begin is not None:  # joint k, a distance inside its margin from the lower (-1) or upper (+1) end
+        k, side, inside = begin
+        q0[k] = (LOWER[k] + mut.JOINT_MARGIN + inside) if side < 0 else (UPPER[k] - mut.JOINT_MARGIN - inside)
+    bench = Bench(**{"arm.position_measured": q0, "arm.position_requested": q0})
     previous = bench.out()
-    for wheels, pitch_rate, q, v, pitch in requests:
+    # The warm-up pushes every joint and wheel, and the pitch, the same way (towards the limit of the
+    # starting joint), then the adversarial requests follow; every tick is checked alike.
+    toward = float(begin[1]) * abs(push) if begin is not None else push
+    steady = ([toward] * 2, [toward], list(q0 + toward), [toward] * 7, 0.1)
+    for wheels, pitch_rate, q, v, pitch in [steady] * warmup + list(requests):
         seen = bench.step(**{"base.wheel_velocity_requested": wheels, "base.pitch_rate_requested": pitch_rate,
                              "arm.position_requested": q, "arm.velocity_requested": v,
                              "base.pitch_measured": [pitch]})
+        figures["ticks"] += 1
+        figures["nonfinite_request_values"] += int(np.sum(~np.isfinite(np.concatenate([wheels, pitch_rate, q, v]))))
         for value in seen.values():
             assert np.all(np.isfinite(value))
         w, r = seen["base.wheel_velocity_commanded"], seen["base.pitch_rate_commanded"][0]
@@ -105,6 +175,20 @@ def test_every_published_command_is_within_the_limits(requests):
         assert abs(r) <= PITCH_RATE + 1e-12
         assert np.all(np.abs(vc) <= ARM_SPEED + 1e-12)
         stopping = seen["safety.stopped"][0] == 1.0
+        used = {"max_wheel_speed_of_limit": np.max(np.abs(w)) / WHEEL_SPEED,
+                "max_pitch_rate_of_limit": abs(r) / PITCH_RATE,
+                "max_arm_speed_of_limit": np.max(np.abs(vc) / ARM_SPEED)}
+        if not stopping:
+            figures["ticks_not_stopped"] += 1
+            used.update({
+                "max_wheel_step_of_limit": np.max(np.abs(w - previous["base.wheel_velocity_commanded"]))
+                / (mut.WHEEL_ACCELERATION_LIMIT * PERIOD),
+                "max_arm_velocity_step_of_limit": np.max(np.abs(vc - previous["arm.velocity_commanded"]))
+                / (mut.ARM_ACCELERATION_LIMIT * PERIOD),
+                "max_arm_position_step_of_limit": np.max(np.abs(qc - previous["arm.position_commanded"])
+                                                         / (ARM_SPEED * PERIOD))})
+        for name, value in used.items():
+            figures[name] = max(figures[name], float(value))
         if not stopping:  # accelerations and steps (a stop goes to zero at once, by design)
             assert np.all(np.abs(w - previous["base.wheel_velocity_commanded"])
                           <= mut.WHEEL_ACCELERATION_LIMIT * PERIOD + 1e-12)
@@ -112,8 +196,12 @@ def test_every_published_command_is_within_the_limits(requests):
                           <= mut.ARM_ACCELERATION_LIMIT * PERIOD + 1e-12)
             assert np.all(np.abs(qc - previous["arm.position_commanded"]) <= ARM_SPEED * PERIOD + 1e-9)
         limited = np.isfinite(LOWER)
+        figures["min_joint_clearance_rad"] = min(figures["min_joint_clearance_rad"], float(np.min(np.minimum(
+            qc[limited] - (LOWER[limited] + mut.JOINT_MARGIN), UPPER[limited] - mut.JOINT_MARGIN - qc[limited]))))
         assert np.all(qc[limited] >= LOWER[limited] + mut.JOINT_MARGIN - 1e-12)
         assert np.all(qc[limited] <= UPPER[limited] - mut.JOINT_MARGIN + 1e-12)
+        figures["ticks_with_the_pitch_at_a_limit"] += int(pitch >= PITCH_UPPER - mut.PITCH_MARGIN
+                                                          or pitch <= PITCH_LOWER + mut.PITCH_MARGIN)
         if pitch >= PITCH_UPPER - mut.PITCH_MARGIN:
             assert r <= 0.0
         if pitch <= PITCH_LOWER + mut.PITCH_MARGIN:
@@ -243,6 +331,7 @@ def test_watchdog_randomized_trials_zero_misses(part, watchdog):
     size = 2 if part == "base" else 7
     ticks = int(round(watchdog / PERIOD))
     misses = []
+    held_ages, stop_ages = [], []  # per trial: the oldest age still held, the first age stopped
     for trial in range(WATCHDOG_TRIALS):
         bench = Bench()
         speed = rng.uniform(0.001, 0.01) * rng.choice([-1.0, 1.0])
@@ -253,6 +342,7 @@ def test_watchdog_randomized_trials_zero_misses(part, watchdog):
         bad = dict(good)
         bad[name] = np.full(size, speed)
         bad[name][int(rng.integers(size))] = rng.choice([np.nan, np.inf, -np.inf])
+        held, stopped = [], []
         for k in range(ticks + 3):
             seen = bench.step(**bad)[published]
             # Tick k sees a last valid request k + 1 ticks old (the one of the tick before the first bad one).
@@ -260,4 +350,10 @@ def test_watchdog_randomized_trials_zero_misses(part, watchdog):
             expected_zero = age > watchdog + 1e-9
             if expected_zero != (not np.any(seen)):
                 misses.append((trial, k, seen.tolist()))
+            (stopped if not np.any(seen) else held).append(age)
+        held_ages.append(max(held, default=0.0))
+        stop_ages.append(min(stopped, default=math.inf))
+    report(f"{part} watchdog ({watchdog * 1e3:.0f} ms) on the limiter's outputs", trials=WATCHDOG_TRIALS,
+           misses=len(misses), ticks=WATCHDOG_TRIALS * (ticks + 3), max_held_age_ms=1e3 * max(held_ages),
+           min_stop_age_ms=1e3 * min(stop_ages), max_stop_age_ms=1e3 * max(stop_ages))
     assert misses == [], misses[:5]
