@@ -102,7 +102,9 @@ def MakeController(scenario, target_count, kinematics=None):
     for name in ("base.wheel_velocity_commanded", "base.pitch_rate_commanded", "arm.position_commanded",
                  "arm.velocity_commanded"):
         builder.ExportOutput(limiter.GetOutputPort(name), name)
-    connect(limiter, "safety.stopped", arm, "safety.stopped")
+    # The arm's move reads whether the command handed over last tick was a stop (the limiter's state, not a
+    # second decision per tick).
+    connect(limiter, "safety.stopped_last_tick", arm, "safety.stopped")
     builder.ExportOutput(limiter.GetOutputPort("safety.stopped"), "safety.stopped")
     builder.ExportOutput(limiter.GetOutputPort("safety.reasons"), "safety.reasons")
     builder.ExportOutput(supervisor.GetOutputPort("perception.request"), "perception.request")

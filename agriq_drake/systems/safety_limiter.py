@@ -118,11 +118,15 @@ class SafetyLimiter(LeafSystem):
         - arm.velocity_commanded
         - safety.stopped
         - safety.reasons
+        - safety.stopped_last_tick
 
     See the module docstring for the rules. ``safety.stopped`` is 1 during a safe
     stop; ``safety.reasons`` (abstract, a tuple of str) says why ("" parts
     omitted): the e-stop, a status, a watchdog, or each controller fault of
     ``fault_log``. A ``safety.estop`` left unconnected never stops.
+    ``safety.stopped_last_tick`` is ``safety.stopped`` as last committed (the
+    command handed over at the last tick): state only, so a system that reads it
+    in its own update (ArmTrajectory) does not make the limiter decide again.
 
     The memory of "what was handed over last tick" (the base of the acceleration
     and step limits) is committed at each tick by a periodic update, from the
@@ -189,6 +193,10 @@ class SafetyLimiter(LeafSystem):
         self.DeclareAbstractOutputPort("safety.reasons", lambda: AbstractValue.Make(()),
                                        lambda c, o: o.set_value(self._decided(c).memory.reasons),
                                        prerequisites_of_calc=decided)
+        self.DeclareVectorOutputPort(
+            "safety.stopped_last_tick", 1,
+            lambda c, o: o.SetAtIndex(0, 1.0 if c.get_abstract_state(self._memory_index).get_value().stopped else 0.0),
+            prerequisites_of_calc={self.abstract_state_ticket(self._memory_index)})
 
     # --- queries ---------------------------------------------------------------------------
     def _decided(self, context):
