@@ -107,9 +107,10 @@ def _scenario(args, prog, stations):
     return scenario
 
 
-def _setup(args, prog, stations):
-    """(scenario, target names, X_OT, bus, DiagramBuilder holding the bus's LcmInterfaceSystem),
-    or None after printing why (exit code 2)."""
+def _setup(args, prog, stations, *, pump=True):
+    """(scenario, target names, X_OT, bus, DiagramBuilder), or None after printing why (exit code 2).
+    With ``pump`` the builder holds the bus's LcmInterfaceSystem (the Simulator pumps the bus);
+    without, the caller does (StatusDrivenLoop)."""
     from pydrake.lcm import DrakeLcm
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.lcm import LcmInterfaceSystem
@@ -126,7 +127,8 @@ def _setup(args, prog, stations):
         return None
     lcm = DrakeLcm(scenario.lcm_url)
     builder = DiagramBuilder()
-    builder.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
+    if pump:
+        builder.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
     return scenario, names, poses, lcm, builder
 
 
@@ -249,7 +251,10 @@ def run_deploy(args):
     from agriq_drake.systems.pick_supervisor import Phase
 
     prog = "agriq deploy"
-    setup = _setup(args, prog, ("hardware",))
+    # The status loop pumps the bus itself, between ticks: a datagram taken in by an
+    # LcmInterfaceSystem in the middle of a tick would add steps to it and change its inputs
+    # after the commit (StatusDrivenLoop.tick).
+    setup = _setup(args, prog, ("hardware",), pump=args.loop == "clock")
     if setup is None:
         return 2
     scenario, names, _, lcm, builder = setup

@@ -135,6 +135,7 @@ MAX_DEPTH = 10
 ARM_PERTURBATION = 1e-3  # rad, every joint
 BASE_PERTURBATION = (0.01, 1e-3)  # rad/s on both wheel speeds; rad on articulation and pitch
 ROLE = "--_role"  # hidden argument: this file as one of the suite's own child processes
+CALLBACK_TIMER_ENV = "AGRIQ_LCM_CALLBACK_TIMER"  # "0": deploy runs without the CallbackTimer
 STARTUP_TIMEOUT_S = 120.0
 
 # realtime_s: the controller's run in (1) (deploy --duration); warmup_s: its first
@@ -268,8 +269,9 @@ def _deploy_main(out, *argv):
     import sim  # benchmarks/sim.py: CallbackTimer, PLANNING_SYSTEMS
 
     argv = list(argv[1:] if argv[:1] == ("--",) else argv)
-    timer = sim.CallbackTimer().__enter__()  # before agriq_drake is imported: nothing can take the
-    # LeafSystem.Declare*Event methods before the timer wraps them (agriq_drake/systems/faults.py did once)
+    # before agriq_drake is imported: nothing can take the LeafSystem.Declare*Event methods before the
+    # timer wraps them (agriq_drake/systems/faults.py did once). CALLBACK_TIMER_ENV=0 leaves it out.
+    timer = sim.CallbackTimer().__enter__() if os.environ.get(CALLBACK_TIMER_ENV, "1") != "0" else None
     import agriq_drake.controller as controller_module
     from agriq_drake import cli
     from agriq_drake.lcmtypes import AGRIQ_BASE_STATUS, KINOVA_JACO_STATUS
@@ -302,9 +304,10 @@ def _deploy_main(out, *argv):
     try:
         code = cli.main(argv)
     finally:
-        timer.__exit__(None, None, None)
+        if timer is not None:
+            timer.__exit__(None, None, None)
     record = {"returncode": code, "steps": steps, "takein": takein}
-    if controllers:
+    if controllers and timer is not None:
         period = hardware_scenario().control_period
         systems = controllers[0].GetSystems()
         record["callbacks"] = timer.summary(systems, period)
