@@ -221,7 +221,7 @@ def _netns_main(config_json):
                     "--scenario_text", text, "--duration", str(config["duration"] + 2 * STARTUP_TIMEOUT_S)],
         "echo": [sys.executable, here, ROLE, "echo", url, str(config["duration"] + 2 * STARTUP_TIMEOUT_S)],
         "deploy": [sys.executable, here, ROLE, "deploy", str(folder / "deploy.json"), "--", "deploy",
-                   "--scenario_text", text, "--duration", str(config["duration"])],
+                   "--scenario_text", text, "--duration", str(config["duration"]), *config.get("deploy_args", [])],
     }
     processes = {}
 
@@ -377,7 +377,8 @@ def netns_unavailable():
 def run_realtime(sizes, url):
     """Runs (1) in a new network namespace; the listener's record (see _netns_main), and the wall time."""
     with tempfile.TemporaryDirectory(prefix="agriq_lcm_benchmark_") as folder:
-        config = json.dumps({"folder": folder, "url": url, "duration": sizes["realtime_s"]})
+        config = json.dumps({"folder": folder, "url": url, "duration": sizes["realtime_s"],
+                             "deploy_args": list(sizes.get("deploy_args", ()))})
         command = ["unshare", "-n", "--", sys.executable, os.path.abspath(__file__), ROLE, "netns", config]
         start = time.perf_counter()
         try:
