@@ -15,13 +15,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pydrake.systems.analysis import Simulator
 
 from agriq_drake.systems import safety_limiter as limiter_module
+from test_safety_limiter import PERIOD, Bench
 
 ROOT = Path(__file__).resolve().parents[1]
-PERIOD = 0.01
-Q = np.radians([0.0, 180.0, 0.0, 90.0, 0.0, 180.0, 0.0])
 
 
 def load_lcm_benchmark():
@@ -44,37 +42,25 @@ def test_a_status_reaches_the_command_of_the_tick_that_took_it_in():
     assert probes["arm"]["first_change_ticks"] == 1 and probes["base"]["first_change_ticks"] == 1, depth
 
 
-class LimiterBench:
-    """A SafetyLimiter with fixed inputs, stepped one tick at a time like the controller."""
+def limiter_bench():
+    """test_safety_limiter's Bench (the limiter's outputs tick by tick), started in a safe stop
+    (arm status not valid) with a velocity request the stop holds back."""
+    bench = Bench(**{"arm.velocity_requested": np.full(7, 0.5), "arm.status_valid": [0.0]})
+    bench.velocity = lambda: np.array(bench.dut.GetOutputPort("arm.velocity_commanded").Eval(bench.context))
 
-    def __init__(self):
-        self.dut = limiter_module.SafetyLimiter(period=PERIOD)
-        self.context = self.dut.CreateDefaultContext()
-        self.fix(**{"base.wheel_velocity_requested": [0.0, 0.0], "base.pitch_rate_requested": [0.0],
-                    "arm.position_requested": Q, "arm.velocity_requested": np.full(7, 0.5),
-                    "arm.position_measured": Q, "base.pitch_measured": [0.1], "arm.status_valid": [0.0],
-                    "base.status_valid": [1.0], "safety.estop": [0.0]})
-        self.simulator = Simulator(self.dut, self.context)
-        self.simulator.Initialize()
-        self.tick = 0
-
-    def fix(self, **inputs):
-        for name, value in inputs.items():
-            self.dut.GetInputPort(name).FixValue(self.context, np.asarray(value, dtype=float))
-
-    def velocity(self):
-        return np.array(self.dut.GetOutputPort("arm.velocity_commanded").Eval(self.context))
-
-    def advance(self, ticks=1):
+    def advance(ticks=1):
         # To whole ticks (k * PERIOD, as the periodic events): sums of 0.01 would overshoot an event.
-        self.tick += ticks
-        self.simulator.AdvanceTo(self.tick * PERIOD)
+        bench.tick += ticks
+        bench.simulator.AdvanceTo(bench.tick * PERIOD)
+
+    bench.advance = advance
+    return bench
 
 
 @pytest.mark.parametrize("commit_first", [True, False])
 def test_the_limiter_steps_from_what_it_published_when_inputs_change_before_the_updates(commit_first):
     step = limiter_module.ARM_ACCELERATION_LIMIT * PERIOD
-    bench = LimiterBench()
+    bench = limiter_bench()
     bench.advance(5)  # arm status not valid: a safe stop, zero velocity published
     np.testing.assert_array_equal(bench.velocity(), 0.0)
     # Deploy's order: the status becomes valid after the publish of this instant, before its updates.
@@ -93,7 +79,7 @@ def test_the_limiter_steps_from_what_it_published_when_inputs_change_before_the_
 
 
 def test_the_limiter_commits_once_per_instant():
-    bench = LimiterBench()
+    bench = limiter_bench()
     bench.fix(**{"arm.status_valid": [1.0]})
     bench.advance(3)
     before = np.max(np.abs(bench.velocity()))
