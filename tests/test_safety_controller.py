@@ -5,7 +5,6 @@ MakeLcmSimulation. Each test looks at what the station RECEIVES.
 """
 
 import concurrent.futures
-import json
 import math
 import multiprocessing
 import os
@@ -27,6 +26,7 @@ from agriq_drake.stations.perception import grasp_pose
 from agriq_drake.systems import base_motion_controller
 from agriq_drake.systems.pick_supervisor import Phase
 from agriq_drake.systems.safety_limiter import ESTOP_RESET, ESTOP_STOP
+from _safety_report import report
 
 KIN = default_kinematics()
 SCENARIO = load_scenario(scenario_name="Kinematic", scenario_text="{c_mod_min: 0.3}")
@@ -119,15 +119,6 @@ def test_over_lcm_no_motion_is_published_before_the_first_valid_status():
         velocities = (message.joint_velocity if kind == "arm"
                       else [message.left_wheel_velocity, message.right_wheel_velocity, message.pitch_rate])
         assert not any(velocities), (kind, message.utime)
-
-
-def report(campaign, **figures):
-    """Append one JSON line of measured figures to the file AGRIQ_SAFETY_REPORT names (the full
-    campaign's record, benchmarks/safety_campaign.py sums them); nothing without it."""
-    path = os.environ.get("AGRIQ_SAFETY_REPORT")
-    if path:
-        with open(path, "a", encoding="utf-8") as file:
-            file.write(json.dumps({"campaign": campaign, **figures}) + "\n")
 
 
 _BENCH = []  # the bench's controller, built once (~0.3 s): each run has a fresh default Context of it

@@ -4,7 +4,6 @@ Every check is on the limiter's OUTPUTS (what the station receives and the LCM
 station publishes), tick by tick, as the station samples them.
 """
 
-import json
 import math
 import os
 
@@ -17,6 +16,7 @@ from pydrake.systems.analysis import Simulator
 from agriq_drake.params import load_robot_parameters
 from agriq_drake.systems import safety_limiter as mut
 from agriq_drake.systems.faults import FaultLog
+from _safety_report import report
 
 PARAMS = load_robot_parameters()
 PERIOD = 0.01
@@ -31,15 +31,6 @@ TICKS = 8
 # Examples of the limits property: a CI size by default; the full campaign
 # (benchmarks/SAFETY_RESULTS.md) sets AGRIQ_SAFETY_EXAMPLES=100000.
 EXAMPLES = int(os.environ.get("AGRIQ_SAFETY_EXAMPLES", "80"))
-
-
-def report(campaign, **figures):
-    """Append one JSON line of measured figures to the file AGRIQ_SAFETY_REPORT names (the full
-    campaign's record, benchmarks/safety_campaign.py sums them); nothing without it."""
-    path = os.environ.get("AGRIQ_SAFETY_REPORT")
-    if path:
-        with open(path, "a", encoding="utf-8") as file:
-            file.write(json.dumps({"campaign": campaign, **figures}) + "\n")
 
 
 _SHARED = []  # the one SafetyLimiter without a fault log (building one reads the parameter file: ~10 ms)
@@ -207,6 +198,21 @@ def check_the_limits(requests, figures, begin=None, warmup=0, push=10.0):
         if pitch <= PITCH_LOWER + mut.PITCH_MARGIN:
             assert r >= 0.0
         previous = seen
+
+
+def test_the_wheel_speed_limit_holds_once_the_ramp_reaches_it():
+    """The property's examples are too short for the wheels' ramp (3 rad/s^2 to 6.32 rad/s: 2.1 s):
+    here they are pushed for 3 s, beyond the limit, one way on each side."""
+    bench = Bench()
+    ramp = mut.WHEEL_ACCELERATION_LIMIT * PERIOD
+    previous = np.zeros(2)
+    for _ in range(300):
+        seen = bench.step(**{"base.wheel_velocity_requested": [100.0, -100.0]})
+        wheels = seen["base.wheel_velocity_commanded"]
+        assert np.all(np.abs(wheels) <= WHEEL_SPEED + 1e-12)
+        assert np.all(np.abs(wheels - previous) <= ramp + 1e-12)
+        previous = wheels
+    np.testing.assert_allclose(wheels, [WHEEL_SPEED, -WHEEL_SPEED])  # at the limit, not short of it
 
 
 def test_no_joint_velocity_pushes_past_a_limit():
