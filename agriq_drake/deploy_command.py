@@ -15,9 +15,9 @@ the wall clock every 20 ms at most, so the watchdogs still run). The statuses
 are taken in by the subscribers' forced updates before the tick's own updates,
 and the tick's command is published at the end of its step, so for the arm the
 time from a status in to the command computed from it is the controller's own
-computing time (the base's command comes one tick later: odometry, then the
-motion controller). ``--loop clock`` is Drake's real-time pacing instead: ticks
-on a free-running clock, a status waits up to one tick.
+computing time, and for the base too (its odometry feeds the measured pitch
+through). ``--loop clock`` is Drake's real-time pacing instead: ticks on a
+free-running clock, a status waits up to one tick.
 
 ``agriq emulate`` runs the hardware emulator (:mod:`agriq_drake.stations.emulator`):
 the scenario's simulated station behind drivers that behave like the robot's, on
@@ -182,10 +182,11 @@ class StatusDrivenLoop:
        periodic updates, from the new statuses), then the publish at ``until`` of
        the commands they make.
 
-    For the arm, the command computed from a status is published right after it
-    arrived: the loop's latency is the controller's computing time. The base's
-    command reads the odometry updated at the same instant, one tick behind
-    (BaseOdometry, then BaseMotionController).
+    For the arm and the base, the command computed from a status is published
+    right after it arrived (pipeline depth 0, benchmarks/lcm.py (1b)): the loop's
+    latency is the controller's computing time. For the base, BaseOdometry feeds
+    the measured pitch and articulation through to the motion controller; the
+    measured wheel speeds move the dead-reckoned position over the next period.
     """
 
     def __init__(self, simulator, lcm, station, controller, period):
