@@ -196,7 +196,6 @@ class StatusDrivenLoop:
 
         self._simulator, self._lcm, self._period = simulator, lcm, float(period)
         context = simulator.get_mutable_context()
-        self._context = context
         self._limiter = controller.GetSubsystemByName("safety")
         self._limiter_context = self._limiter.GetMyContextFromRoot(context)
         self._subscribers = [(system, system.GetMyContextFromRoot(context)) for system in station.GetSystems()

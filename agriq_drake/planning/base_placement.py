@@ -220,18 +220,12 @@ class _Planner:
         of (s, gamma): the travel range (its part that keeps the articulation in
         range, ends included) by WORKSPACE_TRAVEL_STEP, the pitch range in
         WORKSPACE_PITCH_CELLS."""
-        base, arm = self.kinematics.base, self.kinematics.arm
+        arm = self.kinematics.arm
         s_lo, s_hi = self._admissible_travel()
         s = np.linspace(s_lo, s_hi, max(2, int(math.ceil((s_hi - s_lo) / WORKSPACE_TRAVEL_STEP)) + 1))
         gamma = np.linspace(*self.gamma_range, WORKSPACE_PITCH_CELLS)
         S, G = np.meshgrid(s, gamma, indexing="ij")
-        x1, y1, phi1, delta, _ = self.q_P
-        distance = S / math.sin(phi1)
-        state = np.stack([x1 + distance * math.cos(phi1), y1 + distance * math.sin(phi1), np.full(S.shape, phi1),
-                          2.0 * np.arctan(math.tan(0.5 * delta) * np.exp(-distance / base.module_distance)), G],
-                         axis=-1)
-        state[..., 3] = np.clip(state[..., 3], -base.articulation_limit, base.articulation_limit)  # rounding
-        X_OR = self.kinematics._X_OR(state)
+        X_OR = self.kinematics._X_OR(self.final_state(S, G))
         shoulder = X_OR[..., :3, :3] @ arm.shoulder + X_OR[..., :3, 3]
         offset = arm.d[6] * self.X_OT[:3, 2]  # W - P: the wrist centre is -d7 behind the target along z_E
         return _Workspace(self.X_OT[:3, 3], offset, shoulder.reshape(-1, 3), S.ravel(), G.ravel(), arm.reach_min,
@@ -247,6 +241,7 @@ class _Planner:
             return s_lo, s_hi
         # |delta| <= limit  <=>  distance >= -b ln(tan(limit / 2) / |tan(delta / 2)|)  (<= 0)
         limit = -base.module_distance * math.log(math.tan(0.5 * base.articulation_limit) / half)
+        limit *= 1.0 - 1e-12  # inside by a rounding: drive_straight refuses a delta past its range
         sine = math.sin(self.q_P[2])
         if sine > 0.0:
             s_lo = min(max(s_lo, limit * sine), 0.0)

@@ -52,7 +52,8 @@ def shared_message(message, wire=None):
     if isinstance(message, SharedMessage):
         return message
     lcm_type = type(message)
-    shared = _shared_class(lcm_type).__new__(_shared_class(lcm_type))
+    cls = _shared_class(lcm_type)
+    shared = cls.__new__(cls)
     for slot in lcm_type.__slots__:
         setattr(shared, slot, getattr(message, slot))
     shared.wire = bytes(wire) if wire is not None else message.encode()
