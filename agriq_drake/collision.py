@@ -21,6 +21,8 @@ two functions that :func:`agriq_drake.planning.pick.plan_pick` takes, with the b
 held where it is.
 """
 
+import functools
+
 import numpy as np
 
 from agriq_drake.description import ARM_JOINT_COUNT, add_robot, coordinate_indices, wheel_names
@@ -87,7 +89,12 @@ class RobotCollisionChecker:
                 self._checker.SetCollisionFilteredBetween(plant.GetBodyByName(name, robot), ground, True)
         self._positions, _ = coordinate_indices(plant, robot)
         self._zero = np.zeros(plant.num_positions())
-        self._padding, self._edge_step = padding, edge_step
+        self._padding, self._edge_step, self._with_world = padding, edge_step, bool(with_world)
+
+    def __reduce__(self):
+        # Pickled (a job for the planning worker, agriq_drake/systems/planning_worker.py): rebuilt in the
+        # receiving process from models/ with the same arguments, once per process.
+        return shared_checker, (self._with_world, self._padding, self._edge_step)
 
     @property
     def padding(self):
@@ -132,3 +139,10 @@ class RobotCollisionChecker:
             return np.concatenate([q_P, np.asarray(q_arm, dtype=float)])
 
         return (lambda q: self.is_free(whole(q))), (lambda a, b: self.is_path_free(whole(a), whole(b)))
+
+
+@functools.lru_cache(maxsize=4)
+def shared_checker(with_world=True, padding=DEFAULT_PADDING, edge_step=DEFAULT_EDGE_STEP):
+    """The process's RobotCollisionChecker for these arguments, built on first use (what an
+    unpickled checker is)."""
+    return RobotCollisionChecker(with_world=with_world, padding=padding, edge_step=edge_step)

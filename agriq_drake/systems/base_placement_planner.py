@@ -1,5 +1,8 @@
 """BasePlacementPlanner: a target pose in {O} and the base state to a base placement (paper sec. 3.3)."""
 
+import dataclasses
+import itertools
+
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
@@ -7,6 +10,22 @@ from pydrake.math import RigidTransform
 from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.planning.base_placement import MODES, plan_placement
 from agriq_drake.systems.faults import GuardedLeafSystem
+from agriq_drake.systems.planning_worker import InlinePlanning
+
+
+@dataclasses.dataclass(frozen=True)
+class PlacementJob:
+    """One placement solve (picklable: it may run in the planning worker). A malformed
+    target or base state gives a refused Placement, not an exception."""
+
+    mode: str
+    options: tuple = ()  # (name, value) pairs of plan_placement's keyword arguments
+
+    def __call__(self, pose, q_P):
+        try:
+            return plan_placement(pose, q_P, mode=self.mode, **dict(self.options))
+        except ValueError as error:
+            return _refused(q_P, self.mode, str(error))
 
 
 class BasePlacementPlanner(GuardedLeafSystem):
@@ -23,6 +42,7 @@ class BasePlacementPlanner(GuardedLeafSystem):
         - s
         - gamma
         - feasible
+        - ready
 
     ``X_OT`` (a RigidTransform) is the target in {O}; ``q_P`` the base state
     (x1, y1, phi1, delta, gamma). When the target changes (checked at
@@ -33,9 +53,16 @@ class BasePlacementPlanner(GuardedLeafSystem):
     s (m), gamma (rad) and feasibility (0/1). An infeasible target gives s = 0,
     gamma unchanged and the reason in the placement, never an exception out of
     the simulation; a malformed target or base state is reported the same way.
+
+    ``planning`` (:mod:`~agriq_drake.systems.planning_worker`; default inline)
+    is where the solve runs. Inline, the result is in the outputs from the
+    update that saw the new target on; in the background, the outputs hold the
+    last result until the worker's arrives (checked at each update). ``ready``
+    is 1 when the outputs answer the current ``X_OT``: no solve in flight and
+    the target solved for is that one.
     """
 
-    def __init__(self, *, mode="exact", period=0.1, c_mod_min=None, travel=None, kinematics=None):
+    def __init__(self, *, mode="exact", period=0.1, c_mod_min=None, travel=None, kinematics=None, planning=None):
         super().__init__()
         if mode not in MODES:
             raise ValueError(f"mode: expected one of {MODES}, received {mode!r}")
@@ -45,9 +72,15 @@ class BasePlacementPlanner(GuardedLeafSystem):
         self._options = {k: v for k, v in (("c_mod_min", c_mod_min), ("travel", travel), ("kinematics", kinematics))
                          if v is not None}
         self._mode = mode
+        self._job = PlacementJob(mode, tuple(sorted(self._options.items())))
+        self._planning = planning if planning is not None else InlinePlanning()
+        self._planning.warm(self._job)
+        self._in_flight = {}  # key -> handle of a solve not yet taken in (the state holds the key)
+        self._keys = itertools.count(1)
         self._target = self.DeclareAbstractInputPort("X_OT", AbstractValue.Make(RigidTransform()))
         self._q_P = self.DeclareVectorInputPort("q_P", PLATFORM_COUNT)
-        self._plan = self.DeclareAbstractState(AbstractValue.Make((None, None)))  # (target, Placement)
+        # (target solved or being solved for, Placement of the last finished solve, key of the one in flight)
+        self._plan = self.DeclareAbstractState(AbstractValue.Make((None, None, None)))
         self.DeclareInitializationUnrestrictedUpdateEvent(self._update)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
         state = {self.abstract_state_ticket(self._plan)}
@@ -55,9 +88,16 @@ class BasePlacementPlanner(GuardedLeafSystem):
                                        lambda c, o: o.set_value(self._placement(c)), prerequisites_of_calc=state)
         for name in ("s", "gamma", "feasible"):
             self.DeclareVectorOutputPort(name, 1, self._scalar_output(name), prerequisites_of_calc=state)
+        self.DeclareVectorOutputPort("ready", 1, lambda c, o: o.SetAtIndex(0, float(self._ready(c))),
+                                     prerequisites_of_calc=state | {self.input_port_ticket(self._target.get_index())})
 
     def _placement(self, context):
         return context.get_abstract_state(self._plan).get_value()[1]
+
+    def _ready(self, context):
+        target, _, key = context.get_abstract_state(self._plan).get_value()
+        return key is None and target is not None and np.array_equal(self._target.Eval(context).GetAsMatrix4(),
+                                                                      target)
 
     def _scalar_output(self, name):
         def calc(context, output):
@@ -72,16 +112,24 @@ class BasePlacementPlanner(GuardedLeafSystem):
         return calc
 
     def _update(self, context, state):
-        target, _ = context.get_abstract_state(self._plan).get_value()
+        target, placement, key = context.get_abstract_state(self._plan).get_value()
+        taken = None
+        if key is not None:  # a solve in flight: take it in once it is done (a job's error raises here: a fault)
+            handle = self._in_flight[key]
+            if not handle.done():
+                return
+            placement, taken, key = handle.result(), key, None
         pose = self._target.Eval(context).GetAsMatrix4()
-        if target is not None and np.array_equal(pose, target):
-            return
-        q_P = self._q_P.Eval(context)
-        try:
-            placement = plan_placement(pose, q_P, mode=self._mode, **self._options)
-        except ValueError as error:  # a malformed target or base state
-            placement = _refused(q_P, self._mode, str(error))
-        state.get_mutable_abstract_state(self._plan).set_value((pose, placement))
+        if target is None or not np.array_equal(pose, target):  # a new target: solve for it
+            target = pose
+            handle = self._planning.submit(self._job, pose, np.array(self._q_P.Eval(context)))
+            if handle.done():  # inline: the result is in this update's outputs
+                placement = handle.result()
+            else:
+                key = next(self._keys)
+                self._in_flight[key] = handle
+        state.get_mutable_abstract_state(self._plan).set_value((target, placement, key))
+        self._in_flight.pop(taken, None)
 
 
 def _refused(q_P, mode, reason):

@@ -21,8 +21,8 @@ from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.kinematics.jaco2 import default_model
 from agriq_drake.systems.faults import GuardedLeafSystem, SharedState
 
-# The planner and the IK system solve in periodic updates (0.1 s by default): a
-# result is read this long after its request.
+# The planner and the IK system look at their requests in periodic updates (0.1 s by
+# default): a result is read no sooner than this after its request (and once they are ready).
 SETTLE_TIME = 0.25  # s
 GRASP_DWELL = 0.5  # s
 RELEASE_DWELL = 0.5  # s
@@ -114,6 +114,8 @@ class PickSupervisor(GuardedLeafSystem):
         - ik.feasible
         - ik.c_mod
         - arm.done
+        - planner.ready (optional)
+        - ik.ready (optional)
         - arm.status_valid (optional)
         - base.status_valid (optional)
         output_ports:
@@ -139,7 +141,9 @@ class PickSupervisor(GuardedLeafSystem):
     the :func:`mean_pose` of those observations (independent errors shrink by
     sqrt(samples); an error the camera repeats does not). A target abandoned
     during the base motion stops the base where it is. Results of the
-    planner and the IK system are read SETTLE_TIME after their request. Until
+    planner and the IK system are read once they answer the request (their
+    ``ready`` outputs, on ``planner.ready`` and ``ik.ready``; unconnected: always
+    ready) and no sooner than SETTLE_TIME after it. Until
     both ``*.status_valid`` inputs are 1 (unconnected: valid) the supervisor
     stays in START and latches nothing: ``base.goal`` is NaN (no goal) and
     ``arm.go`` 0. Until the base has a goal, ``base.goal`` holds the current
@@ -179,6 +183,8 @@ class PickSupervisor(GuardedLeafSystem):
         self._ik_feasible = self.DeclareVectorInputPort("ik.feasible", 1)
         self._ik_c_mod = self.DeclareVectorInputPort("ik.c_mod", 1)
         self._arm_done = self.DeclareVectorInputPort("arm.done", 1)
+        self._planner_ready = self.DeclareVectorInputPort("planner.ready", 1)
+        self._ik_ready = self.DeclareVectorInputPort("ik.ready", 1)
         self._arm_valid = self.DeclareVectorInputPort("arm.status_valid", 1)
         self._base_valid = self.DeclareVectorInputPort("base.status_valid", 1)
         self._memory = self.DeclareAbstractState(AbstractValue.Make(_Memory()))
@@ -223,6 +229,12 @@ class PickSupervisor(GuardedLeafSystem):
         done = done_port.Eval(context)[0] > 0.5
         memory.seen_busy |= not done
         return done and (memory.seen_busy or waited >= SETTLE_TIME)
+
+    @staticmethod
+    def _answered(port, context, waited):
+        """A planner's result is there for this phase's request: SETTLE_TIME has passed (it has
+        seen the request) and it says it is ready (unconnected: it is)."""
+        return waited >= SETTLE_TIME and (not port.HasValue(context) or port.Eval(context)[0] > 0.5)
 
     def _status_valid(self, context):
         """Both stations' measurements are a valid status (unconnected ports count as valid)."""
@@ -308,7 +320,7 @@ class PickSupervisor(GuardedLeafSystem):
                 memory.X_OT = X_OR @ self._perceived.Eval(context).GetAsMatrix4()
                 self._enter(memory, Phase.PLAN_BASE, now)
         elif phase == Phase.PLAN_BASE:
-            if waited >= SETTLE_TIME:
+            if self._answered(self._planner_ready, context, waited):
                 placement = self._placement.Eval(context)
                 if placement is None or not placement.feasible:
                     reason = placement.reason if placement is not None else "no placement"
@@ -333,7 +345,7 @@ class PickSupervisor(GuardedLeafSystem):
                     memory.X_RT = mean_pose(memory.observations)
                     self._enter(memory, Phase.SOLVE_ARM, now)
         elif phase == Phase.SOLVE_ARM:
-            if waited >= SETTLE_TIME:
+            if self._answered(self._ik_ready, context, waited):
                 if self._ik_feasible.Eval(context)[0] > 0.5:
                     memory.q_grasp = np.array(self._q_goal.Eval(context))
                     memory.q_approach = np.array(self._q_approach.Eval(context))

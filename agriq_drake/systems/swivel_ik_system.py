@@ -1,5 +1,8 @@
 """SwivelIkSystem: a target pose in {R} to the arm's pick configurations of best c_mod (paper sec. 3.2)."""
 
+import dataclasses
+import itertools
+
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
@@ -8,14 +11,43 @@ from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.kinematics.jaco2 import default_model
 from agriq_drake.planning.pick import DEFAULT_APPROACH_DISTANCE, plan_pick
 from agriq_drake.systems.faults import GuardedLeafSystem, SharedState
+from agriq_drake.systems.planning_worker import InlinePlanning
+
+
+@dataclasses.dataclass(frozen=True)
+class PickJob:
+    """One pick solve (picklable: it may run in the planning worker, which then builds its
+    own copy of ``checker``, once). Returns the PickPlan, or the reason (str) a malformed
+    pose or state was refused."""
+
+    arm: object
+    checker: object = None  # RobotCollisionChecker, or None: nothing is collision-checked
+    q_place: object = None
+    approach_distance: float = DEFAULT_APPROACH_DISTANCE
+    options: tuple = ()  # (name, value) pairs of plan_pick's IK keyword arguments
+
+    def __call__(self, pose, q_P, q_start):
+        try:
+            checks = {}
+            if self.checker is not None:
+                is_free, is_path_free = self.checker.arm_checks(q_P)
+                checks = {"is_free": is_free, "is_path_free": is_path_free}
+            return plan_pick(self.arm, pose, q_start, q_place=self.q_place, approach_distance=self.approach_distance,
+                             **checks, **dict(self.options))
+        except ValueError as error:
+            return str(error)
+
+    def warm(self):
+        """Nothing to do: unpickling the job built the checker (collision.shared_checker)."""
 
 
 class _Solution(SharedState):
     """What the last solve found (held in abstract state)."""
 
     def __init__(self, pose=None, q=None, q_approach=None, feasible=False, c_mod=0.0, branch=-1, swivel=0.0,
-                 reason="", candidates=0, collisions=0):
-        self.pose = pose
+                 reason="", candidates=0, collisions=0, key=None):
+        self.pose = pose  # the target solved (or, with a key, being solved) for
+        self.key = key  # of the solve in flight (its handle is in SwivelIkSystem._in_flight), or None
         self.q = np.zeros(7) if q is None else q
         self.q_approach = self.q if q_approach is None else q_approach
         self.feasible, self.c_mod, self.branch, self.swivel, self.reason = feasible, c_mod, branch, swivel, reason
@@ -39,6 +71,7 @@ class SwivelIkSystem(GuardedLeafSystem):
         - c_mod
         - branch
         - swivel
+        - ready
 
     ``X_RT`` (a RigidTransform) is the target pose of the end effector (DH frame
     7) in the arm base {R}; ``q_P`` (5) the estimated base state and
@@ -58,6 +91,12 @@ class SwivelIkSystem(GuardedLeafSystem):
     is infeasible or blocked, both keep the last feasible goal (zeros before
     any), so a consumer never sees NaN; :meth:`reason` says why.
 
+    ``planning`` (:mod:`~agriq_drake.systems.planning_worker`; default inline)
+    is where the solve runs; in the background the outputs hold the last result
+    until the worker's arrives (checked at each update). ``ready`` is 1 when the
+    outputs answer the current ``X_RT``: no solve in flight and the target
+    solved for is that one.
+
     Parameters
     ----------
     checker : RobotCollisionChecker, optional
@@ -68,7 +107,7 @@ class SwivelIkSystem(GuardedLeafSystem):
     """
 
     def __init__(self, *, period=0.1, variant=None, alpha=None, arm=None, checker=None, q_place=None,
-                 approach_distance=DEFAULT_APPROACH_DISTANCE):
+                 approach_distance=DEFAULT_APPROACH_DISTANCE, planning=None):
         super().__init__()
         self._arm = arm or default_model()
         self._options = {k: v for k, v in (("variant", variant), ("alpha", alpha)) if v is not None}
@@ -83,6 +122,11 @@ class SwivelIkSystem(GuardedLeafSystem):
             if q_place.shape != (7,) or not np.all(np.isfinite(q_place)):
                 raise ValueError(f"q_place: expected 7 finite joint angles (rad), received {q_place.tolist()}")
         self._checker, self._q_place, self._approach_distance = checker, q_place, approach_distance
+        self._job = PickJob(self._arm, checker, q_place, approach_distance, tuple(sorted(self._options.items())))
+        self._planning = planning if planning is not None else InlinePlanning()
+        self._planning.warm(self._job)
+        self._in_flight = {}  # key -> handle of a solve not yet taken in
+        self._keys = itertools.count(1)
         self._target = self.DeclareAbstractInputPort("X_RT", AbstractValue.Make(RigidTransform()))
         self._q_P = self.DeclareVectorInputPort("q_P", PLATFORM_COUNT)
         self._start = self.DeclareVectorInputPort("arm.position_measured", 7)
@@ -96,9 +140,16 @@ class SwivelIkSystem(GuardedLeafSystem):
                                      prerequisites_of_calc=state)
         for name in ("feasible", "c_mod", "branch", "swivel"):
             self.DeclareVectorOutputPort(name, 1, self._scalar_output(name), prerequisites_of_calc=state)
+        self.DeclareVectorOutputPort("ready", 1, lambda c, o: o.SetAtIndex(0, float(self._ready(c))),
+                                     prerequisites_of_calc=state | {self.input_port_ticket(self._target.get_index())})
 
     def _get(self, context):
         return context.get_abstract_state(self._solution).get_value()
+
+    def _ready(self, context):
+        solution = self._get(context)
+        return (solution.key is None and solution.pose is not None
+                and np.array_equal(self._target.Eval(context).GetAsMatrix4(), solution.pose))
 
     def reason(self, context):
         """Why the last target is (or is not) feasible."""
@@ -115,25 +166,32 @@ class SwivelIkSystem(GuardedLeafSystem):
 
     def _solve(self, context, state):
         previous = self._get(context)
+        found, taken = previous, None
+        if previous.key is not None:  # a solve in flight: take it in once done (a job's error raises here: a fault)
+            handle = self._in_flight[previous.key]
+            if not handle.done():
+                return
+            found, taken = self._taken_in(previous, previous.pose, handle.result()), previous.key
         pose = self._target.Eval(context).GetAsMatrix4()
-        if previous.pose is not None and np.array_equal(pose, previous.pose):
-            return
-        held = _Solution(pose=pose, q=previous.q, q_approach=previous.q_approach)
-        try:
-            checks = {}
-            if self._checker is not None:
-                is_free, is_path_free = self._checker.arm_checks(self._q_P.Eval(context))
-                checks = {"is_free": is_free, "is_path_free": is_path_free}
-            plan = plan_pick(self._arm, pose, self._start.Eval(context), q_place=self._q_place,
-                             approach_distance=self._approach_distance, **checks, **self._options)
-        except ValueError as error:  # a malformed pose or base state: refused, the last goal holds
-            held.reason = str(error)
-            found = held
-        else:
-            if plan.feasible:
-                found = _Solution(pose, plan.q_grasp, plan.q_approach, True, plan.c_mod, plan.branch, plan.swivel,
-                                  "reachable", plan.candidates, plan.collisions)
-            else:
-                held.reason, held.candidates, held.collisions = plan.reason, plan.candidates, plan.collisions
-                found = held
+        if found.pose is None or not np.array_equal(pose, found.pose):  # a new target: solve for it
+            handle = self._planning.submit(self._job, pose, np.array(self._q_P.Eval(context)),
+                                           np.array(self._start.Eval(context)))
+            if handle.done():  # inline: the result is in this update's outputs
+                found = self._taken_in(found, pose, handle.result())
+            else:  # the last goal holds meanwhile
+                key = next(self._keys)
+                self._in_flight[key] = handle
+                found = _Solution(pose=pose, q=found.q, q_approach=found.q_approach, reason="solving", key=key)
         state.get_mutable_abstract_state(self._solution).set_value(found)
+        self._in_flight.pop(taken, None)
+
+    @staticmethod
+    def _taken_in(previous, pose, plan):
+        """The solution for ``pose`` from a PickJob's result; the last goal (``previous``'s) held if none."""
+        if isinstance(plan, str):  # a malformed pose or base state: refused
+            return _Solution(pose=pose, q=previous.q, q_approach=previous.q_approach, reason=plan)
+        if plan.feasible:
+            return _Solution(pose, plan.q_grasp, plan.q_approach, True, plan.c_mod, plan.branch, plan.swivel,
+                             "reachable", plan.candidates, plan.collisions)
+        return _Solution(pose=pose, q=previous.q, q_approach=previous.q_approach, reason=plan.reason,
+                         candidates=plan.candidates, collisions=plan.collisions)
