@@ -18,6 +18,7 @@ from agriq_drake.systems.base_odometry import BaseOdometry
 from agriq_drake.systems.base_placement_planner import BasePlacementPlanner
 from agriq_drake.systems.faults import FaultLog, GuardedLeafSystem
 from agriq_drake.systems.pick_supervisor import PickSupervisor
+from agriq_drake.systems.planning_worker import make_planning
 from agriq_drake.systems.safety_limiter import SafetyLimiter
 from agriq_drake.systems.swivel_ik_system import SwivelIkSystem
 
@@ -38,18 +39,24 @@ def MakeController(scenario, target_count, kinematics=None):
     """The controller Diagram for ``scenario`` over ``target_count`` targets.
 
     Its collision checks run on a plant of its own, built here from ``models/``
-    (the robot, its container and the vineyard row), never on a station's.
+    (the robot, its container and the vineyard row), never on a station's. The
+    placement planner and the IK system solve where ``scenario.planning`` says
+    (:mod:`agriq_drake.systems.planning_worker`); the executor is
+    ``diagram.planning``, whose ``close()`` stops a background worker.
     """
     kinematics = kinematics or default_kinematics()
+    planning = make_planning(scenario.planning)
     builder = DiagramBuilder()
     q_P0 = base_state_from_degrees(scenario.initial_base)
     checker = RobotCollisionChecker()
     q_place, _ = plan_place(kinematics.arm, load_robot_parameters(), is_free=checker.arm_checks(q_P0)[0])
     odometry = builder.AddNamedSystem("odometry", BaseOdometry(initial_pose=q_P0[:3], kinematics=kinematics))
     planner = builder.AddNamedSystem("planner", BasePlacementPlanner(
-        mode=scenario.placement_mode, c_mod_min=scenario.c_mod_min, travel=scenario.travel, kinematics=kinematics))
+        mode=scenario.placement_mode, c_mod_min=scenario.c_mod_min, travel=scenario.travel, kinematics=kinematics,
+        planning=planning))
     motion = builder.AddNamedSystem("base_motion", BaseMotionController(kinematics=kinematics))
-    ik = builder.AddNamedSystem("swivel_ik", SwivelIkSystem(arm=kinematics.arm, checker=checker, q_place=q_place))
+    ik = builder.AddNamedSystem("swivel_ik", SwivelIkSystem(arm=kinematics.arm, checker=checker, q_place=q_place,
+                                                                     planning=planning))
     arm = builder.AddNamedSystem("arm_trajectory", ArmTrajectory(period=scenario.control_period,
                                                                   position_gain=ARM_POSITION_GAIN))
     supervisor = builder.AddNamedSystem("supervisor", PickSupervisor(
@@ -68,6 +75,8 @@ def MakeController(scenario, target_count, kinematics=None):
     connect(planner, "placement", supervisor, "placement")
     connect(supervisor, "base.goal", motion, "base.goal")
     connect(motion, "done", supervisor, "base.done")
+    connect(planner, "ready", supervisor, "planner.ready")
+    connect(ik, "ready", supervisor, "ik.ready")
     connect(supervisor, "ik.X_RT", ik, "X_RT")
     for name in ("q_goal", "q_approach", "feasible", "c_mod"):
         connect(ik, name, supervisor, f"ik.{name}")
@@ -118,6 +127,7 @@ def MakeController(scenario, target_count, kinematics=None):
     diagram = builder.Build()
     diagram.set_name("controller")
     diagram.fault_log = faults  # for reports and tests
+    diagram.planning = planning
     return diagram
 
 

@@ -270,8 +270,9 @@ def run_deploy(args):
     controller_context = controller.GetMyContextFromRoot(context)
     station_context = station.GetMyContextFromRoot(context)
     duration = args.duration if args.duration is not None else scenario.simulation_duration
-    print(f"{prog}: controller on {scenario.lcm_url}, {len(names)} targets; Ctrl-C stops the robot",
-          file=sys.stderr)
+    where = "a worker process" if controller.planning.background else "the control loop"
+    print(f"{prog}: controller on {scenario.lcm_url}, {len(names)} targets, planning in {where}; "
+          f"Ctrl-C stops the robot", file=sys.stderr)
     code, phase, last = 1, Phase.START, None
     try:
         simulator.Initialize()
@@ -313,6 +314,7 @@ def run_deploy(args):
         q_arm = station.GetOutputPort("arm.position_measured").Eval(station_context)
         publish_stop(lcm, q_arm, start_time=context.get_time(), period=scenario.control_period)
         print(f"{prog}: published zero velocities to the arm and the base", file=sys.stderr)
+        controller.planning.close()
     return code
 
 

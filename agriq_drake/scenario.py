@@ -18,6 +18,7 @@ from agriq_drake._yaml import ParameterError
 STATIONS = ("dynamic", "kinematic", "hardware")
 PLACEMENT_MODES = ("exact", "barycenter")
 BASE_INTERFACES = ("velocity", "setpoint")
+PLANNING = ("inline", "background")  # agriq_drake.systems.planning_worker.PLANNING_MODES
 
 
 class ScenarioError(ParameterError):
@@ -62,6 +63,11 @@ class Scenario:
     # rate on AGRIQ_BASE_COMMAND, status on AGRIQ_BASE_STATUS) or "setpoint" (the
     # placement on AGRIQ_BASE_SETPOINT for `agriq base-bridge`; no status comes back).
     base_interface: str = "velocity"
+    # Where the base placement and the arm's IK are solved: "inline" (in the control
+    # tick that asks: reproducible, the simulation's default) or "background" (a
+    # worker process, while the control loop keeps its 100 Hz: the robot's, see
+    # agriq_drake/systems/planning_worker.py).
+    planning: str = "inline"
     # LCM bus of the hardware station ("memq://null": no LCM).
     lcm_url: str = "memq://null"
     # Folder for the report, the replay and the diagram picture.
@@ -126,6 +132,8 @@ def check_scenario(scenario):
         fail("placement_mode", f"one of {PLACEMENT_MODES}")
     if scenario.base_interface not in BASE_INTERFACES:
         fail("base_interface", f"one of {BASE_INTERFACES}")
+    if scenario.planning not in PLANNING:
+        fail("planning", f"one of {PLANNING}")
     for field in ("simulation_duration", "plant_time_step", "control_period"):
         value = getattr(scenario, field)
         if not (math.isfinite(value) and value > 0.0):

@@ -313,6 +313,9 @@ def _deploy_main(out, *argv):
         record["callbacks"] = timer.summary(systems, period)
         record["callbacks"]["systems_timed"] = len(record["callbacks"]["by_system"])
         record["callbacks"]["systems"] = len(systems)
+        # diagrams/hardware.yaml's Default plans in a worker process: no planning event in the loop
+        record["callbacks"]["planning_background"] = bool(getattr(controllers[0], "planning", None)
+                                                          and controllers[0].planning.background)
         mine = {id(s) for s in systems}
         record["planning_ticks"] = sorted({round(c.time / period) for c in timer.calls
                                            if id(c.system) in mine and c.solves
@@ -510,7 +513,8 @@ def bench_realtime(sizes, depths):
     out["ticks"] = {k: v for k, v in steps.items() if k != "publish"}
     out["callbacks"] = {k: deploy["callbacks"][k] for k in
                         ("ticks", "mean_ms", "p50_ms", "p99_ms", "max_ms", "planning_events", "planning_total_s",
-                         "planning_max_ms", "systems_timed", "systems")} if "callbacks" in deploy else None
+                         "planning_max_ms", "systems_timed", "systems", "planning_background")
+                        if k in deploy["callbacks"]} if "callbacks" in deploy else None
     out["measured_s"] = end - warmup
     out["arm"] = device_figures(record, KINOVA_JACO_STATUS, KINOVA_JACO_COMMAND, ARM_ECHO, depths.get("arm"), steps,
                                 period, warmup, end)
@@ -612,7 +616,10 @@ def bench_depth(sizes):
     """The pipeline depth of the arm and of the base (see (1b)): {"arm": d or None, "base": ..., probes}."""
     from agriq_drake.lcmtypes import AGRIQ_BASE_COMMAND, AGRIQ_BASE_STATUS, KINOVA_JACO_COMMAND, KINOVA_JACO_STATUS
 
-    scenario = hardware_scenario(lcm_url="memq://")
+    # Inline planning: the probe compares two runs message by message, so a plan must arrive at the same
+    # tick in both (in the background it arrives when the worker is done). The tick's own path is the
+    # same in both modes.
+    scenario = hardware_scenario(lcm_url="memq://", planning="inline")
     period, poses = scenario.control_period, task_poses()
     horizon = (MAX_DEPTH + 1) * period
     start = time.perf_counter()
@@ -885,8 +892,10 @@ def run(quick, seed):
             rows.append(("1", "  of which the controller's callbacks, planning excluded, mean",
                          f"{cb['mean_ms']:.3f} ms", "-", "-",
                          f"p50 {cb['p50_ms']:.3f}, p99 {cb['p99_ms']:.3f}, max {cb['max_ms']:.2f} ms over "
-                         f"{cb['ticks']} ticks (CallbackTimer); planning events {cb['planning_events']} in "
-                         f"{cb['planning_total_s']:.2f} s, max {cb['planning_max_ms']:.0f} ms"))
+                         f"{cb['ticks']} ticks (CallbackTimer); "
+                         + ("planning in a worker process, none in the loop" if cb.get("planning_background")
+                            else f"planning events {cb['planning_events']} in {cb['planning_total_s']:.2f} s, "
+                                 f"max {cb['planning_max_ms']:.0f} ms")))
         rows.append(("1", "  publish lateness (tick's scheduled instant -> publish), p99", ms(ticks["lateness"]),
                      "-", "-", f"{spread(ticks['lateness'])}; without planning ticks p99 "
                                f"{ticks['lateness_without_planning']['p99']:.2f} ms; {ticks['over_target']} later "
@@ -943,7 +952,8 @@ def run(quick, seed):
         print(f"NOTE: sizes below the required minimums ((1) {sizes['realtime_s']:g} s, (2) {sizes['margin_s']:g} s): "
               f"smoke run only, not a measurement.")
     if ok_rt and rt["callbacks"] and (rt["callbacks"]["systems_timed"] < rt["callbacks"]["systems"]
-                                      or rt["callbacks"]["planning_events"] == 0):
+                                      or (rt["callbacks"]["planning_events"] == 0
+                                          and not rt["callbacks"].get("planning_background"))):
         print(f"WARNING: the CallbackTimer timed {rt['callbacks']['systems_timed']} of the controller's "
               f"{rt['callbacks']['systems']} systems and saw {rt['callbacks']['planning_events']} planning events: "
               f"the controller's callbacks figure may be incomplete.")

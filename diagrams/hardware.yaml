@@ -12,6 +12,9 @@
 Default:
   station: hardware
   lcm_url: "udpm://239.255.76.67:7667?ttl=0"
+  # The placement and IK solves (40-300 ms) run in a worker process, so the
+  # control loop answers every status within its period meanwhile.
+  planning: background
 
 # The hardware emulator: the dynamic station behind drivers that behave like the
 # robot's, on the same bus.

@@ -37,9 +37,11 @@ from agriq_drake.scenario import load_scenario
 # The channels of docs/lcm_contract.md §2 that the velocity interface streams.
 CONTRACT_CHANNELS = (KINOVA_JACO_COMMAND, KINOVA_JACO_STATUS, AGRIQ_BASE_COMMAND, AGRIQ_BASE_STATUS, AGRIQ_TARGET,
                      AGRIQ_PERCEPTION_REQUEST)
-# s: deploy stops at the end of the task (about 27 s of the robot's time) or at
-# this cap, whichever comes first; the emulator is stopped once deploy is done.
-DEPLOY_DURATION = 45.0
+# s: deploy stops at the end of the task (about 27 s of the robot's time lock-stepped, 35-45 s
+# in real time next to the dynamic emulator on 2 cores: a status later than the 50 ms watchdog
+# stops the arm, and its move restarts from rest) or at this cap, whichever comes first; the
+# emulator is stopped once deploy is done.
+DEPLOY_DURATION = 60.0
 # s for the whole namespace script before the test gives up and kills it.
 TIMEOUT = 150.0
 
@@ -140,6 +142,7 @@ def test_deploy_against_the_emulator_over_udpm_places_the_target(run):
     assert read(folder / "deploy.rc").strip() == "0", deploy
     assert re.search(r"^grape_0\s+placed\b", read(folder / "deploy.out"), re.MULTILINE), deploy
     assert "published zero velocities" in read(folder / "deploy.err"), deploy
+    assert "planning in a worker process" in read(folder / "deploy.err"), deploy  # diagrams/hardware.yaml
     assert read(folder / "listener.rc").strip() == "0", read(folder / "listener.out")
     assert seconds < 90.0, f"the run took {seconds:.1f} s"
 
