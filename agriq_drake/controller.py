@@ -56,7 +56,7 @@ def MakeController(scenario, target_count, kinematics=None):
         planning=planning))
     motion = builder.AddNamedSystem("base_motion", BaseMotionController(kinematics=kinematics))
     ik = builder.AddNamedSystem("swivel_ik", SwivelIkSystem(arm=kinematics.arm, checker=checker, q_place=q_place,
-                                                                     planning=planning))
+                                                            planning=planning))
     arm = builder.AddNamedSystem("arm_trajectory", ArmTrajectory(period=scenario.control_period,
                                                                   position_gain=ARM_POSITION_GAIN))
     supervisor = builder.AddNamedSystem("supervisor", PickSupervisor(
