@@ -1,7 +1,6 @@
 """BasePlacementPlanner: a target pose in {O} and the base state to a base placement (paper sec. 3.3)."""
 
 import dataclasses
-import itertools
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -10,7 +9,7 @@ from pydrake.math import RigidTransform
 from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.planning.base_placement import MODES, plan_placement
 from agriq_drake.systems.faults import GuardedLeafSystem
-from agriq_drake.systems.planning_worker import InlinePlanning
+from agriq_drake.systems.planning_worker import InFlight, InlinePlanning
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,10 +72,9 @@ class BasePlacementPlanner(GuardedLeafSystem):
                          if v is not None}
         self._mode = mode
         self._job = PlacementJob(mode, tuple(sorted(self._options.items())))
-        self._planning = planning if planning is not None else InlinePlanning()
-        self._planning.warm(self._job)
-        self._in_flight = {}  # key -> handle of a solve not yet taken in (the state holds the key)
-        self._keys = itertools.count(1)
+        planning = planning if planning is not None else InlinePlanning()
+        planning.warm(self._job)
+        self._in_flight = InFlight(planning)
         self._target = self.DeclareAbstractInputPort("X_OT", AbstractValue.Make(RigidTransform()))
         self._q_P = self.DeclareVectorInputPort("q_P", PLATFORM_COUNT)
         # (target solved or being solved for, Placement of the last finished solve, key of the one in flight)
@@ -115,21 +113,17 @@ class BasePlacementPlanner(GuardedLeafSystem):
         target, placement, key = context.get_abstract_state(self._plan).get_value()
         taken = None
         if key is not None:  # a solve in flight: take it in once it is done (a job's error raises here: a fault)
-            handle = self._in_flight[key]
-            if not handle.done():
+            if not self._in_flight.done(key):
                 return
-            placement, taken, key = handle.result(), key, None
+            placement, taken, key = self._in_flight.result(key), key, None
         pose = self._target.Eval(context).GetAsMatrix4()
         if target is None or not np.array_equal(pose, target):  # a new target: solve for it
             target = pose
-            handle = self._planning.submit(self._job, pose, np.array(self._q_P.Eval(context)))
-            if handle.done():  # inline: the result is in this update's outputs
-                placement = handle.result()
-            else:
-                key = next(self._keys)
-                self._in_flight[key] = handle
+            key, result = self._in_flight.submit(self._job, pose, np.array(self._q_P.Eval(context)))
+            if key is None:  # inline: the result is in this update's outputs
+                placement = result
         state.get_mutable_abstract_state(self._plan).set_value((target, placement, key))
-        self._in_flight.pop(taken, None)
+        self._in_flight.forget(taken)
 
 
 def _refused(q_P, mode, reason):

@@ -22,6 +22,7 @@ system that asked for it in either mode (:mod:`agriq_drake.systems.faults`).
 
 import concurrent.futures
 import contextlib
+import itertools
 import multiprocessing
 import os
 import signal
@@ -136,6 +137,36 @@ class BackgroundPlanning:
 
     def close(self):
         self._pool.shutdown(wait=False, cancel_futures=True)
+
+
+class InFlight:
+    """The solves of one system that are not taken in yet. The system's state holds each one's
+    key (an int); this holds its handle, which cannot be copied with a Context."""
+
+    def __init__(self, planning):
+        self._planning = planning
+        self._handles = {}
+        self._keys = itertools.count(1)
+
+    def submit(self, job, *args):
+        """(key, None) for a solve left running, or (None, result) for one done at once (inline;
+        a job's error raises here)."""
+        handle = self._planning.submit(job, *args)
+        if handle.done():
+            return None, handle.result()
+        key = next(self._keys)
+        self._handles[key] = handle
+        return key, None
+
+    def done(self, key):
+        return self._handles[key].done()
+
+    def result(self, key):
+        """The finished solve's result (its error raises here); :meth:`forget` it once taken in."""
+        return self._handles[key].result()
+
+    def forget(self, key):
+        self._handles.pop(key, None)
 
 
 def make_planning(mode):

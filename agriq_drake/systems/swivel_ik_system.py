@@ -1,7 +1,6 @@
 """SwivelIkSystem: a target pose in {R} to the arm's pick configurations of best c_mod (paper sec. 3.2)."""
 
 import dataclasses
-import itertools
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -11,7 +10,7 @@ from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.kinematics.jaco2 import default_model
 from agriq_drake.planning.pick import DEFAULT_APPROACH_DISTANCE, plan_pick
 from agriq_drake.systems.faults import GuardedLeafSystem, SharedState
-from agriq_drake.systems.planning_worker import InlinePlanning
+from agriq_drake.systems.planning_worker import InFlight, InlinePlanning
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,7 +46,7 @@ class _Solution(SharedState):
     def __init__(self, pose=None, q=None, q_approach=None, feasible=False, c_mod=0.0, branch=-1, swivel=0.0,
                  reason="", candidates=0, collisions=0, key=None):
         self.pose = pose  # the target solved (or, with a key, being solved) for
-        self.key = key  # of the solve in flight (its handle is in SwivelIkSystem._in_flight), or None
+        self.key = key  # of the solve in flight (its handle is in the system's InFlight), or None
         self.q = np.zeros(7) if q is None else q
         self.q_approach = self.q if q_approach is None else q_approach
         self.feasible, self.c_mod, self.branch, self.swivel, self.reason = feasible, c_mod, branch, swivel, reason
@@ -123,10 +122,9 @@ class SwivelIkSystem(GuardedLeafSystem):
                 raise ValueError(f"q_place: expected 7 finite joint angles (rad), received {q_place.tolist()}")
         self._checker, self._q_place, self._approach_distance = checker, q_place, approach_distance
         self._job = PickJob(self._arm, checker, q_place, approach_distance, tuple(sorted(self._options.items())))
-        self._planning = planning if planning is not None else InlinePlanning()
-        self._planning.warm(self._job)
-        self._in_flight = {}  # key -> handle of a solve not yet taken in
-        self._keys = itertools.count(1)
+        planning = planning if planning is not None else InlinePlanning()
+        planning.warm(self._job)
+        self._in_flight = InFlight(planning)
         self._target = self.DeclareAbstractInputPort("X_RT", AbstractValue.Make(RigidTransform()))
         self._q_P = self.DeclareVectorInputPort("q_P", PLATFORM_COUNT)
         self._start = self.DeclareVectorInputPort("arm.position_measured", 7)
@@ -168,22 +166,20 @@ class SwivelIkSystem(GuardedLeafSystem):
         previous = self._get(context)
         found, taken = previous, None
         if previous.key is not None:  # a solve in flight: take it in once done (a job's error raises here: a fault)
-            handle = self._in_flight[previous.key]
-            if not handle.done():
+            if not self._in_flight.done(previous.key):
                 return
-            found, taken = self._taken_in(previous, previous.pose, handle.result()), previous.key
+            found = self._taken_in(previous, previous.pose, self._in_flight.result(previous.key))
+            taken = previous.key
         pose = self._target.Eval(context).GetAsMatrix4()
         if found.pose is None or not np.array_equal(pose, found.pose):  # a new target: solve for it
-            handle = self._planning.submit(self._job, pose, np.array(self._q_P.Eval(context)),
-                                           np.array(self._start.Eval(context)))
-            if handle.done():  # inline: the result is in this update's outputs
-                found = self._taken_in(found, pose, handle.result())
+            key, result = self._in_flight.submit(self._job, pose, np.array(self._q_P.Eval(context)),
+                                                 np.array(self._start.Eval(context)))
+            if key is None:  # inline: the result is in this update's outputs
+                found = self._taken_in(found, pose, result)
             else:  # the last goal holds meanwhile
-                key = next(self._keys)
-                self._in_flight[key] = handle
                 found = _Solution(pose=pose, q=found.q, q_approach=found.q_approach, reason="solving", key=key)
         state.get_mutable_abstract_state(self._solution).set_value(found)
-        self._in_flight.pop(taken, None)
+        self._in_flight.forget(taken)
 
     @staticmethod
     def _taken_in(previous, pose, plan):
