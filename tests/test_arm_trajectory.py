@@ -38,7 +38,9 @@ def test_ports_and_defaults():
     assert all(dut.get_output_port(i).size() == n for i, n in enumerate((7, 7, 1)))
     np.testing.assert_allclose(dut.speed_limits, [36 * DEG] * 4 + [48 * DEG] * 3)
     np.testing.assert_array_equal(dut.acceleration_limits, np.full(7, mut.DEFAULT_ACCELERATION_LIMIT))
-    assert not any(dut.HasDirectFeedthrough(i, o) for i in range(5) for o in range(3))
+    # Only the velocity command reads an input when it is evaluated: the measured position, for the
+    # position gain's correction.
+    assert [(i, o) for i in range(5) for o in range(3) if dut.HasDirectFeedthrough(i, o)] == [(0, 1)]
 
 
 def test_hold_before_any_goal_is_the_latched_measurement():
@@ -166,9 +168,14 @@ def test_a_position_gain_closes_the_velocity_command_on_the_path():
     simulator.AdvanceTo(PERIOD)
     velocity = dut.GetOutputPort("arm.velocity_commanded").Eval(context)
     np.testing.assert_allclose(velocity, 5.0 * 0.01)
+    # The correction reads the measurement of the instant the command is read, not the last update's.
+    dut.GetInputPort("arm.position_measured").FixValue(context, held + 0.02)
+    np.testing.assert_allclose(dut.GetOutputPort("arm.velocity_commanded").Eval(context), -5.0 * 0.02)
     dut.GetInputPort("arm.position_measured").FixValue(context, held - 1.0)  # far behind: speed limits bind
     simulator.AdvanceTo(2 * PERIOD)
     np.testing.assert_allclose(dut.GetOutputPort("arm.velocity_commanded").Eval(context), dut.speed_limits)
+    dut.GetInputPort("arm.position_measured").FixValue(context, np.full(7, np.nan))  # no usable measurement
+    np.testing.assert_array_equal(dut.GetOutputPort("arm.velocity_commanded").Eval(context), 0.0)
     with pytest.raises(ValueError, match=r"position_gain: expected a finite gain >= 0 \(1/s\), received -1.0"):
         mut.ArmTrajectory(position_gain=-1.0)
 

@@ -13,7 +13,9 @@ BASE = default_kinematics().base
 
 
 def drive(q_P, goal, seconds, **kwargs):
-    """Close the loop: the controller's commands integrated by the base model."""
+    """Close the loop: the controller's commands integrated by the base model. At each tick the
+    command is read with that tick's pose (the outputs are direct feedthrough), held over the
+    period, and the tick's update stores what the law gave."""
     dut = BaseMotionController(**kwargs)
     context = dut.CreateDefaultContext()
     simulator = Simulator(dut, context)
@@ -22,9 +24,9 @@ def drive(q_P, goal, seconds, **kwargs):
     history = []
     for k in range(int(round(seconds / 0.01))):
         dut.GetInputPort("q_P_estimated").FixValue(context, q_P)
-        simulator.AdvanceTo((k + 1) * 0.01)
         wheels = dut.GetOutputPort("base.wheel_velocity_commanded").Eval(context).copy()
         pitch_rate = dut.GetOutputPort("base.pitch_rate_commanded").Eval(context)[0]
+        simulator.AdvanceTo((k + 1) * 0.01)
         done = dut.GetOutputPort("done").Eval(context)[0]
         history.append((q_P.copy(), wheels, pitch_rate, done))
         q_P = BASE.step(q_P, [wheels[0], wheels[1], pitch_rate], 0.01).q_P
@@ -71,3 +73,24 @@ def test_non_finite_input_commands_no_motion_and_bad_arguments_are_named():
     assert dut.GetOutputPort("base.pitch_rate_commanded").Eval(context)[0] == 0.0
     with pytest.raises(ValueError, match=r"speed: expected a finite number > 0, received 0"):
         BaseMotionController(speed=0)
+
+
+def test_the_command_answers_the_pose_it_is_read_with_and_the_update_keeps_it():
+    dut = BaseMotionController()
+    context = dut.CreateDefaultContext()
+    dut.GetInputPort("base.goal").FixValue(context, [0.0, 1.0, 0.3])
+    dut.GetInputPort("q_P_estimated").FixValue(context, [0.0, 0.0, math.pi / 2, 0.0, 0.1])
+    rate = dut.GetOutputPort("base.pitch_rate_commanded").Eval(context)[0]
+    # The same instant, a new measured pitch (a status taken in): the command follows it at once.
+    dut.GetInputPort("q_P_estimated").FixValue(context, [0.0, 0.0, math.pi / 2, 0.0, 0.25])
+    closer = dut.GetOutputPort("base.pitch_rate_commanded").Eval(context)[0]
+    assert 0.0 < closer < rate
+    assert closer == pytest.approx(min(2.0 * (0.3 - 0.25), BASE.pitch_rate_limit))
+    wheels = dut.GetOutputPort("base.wheel_velocity_commanded").Eval(context).copy()
+    assert np.all(wheels > 0.0)  # one acceleration step from rest, straight ahead
+    # The tick's update stores what was read: the next tick ramps from that speed.
+    Simulator(dut, context).AdvanceTo(0.01)
+    speed = context.get_discrete_state(0).value()[4]
+    assert speed == pytest.approx(0.5 * BASE.wheel_radius * wheels.sum())
+    assert [(i, o) for i in range(2) for o in range(3) if dut.HasDirectFeedthrough(i, o)] == [
+        (0, 0), (0, 1), (1, 0), (1, 1)]

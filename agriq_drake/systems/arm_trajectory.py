@@ -64,8 +64,8 @@ class ArmTrajectory(GuardedLeafSystem):
     inputs are vector ports, so they can be fixed, logged and exported like any
     other signal.
 
-    Every ``period`` seconds (an unrestricted update; the outputs copy state and
-    have no direct feedthrough):
+    Every ``period`` seconds (an unrestricted update; ``arm.position_commanded``
+    and ``done`` copy state):
 
     - when ``go`` is set and ``arm.goal`` differs from the last accepted goal, a
       :class:`JointMove` starts from the measured position of that instant to the
@@ -111,6 +111,10 @@ class ArmTrajectory(GuardedLeafSystem):
         within the speed limits, during a move and while holding: an arm driven by
         velocity (the Kinova's mode) then closes on the commanded path instead of
         keeping whatever it lost. 0 (the default) streams the profile as it is.
+        The correction is the one part of ``arm.velocity_commanded`` with direct
+        feedthrough: it reads ``arm.position_measured`` when the output is
+        evaluated, so a command sent right after a status is taken in closes on
+        that status (``agriq deploy``'s loop publishes at that moment).
     parameters : RobotParameters, optional
         Source of the speed and position limits; default the shipped file.
     """
@@ -150,12 +154,16 @@ class ArmTrajectory(GuardedLeafSystem):
         self._position = self.DeclareDiscreteState(ARM_JOINT_COUNT)
         self._velocity = self.DeclareDiscreteState(ARM_JOINT_COUNT)
         self._done = self.DeclareDiscreteState(np.ones(1))
+        # 1 while the velocity command closes on the reference (position_gain), 0 for a bare profile
+        self._closing = self.DeclareDiscreteState(np.zeros(1))
         self._activity = self.DeclareAbstractState(AbstractValue.Make(_Activity()))
         self.DeclareInitializationUnrestrictedUpdateEvent(self._latch)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
 
         self.DeclareStateOutputPort("arm.position_commanded", self._position)
-        self.DeclareStateOutputPort("arm.velocity_commanded", self._velocity)
+        self.DeclareVectorOutputPort(
+            "arm.velocity_commanded", ARM_JOINT_COUNT, self._output_velocity,
+            prerequisites_of_calc={self.xd_ticket(), self._position_measured.ticket()})
         self.DeclareStateOutputPort("done", self._done)
 
     @property
@@ -187,18 +195,29 @@ class ArmTrajectory(GuardedLeafSystem):
         error = np.where(self._continuous, wrap_to_pi(error), error)
         return bool(np.all(np.abs(error) <= ARRIVAL_TOLERANCE))
 
-    def _hold(self, state, position, done=True, measured=None):
+    def _reference(self, state, position, velocity, closing):
+        """The state's reference: position and profile velocity, and whether the command closes on it."""
         state.get_mutable_discrete_state(self._position).SetFromVector(position)
-        state.get_mutable_discrete_state(self._velocity).SetFromVector(
-            self._corrected(np.zeros(ARM_JOINT_COUNT), position, measured))
+        state.get_mutable_discrete_state(self._velocity).SetFromVector(velocity)
+        state.get_mutable_discrete_state(self._closing).SetAtIndex(0, 1.0 if closing else 0.0)
+
+    def _hold(self, state, position, done=True, closing=False):
+        self._reference(state, position, np.zeros(ARM_JOINT_COUNT), closing)
         state.get_mutable_discrete_state(self._done).SetAtIndex(0, 1.0 if done else 0.0)
 
-    def _corrected(self, velocity, position, measured):
-        """velocity + position_gain (position - measured), within the speed limits."""
-        if self._position_gain == 0.0 or measured is None or not np.all(np.isfinite(measured)):
-            return velocity
-        velocity = velocity + self._position_gain * (position - measured)
-        return np.clip(velocity, -self._speed_limits, self._speed_limits)
+    def _output_velocity(self, context, output):
+        """The profile's velocity + position_gain (position - measured now), within the speed limits."""
+        velocity = context.get_discrete_state(self._velocity).value()
+        if self._position_gain == 0.0 or context.get_discrete_state(self._closing).value()[0] < 0.5:
+            output.SetFromVector(velocity)
+            return
+        measured = self._position_measured.Eval(context)
+        if not np.all(np.isfinite(measured)):
+            output.SetFromVector(velocity)
+            return
+        position = context.get_discrete_state(self._position).value()
+        output.SetFromVector(np.clip(velocity + self._position_gain * (position - measured),
+                                     -self._speed_limits, self._speed_limits))
 
     def _valid(self, context):
         return not self._status_valid.HasValue(context) or self._status_valid.Eval(context)[0] > 0.5
@@ -243,7 +262,8 @@ class ArmTrajectory(GuardedLeafSystem):
                     and time - activity.start_time < activity.move.duration):
                 state.get_mutable_abstract_state(self._activity).set_value(
                     dataclasses.replace(activity, interrupted=True))
-            state.get_mutable_discrete_state(self._velocity).SetFromVector(np.zeros(ARM_JOINT_COUNT))
+            self._reference(state, context.get_discrete_state(self._position).value(), np.zeros(ARM_JOINT_COUNT),
+                            closing=False)
             return
         if activity.interrupted:
             activity = self._restart(context, activity, time)
@@ -261,19 +281,14 @@ class ArmTrajectory(GuardedLeafSystem):
                 else:
                     activity = _Activity(goal=goal, move=move, start_time=time, latched=True)
                 state.get_mutable_abstract_state(self._activity).set_value(activity)
-        measured = np.asarray(self._position_measured.Eval(context))
         if activity.move is None:  # holding the latched measurement
-            held = context.get_discrete_state(self._position).value()
-            state.get_mutable_discrete_state(self._velocity).SetFromVector(
-                self._corrected(np.zeros(ARM_JOINT_COUNT), held, measured))
+            self._reference(state, context.get_discrete_state(self._position).value(), np.zeros(ARM_JOINT_COUNT),
+                            closing=True)
             return
         elapsed = time - activity.start_time
         if elapsed >= activity.move.duration:
-            self._hold(state, activity.move.q_end, done=self._arrived(activity.move.q_end, measured),
-                       measured=measured)
+            measured = np.asarray(self._position_measured.Eval(context))
+            self._hold(state, activity.move.q_end, done=self._arrived(activity.move.q_end, measured), closing=True)
             return
-        position = activity.move.position(elapsed)
-        state.get_mutable_discrete_state(self._position).SetFromVector(position)
-        state.get_mutable_discrete_state(self._velocity).SetFromVector(
-            self._corrected(activity.move.velocity(elapsed), position, measured))
+        self._reference(state, activity.move.position(elapsed), activity.move.velocity(elapsed), closing=True)
         state.get_mutable_discrete_state(self._done).SetAtIndex(0, 0.0)

@@ -3,6 +3,8 @@
 import math
 
 import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import ValueProducer
 
 from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.kinematics.whole_body import default_kinematics
@@ -49,6 +51,13 @@ class BaseMotionController(GuardedLeafSystem):
     and gamma have been within tolerance with the base commanded to rest for
     SETTLE_TICKS ticks in a row. A non-finite input commands zero motion for
     that tick.
+
+    The wheel speeds and the pitch rate are the law evaluated on the inputs as
+    they are when the outputs are read (direct feedthrough of ``q_P_estimated``
+    and ``base.goal``; the speed ramp starts from the state's last speed), so a
+    command sent right after a status is taken in answers that status. The
+    periodic update stores what the law gave at the tick (the speed, the
+    settled count and ``done``, which is state).
     """
 
     def __init__(self, *, speed=DEFAULT_SPEED, acceleration=DEFAULT_ACCELERATION, period=None, kinematics=None):
@@ -65,24 +74,35 @@ class BaseMotionController(GuardedLeafSystem):
         # ticks settled
         self._state = self.DeclareDiscreteState(np.zeros(6))
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
-        tickets = {self.xd_ticket()}
+        law = {self.xd_ticket(), self._q_P.ticket(), self._goal.ticket()}
+        # One evaluation of the law per tick, shared by both command outputs and the update.
+        self._law_entry = self.DeclareCacheEntry(
+            "the law at this instant", ValueProducer(allocate=lambda: AbstractValue.Make(np.zeros(6)),
+                                                     calc=lambda c, v: v.set_value(self._law(c))),
+            prerequisites_of_calc=law)
         self.DeclareVectorOutputPort("base.wheel_velocity_commanded", 2,
-                                     lambda c, o: o.SetFromVector(self._x(c)[:2]), prerequisites_of_calc=tickets)
+                                     lambda c, o: o.SetFromVector(self._law_now(c)[:2]), prerequisites_of_calc=law)
         self.DeclareVectorOutputPort("base.pitch_rate_commanded", 1,
-                                     lambda c, o: o.SetFromVector(self._x(c)[2:3]), prerequisites_of_calc=tickets)
+                                     lambda c, o: o.SetFromVector(self._law_now(c)[2:3]), prerequisites_of_calc=law)
         self.DeclareVectorOutputPort("done", 1, lambda c, o: o.SetFromVector(self._x(c)[3:4]),
-                                     prerequisites_of_calc=tickets)
+                                     prerequisites_of_calc={self.xd_ticket()})
 
     def _x(self, context):
         return context.get_discrete_state(self._state).value()
 
+    def _law_now(self, context):
+        return self._law_entry.Eval(context)
+
     def _update(self, context, discrete_state):
+        discrete_state.set_value(self._state, self._law_now(context))
+
+    def _law(self, context):
+        """(omega_L, omega_R, gamma_dot, done, v, settled) from the inputs now and the last tick's state."""
         q_P = self._q_P.Eval(context)
         goal = self._goal.Eval(context)
         previous_speed, settled = self._x(context)[4:6]
         if not (np.all(np.isfinite(q_P)) and np.all(np.isfinite(goal))):
-            discrete_state.set_value(self._state, np.zeros(6))
-            return
+            return np.zeros(6)
         x1, y1, phi1, _, gamma = q_P
         x_row, y_goal, gamma_goal = goal
         forward = 1.0 if math.sin(phi1) >= 0.0 else -1.0  # the heading's direction along j_O
@@ -103,5 +123,4 @@ class BaseMotionController(GuardedLeafSystem):
                    and abs(gamma_goal - gamma) < PITCH_TOLERANCE and speed == 0.0)
         settled = settled + 1.0 if at_rest else 0.0
         done = settled >= SETTLE_TICKS
-        discrete_state.set_value(self._state, np.array([float(wheels.omega_L), float(wheels.omega_R), pitch_rate,
-                                                        float(done), speed, settled]))
+        return np.array([float(wheels.omega_L), float(wheels.omega_R), pitch_rate, float(done), speed, settled])
