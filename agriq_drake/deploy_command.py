@@ -7,17 +7,19 @@ as it changes and a table per target at the end. On Ctrl-C, at the end of the
 run, or on any error, it publishes zero velocities to the arm and the base
 (``STOP_REPEATS`` times, one control period apart) before it exits.
 
-How the loop keeps time (``--loop``): by default each controller tick runs as
-soon as the robot's status for it has arrived (:class:`StatusDrivenLoop`: the
-bus is drained, then the Diagram is advanced to the next 10 ms tick after the
-wall clock, never ahead of it by more than one tick; with no status it ticks on
-the wall clock every 20 ms at most, so the watchdogs still run). The statuses
-are taken in by the subscribers' forced updates before the tick's own updates,
-and the tick's command is published at the end of its step, so for the arm the
-time from a status in to the command computed from it is the controller's own
-computing time, and for the base too (its odometry feeds the measured pitch
-through). ``--loop clock`` is Drake's real-time pacing instead: ticks on a
-free-running clock, a status waits up to one tick.
+How the loop keeps time (``--loop``): by default the robot's statuses drive it
+(:class:`StatusDrivenLoop`). When a status arrives the bus is drained, the
+statuses are taken into the station's subscribers, and the arm's and the base's
+commands of the current tick are published at once, computed from them; only
+then do the tick's updates run (planners, supervisor, moves, odometry), while
+the next status is on its way. So the time from a status in to the command
+computed from it is the receivers', the SafetyLimiter's and the senders' work,
+not the whole tick's. The controller's clock advances one tick per status
+burst, never more than one tick ahead of the wall clock, and catches up with it
+after a stall; with no status it ticks every 20 ms at most, so the watchdogs
+still run. ``--loop clock`` is Drake's real-time pacing instead: ticks on a
+free-running clock, commands published at the end of each tick, a status waits
+up to one tick.
 
 ``agriq emulate`` runs the hardware emulator (:mod:`agriq_drake.stations.emulator`):
 the scenario's simulated station behind drivers that behave like the robot's, on
@@ -162,44 +164,51 @@ def publish_stop(lcm, q_arm, *, start_time, repeats=STOP_REPEATS, period=0.01):
 
 
 class StatusDrivenLoop:
-    """Runs a controller tick as soon as the robot's status for it has arrived.
+    """Answers the robot's statuses as soon as they arrive: take them in, publish, then update.
 
-    ``simulator``'s Diagram holds the hardware ``station`` and the
-    ``controller``, the station's LCM systems on ``lcm``, which this loop pumps
-    itself. :meth:`wait` blocks until the next datagram (at most ``2 * period``
-    s), then takes the rest of the bus's queue without waiting, and waits (up to
-    ``PAIR_WAIT`` s) only for the other status of the same period (of those the
-    station subscribes to) if it has not come yet. :meth:`tick` then, at the
-    context's current instant t (the end of the last tick, whose commands were
-    just published):
+    ``simulator``'s Diagram holds the hardware ``station``, built with
+    ``publish_commands="forced"``, and the ``controller``; the station's LCM
+    systems are on ``lcm``, which this loop pumps itself. :meth:`wait` blocks
+    until the next datagram (at most ``2 * period`` s), then takes the rest of the
+    bus's queue without waiting, and waits (up to ``PAIR_WAIT`` s) only for the
+    other status of the same period (of those the station subscribes to) if it
+    has not come yet. :meth:`tick` then, at the context's current instant t (a
+    control tick whose updates have not run yet):
 
-    1. commits the SafetyLimiter's memory of the commands published at t (it is
-       the base of the next tick's step and acceleration limits, so it must be
-       what went out, not what the new statuses would have made of it);
-    2. takes the new messages into the station's subscribers (their forced
-       updates), so the updates at t read them;
-    3. advances the Diagram to ``until``: the updates at t (the controller's
-       periodic updates, from the new statuses), then the publish at ``until`` of
-       the commands they make.
+    1. takes the new messages into the station's subscribers (their forced
+       updates), so that everything evaluated at t reads them;
+    2. publishes the arm's and the base's commands of t (:meth:`publish`): the
+       controller's outputs at t, computed from its state and the statuses just
+       taken in. The arm's velocity command closes on the measured position
+       (ArmTrajectory's position gain) and the base's law reads the measured
+       pitch and articulation through the odometry, both by direct feedthrough,
+       so the status is in the command that leaves right after it (pipeline
+       depth 0, benchmarks/lcm.py (1b));
+    3. advances the Diagram to ``until``: the updates at t (the SafetyLimiter
+       commits the very decision that was published, since no input changed
+       in between; the planners, the supervisor, the moves and the odometry
+       step), which prepare the state of the next tick while the robot's next
+       status is on its way.
 
-    For the arm and the base, the command computed from a status is published
-    right after it arrived (pipeline depth 0, benchmarks/lcm.py (1b)): the loop's
-    latency is the controller's computing time. For the base, BaseOdometry feeds
-    the measured pitch and articulation through to the motion controller; the
-    measured wheel speeds move the dead-reckoned position over the next period.
+    The status-to-command path is thus steps 1 and 2 only: the receivers, the
+    limiter's decision, the two senders and their encoding, not the whole tick.
     """
 
     def __init__(self, simulator, lcm, station, controller, period):
         from pydrake.systems.lcm import LcmSubscriberSystem
 
         from agriq_drake.lcmtypes import AGRIQ_BASE_STATUS, KINOVA_JACO_STATUS
+        from agriq_drake.stations.hardware_station import command_publishers
 
+        if getattr(station, "publish_commands", None) != "forced":
+            raise ValueError("station: expected a hardware station built with publish_commands='forced' (this "
+                             f"loop publishes the commands itself), received publish_commands="
+                             f"{getattr(station, 'publish_commands', None)!r}")
         self._simulator, self._lcm, self._period = simulator, lcm, float(period)
         context = simulator.get_mutable_context()
-        self._limiter = controller.GetSubsystemByName("safety")
-        self._limiter_context = self._limiter.GetMyContextFromRoot(context)
         self._subscribers = [(system, system.GetMyContextFromRoot(context)) for system in station.GetSystems()
                              if isinstance(system, LcmSubscriberSystem)]
+        self._publishers = [(system, system.GetMyContextFromRoot(context)) for system in command_publishers(station)]
         # Which statuses came in since the last wait (our own handlers, on the same bus).
         self._arrived = set()
         # (the station names its subscribers after their channels' messages: stations/lcm/wiring.py)
@@ -228,18 +237,24 @@ class StatusDrivenLoop:
                 break
         return True
 
+    def publish(self):
+        """Publish the commands of the context's instant (step 2)."""
+        for publisher, context in self._publishers:
+            publisher.ForcedPublish(context)
+
     def tick(self, until):
-        """Steps 1-3 above: commit what was published, take the messages in, advance to ``until``."""
-        self._limiter.ExecuteForcedEvents(self._limiter_context, publish=False)
+        """Steps 1-3 above: take the messages in, publish the commands of now, advance to ``until``."""
         for subscriber, context in self._subscribers:
             subscriber.ExecuteForcedEvents(context, publish=False)
+        self.publish()
         self._simulator.AdvanceTo(until)
 
 
-def _next_tick_time(started, period, rate):
-    """The first tick time after the wall clock (s since ``started``, times ``rate``)."""
-    wall = (time.monotonic() - started) * rate
-    return (math.floor(wall / period + 1e-9) + 1) * period
+def _loop_until(now, time_, period):
+    """Where a tick at ``time_`` advances to, the wall clock being at ``now`` (both in the
+    controller's seconds): the next tick, or, if the loop has fallen behind, the last tick
+    time not after the wall clock (the ticks in between run their updates unpublished)."""
+    return max(time_ + period, math.floor(now / period + 1e-9) * period)
 
 
 def run_deploy(args):
@@ -258,14 +273,16 @@ def run_deploy(args):
     if setup is None:
         return 2
     scenario, names, _, lcm, builder = setup
-    station = builder.AddNamedSystem("station", MakeHardwareStation(scenario, lcm))
+    station = builder.AddNamedSystem("station", MakeHardwareStation(
+        scenario, lcm, publish_commands="periodic" if args.loop == "clock" else "forced"))
     controller = builder.AddNamedSystem("controller", MakeController(scenario, len(names)))
     connect_controller(builder, station, controller)
     diagram = builder.Build()
     simulator = Simulator(diagram)
     if args.loop == "clock":
         simulator.set_target_realtime_rate(args.realtime_rate)
-    loop = StatusDrivenLoop(simulator, lcm, station, controller, scenario.control_period)
+    loop = StatusDrivenLoop(simulator, lcm, station, controller, scenario.control_period) \
+        if args.loop == "status" else None
     context = simulator.get_mutable_context()
     controller_context = controller.GetMyContextFromRoot(context)
     station_context = station.GetMyContextFromRoot(context)
@@ -286,10 +303,10 @@ def run_deploy(args):
                 simulator.AdvanceTo(min(context.get_time() + 0.1, duration))
             else:
                 loop.wait()
-                tick = _next_tick_time(started, scenario.control_period, args.realtime_rate)
-                if tick <= context.get_time() + 1e-9:
-                    continue
-                loop.tick(min(tick, duration))
+                now = (time.monotonic() - started) * args.realtime_rate
+                if context.get_time() > now + scenario.control_period + 1e-9:
+                    continue  # more than a tick ahead of the clock: what came waits for its tick
+                loop.tick(min(_loop_until(now, context.get_time(), scenario.control_period), duration))
             phase = Phase(int(controller.GetOutputPort("phase").Eval(controller_context)[0]))
             current = int(controller.GetOutputPort("target").Eval(controller_context)[0])
             if (current, phase) != last:

@@ -24,17 +24,19 @@ the row) against the hardware emulator:
       is mostly the time deploy takes from a status to the command it makes.
     - causal latency, the same target read as cause to effect: each status's arrival
       minus the arrival of the first command computed from it. Deploy takes a
-      status in while its Diagram is at the end of tick t (the monitor's last step
-      before the take-in), the updates at t read it, and after ``d`` more periodic
-      updates (the pipeline depth, measured in (1b) with deploy's own loop) it is in
-      the command stamped (utime) t+(d+1)h.
-    - the controller process's work per tick: CPU time of deploy's main thread
-      (time.thread_time at each Simulator step, from the monitor) from the wake-up
-      of tick t to the publish of its commands; of it, the controller's own
-      callbacks (CallbackTimer, planning events apart, as in the sim suite); and the
-      publish lateness, the wall time from the tick's scheduled instant (the
-      schedule's origin plus t; the origin is the 5th percentile over the run of
-      each tick's wake-up minus its t) to the publish.
+      status in while its Diagram is at tick t (the end of the monitor's last step
+      before the take-in) and publishes the commands stamped (utime) t right away;
+      a status first reaches the command stamped t + d h, ``d`` the pipeline depth
+      measured in (1b) with deploy's own loop (0: the one published right after).
+    - the controller process's work: the status -> command path, wall and CPU time
+      of deploy's main thread from the loop's wake-up (its poll returning) to the
+      end of its publish (StatusDrivenLoop.wait and .publish, timed); the CPU of
+      the whole tick (path and updates, time.thread_time at each Simulator step,
+      from the monitor); of it, the controller's own callbacks (CallbackTimer,
+      planning events apart, as in the sim suite); and the publish lateness, the
+      wall time from the tick's scheduled instant (the schedule's origin plus t;
+      the origin is the 5th percentile over the run of each tick's wake-up minus
+      its t) to the publish.
     - command period: intervals between consecutive command arrivals, p50/p99, and
       their distance from 10 ms.
     - baseline in the same run: the echo process subscribes to both statuses and, in
@@ -45,14 +47,14 @@ the row) against the hardware emulator:
       controller / echo.
 (1b) the pipeline depth ``d`` of each device, in this process, on ``memq://``
     (no real time), driven as deploy drives it: the controller and the hardware
-    station on one bus, stepped by deploy's StatusDrivenLoop (wait, commit, take
-    the statuses in, advance one tick), the kinematic emulator on a second bus in
+    station on one bus, stepped by deploy's StatusDrivenLoop (wait, take the
+    statuses in, publish, advance one tick), the kinematic emulator on a second bus in
     a Simulator of its own, the two stepped in turn and every message relayed in
     the handler. One status is perturbed at a probe time (arm: every joint +1e-3
     rad; base: wheel speeds +0.01 rad/s, articulation and pitch +1e-3 rad); the
     controller's time t when it took that status in is stamped; the first command
     whose bytes differ from the unperturbed run is the first one computed from
-    it: stamped t+(d+1)h. A base probe is tried at several times, as the base's
+    it: stamped t + d h. A base probe is tried at several times, as the base's
     commands follow its status only while a loop is closed and not saturated
     (not during an open-loop ramp).
 (2) the emulator's real-time margin: the largest real-time factor it reaches, not
@@ -273,10 +275,11 @@ def _deploy_main(out, *argv):
     # timer wraps them (agriq_drake/systems/faults.py did once). CALLBACK_TIMER_ENV=0 leaves it out.
     timer = sim.CallbackTimer().__enter__() if os.environ.get(CALLBACK_TIMER_ENV, "1") != "0" else None
     import agriq_drake.controller as controller_module
+    import agriq_drake.deploy_command as deploy_module
     from agriq_drake import cli
     from agriq_drake.lcmtypes import AGRIQ_BASE_STATUS, KINOVA_JACO_STATUS
 
-    steps, controllers = [], []
+    steps, controllers, publishes, woke = [], [], [], [None, None]
     takein = {KINOVA_JACO_STATUS: [], AGRIQ_BASE_STATUS: []}
     make_simulator, make_lcm = analysis.Simulator, pydrake.lcm.DrakeLcm
     make_controller = controller_module.MakeController
@@ -300,13 +303,27 @@ def _deploy_main(out, *argv):
         controllers.append(make_controller(*args, **kwargs))
         return controllers[-1]
 
+    loop_class = deploy_module.StatusDrivenLoop
+    wait, publish = loop_class.wait, loop_class.publish
+
+    def timed_wait(self):  # the loop's wake-up: when its poll returned
+        arrived = wait(self)
+        woke[:] = time.perf_counter(), time.thread_time()
+        return arrived
+
+    def timed_publish(self):  # (context time, wake-up wall and CPU, after-publish wall and CPU)
+        publish(self)
+        publishes.append((self._simulator.get_context().get_time(), woke[0], woke[1], time.perf_counter(),
+                          time.thread_time()))
+
+    loop_class.wait, loop_class.publish = timed_wait, timed_publish
     analysis.Simulator, pydrake.lcm.DrakeLcm, controller_module.MakeController = Simulator, DrakeLcm, MakeController
     try:
         code = cli.main(argv)
     finally:
         if timer is not None:
             timer.__exit__(None, None, None)
-    record = {"returncode": code, "steps": steps, "takein": takein}
+    record = {"returncode": code, "steps": steps, "takein": takein, "publishes": publishes}
     if controllers and timer is not None:
         period = hardware_scenario().control_period
         systems = controllers[0].GetSystems()
@@ -410,33 +427,39 @@ def _tick(t, period):
 
 
 def step_figures(deploy, period, warmup, end):
-    """Per tick of deploy's Simulator: CPU from wake-up to publish, publish wall time and lateness."""
+    """Per tick of deploy's loop: CPU of the whole tick, the status-to-command path, and publish lateness.
+
+    The loop publishes tick t's commands right after its wake-up and take-in (StatusDrivenLoop.publish,
+    timed: wake-up and after-publish wall and CPU), then runs the updates at t (Simulator steps, timed
+    by the monitor at each step's end)."""
     steps = np.asarray(deploy["steps"], dtype=float)
-    t, wall, cpu = steps[:, 0], steps[:, 1], steps[:, 2]
-    ticks = {}  # tick k (the steps that start at k*h) -> cpu so far
-    publish = {}  # utime (us) of the commands published at a step's end -> wall
-    starts = []  # (k, wall - cpu so far): an upper bound of the tick's wake-up time
+    t, cpu = steps[:, 0], steps[:, 2]
+    ticks = {}  # tick k -> main-thread CPU from the end of the last step before it to the end of its steps
     for j in range(1, len(t)):
         k = _tick(t[j - 1], period)
         ticks[k] = ticks.get(k, 0.0) + cpu[j] - cpu[j - 1]
-        if t[j] > t[j - 1] and abs(t[j] / period - round(t[j] / period)) < 1e-6:
-            publish[int(round(t[j] * 1e6))] = wall[j]
-            starts.append((k, wall[j] - ticks[k]))
-    # The schedule's origin, wall time of t = 0: wake-up of tick k = origin + k*h when on time. Deploy's
-    # status-driven loop ticks on the statuses, so its phase is the emulator's and a late start-up
-    # makes it advance several ticks at once: the 5th percentile of (wake-up - k*h) over the run, not
-    # the minimum, so that those first ticks do not set the schedule for all the others.
-    origin = float(np.percentile([w - k * period for k, w in starts], 5))
+    pubs = np.asarray(deploy.get("publishes") or np.zeros((0, 5)), dtype=float).reshape(-1, 5)
+    publish = {int(round(row[0] * 1e6)): float(row[3]) for row in pubs}  # utime (us) -> wall after the publish
+    # The schedule's origin, wall time of t = 0: wake-up of tick k = origin + k*h when on time. The loop
+    # ticks on the statuses, so its phase is the emulator's and a late start-up makes it advance several
+    # ticks at once: the 5th percentile of (wake-up - t) over the run, not the minimum, so that those
+    # first ticks do not set the schedule for all the others.
+    origin = float(np.percentile(pubs[:, 1] - pubs[:, 0], 5)) if len(pubs) else math.nan
     first, last = _tick(warmup, period), _tick(end, period)
     planning = set(deploy.get("planning_ticks", ()))
-    measured = [k for k in sorted(ticks) if first <= k < last and int(round((k + 1) * period * 1e6)) in publish]
+    inside = np.array([first <= _tick(row[0], period) < last for row in pubs], dtype=bool)
+    window = pubs[inside] if len(pubs) else pubs
+    measured = [k for k in sorted(ticks) if first <= k < last]
     cpu_tick = np.array([ticks[k] for k in measured])
-    late = np.array([publish[int(round((k + 1) * period * 1e6))] - (origin + k * period) for k in measured])
     calm = np.array([k not in planning for k in measured], dtype=bool)
+    late = window[:, 3] - (origin + window[:, 0])
+    calm_late = np.array([_tick(row[0], period) not in planning for row in window], dtype=bool)
     return {"origin": origin, "publish": publish, "ticks": len(measured),
             "planning_ticks": int((~calm).sum()) if calm.size else 0,
             "cpu": _percentiles(cpu_tick), "cpu_without_planning": _percentiles(cpu_tick[calm] if calm.size else []),
-            "lateness": _percentiles(late), "lateness_without_planning": _percentiles(late[calm] if calm.size else []),
+            "path_wall": _percentiles(window[:, 3] - window[:, 1]), "path_cpu": _percentiles(window[:, 4] - window[:, 2]),
+            "lateness": _percentiles(late),
+            "lateness_without_planning": _percentiles(late[calm_late] if calm_late.size else []),
             "over_period": int((late > period).sum()), "over_target": int((late > TARGET_LATENCY_MS / 1e3).sum())}
 
 
@@ -462,7 +485,7 @@ def device_figures(record, status_channel, command_channel, echo_channel, depth,
     out["interval_jitter"] = _percentiles(np.abs(intervals - period))
     command_at = _by_utime(commands)
     status_at = _by_utime(status)
-    # causal: status arrival -> arrival of the command stamped k*h + (d+1)h, k the tick of its take-in step
+    # causal: status arrival -> arrival of the command stamped k*h + d*h, k the controller's tick at its take-in
     deploy = record.get("deploy") or {}
     if depth is not None and deploy.get("takein"):
         step_t = np.asarray(deploy["steps"], dtype=float)
@@ -472,7 +495,7 @@ def device_figures(record, status_channel, command_channel, echo_channel, depth,
         for (taken, utime), index in zip(takein, j):
             if not 1 <= index < len(step_t) or int(utime) not in status_at:
                 continue
-            label = int(round((_tick(step_t[index - 1, 0], period) + depth + 1) * period * 1e6))
+            label = int(round((_tick(step_t[index - 1, 0], period) + depth) * period * 1e6))
             if not lo <= label <= hi or label not in command_at:
                 continue
             arrived = status_at[int(utime)]
@@ -535,7 +558,7 @@ def bench_realtime(sizes, depths):
 
 def _relayed_run(scenario, poses, until, perturb=None):
     """Controller + hardware station on bus B, driven as ``agriq deploy`` drives them (its
-    StatusDrivenLoop: wait for the statuses, commit, take them in, advance one tick), against the
+    StatusDrivenLoop: wait for the statuses, take them in, publish, advance one tick), against the
     kinematic emulator on bus A in a Simulator of its own, the two stepped in turn, every message
     relayed. Returns (commands B published {channel: {utime: bytes}}, {status utime: the controller's
     context time when it was taken in}). ``perturb``: (status channel, utime, edit)."""
@@ -578,7 +601,8 @@ def _relayed_run(scenario, poses, until, perturb=None):
                                                        target_poses=poses))
     emulator = Simulator(robot_side.Build())
     builder = DiagramBuilder()
-    station = builder.AddNamedSystem("station", MakeHardwareStation(scenario, controller_bus))
+    station = builder.AddNamedSystem("station", MakeHardwareStation(scenario, controller_bus,
+                                                                    publish_commands="forced"))
     controller = builder.AddNamedSystem("controller", MakeController(scenario, len(poses)))
     connect_controller(builder, station, controller)
     deploy = Simulator(builder.Build())
@@ -591,12 +615,12 @@ def _relayed_run(scenario, poses, until, perturb=None):
     period = scenario.control_period
     k = 0
     while context.get_time() < until - 1e-9:
-        k += 1
         emulator.AdvanceTo(k * period)  # the robot's tick k: its statuses are published
         robot.HandleSubscriptions(0)  # ... and relayed to bus B
         loop.wait()
-        loop.tick(k * period)  # the controller's tick: commands published on bus B
+        loop.tick((k + 1) * period)  # the controller's tick k: its commands published on bus B, then updates
         controller_bus.HandleSubscriptions(0)  # ... and relayed to the robot before its next tick
+        k += 1
     return commands, taken_in
 
 
@@ -643,7 +667,7 @@ def bench_depth(sizes):
             out["probes"].append({"device": device, "at_s": t0, "taken_in_at_s": taken_in[u0],
                                   "first_change_ticks": ticks})
             if ticks is not None and ticks <= MAX_DEPTH:
-                out[device] = ticks - 1  # the command stamped t0 + (d+1)h is the first computed from it
+                out[device] = ticks  # the command stamped t_in + d h is the first computed from it
                 break
     out["seconds"] = time.perf_counter() - start
     return out
@@ -878,13 +902,18 @@ def run(quick, seed):
                          ms(r["causal"]), f"<= {TARGET_LATENCY_MS:g} ms",
                          verdict(r["causal"]["p99"] <= TARGET_LATENCY_MS) if full else "n/a",
                          f"{spread(r['causal'])} statuses; depth {depth_note[d]} (the command stamped "
-                         f"{depth[d] + 1} ticks after the take-in's tick); causal / echo p50 = "
+                         f"{depth[d]} ticks after the take-in's tick); causal / echo p50 = "
                          f"{r['causal']['p50'] / r['echo']['p50']:.0f}x"))
             rows.append(("1", f"  {name}: status waits for the controller's poll (arrival -> take-in)",
                          ms(r["takein_wait"], "p50"), "-", "-",
                          f"{spread(r['takein_wait'])}; take-in -> publish of that command in deploy: "
                          f"{spread(r['takein_to_publish'])}"))
-        rows.append(("1", "deploy's work per tick (main-thread CPU, wake-up to publish), p50", ms(ticks["cpu"], "p50"),
+        rows.append(("1", "deploy's status -> command path (wake-up to after its publish), wall p99",
+                     ms(ticks["path_wall"]), "-", "-",
+                     f"wall {spread(ticks['path_wall'])} ticks; main-thread CPU p50 {ticks['path_cpu']['p50']:.2f}, "
+                     f"p99 {ticks['path_cpu']['p99']:.2f} ms: take-in, the limiter's decision, both commands "
+                     f"encoded and sent"))
+        rows.append(("1", "deploy's work per tick (main-thread CPU, path and updates), p50", ms(ticks["cpu"], "p50"),
                      "-", "-", f"{spread(ticks['cpu'])} ticks; without the {ticks['planning_ticks']} planning "
                                f"ticks: p99 {ticks['cpu_without_planning']['p99']:.2f}, max "
                                f"{ticks['cpu_without_planning']['max']:.2f} ms"))
@@ -900,10 +929,10 @@ def run(quick, seed):
                      "-", "-", f"{spread(ticks['lateness'])}; without planning ticks p99 "
                                f"{ticks['lateness_without_planning']['p99']:.2f} ms; {ticks['over_target']} later "
                                f"than 5 ms, {ticks['over_period']} later than 10 ms"))
-        rows.append(("1", "  deploy's step end (after its publishes) -> listener arrival, arm, p99",
+        rows.append(("1", "  deploy's publish -> listener arrival, arm, p99",
                      ms(rt["arm"]["transport"]), "-", "-",
                      f"{spread(rt['arm']['transport'])}; one clock (CLOCK_MONOTONIC) in both processes; < 0 when "
-                     f"the listener had it before deploy's monitor ran"))
+                     f"the listener had it before deploy's timer ran"))
         for d in ("arm", "base"):
             r = rt[d]
             rows.append(("1", f"command period, {d}: interval p50", ms(r["interval"], "p50"), "-", "-",

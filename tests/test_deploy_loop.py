@@ -1,13 +1,15 @@
 """``agriq deploy``'s status-driven loop (deploy_command.StatusDrivenLoop).
 
-Two properties the latency target rests on (issue 6 section 5):
+What the latency target rests on (issue 6 section 5):
 
-- the command computed from a status goes out in the tick that took the status
-  in, for the arm and for the base (pipeline depth 0), measured by perturbing one
-  status in a run driven exactly as deploy drives it (benchmarks/lcm.py (1b));
-- taking the statuses in between a tick's publish and its updates does not let
-  the SafetyLimiter forget what it published: its step and acceleration limits
-  are relative to the command that went out.
+- the command computed from a status goes out right after the status is taken
+  in, stamped with the tick that took it in, for the arm and for the base
+  (pipeline depth 0), measured by perturbing one status in a run driven exactly
+  as deploy drives it (benchmarks/lcm.py (1b));
+- the loop publishes each tick's commands once, before the tick's updates, and
+  the SafetyLimiter commits the very command that went out (its step and
+  acceleration limits are relative to it);
+- the loop refuses a station that would also publish on its own.
 """
 
 import importlib.util
@@ -16,8 +18,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agriq_drake.systems import safety_limiter as limiter_module
-from test_safety_limiter import PERIOD, Bench
+from drake import lcmt_jaco_command
+from pydrake.lcm import DrakeLcm
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+
+from agriq_drake.controller import ARM_POSITION_GAIN, MakeController, connect_controller
+from agriq_drake.deploy_command import StatusDrivenLoop, hardware_scenario_file
+from agriq_drake.lcmtypes import AGRIQ_BASE_COMMAND, AGRIQ_BASE_STATUS, KINOVA_JACO_COMMAND, KINOVA_JACO_STATUS
+from agriq_drake.params import load_robot_parameters
+from agriq_drake.scenario import load_scenario
+from agriq_drake.stations.hardware_station import MakeHardwareStation
+from test_lcm_systems import base_status, jaco_status
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -35,55 +47,79 @@ def test_a_status_reaches_the_command_of_the_tick_that_took_it_in():
     bench = load_lcm_benchmark()
     depth = bench.bench_depth(dict(bench.QUICK))
     probes = {p["device"]: p for p in depth["probes"]}
-    # The first command that differs is stamped one tick after the controller's time at the
-    # take-in: the one published at the end of that same tick.
+    # The first command that differs is stamped with the controller's time at the take-in: the one
+    # published right after it, before that tick's updates.
     assert depth["arm"] == 0, depth
     assert depth["base"] == 0, depth
-    assert probes["arm"]["first_change_ticks"] == 1 and probes["base"]["first_change_ticks"] == 1, depth
+    assert probes["arm"]["first_change_ticks"] == 0 and probes["base"]["first_change_ticks"] == 0, depth
 
 
-def limiter_bench():
-    """test_safety_limiter's Bench (the limiter's outputs tick by tick), started in a safe stop
-    (arm status not valid) with a velocity request the stop holds back."""
-    bench = Bench(**{"arm.velocity_requested": np.full(7, 0.5), "arm.status_valid": [0.0]})
-    bench.velocity = lambda: np.array(bench.dut.GetOutputPort("arm.velocity_commanded").Eval(bench.context))
-
-    def advance(ticks=1):
-        # To whole ticks (k * PERIOD, as the periodic events): sums of 0.01 would overshoot an event.
-        bench.tick += ticks
-        bench.simulator.AdvanceTo(bench.tick * PERIOD)
-
-    bench.advance = advance
-    return bench
+PERIOD = 0.01
 
 
-@pytest.mark.parametrize("commit_first", [True, False])
-def test_the_limiter_steps_from_what_it_published_when_inputs_change_before_the_updates(commit_first):
-    step = limiter_module.ARM_ACCELERATION_LIMIT * PERIOD
-    bench = limiter_bench()
-    bench.advance(5)  # arm status not valid: a safe stop, zero velocity published
-    np.testing.assert_array_equal(bench.velocity(), 0.0)
-    # Deploy's order: the status becomes valid after the publish of this instant, before its updates.
-    if commit_first:
-        bench.dut.ExecuteForcedEvents(bench.context, publish=False)  # StatusDrivenLoop.tick, step 1
-    bench.fix(**{"arm.status_valid": [1.0]})
-    bench.advance()
-    jump = np.max(np.abs(bench.velocity()))
-    if commit_first:
-        assert jump == pytest.approx(step, abs=1e-12)  # one acceleration step from the published zero
-    else:
-        # Without the commit the periodic update records the decision the new input makes (a
-        # start), not the stop that went out, and the next command is two steps from it: the
-        # sequence this test builds does reach the failure it guards against.
-        assert jump == pytest.approx(2 * step, abs=1e-12)
+def deploy_rig(publish_commands="forced"):
+    """The controller and the hardware station on one memq bus, as ``agriq deploy`` builds them."""
+    scenario = load_scenario(hardware_scenario_file(), scenario_text='{lcm_url: "memq://", planning: inline}')
+    lcm = DrakeLcm("memq://")
+    builder = DiagramBuilder()
+    station = builder.AddNamedSystem("station", MakeHardwareStation(scenario, lcm, publish_commands=publish_commands))
+    controller = builder.AddNamedSystem("controller", MakeController(scenario, 2))
+    connect_controller(builder, station, controller)
+    simulator = Simulator(builder.Build())
+    return scenario, lcm, station, controller, simulator
 
 
-def test_the_limiter_commits_once_per_instant():
-    bench = limiter_bench()
-    bench.fix(**{"arm.status_valid": [1.0]})
-    bench.advance(3)
-    before = np.max(np.abs(bench.velocity()))
-    bench.dut.ExecuteForcedEvents(bench.context, publish=False)
-    bench.dut.ExecuteForcedEvents(bench.context, publish=False)  # a second commit of the same instant: no-op
-    bench.advance()
-    assert np.max(np.abs(bench.velocity())) == pytest.approx(before + limiter_module.ARM_ACCELERATION_LIMIT * PERIOD)
+def test_each_tick_publishes_once_right_after_the_take_in_and_the_limiter_keeps_what_went_out():
+    scenario, lcm, station, controller, simulator = deploy_rig()
+    loop = StatusDrivenLoop(simulator, lcm, station, controller, scenario.control_period)
+    limiter = controller.GetSubsystemByName("safety")
+    limiter_context = limiter.GetMyContextFromRoot(simulator.get_mutable_context())
+    sent = {KINOVA_JACO_COMMAND: [], AGRIQ_BASE_COMMAND: []}
+    for channel, log in sent.items():
+        lcm.Subscribe(channel, log.append)
+    simulator.Initialize()
+    lower, upper = (np.array(x) for x in load_robot_parameters().arm.position_limits_rad())
+    finite = np.isfinite(lower)
+    q0 = np.ones(7)
+    q0[finite] = 0.5 * (lower[finite] + upper[finite])  # inside every limit
+    jitter = np.random.default_rng(0).uniform(-1e-3, 1e-3, size=(40, 7))
+    measured, committed = [], []
+    for k in range(40):
+        # A robot that jitters about a pose: the arm holds its first valid measurement, so the
+        # velocity command is the position gain's pull back to it from the measurement.
+        q = q0 + jitter[k]
+        lcm.Publish(KINOVA_JACO_STATUS, jaco_status(utime=k * 10_000, position=q, velocity=np.zeros(7)).encode())
+        lcm.Publish(AGRIQ_BASE_STATUS, base_status(utime=k * 10_000, left_wheel_velocity=0.0,
+                                                   right_wheel_velocity=0.0).encode())
+        assert loop.wait()
+        before = len(sent[KINOVA_JACO_COMMAND])
+        loop.tick((k + 1) * PERIOD)
+        lcm.HandleSubscriptions(0)
+        assert len(sent[KINOVA_JACO_COMMAND]) == before + 1  # one command per tick, from the loop only
+        measured.append(q)
+        committed.append(limiter_context.get_abstract_state(0).get_value().arm_velocity.copy())
+    commands = [lcmt_jaco_command.decode(data) for data in sent[KINOVA_JACO_COMMAND]]
+    assert [c.utime for c in commands] == [k * 10_000 for k in range(40)]  # stamped with the take-in's tick
+    assert len(sent[AGRIQ_BASE_COMMAND]) == 40
+    velocity = np.array([c.joint_velocity for c in commands])
+    for k, (v, memory) in enumerate(zip(velocity, committed)):
+        np.testing.assert_array_equal(v, memory)  # the limiter committed what went out
+    moving = [k for k in range(40) if np.any(velocity[k])]
+    assert len(moving) >= 30, moving  # the stop of the start-up ended
+    # The status of tick k is in the command stamped k: velocity_k = K (held - q_k) with one held
+    # pose for every k, which with a jitter that differs at every tick holds for q_k and no other.
+    held = velocity[moving] / ARM_POSITION_GAIN + np.array(measured)[moving]
+    np.testing.assert_allclose(held, np.broadcast_to(held[0], held.shape), rtol=0, atol=1e-12)
+    assert any(np.allclose(held[0], q, rtol=0, atol=1e-12) for q in measured[:moving[0]])  # a pose measured
+    one_late = velocity[moving[1:]] / ARM_POSITION_GAIN + np.array(measured)[[k - 1 for k in moving[1:]]]
+    assert np.ptp(one_late, axis=0).max() > 1e-4  # a command built from the previous status would show
+
+
+def test_the_loop_refuses_a_station_that_publishes_on_its_own():
+    scenario, lcm, station, controller, simulator = deploy_rig("periodic")
+    with pytest.raises(ValueError, match=r"station: expected a hardware station built with "
+                                         r"publish_commands='forced'.*received publish_commands='periodic'"):
+        StatusDrivenLoop(simulator, lcm, station, controller, scenario.control_period)
+    with pytest.raises(ValueError, match=r"publish_commands: expected one of \('periodic', 'forced'\), "
+                                         r"received 'sometimes'"):
+        MakeHardwareStation(scenario, lcm, publish_commands="sometimes")

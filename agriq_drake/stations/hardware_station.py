@@ -17,7 +17,10 @@ perception.X_RT, .target_id     AGRIQ_TARGET               tolerant subscriber, 
 safety.estop                    AGRIQ_ESTOP                tolerant subscriber, EstopReceiver
 ==============================  =========================  ============================
 
-Commands are published every ``scenario.control_period`` (100 Hz). A status is
+Commands are published every ``scenario.control_period`` (100 Hz), or, with
+``publish_commands="forced"``, only when the loop running the Diagram forces it
+(:func:`command_publishers`; ``agriq deploy``'s status-driven loop publishes
+each tick's commands as soon as the tick's statuses are taken in). A status is
 valid once one has been accepted and while it is younger than
 ``STATUS_TIMEOUT``; the controller latches nothing and moves nothing before both
 are valid. ``base.goal`` is not used.
@@ -52,10 +55,15 @@ from agriq_drake.stations.lcm.jaco import JacoCommandSender, JacoStatusReceiver
 from agriq_drake.stations.lcm.target import TargetReceiver
 from agriq_drake.stations.lcm.wiring import publish, subscribe
 
-__all__ = ["MakeHardwareStation", "STATUS_TIMEOUT", "SetpointBase", "StatusValidity"]
+__all__ = ["MakeHardwareStation", "PUBLISH_COMMANDS", "STATUS_TIMEOUT", "SetpointBase", "StatusValidity",
+           "command_publishers"]
 
 # s: a status older than this is not valid (SAFETY.md line 3).
 STATUS_TIMEOUT = 0.05
+# MakeHardwareStation's publish_commands: when the arm's and the base's commands go out.
+PUBLISH_COMMANDS = ("periodic", "forced")
+# The systems that publish the robot's commands (wiring.publish names them "<name>_publisher").
+_COMMAND_PUBLISHERS = ("jaco_command_publisher", "base_command_publisher")
 
 
 class StatusValidity(LeafSystem):
@@ -159,7 +167,13 @@ def _export_validity(builder, receiver, name):
     builder.ExportOutput(validity.get_output_port(), f"{name}.status_valid")
 
 
-def MakeHardwareStation(scenario, lcm=None):
+def command_publishers(station):
+    """The publisher systems of the arm's and (on the velocity interface) the base's commands in
+    ``station`` (a MakeHardwareStation Diagram), for a loop that forces their publish."""
+    return [station.GetSubsystemByName(name) for name in _COMMAND_PUBLISHERS if station.HasSubsystemNamed(name)]
+
+
+def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic"):
     """The LCM station Diagram.
 
     Parameters
@@ -172,17 +186,25 @@ def MakeHardwareStation(scenario, lcm=None):
         in the enclosing Diagram, or ``HandleSubscriptions``); when not, a
         ``DrakeLcm(scenario.lcm_url)`` is made and the station holds its own
         ``LcmInterfaceSystem``.
+    publish_commands : str
+        "periodic" (default): the arm's and the base's commands are published every
+        control period, at the end of each Simulator step that reaches a tick.
+        "forced": only on ``ForcedPublish`` of :func:`command_publishers`, so the
+        loop chooses the moment (the perception request still goes out periodically).
     """
     from pydrake.lcm import DrakeLcm
     from pydrake.systems.lcm import LcmInterfaceSystem
 
+    if publish_commands not in PUBLISH_COMMANDS:
+        raise ValueError(f"publish_commands: expected one of {PUBLISH_COMMANDS}, received {publish_commands!r}")
+    forced = publish_commands == "forced"
     builder = DiagramBuilder()
     if lcm is None:
         lcm = DrakeLcm(scenario.lcm_url)
         builder.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
     period = scenario.control_period
     jaco = publish(builder, lcm, KINOVA_JACO_COMMAND, lcmt_jaco_command, JacoCommandSender(), name="jaco_command",
-                   period=period)
+                   period=period, forced_only=forced)
     builder.ExportInput(jaco.GetInputPort("position"), "arm.position_commanded")
     builder.ExportInput(jaco.GetInputPort("velocity"), "arm.velocity_commanded")
     if scenario.base_interface == "setpoint":
@@ -193,7 +215,7 @@ def MakeHardwareStation(scenario, lcm=None):
             builder.ExportInput(base.GetInputPort(port), port)
     else:
         base = publish(builder, lcm, AGRIQ_BASE_COMMAND, lcmt_agriq_base_command, BaseCommandSender(),
-                       name="base_command", period=period)
+                       name="base_command", period=period, forced_only=forced)
         for port in ("base.wheel_velocity_commanded", "base.pitch_rate_commanded"):
             builder.ExportInput(base.GetInputPort(port), port)
         unused = builder.AddNamedSystem("base_goal_unused", PassThrough(3))
@@ -223,4 +245,5 @@ def MakeHardwareStation(scenario, lcm=None):
     builder.ExportOutput(target.GetOutputPort("perception.target_id"), "perception.target_id")
     diagram = builder.Build()
     diagram.set_name("hardware_station")
+    diagram.publish_commands = publish_commands  # for the loops that rely on it (deploy_command.StatusDrivenLoop)
     return diagram

@@ -77,7 +77,6 @@ class _Memory(SharedState):
     last_measured: np.ndarray | None = None  # the last arm pose measured with a valid status
     reasons: tuple = ("waiting for the first valid status",)
     stops: int = 0  # safe stops entered
-    time: float = -math.inf  # of the last commit
 
 
 @dataclasses.dataclass(frozen=True)
@@ -130,11 +129,10 @@ class SafetyLimiter(LeafSystem):
 
     The memory of "what was handed over last tick" (the base of the acceleration
     and step limits) is committed at each tick by a periodic update, from the
-    outputs as they are at that instant. A loop that changes the inputs between a
-    tick's publish and its updates (``agriq deploy`` takes the new statuses in
-    there) must first commit what was published: ``ExecuteForcedEvents`` on this
-    system's context commits it, and the periodic update of the same instant then
-    leaves it alone (one commit per instant).
+    outputs as they are at that instant. So the commands must be handed over
+    from the same inputs as the update of their instant reads: Drake's publish
+    at the end of a step does, and so does ``agriq deploy``'s loop, which takes
+    the statuses in, publishes, and only then runs the updates.
 
     Parameters
     ----------
@@ -174,7 +172,6 @@ class SafetyLimiter(LeafSystem):
             prerequisites_of_calc=tickets)
         decided = {self._decision.ticket()}
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._commit)
-        self.DeclareForcedUnrestrictedUpdateEvent(self._commit)  # commit what was published (see above)
         self.DeclareVectorOutputPort("base.wheel_velocity_commanded", 2,
                                      lambda c, o: o.SetFromVector(self._decided(c).wheels),
                                      prerequisites_of_calc=decided)
@@ -316,10 +313,7 @@ class SafetyLimiter(LeafSystem):
                          dataclasses.replace(updated, stopped=False, hold=None))
 
     def _commit(self, context, state):
-        if context.get_abstract_state(self._memory_index).get_value().time == context.get_time():
-            return  # committed at this instant already (a forced commit before the inputs changed)
         decision = self._decided(context)
         memory = dataclasses.replace(decision.memory, wheels=decision.wheels, pitch_rate=decision.pitch_rate,
-                                     arm_velocity=decision.arm_velocity, arm_position=decision.arm_position,
-                                     time=context.get_time())
+                                     arm_velocity=decision.arm_velocity, arm_position=decision.arm_position)
         state.get_mutable_abstract_state(self._memory_index).set_value(memory)

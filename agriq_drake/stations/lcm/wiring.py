@@ -1,5 +1,6 @@
 """Wiring one LCM channel into a Diagram: subscriber -> receiver, or sender -> publisher."""
 
+from pydrake.systems.framework import TriggerType
 from pydrake.systems.lcm import LcmPublisherSystem
 
 from agriq_drake.stations.lcm.messages import MakeTolerantLcmSubscriber
@@ -17,11 +18,16 @@ def subscribe(builder, lcm, channel, lcm_type, receiver, *, name):
     return receiver
 
 
-def publish(builder, lcm, channel, lcm_type, sender, *, name, period):
-    """Add ``sender`` and a publisher of its message on ``channel`` every ``period`` s;
-    returns the sender as added to ``builder``."""
+def publish(builder, lcm, channel, lcm_type, sender, *, name, period, forced_only=False):
+    """Add ``sender`` and a publisher of its message on ``channel`` every ``period`` s (with
+    ``forced_only``: only when the caller forces a publish, ``ForcedPublish``); returns the
+    sender as added to ``builder``. The publisher is named ``{name}_publisher``."""
     sender = builder.AddNamedSystem(f"{name}_sender", sender)
-    publisher = builder.AddNamedSystem(f"{name}_publisher", LcmPublisherSystem.Make(
-        channel, lcm_type, lcm, publish_period=period, use_cpp_serializer=False))
+    if forced_only:
+        made = LcmPublisherSystem.Make(channel, lcm_type, lcm, use_cpp_serializer=False,
+                                       publish_triggers={TriggerType.kForced})
+    else:
+        made = LcmPublisherSystem.Make(channel, lcm_type, lcm, publish_period=period, use_cpp_serializer=False)
+    publisher = builder.AddNamedSystem(f"{name}_publisher", made)
     builder.Connect(sender.get_output_port(0), publisher.get_input_port())
     return sender
