@@ -15,7 +15,7 @@ then do the tick's updates run (planners, supervisor, moves, odometry), while
 the next status is on its way. So the time from a status in to the command
 computed from it is the receivers', the SafetyLimiter's and the senders' work,
 not the whole tick's. The controller's clock advances one tick per status
-burst, never more than one tick ahead of the wall clock, and catches up with it
+burst, never more than ``LEAD_LIMIT`` ticks ahead of the wall clock, and catches up with it
 after a stall; with no status it ticks every 20 ms at most, so the watchdogs
 still run. ``--loop clock`` is Drake's real-time pacing instead: ticks on a
 free-running clock, commands published at the end of each tick, a status waits
@@ -45,6 +45,11 @@ STOP_REPEATS = 5
 DRAIN_LIMIT = 20
 # s: how long a tick waits for the other status of its period (arm and base drivers publish apart).
 PAIR_WAIT = 0.001
+# Ticks the controller's clock may lead the wall clock by. In steady state it leads by up to one
+# tick plus the statuses' jitter (the statuses' phase against the wall clock's grid is whatever the
+# start made it), so a limit of one tick made an early status wait for the next one; two hold off
+# only the bursts a driver sends when it catches up after a stall.
+LEAD_LIMIT = 2
 
 
 def hardware_scenario_file():
@@ -169,8 +174,8 @@ class StatusDrivenLoop:
     ``simulator``'s Diagram holds the hardware ``station``, built with
     ``publish_commands="forced"``, and the ``controller``; the station's LCM
     systems are on ``lcm``, which this loop pumps itself. :meth:`wait` blocks
-    until the next datagram (at most ``2 * period`` s), then takes the rest of the
-    bus's queue without waiting, and waits (up to ``PAIR_WAIT`` s) only for the
+    until the next status (at most ``2 * period`` s; other datagrams do not end
+    the wait), then takes the rest of the bus's queue without waiting, and waits (up to ``PAIR_WAIT`` s) only for the
     other status of the same period (of those the station subscribes to) if it
     has not come yet. :meth:`tick` then, at the context's current instant t (a
     control tick whose updates have not run yet):
@@ -220,10 +225,19 @@ class StatusDrivenLoop:
                                for channel in self._statuses]
 
     def wait(self):
-        """Block for the robot's next datagrams and drain the bus. True if any arrived."""
+        """Block until a status arrives (at most ``2 * period`` s) and drain the bus. True if one did.
+
+        Other datagrams on the bus (targets, the e-stop, and on a multicast bus every
+        message of every process, this loop's own commands included) are taken by
+        their subscribers' buffers but do not end the wait: only a status or the
+        deadline starts a tick."""
         self._arrived.clear()
-        if self._lcm.HandleSubscriptions(int(2000 * self._period)) == 0:
-            return False
+        deadline = time.monotonic() + 2.0 * self._period
+        while not self._arrived:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0.0:
+                return False
+            self._lcm.HandleSubscriptions(max(1, math.ceil(1000.0 * remaining)))
         polls = 0
         deadline = time.monotonic() + PAIR_WAIT
         while polls < DRAIN_LIMIT:  # a flood must not stall the tick
@@ -304,8 +318,8 @@ def run_deploy(args):
             else:
                 loop.wait()
                 now = (time.monotonic() - started) * args.realtime_rate
-                if context.get_time() > now + scenario.control_period + 1e-9:
-                    continue  # more than a tick ahead of the clock: what came waits for its tick
+                if context.get_time() > now + LEAD_LIMIT * scenario.control_period + 1e-9:
+                    continue  # too far ahead of the clock (a burst of statuses): what came waits for its tick
                 loop.tick(min(_loop_until(now, context.get_time(), scenario.control_period), duration))
             phase = Phase(int(controller.GetOutputPort("phase").Eval(controller_context)[0]))
             current = int(controller.GetOutputPort("target").Eval(controller_context)[0])

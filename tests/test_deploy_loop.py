@@ -123,3 +123,24 @@ def test_the_loop_refuses_a_station_that_publishes_on_its_own():
     with pytest.raises(ValueError, match=r"publish_commands: expected one of \('periodic', 'forced'\), "
                                          r"received 'sometimes'"):
         MakeHardwareStation(scenario, lcm, publish_commands="sometimes")
+
+
+def test_only_a_status_or_the_deadline_ends_the_wait():
+    import time
+
+    from agriq_drake.lcmtypes import AGRIQ_TARGET, lcmt_agriq_target
+
+    scenario, lcm, station, controller, simulator = deploy_rig()
+    loop = StatusDrivenLoop(simulator, lcm, station, controller, scenario.control_period)
+    # Another channel's datagram (on udpm, even this loop's own commands come back): the wait goes on
+    # to its deadline, two periods, and says no status came.
+    lcm.Publish(AGRIQ_TARGET, lcmt_agriq_target().encode())
+    lcm.Publish(KINOVA_JACO_COMMAND, lcmt_jaco_command().encode())
+    start = time.monotonic()
+    assert loop.wait() is False
+    assert time.monotonic() - start >= 2 * scenario.control_period - 1e-3
+    # A status ends it; the other status of the period is drained with it.
+    lcm.Publish(KINOVA_JACO_STATUS, jaco_status(utime=10_000).encode())
+    lcm.Publish(AGRIQ_BASE_STATUS, base_status(utime=10_000).encode())
+    assert loop.wait() is True
+    assert loop._arrived == {KINOVA_JACO_STATUS, AGRIQ_BASE_STATUS}
