@@ -109,6 +109,10 @@ def worker():
 def test_the_background_worker_is_another_process_behind_the_control_loop(worker):
     pid = worker.worker_pid(timeout=120)
     assert pid != os.getpid()
+    if hasattr(os, "SCHED_IDLE"):  # Linux: behind every ordinary task of the machine
+        assert os.sched_getscheduler(pid) == os.SCHED_IDLE
+        assert os.sched_getscheduler(0) != os.SCHED_IDLE
+        return
     with open(f"/proc/{pid}/stat") as stat:
         niceness = int(stat.read().rsplit(")", 1)[1].split()[16])
     assert niceness == os.nice(0) + WORKER_NICENESS

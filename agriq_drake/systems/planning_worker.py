@@ -29,7 +29,9 @@ import signal
 import sys
 
 PLANNING_MODES = ("inline", "background")
-# Niceness of the worker process: the control loop comes first when both want the CPU.
+# The worker process runs under Linux's SCHED_IDLE policy where there is one (it gets a core only
+# when no ordinary task wants it, so the control loop, the robot's drivers and anything else of the
+# machine come first), else at this niceness.
 WORKER_NICENESS = 5
 
 
@@ -72,6 +74,12 @@ class InlinePlanning:
 def _start_worker():
     """In the worker process: behind the control loop, and Ctrl-C is the parent's to handle."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(os, "SCHED_IDLE"):
+        try:
+            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+            return
+        except OSError:  # not allowed here (a sandbox): fall back to niceness
+            pass
     try:
         os.nice(WORKER_NICENESS)
     except OSError:  # not allowed here: run at the parent's priority
