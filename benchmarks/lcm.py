@@ -3,6 +3,10 @@
 Measures (issue 6, section 5), on the task of ``agriq deploy`` (every grape target of
 the row) against the hardware emulator:
 
+(0) the machine's own interruptions: one thread that never sleeps reads the clock
+    for ``gaps_s`` s; every gap between readings over 0.5 ms is time it did not run
+    (another task, or the hypervisor taking the virtual CPU). No process of this
+    machine can answer faster than such a gap lets it: a floor under (1).
 (1) in real time over ``udpm://``, inside a network namespace the suite makes
     (``unshare -n``, ``ip link set lo up``, ``ip route add 224.0.0.0/4 dev lo``: root
     only; without it this part is skipped and said so), three processes on one bus:
@@ -144,8 +148,10 @@ STARTUP_TIMEOUT_S = 120.0
 # seconds, left out (initialization, and the Simulator catching up after it);
 # arm_probes_s / base_probes_s: times tried in (1b); margin_s: simulated time of (2).
 FULL = dict(realtime_s=60.0, warmup_s=0.5, arm_probes_s=(1.0,), base_probes_s=(1.0, 1.5, 2.0, 2.5, 3.0),
-            margin_s=60.0)
-QUICK = dict(realtime_s=1.5, warmup_s=0.3, arm_probes_s=(0.3,), base_probes_s=(1.8,), margin_s=0.5)
+            margin_s=60.0, gaps_s=10.0)
+QUICK = dict(realtime_s=1.5, warmup_s=0.3, arm_probes_s=(0.3,), base_probes_s=(1.8,), margin_s=0.5, gaps_s=0.5)
+# (0): a clock reading later than the one before by more than this is a gap (the thread did not run).
+GAP_S = 5e-4
 
 
 def hardware_scenario(name="Default", **fields):
@@ -179,6 +185,28 @@ def _percentiles(values, scale=1e3):
         return {"n": 0, "p50": math.nan, "p99": math.nan, "min": math.nan, "max": math.nan, "mean": math.nan}
     return {"n": int(values.size), "p50": float(np.percentile(values, 50)), "p99": float(np.percentile(values, 99)),
             "min": float(values.min()), "max": float(values.max()), "mean": float(values.mean())}
+
+
+# ----------------------------------------------------------------------------------
+# (0) The machine: how long a thread that never sleeps goes without running.
+
+def bench_clock_gaps(seconds):
+    """One thread reads time.perf_counter in a loop for ``seconds`` s and keeps every gap between two
+    readings longer than GAP_S: time in which it did not run although it never blocked (the kernel gave
+    the core to another task, or the hypervisor took the virtual CPU). Counts per second of gaps over
+    1, 5 and 10 ms, the longest, and the share of the time inside gaps over 5 ms."""
+    gaps = []
+    last = time.perf_counter()
+    end = last + seconds
+    while last < end:
+        now = time.perf_counter()
+        if now - last > GAP_S:
+            gaps.append(now - last)
+        last = now
+    gaps = np.asarray(gaps, dtype=float)
+    return {"seconds": seconds, "max_ms": float(gaps.max() * 1e3) if gaps.size else 0.0,
+            **{f"over_{ms}ms_per_s": float((gaps > ms / 1e3).sum() / seconds) for ms in (1, 5, 10)},
+            "share_in_gaps_over_5ms": float(gaps[gaps > 5e-3].sum() / seconds)}
 
 
 # ----------------------------------------------------------------------------------
@@ -845,6 +873,8 @@ def run(quick, seed):
           + f"; (2) {sizes['margin_s']:g} s of the task's commands replayed on memq")
     step = Steps()
     f = {}
+    step(f"(0) the machine: a thread that only reads the clock, {sizes['gaps_s']:g} s")
+    f["gaps"] = bench_clock_gaps(sizes["gaps_s"])
     step("(1b) pipeline depth: one status perturbed, lock-stepped on memq")
     f["depth"] = bench_depth(sizes)
     if unavailable is None:
@@ -876,6 +906,11 @@ def run(quick, seed):
         return f"p50 {p['p50']:.2f}, p99 {p['p99']:.2f}, min {p['min']:.2f}, max {p['max']:.2f} ms over {p['n']}"
 
     depth_note = {d: ("not found" if depth[d] is None else f"d = {depth[d]}") for d in ("arm", "base")}
+    g = f["gaps"]
+    rows.append(("0", "a thread that never sleeps: gaps over 5 ms per second", f"{g['over_5ms_per_s']:.2f}/s",
+                 "-", "-", f"over 1 ms {g['over_1ms_per_s']:.2f}/s, over 10 ms {g['over_10ms_per_s']:.2f}/s, longest "
+                           f"{g['max_ms']:.1f} ms; {100 * g['share_in_gaps_over_5ms']:.2f} % of the time in gaps over "
+                           f"5 ms; over {g['seconds']:g} s, before (1), nothing else of the suite running"))
     ok_rt = "skipped" not in rt and "error" not in rt
     if ok_rt:
         ticks, cb = rt["ticks"], rt["callbacks"]
