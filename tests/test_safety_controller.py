@@ -47,21 +47,27 @@ def moving(commands):
     return any(np.any(value != 0.0) for value in commands.values())
 
 
-def test_an_exception_in_a_controller_system_is_a_safe_stop_and_a_report_not_a_dead_loop(monkeypatch):
-    original = base_motion_controller.BaseMotionController._update
+# The base motion controller's update, and its law, which its command outputs also evaluate (direct
+# feedthrough): a fault in an output computed for this tick's command must stop this tick's command.
+# The update that fails first runs at 2.01 and its stop is in the command of 2.02; the law fails first
+# when the command of 2.01 is evaluated, and that command is the stop.
+@pytest.mark.parametrize("method, stop_time", [("_update", 2.02), ("_law", 2.01)])
+def test_an_exception_in_a_controller_system_is_a_safe_stop_and_a_report_not_a_dead_loop(monkeypatch, method,
+                                                                                        stop_time):
+    original = getattr(base_motion_controller.BaseMotionController, method)
 
-    def failing(self, context, discrete_state):
+    def failing(self, context, *args):
         if context.get_time() > 2.0:
             raise RuntimeError("injected fault")
-        return original(self, context, discrete_state)
+        return original(self, context, *args)
 
-    monkeypatch.setattr(base_motion_controller.BaseMotionController, "_update", failing)
+    monkeypatch.setattr(base_motion_controller.BaseMotionController, method, failing)
     diagram, _, controller, _ = MakeSimulation(SCENARIO, [TARGET])
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
     simulator.AdvanceTo(1.5)
     assert moving(received(diagram, context))  # the base is on its way
-    simulator.AdvanceTo(2.05)  # the fault happens: no exception comes out of AdvanceTo
+    simulator.AdvanceTo(stop_time)  # the fault has happened: no exception comes out of AdvanceTo
     assert diagram.GetOutputPort("safety.stopped").Eval(context)[0] == 1.0
     assert not moving(received(diagram, context))
     q = np.array(diagram.GetOutputPort("state.q").Eval(context))

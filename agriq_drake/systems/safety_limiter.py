@@ -245,17 +245,18 @@ class SafetyLimiter(LeafSystem):
             valid = self._value(context, name, np.ones(1))[0]
             if not valid > 0.5:
                 reasons.append(f"{name.split('.')[0]} status not valid (none yet, or stale)")
-        if self._fault_log is not None and len(self._fault_log):
-            reasons += [f"controller fault: {line}" for line in self._fault_log.describe()]
 
-        # Requests and their watchdogs.
+        # Requests and their watchdogs. They are read before the fault log: a request computed
+        # now (direct feedthrough) whose computation raised is a fault of this very tick.
         wheels = self._value(context, "base.wheel_velocity_requested")
         pitch_rate = self._value(context, "base.pitch_rate_requested")
+        arm_position = self._value(context, "arm.position_requested")
+        arm_velocity = self._value(context, "arm.velocity_requested")
+        if self._fault_log is not None and len(self._fault_log):
+            reasons += [f"controller fault: {line}" for line in self._fault_log.describe()]
         base_request, base_time = memory.base_request, memory.base_request_time
         if _finite(wheels) and _finite(pitch_rate):
             base_request, base_time = (wheels, float(pitch_rate[0])), now
-        arm_position = self._value(context, "arm.position_requested")
-        arm_velocity = self._value(context, "arm.velocity_requested")
         arm_request, arm_time = memory.arm_request, memory.arm_request_time
         if _finite(arm_position) and _finite(arm_velocity):
             arm_request, arm_time = (arm_position, arm_velocity), now
