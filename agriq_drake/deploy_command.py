@@ -15,9 +15,9 @@ then do the tick's updates run (planners, supervisor, moves, odometry), while
 the next status is on its way. So the time from a status in to the command
 computed from it is the receivers', the SafetyLimiter's and the senders' work,
 not the whole tick's. The controller's clock advances one tick per status
-burst, never more than ``LEAD_LIMIT`` ticks ahead of the wall clock, and catches up with it
-after a stall; with no status it ticks every 20 ms at most, so the watchdogs
-still run. ``--loop clock`` is Drake's real-time pacing instead: ticks on a
+burst, never more than ``LEAD_LIMIT`` ticks ahead of the wall clock, and
+catches up with it after a stall; with no status it ticks every 20 ms at most,
+so the watchdogs still run. ``--loop clock`` is Drake's real-time pacing instead: ticks on a
 free-running clock, commands published at the end of each tick, a status waits
 up to one tick.
 
@@ -172,12 +172,12 @@ class StatusDrivenLoop:
     """Answers the robot's statuses as soon as they arrive: take them in, publish, then update.
 
     ``simulator``'s Diagram holds the hardware ``station``, built with
-    ``publish_commands="forced"``, and the ``controller``; the station's LCM
+    ``publish_commands="forced"``, and the controller wired to it; the station's LCM
     systems are on ``lcm``, which this loop pumps itself. :meth:`wait` blocks
     until the next status (at most ``2 * period`` s; other datagrams do not end
-    the wait), then takes the rest of the bus's queue without waiting, and waits (up to ``PAIR_WAIT`` s) only for the
-    other status of the same period (of those the station subscribes to) if it
-    has not come yet. :meth:`tick` then, at the context's current instant t (a
+    the wait), then takes the rest of the bus's queue without waiting, and waits
+    (up to ``PAIR_WAIT`` s) only for the other status of the same period (of
+    those the station subscribes to) if it has not come yet. :meth:`tick` then, at the context's current instant t (a
     control tick whose updates have not run yet):
 
     1. takes the new messages into the station's subscribers (their forced
@@ -199,7 +199,7 @@ class StatusDrivenLoop:
     limiter's decision, the two senders and their encoding, not the whole tick.
     """
 
-    def __init__(self, simulator, lcm, station, controller, period):
+    def __init__(self, simulator, lcm, station, period):
         from pydrake.systems.lcm import LcmSubscriberSystem
 
         from agriq_drake.lcmtypes import AGRIQ_BASE_STATUS, KINOVA_JACO_STATUS
@@ -295,7 +295,7 @@ def run_deploy(args):
     simulator = Simulator(diagram)
     if args.loop == "clock":
         simulator.set_target_realtime_rate(args.realtime_rate)
-    loop = StatusDrivenLoop(simulator, lcm, station, controller, scenario.control_period) \
+    loop = StatusDrivenLoop(simulator, lcm, station, scenario.control_period) \
         if args.loop == "status" else None
     context = simulator.get_mutable_context()
     controller_context = controller.GetMyContextFromRoot(context)

@@ -39,8 +39,8 @@ the row) against the hardware emulator:
       from the monitor); of it, the controller's own callbacks (CallbackTimer,
       planning events apart, as in the sim suite); and the publish lateness, the
       wall time from the tick's scheduled instant (the schedule's origin plus t;
-      the origin is the 5th percentile over the run of each tick's wake-up minus
-      its t) to the publish.
+      the origin is the median over the run of each tick's wake-up minus its t) to
+      the publish: how far the loop drifts from a steady 100 Hz.
     - command period: intervals between consecutive command arrivals, p50/p99, and
       their distance from 10 ms.
     - baseline in the same run: the echo process subscribes to both statuses and, in
@@ -469,10 +469,10 @@ def step_figures(deploy, period, warmup, end):
     pubs = np.asarray(deploy.get("publishes") or np.zeros((0, 5)), dtype=float).reshape(-1, 5)
     publish = {int(round(row[0] * 1e6)): float(row[3]) for row in pubs}  # utime (us) -> wall after the publish
     # The schedule's origin, wall time of t = 0: wake-up of tick k = origin + k*h when on time. The loop
-    # ticks on the statuses, so its phase is the emulator's and a late start-up makes it advance several
-    # ticks at once: the 5th percentile of (wake-up - t) over the run, not the minimum, so that those
-    # first ticks do not set the schedule for all the others.
-    origin = float(np.percentile(pubs[:, 1] - pubs[:, 0], 5)) if len(pubs) else math.nan
+    # ticks on the statuses, so its phase is the emulator's, and its clock may lead the wall clock by up
+    # to LEAD_LIMIT ticks after a burst: the median of (wake-up - t) over the run, so that neither the
+    # first ticks of a late start-up nor those leads set the schedule for all the others.
+    origin = float(np.median(pubs[:, 1] - pubs[:, 0])) if len(pubs) else math.nan
     first, last = _tick(warmup, period), _tick(end, period)
     planning = set(deploy.get("planning_ticks", ()))
     inside = np.array([first <= _tick(row[0], period) < last for row in pubs], dtype=bool)
@@ -637,7 +637,7 @@ def _relayed_run(scenario, poses, until, perturb=None):
     context = deploy.get_mutable_context()
     if perturb is not None:  # stamp the take-in of the perturbed status with the controller's time
         controller_bus.Subscribe(perturb[0], lambda data: taken_in.setdefault(_utime(data), context.get_time()))
-    loop = StatusDrivenLoop(deploy, controller_bus, station, controller, scenario.control_period)
+    loop = StatusDrivenLoop(deploy, controller_bus, station, scenario.control_period)
     emulator.Initialize()
     deploy.Initialize()
     period = scenario.control_period
@@ -960,7 +960,7 @@ def run(quick, seed):
                          + ("planning in a worker process, none in the loop" if cb.get("planning_background")
                             else f"planning events {cb['planning_events']} in {cb['planning_total_s']:.2f} s, "
                                  f"max {cb['planning_max_ms']:.0f} ms")))
-        rows.append(("1", "  publish lateness (tick's scheduled instant -> publish), p99", ms(ticks["lateness"]),
+        rows.append(("1", "  publish lateness (tick's median-phase instant -> publish), p99", ms(ticks["lateness"]),
                      "-", "-", f"{spread(ticks['lateness'])}; without planning ticks p99 "
                                f"{ticks['lateness_without_planning']['p99']:.2f} ms; {ticks['over_target']} later "
                                f"than 5 ms, {ticks['over_period']} later than 10 ms"))

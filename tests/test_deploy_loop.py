@@ -71,7 +71,7 @@ def deploy_rig(publish_commands="forced"):
 
 def test_each_tick_publishes_once_right_after_the_take_in_and_the_limiter_keeps_what_went_out():
     scenario, lcm, station, controller, simulator = deploy_rig()
-    loop = StatusDrivenLoop(simulator, lcm, station, controller, scenario.control_period)
+    loop = StatusDrivenLoop(simulator, lcm, station, scenario.control_period)
     limiter = controller.GetSubsystemByName("safety")
     limiter_context = limiter.GetMyContextFromRoot(simulator.get_mutable_context())
     sent = {KINOVA_JACO_COMMAND: [], AGRIQ_BASE_COMMAND: []}
@@ -119,7 +119,7 @@ def test_the_loop_refuses_a_station_that_publishes_on_its_own():
     scenario, lcm, station, controller, simulator = deploy_rig("periodic")
     with pytest.raises(ValueError, match=r"station: expected a hardware station built with "
                                          r"publish_commands='forced'.*received publish_commands='periodic'"):
-        StatusDrivenLoop(simulator, lcm, station, controller, scenario.control_period)
+        StatusDrivenLoop(simulator, lcm, station, scenario.control_period)
     with pytest.raises(ValueError, match=r"publish_commands: expected one of \('periodic', 'forced'\), "
                                          r"received 'sometimes'"):
         MakeHardwareStation(scenario, lcm, publish_commands="sometimes")
@@ -131,7 +131,7 @@ def test_only_a_status_or_the_deadline_ends_the_wait():
     from agriq_drake.lcmtypes import AGRIQ_TARGET, lcmt_agriq_target
 
     scenario, lcm, station, controller, simulator = deploy_rig()
-    loop = StatusDrivenLoop(simulator, lcm, station, controller, scenario.control_period)
+    loop = StatusDrivenLoop(simulator, lcm, station, scenario.control_period)
     # Another channel's datagram (on udpm, even this loop's own commands come back): the wait goes on
     # to its deadline, two periods, and says no status came.
     lcm.Publish(AGRIQ_TARGET, lcmt_agriq_target().encode())
@@ -144,3 +144,18 @@ def test_only_a_status_or_the_deadline_ends_the_wait():
     lcm.Publish(AGRIQ_BASE_STATUS, base_status(utime=10_000).encode())
     assert loop.wait() is True
     assert loop._arrived == {KINOVA_JACO_STATUS, AGRIQ_BASE_STATUS}
+
+
+@pytest.mark.parametrize("loop", ["status", "clock"])
+def test_deploy_with_no_robot_on_the_bus_keeps_ticking_and_stops_the_robot_at_the_end(loop, capsys):
+    from agriq_drake import cli
+
+    # Both loops: the status loop ticks on its deadline, the clock loop on Drake's pacing (its
+    # station publishes the commands itself); neither moves anything without a valid status.
+    code = cli.main(["deploy", "--scenario_text", "{lcm_url: 'memq://', planning: inline}", "--duration", "0.3",
+                     "--loop", loop])
+    err = capsys.readouterr().err
+    assert code == 1, err  # the task was not done
+    assert "(waiting for the first valid arm and base status)" in err
+    assert "published zero velocities to the arm and the base" in err
+    assert "Error" not in err
