@@ -873,7 +873,7 @@ def run(quick, seed):
           + f"; (2) {sizes['margin_s']:g} s of the task's commands replayed on memq")
     step = Steps()
     f = {}
-    step(f"(0) the machine: a thread that only reads the clock, {sizes['gaps_s']:g} s")
+    step(f"(0) a thread that only reads the clock, {sizes['gaps_s']:g} s (the machine's own gaps)")
     f["gaps"] = bench_clock_gaps(sizes["gaps_s"])
     step("(1b) pipeline depth: one status perturbed, lock-stepped on memq")
     f["depth"] = bench_depth(sizes)
