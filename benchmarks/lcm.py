@@ -14,8 +14,11 @@ the row) against the hardware emulator:
     deploy`` (run through ``agriq_drake.cli.main`` with timers added: a Simulator
     monitor, a subscription that stamps when the controller takes each status in, and
     the sim suite's CallbackTimer), and an echo process (the baseline), plus a
-    listener in a fourth that stamps the arrival of every message with
-    time.perf_counter (CLOCK_MONOTONIC: one clock for every process of the machine).
+    listener in a fourth that stamps the arrival of every message with the kernel's
+    receive time of its datagram (SO_TIMESTAMPNS on a plain multicast socket:
+    KernelStampedListener), moved to time.perf_counter's clock (CLOCK_MONOTONIC: one
+    clock for every process of the machine), so that the listener's own scheduling
+    is in no latency (its lag from that stamp to its read is reported apart).
     The timers run inside deploy and their cost is in its figures (one Python call
     per Simulator step, one per status taken in, two perf_counter calls around every
     callback). Over ``realtime_s`` s of the controller's clock after ``warmup_s`` s:
@@ -212,6 +215,67 @@ def bench_clock_gaps(seconds):
 # ----------------------------------------------------------------------------------
 # (1) The child processes: the namespace's first process (listener), deploy, echo.
 
+# Linux's SO_TIMESTAMPNS (= SCM_TIMESTAMPNS; asm-generic/socket.h, 64-bit time_t): the kernel's
+# receive time of each datagram, a struct timespec of CLOCK_REALTIME, in the ancillary data.
+SO_TIMESTAMPNS = 35
+LCM_SHORT_MAGIC = 0x4C433032  # "LC02": an LCM message in one datagram (lcm/udpm_util.h)
+
+
+class KernelStampedListener:
+    """The suite's listener: the udpm bus read from a plain multicast socket, each datagram stamped
+    with the kernel's receive time (SO_TIMESTAMPNS), not with when this process got round to reading
+    it, so that its own scheduling is in none of the latencies. The stamps are moved to
+    time.perf_counter's clock (CLOCK_MONOTONIC, every process's clock here) by the offset of the two
+    clocks measured at the start. ``arrivals[channel]`` lists (arrival s, utime); ``delays`` the wall
+    time from each kernel stamp to this process's read (the listener's own lag). Falls back to
+    user-space stamps where the option is refused (``kernel_stamps`` False)."""
+
+    def __init__(self, url, channels):
+        import socket
+        from urllib.parse import urlsplit
+
+        where = urlsplit(url)
+        self._socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
+        self._socket.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self._socket.bind(("", where.port))
+        self._socket.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP,
+                                struct.pack("4s4s", socket.inet_aton(where.hostname), socket.inet_aton("0.0.0.0")))
+        try:
+            self._socket.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
+            self.kernel_stamps = True
+        except OSError:
+            self.kernel_stamps = False
+        self._offset_ns = time.time_ns() - time.perf_counter_ns()
+        self.arrivals = {channel: [] for channel in channels}
+        self.delays = []
+
+    def pump(self, until, timeout):
+        """Read datagrams until ``until()`` is true or ``timeout`` s pass; returns ``until()``."""
+        import select
+        import socket
+
+        end = time.perf_counter() + timeout
+        while not until() and time.perf_counter() < end:
+            if not select.select([self._socket], [], [], 0.01)[0]:
+                continue
+            data, ancillary, _, _ = self._socket.recvmsg(65536, 64)
+            read = time.perf_counter_ns()
+            stamp = read
+            for level, kind, payload in ancillary:
+                if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS and len(payload) >= 16:
+                    seconds, nanoseconds = struct.unpack("qq", payload[:16])
+                    stamp = seconds * 10 ** 9 + nanoseconds - self._offset_ns
+            if len(data) < 9 or struct.unpack_from(">I", data, 0)[0] != LCM_SHORT_MAGIC:
+                continue  # a fragment of a large message: none of the channels measured
+            name_end = data.find(b"\0", 8)
+            channel = data[8:name_end].decode(errors="replace") if name_end > 0 else ""
+            payload = data[name_end + 1:]
+            if channel in self.arrivals and len(payload) >= 16:  # fingerprint, then int64 utime
+                self.arrivals[channel].append((stamp / 1e9, struct.unpack_from(">q", payload, 8)[0]))
+                self.delays.append((read - stamp) / 1e9)
+        return until()
+
+
 def _netns_main(config_json):
     """In the new network namespace: route multicast on lo, start emulate, echo and deploy, listen."""
     from agriq_drake.lcmtypes import AGRIQ_BASE_COMMAND, AGRIQ_BASE_STATUS, KINOVA_JACO_COMMAND, KINOVA_JACO_STATUS
@@ -229,20 +293,10 @@ def _netns_main(config_json):
         done = subprocess.run(command, capture_output=True, text=True)
         if done.returncode:
             return finish(error=f"{' '.join(command)}: exit {done.returncode}: {done.stderr.strip()}")
-    from pydrake.lcm import DrakeLcm
-
     url = config["url"]
-    lcm = DrakeLcm(url)
     channels = (KINOVA_JACO_STATUS, KINOVA_JACO_COMMAND, AGRIQ_BASE_STATUS, AGRIQ_BASE_COMMAND, ARM_ECHO, BASE_ECHO)
-    arrivals = {channel: [] for channel in channels}
-    for channel in channels:
-        lcm.Subscribe(channel, functools.partial(_stamp, arrivals[channel]))
-
-    def pump(until, timeout):
-        end = time.perf_counter() + timeout
-        while not until() and time.perf_counter() < end:
-            lcm.HandleSubscriptions(10)
-        return until()
+    listener = KernelStampedListener(url, channels)
+    arrivals, pump = listener.arrivals, listener.pump
 
     text = json.dumps({"lcm_url": url})
     here = os.path.abspath(__file__)
@@ -284,10 +338,11 @@ def _netns_main(config_json):
                 process.wait()
             record["returncodes"][name] = process.returncode
             record["logs"][name] = (folder / f"{name}.log").read_text()[-3000:]
+    stamps = {"kernel_stamps": listener.kernel_stamps, "listener_delay": _percentiles(listener.delays)}
     if error is not None:
-        return finish(error=error, arrivals=arrivals)
+        return finish(error=error, arrivals=arrivals, **stamps)
     deploy = folder / "deploy.json"
-    return finish(arrivals=arrivals, deploy=json.loads(deploy.read_text()) if deploy.exists() else None)
+    return finish(arrivals=arrivals, deploy=json.loads(deploy.read_text()) if deploy.exists() else None, **stamps)
 
 
 def _deploy_main(out, *argv):
@@ -578,6 +633,7 @@ def bench_realtime(sizes, depths):
     if commands.shape[0]:
         status = status[(status >= commands[:, 0].min()) & (status <= commands[:, 0].max())]
     out["status_interval"] = _percentiles(np.diff(status))
+    out["listener"] = {"kernel_stamps": record.get("kernel_stamps"), "delay": record.get("listener_delay")}
     return out
 
 
@@ -977,6 +1033,13 @@ def run(quick, seed):
         for d in ("arm", "base"):
             rows.append(("1", f"  baseline: echo process, {d} status -> echo command, p99", ms(rt[d]["echo"]), "-",
                          "-", f"{spread(rt[d]['echo'])}; same bus, same run"))
+        lag = rt["listener"]
+        if lag.get("delay"):
+            rows.append(("1", "  listener: kernel receive stamp -> its read, p99", ms(lag["delay"]), "-", "-",
+                         f"{spread(lag['delay'])} datagrams; "
+                         + ("every arrival above is the kernel's stamp (SO_TIMESTAMPNS): this lag is in none of "
+                            "them" if lag.get("kernel_stamps") else "SO_TIMESTAMPNS refused: the arrivals above are "
+                            "user-space stamps, this lag included")))
         rows.append(("1", "  emulator's status period (arm) meanwhile, p99", ms(rt["status_interval"]), "-", "-",
                      f"{spread(rt['status_interval'])} intervals; the whole run took {rt['seconds']:.1f} s "
                      f"(start-up included); exits {rt['returncodes']}"))

@@ -105,9 +105,11 @@ def check_lcm_suite(out, figures):
     for figure in ("pipeline depth", "emulator's real-time margin, kinematic station",
                    "emulator's real-time margin, dynamic station", "station alone", "replayer alone"):
         assert figure in out, figure
-    # In deploy's loop a status reaches the command published at the end of the tick that took it in (depth 0;
-    # the base through the odometry's fed-through pitch): stamped d + 1 = 1 tick after the take-in.
+    # In deploy's loop a status reaches the command published right after its take-in, stamped with the
+    # take-in's own tick (depth 0; the base through the odometry's fed-through pitch).
     assert figures["depth"]["arm"] == 0
+    assert "a thread that never sleeps: gaps over 5 ms per second" in out
+    assert figures["gaps"]["seconds"] == pytest.approx(0.5) and figures["gaps"]["over_1ms_per_s"] >= 0
     for station in ("kinematic", "dynamic"):
         e, s = figures[f"emulator_{station}"], figures[f"station_{station}"]
         assert e["simulated_s"] == pytest.approx(0.5) and e["real_time_factor"] > 0 and s["real_time_factor"] > 0
@@ -128,4 +130,9 @@ def check_lcm_suite(out, figures):
         assert r["interval"]["p50"] > 0
     assert realtime["arm"]["causal"]["n"] > 50 and realtime["arm"]["causal"]["min"] > 0
     assert realtime["ticks"]["ticks"] > 50 and realtime["ticks"]["cpu"]["p50"] > 0
+    assert 0 < realtime["ticks"]["path_cpu"]["p50"] <= realtime["ticks"]["cpu"]["p50"]
+    assert "deploy's status -> command path" in out
+    # Arrivals are the kernel's receive stamps; the listener's own lag after them is reported apart.
+    assert realtime["listener"]["kernel_stamps"] is True and realtime["listener"]["delay"]["n"] > 100
+    assert realtime["listener"]["delay"]["min"] >= -1e-3 and "listener: kernel receive stamp" in out
     assert realtime["returncodes"]["echo"] == 0 and realtime["returncodes"]["deploy"] in (0, 1)
