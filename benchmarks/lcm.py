@@ -221,6 +221,19 @@ SO_TIMESTAMPNS = 35
 LCM_SHORT_MAGIC = 0x4C433032  # "LC02": an LCM message in one datagram (lcm/udpm_util.h)
 
 
+def _clock_offset_ns(samples=20):
+    """CLOCK_REALTIME minus CLOCK_MONOTONIC (time.perf_counter), ns: of ``samples`` readings of the
+    first between two of the second, the one bracketed most tightly (good to a few microseconds)."""
+    best = None
+    for _ in range(samples):
+        before = time.perf_counter_ns()
+        real = time.time_ns()
+        after = time.perf_counter_ns()
+        if best is None or after - before < best[0]:
+            best = (after - before, real - (before + after) // 2)
+    return best[1]
+
+
 class KernelStampedListener:
     """The suite's listener: the udpm bus read from a plain multicast socket, each datagram stamped
     with the kernel's receive time (SO_TIMESTAMPNS), not with when this process got round to reading
@@ -245,7 +258,7 @@ class KernelStampedListener:
             self.kernel_stamps = True
         except OSError:
             self.kernel_stamps = False
-        self._offset_ns = time.time_ns() - time.perf_counter_ns()
+        self._offset_ns = _clock_offset_ns()
         self.arrivals = {channel: [] for channel in channels}
         self.delays = []
 

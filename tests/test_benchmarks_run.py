@@ -134,5 +134,6 @@ def check_lcm_suite(out, figures):
     assert "deploy's status -> command path" in out
     # Arrivals are the kernel's receive stamps; the listener's own lag after them is reported apart.
     assert realtime["listener"]["kernel_stamps"] is True and realtime["listener"]["delay"]["n"] > 100
-    assert realtime["listener"]["delay"]["min"] >= -1e-3 and "listener: kernel receive stamp" in out
+    # (ms; the two clocks' offset is known to a few microseconds, so a lag can come out a hair below 0)
+    assert realtime["listener"]["delay"]["min"] >= -0.1 and "listener: kernel receive stamp" in out
     assert realtime["returncodes"]["echo"] == 0 and realtime["returncodes"]["deploy"] in (0, 1)
