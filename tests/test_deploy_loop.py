@@ -9,7 +9,11 @@ What the latency target rests on (issue 6 section 5):
 - the loop publishes each tick's commands once, before the tick's updates, and
   the SafetyLimiter commits the very command that went out (its step and
   acceleration limits are relative to it);
-- the loop refuses a station that would also publish on its own.
+- the loop refuses a station that would also publish on its own;
+- only a status, or the two-period deadline, ends the loop's wait (on udpm every
+  process's datagrams reach it, its own commands included);
+- ``agriq deploy`` with no robot on the bus ticks on and stops the robot at the
+  end, under both ``--loop`` options.
 """
 
 import importlib.util
