@@ -266,8 +266,12 @@ class StatusDrivenLoop:
 
 def _loop_until(now, time_, period):
     """Where a tick at ``time_`` advances to, the wall clock being at ``now`` (both in the
-    controller's seconds): the next tick, or, if the loop has fallen behind, the last tick
-    time not after the wall clock (the ticks in between run their updates unpublished)."""
+    controller's seconds): None if the controller is more than LEAD_LIMIT ticks ahead of the
+    wall clock (a burst of statuses: what came waits for its tick), else the next tick, or, if
+    the loop has fallen behind, the last tick time not after the wall clock (the ticks in
+    between run their updates unpublished)."""
+    if time_ > now + LEAD_LIMIT * period + 1e-9:
+        return None
     return max(time_ + period, math.floor(now / period + 1e-9) * period)
 
 
@@ -317,10 +321,11 @@ def run_deploy(args):
                 simulator.AdvanceTo(min(context.get_time() + 0.1, duration))
             else:
                 loop.wait()
-                now = (time.monotonic() - started) * args.realtime_rate
-                if context.get_time() > now + LEAD_LIMIT * scenario.control_period + 1e-9:
-                    continue  # too far ahead of the clock (a burst of statuses): what came waits for its tick
-                loop.tick(min(_loop_until(now, context.get_time(), scenario.control_period), duration))
+                until = _loop_until((time.monotonic() - started) * args.realtime_rate, context.get_time(),
+                                    scenario.control_period)
+                if until is None:
+                    continue
+                loop.tick(min(until, duration))
             phase = Phase(int(controller.GetOutputPort("phase").Eval(controller_context)[0]))
             current = int(controller.GetOutputPort("target").Eval(controller_context)[0])
             if (current, phase) != last:

@@ -163,3 +163,16 @@ def test_deploy_with_no_robot_on_the_bus_keeps_ticking_and_stops_the_robot_at_th
     assert "(waiting for the first valid arm and base status)" in err
     assert "published zero velocities to the arm and the base" in err
     assert "Error" not in err
+
+
+def test_the_controller_clock_follows_the_statuses_within_the_lead_limit_and_catches_up():
+    from agriq_drake.deploy_command import LEAD_LIMIT, _loop_until
+
+    h = PERIOD
+    # Steady state: one tick per status, up to a tick and the statuses' jitter ahead of the wall clock.
+    assert _loop_until(now=0.503, time_=0.51, period=h) == pytest.approx(0.52)
+    assert _loop_until(now=0.50, time_=0.50 + LEAD_LIMIT * h, period=h) == pytest.approx(0.53)
+    # Further ahead (a burst of statuses): no tick; what came waits for its tick.
+    assert _loop_until(now=0.50, time_=0.50 + (LEAD_LIMIT + 1) * h, period=h) is None
+    # Behind (a stall): straight to the last tick time not after the wall clock.
+    assert _loop_until(now=0.567, time_=0.50, period=h) == pytest.approx(0.56)
