@@ -1,23 +1,53 @@
-"""Tests of ``agriq sim`` on the kinematic station."""
+"""Tests of ``agriq sim`` on the kinematic station: the table, the report, the diagram's
+picture and the Meshcat replay, all from one run (fixture ``kinematic_run``).
+
+Debian's ``graphviz`` (for the diagram's picture) and ``chromium`` (for the replay's
+screenshot) are installed by the tests when they are missing (apt-get, as root); a
+machine without them and without apt fails these tests rather than skipping them.
+"""
 
 import json
+import os
+import selectors
+import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
 from _debian import debian_tool
 
+# s: hang guards, far above the work (the kinematic run takes about 15 s, a screenshot 2-5 s).
+SIM_GUARD = 600.0
+CHROMIUM_GUARD = 300.0
+CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+
 
 def run(*args):
-    return subprocess.run([sys.executable, "-m", "agriq_drake.cli", "sim", *args], capture_output=True, text=True,
-                          timeout=300)
+    try:
+        return subprocess.run([sys.executable, "-m", "agriq_drake.cli", "sim", *args], capture_output=True,
+                              text=True, timeout=SIM_GUARD)
+    except subprocess.TimeoutExpired as error:
+        pytest.fail(f"agriq sim {' '.join(args)} had not finished after {SIM_GUARD} s; stderr:\n"
+                    f"{(error.stderr or b'').decode(errors='replace')[-2000:]}")
 
 
-def test_sim_runs_the_task_prints_a_table_and_writes_the_report(tmp_path):
-    done = run("--scenario_name", "Kinematic", "--no_replay",
-               "--scenario_text", f"{{targets: [grape_2, grape_5], output_folder: '{tmp_path}'}}")
+@pytest.fixture(scope="module")
+def kinematic_run(tmp_path_factory):
+    """(completed ``agriq sim``, its output folder): the Kinematic scenario on grape_2 (feasible)
+    and grape_5 (infeasible), with the replay, Graphviz installed first."""
+    debian_tool("dot", "graphviz")
+    folder = tmp_path_factory.mktemp("sim")
+    done = run("--scenario_name", "Kinematic",
+               "--scenario_text", f"{{targets: [grape_2, grape_5], output_folder: '{folder}'}}")
     assert done.returncode == 0, done.stderr
+    return done, folder
+
+
+def test_sim_runs_the_task_prints_a_table_and_writes_the_report(kinematic_run):
+    done, tmp_path = kinematic_run
     lines = done.stdout.splitlines()
     assert lines[0].split()[:2] == ["target", "outcome"]
     assert lines[1].startswith("grape_2  placed") and lines[2].startswith("grape_5  not")
@@ -42,16 +72,62 @@ def test_sim_refuses_bad_scenarios_clearly():
 
 
 @pytest.mark.slow
-def test_the_diagram_picture_is_drawn_by_graphviz(tmp_path):
+def test_the_diagram_picture_is_drawn_by_graphviz(kinematic_run):
     import matplotlib.image
 
-    debian_tool("dot", "graphviz")
-    done = run("--scenario_name", "Kinematic", "--no_replay",
-               "--scenario_text", f"{{targets: [grape_5], output_folder: '{tmp_path}'}}")
-    assert done.returncode == 0, done.stderr
+    done, tmp_path = kinematic_run
     assert "Graphviz's dot is not installed" not in done.stderr
     image = matplotlib.image.imread(tmp_path / "diagram.png")
     assert image.shape[0] > 200 and image.shape[1] > 200 and image[..., :3].std() > 0.05
     dot = (tmp_path / "diagram.dot").read_text()
     for system in ("controller", "station", "supervisor", "swivel_ik", "odometry"):
         assert system in dot
+
+
+def screenshot(page, shot, profile):
+    """Chromium's screenshot of ``page`` into ``shot``; its stderr.
+
+    Chromium runs in a network namespace of its own (``unshare -n``: only a loopback that
+    is down), so whatever the page or the browser would fetch fails at once instead of
+    waiting for a network that does not answer. Chromium takes the screenshot at the page's
+    load event, by when Meshcat's static page has built its scene (its scripts run while the
+    page is parsed); no ``--virtual-time-budget``: with one, Chromium 156 waited 18 to 199 s
+    for its own background services before the picture, against 5 s without. The screenshot
+    is done when Chromium says it wrote the file; then it is stopped, whatever it would still
+    wait for on its way out."""
+    command = [debian_tool("unshare", "util-linux"), "-n", debian_tool("chromium", "chromium"), *CHROMIUM_FLAGS,
+               f"--user-data-dir={profile}", "--window-size=1200,800", f"--screenshot={shot}", page]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+    said, written = b"", f"written to file {shot}".encode()
+    deadline = time.monotonic() + CHROMIUM_GUARD
+    with selectors.DefaultSelector() as selector:
+        selector.register(process.stderr, selectors.EVENT_READ)
+        while written not in said and time.monotonic() < deadline:
+            if selector.select(timeout=deadline - time.monotonic()):
+                chunk = os.read(process.stderr.fileno(), 65536)
+                if not chunk:
+                    break  # Chromium exited
+                said += chunk
+    os.killpg(process.pid, signal.SIGKILL)
+    process.wait()
+    process.stderr.close()
+    text = said.decode(errors="replace")
+    assert written in said, (f"Chromium wrote no screenshot (waited up to {CHROMIUM_GUARD} s; exit "
+                             f"{process.returncode}); it said:\n{text[-3000:]}")
+    return text
+
+
+@pytest.mark.slow
+def test_the_replay_shows_the_robot_in_headless_chromium(kinematic_run, tmp_path):
+    import matplotlib.image
+
+    _, folder = kinematic_run
+    replay = folder / "replay.html"
+    assert replay.stat().st_size > 100_000 and replay.read_text()[:200].lower().count("<html")
+    shot = tmp_path / "replay.png"
+    screenshot(replay.as_uri(), shot, tmp_path / "profile")
+    image = matplotlib.image.imread(shot)[..., :3]
+    assert image.std() > 0.05  # not a blank page
+    # The modules' colour (0.85, 0.55, 0.15) of models/agriq.sdf: the robot is in view.
+    module = (image[..., 0] > 0.75) & (image[..., 1] > 0.45) & (image[..., 1] < 0.8) & (image[..., 2] < 0.35)
+    assert module.sum() > 500
