@@ -25,15 +25,32 @@ def setpoint(utime=1_000_000, pitch_ref=0.1234, roll_ref=0.0, advance_ref=1.5):
     return message
 
 
-def read_available(fd, timeout=0.05):
-    """Everything readable on ``fd`` within ``timeout`` s of the last byte."""
+# s: how long a line may take to reach the pty's master end before the test gives up (a hang
+# guard: the pty hands a write over through the kernel's work queue, which a busy machine delays).
+LINE_GUARD = 60.0
+
+
+def read_line(fd):
+    """The next line written to the pty's other end, with its b"\\n" (read a byte at a time, so
+    what follows it stays unread). Nothing written is seen as the next line being another one:
+    see ``assert_next_line``."""
     data = b""
-    while select.select([fd], [], [], timeout)[0]:
-        chunk = os.read(fd, 4096)
-        if not chunk:
-            break
-        data += chunk
+    deadline = time.monotonic() + LINE_GUARD
+    while not data.endswith(b"\n"):
+        remaining = deadline - time.monotonic()
+        assert remaining > 0, f"no whole line on the pty within {LINE_GUARD} s (read {data!r})"
+        if select.select([fd], [], [], remaining)[0]:
+            chunk = os.read(fd, 1)
+            assert chunk, f"the pty closed after {data!r}"
+            data += chunk
     return data
+
+
+def assert_next_line(publish, firmware, utime):
+    """Publish a valid set-point newer than any so far: the next line on the pty is its line, so
+    nothing was written since the last line read (the bridge writes in the order it receives)."""
+    publish(setpoint(utime=utime, pitch_ref=0.25, advance_ref=0.5))
+    assert read_line(firmware) == b"<0.2500,0.0000,0.5000>\n"
 
 
 @pytest.fixture
@@ -140,9 +157,9 @@ def test_limits_are_checked(limits):
 def test_a_valid_setpoint_arrives_as_the_exact_line(rig):
     dut, publish, firmware, logs, _ = rig
     publish(setpoint(utime=1_000_000, pitch_ref=0.1234, advance_ref=1.5))
-    assert read_available(firmware) == b"<0.1234,0.0000,1.5000>\n"
+    assert read_line(firmware) == b"<0.1234,0.0000,1.5000>\n"
     publish(setpoint(utime=2_000_000, pitch_ref=0.3, advance_ref=0.25))
-    assert read_available(firmware) == b"<0.3000,0.0000,0.2500>\n"
+    assert read_line(firmware) == b"<0.3000,0.0000,0.2500>\n"
     stats = dut.statistics
     assert (stats.received, stats.forwarded, stats.refused, stats.duplicates) == (2, 2, 0, 0)
     assert stats.last_line == b"<0.3000,0.0000,0.2500>\n" and stats.last_utime == 2_000_000
@@ -152,7 +169,7 @@ def test_a_valid_setpoint_arrives_as_the_exact_line(rig):
 def test_bad_setpoints_are_refused_with_named_reasons_and_nothing_is_written(rig):
     dut, publish, firmware, logs, clock = rig
     publish(setpoint(utime=5_000_000))
-    assert read_available(firmware) == b"<0.1234,0.0000,1.5000>\n"
+    assert read_line(firmware) == b"<0.1234,0.0000,1.5000>\n"
     good = setpoint(utime=6_000_000).encode()
     refused = [
         (setpoint(utime=6_000_000, pitch_ref=math.radians(40.0)), "pitch_ref", "received 0.698"),
@@ -167,8 +184,8 @@ def test_bad_setpoints_are_refused_with_named_reasons_and_nothing_is_written(rig
     for k, (datagram, field, text) in enumerate(refused, start=1):
         clock.now += 10.0  # every refusal is reported
         publish(datagram)
-        assert read_available(firmware) == b"", f"refused datagram {k} was written"
         stats = dut.statistics
+        assert stats.forwarded == 1, f"refused datagram {k} was forwarded"
         assert stats.refused == k
         assert stats.last_refusal.startswith(f"{field}: expected ") and text in stats.last_refusal, stats.last_refusal
         assert logs[-1] == f"refused: {stats.last_refusal}"
@@ -176,9 +193,10 @@ def test_bad_setpoints_are_refused_with_named_reasons_and_nothing_is_written(rig
     assert stats.forwarded == 1 and stats.last_utime == 5_000_000
     assert stats.refused_by_field == {"pitch_ref": 2, "advance_ref": 1, "fingerprint": 1, "roll_ref": 1,
                                       "datagram": 1, "utime": 2}
-    # Still working: the next newer valid set-point goes out.
+    # Still working: the next newer valid set-point goes out, and it is the next line on the port
+    # (no refused datagram was written before it).
     publish(good)
-    assert read_available(firmware) == b"<0.1234,0.0000,1.5000>\n"
+    assert read_line(firmware) == b"<0.1234,0.0000,1.5000>\n"
     assert "10 received, 2 forwarded, 8 refused" in dut.statistics.summary()
 
 
@@ -186,11 +204,11 @@ def test_a_duplicate_is_ignored_not_refused(rig):
     dut, publish, firmware, _, _ = rig
     datagram = setpoint(utime=7_000).encode()
     publish(datagram)
-    assert read_available(firmware) == b"<0.1234,0.0000,1.5000>\n"
+    assert read_line(firmware) == b"<0.1234,0.0000,1.5000>\n"
     publish(datagram)
-    assert read_available(firmware) == b""  # once only: the firmware would advance another 1.5 m
     stats = dut.statistics
     assert (stats.forwarded, stats.duplicates, stats.refused) == (1, 1, 0)
+    assert_next_line(publish, firmware, utime=8_000)  # once only: the firmware would advance another 1.5 m
 
 
 def test_refusals_are_logged_at_a_bounded_rate_and_all_counted(rig):
@@ -203,7 +221,8 @@ def test_refusals_are_logged_at_a_bounded_rate_and_all_counted(rig):
     publish(setpoint(pitch_ref=1.0))
     assert len(logs) == 2 and logs[1].startswith("refused: pitch_ref:")
     assert logs[1].endswith("(and 4 more refused since the last report)")
-    assert read_available(firmware) == b""
+    assert dut.statistics.forwarded == 0
+    assert_next_line(publish, firmware, utime=2_000_000)
 
 
 class BrokenPort:
@@ -258,15 +277,23 @@ def test_the_real_command_opens_the_pty_runs_and_stops_on_sigint(pty):
         [sys.executable, "-m", "agriq_drake.cli", "base-bridge", "--serial", slave_path, "--lcm_url", "memq://"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 8.0
+        # The banner is printed once the SIGINT handler is in place (base_bridge_command.run).
+        deadline = time.monotonic() + LINE_GUARD
         banner = ""
         while not banner and time.monotonic() < deadline and process.poll() is None:
-            if select.select([process.stdout], [], [], 0.1)[0]:
+            if select.select([process.stdout], [], [], 0.5)[0]:
                 banner = process.stdout.readline()
-        assert banner.startswith(f"agriq base-bridge: forwarding AGRIQ_BASE_SETPOINT on memq:// to {slave_path} at "
-                                 "115200 baud; limits: pitch [-5.44, 33.00] deg"), (banner, process.stderr.read())
+        if not banner.startswith(f"agriq base-bridge: forwarding AGRIQ_BASE_SETPOINT on memq:// to {slave_path} at "
+                                 "115200 baud; limits: pitch [-5.44, 33.00] deg"):
+            process.kill()
+            _, err = process.communicate(timeout=LINE_GUARD)
+            pytest.fail(f"agriq base-bridge printed no banner within {LINE_GUARD} s (exit {process.returncode}): "
+                        f"{banner!r}\n{err}")
         process.send_signal(signal.SIGINT)
-        out, err = process.communicate(timeout=5)
+        try:
+            out, err = process.communicate(timeout=LINE_GUARD)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"agriq base-bridge did not exit within {LINE_GUARD} s of SIGINT")
     finally:
         if process.poll() is None:
             process.kill()
