@@ -5,6 +5,7 @@ executor whose jobs finish when the test says so; the real worker process, with
 the jobs the controller gives it, against the inline results.
 """
 
+import concurrent.futures
 import os
 import pickle
 
@@ -248,8 +249,41 @@ def test_the_ik_system_holds_its_last_goal_and_is_not_ready_while_a_solve_is_in_
     np.testing.assert_array_equal(dut.GetOutputPort("q_goal").Eval(context), goal)
 
 
+# s: how long a test waits for the worker's answer before it fails (a hang guard).
+WORKER_GUARD = 120.0
+
+
+class _Patient:
+    """A worker's Future that is not done the first time it is asked, and is done (once the
+    worker has answered) every time after: the solve is in flight for one update, whatever
+    the speeds of the simulation (which runs faster than real time) and of the worker (which
+    gets a core only when nothing else wants it)."""
+
+    def __init__(self, future):
+        self._future, self._asked = future, False
+
+    def done(self):
+        if not self._asked:
+            self._asked = True
+            return False
+        if not concurrent.futures.wait([self._future], timeout=WORKER_GUARD).done:
+            pytest.fail(f"the planning worker did not answer within {WORKER_GUARD} s")
+        return True
+
+    def result(self):
+        return self._future.result()
+
+
+class PatientPlanning(BackgroundPlanning):
+    """The real worker, its answers waited for by the simulation (``_Patient``)."""
+
+    def submit(self, job, *args):
+        return _Patient(super().submit(job, *args))
+
+
 def run_task(planning):
-    """One target of the row on the kinematic station, the controller planning ``planning``: its report."""
+    """One target of the row on the kinematic station, the controller planning ``planning``
+    (``background``: in the real worker, its answers waited for): its report."""
     from agriq_drake.controller import MakeSimulation
     from agriq_drake.scenario import load_scenario
     from agriq_drake.stations.perception import vineyard_grasp_poses
@@ -257,7 +291,11 @@ def run_task(planning):
 
     scenario = load_scenario(scenario_name="Kinematic", scenario_text=f"{{targets: [grape_1], planning: {planning}}}")
     names, poses = vineyard_grasp_poses()
-    diagram, _, controller, _ = MakeSimulation(scenario, [poses[names.index("grape_1")]])
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr("agriq_drake.controller.make_planning",
+                      lambda mode: PatientPlanning() if mode == "background" else make_planning(mode))
+        diagram, _, controller, _ = MakeSimulation(scenario, [poses[names.index("grape_1")]])
+    assert controller.planning.background == (planning == "background")
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
     own = controller.GetMyContextFromRoot(context)
@@ -278,7 +316,7 @@ def test_the_task_planned_in_the_background_reaches_the_same_grasp_as_planned_in
     # the same plans (solved by the same jobs), so the same placement and the same grasp
     assert (background.s, background.gamma, background.c_mod) == (inline.s, inline.gamma, inline.c_mod)
     assert background.position_error == pytest.approx(inline.position_error, abs=1e-4)
-    # ... found later: the supervisor waited for the worker (inline: the settle time exactly)
+    # ... taken in later (a tick or more), which the supervisor waits for (inline: the settle time exactly)
     assert inline.phase_times["plan_base"] == pytest.approx(0.25, abs=0.011)
     assert background.phase_times["plan_base"] >= inline.phase_times["plan_base"]
 
@@ -286,24 +324,23 @@ def test_the_task_planned_in_the_background_reaches_the_same_grasp_as_planned_in
 def test_a_dead_worker_is_a_fault_of_the_planner_that_waits_for_it():
     """SAFETY.md: an exception in a controller system is a fault report (and a safe stop); a planning
     worker that died (killed, out of memory) must not leave the planner waiting for ever."""
-    import concurrent.futures
     import signal
-    import time
 
     from agriq_drake.systems.faults import FaultLog
 
     planning = BackgroundPlanning()
     try:
-        os.kill(planning.worker_pid(timeout=120), signal.SIGKILL)
-        dut, context = planner_with(planning)
+        os.kill(planning.worker_pid(timeout=WORKER_GUARD), signal.SIGKILL)
+        # The pool notices the death in a thread of its own: until it has, a job is accepted and
+        # then fails; after, submit raises. Either way, wait for it before the planner is built.
+        with pytest.raises(concurrent.futures.process.BrokenProcessPool):
+            planning.submit(os.getpid).result(timeout=WORKER_GUARD)
+        dut, context = planner_with(planning)  # its warm() leaves the dead worker to the first solve
         log = FaultLog()
         dut.set_fault_log(log)
         simulator = Simulator(dut, context)
         simulator.Initialize()
-        deadline = time.monotonic() + 60
-        while not len(log) and time.monotonic() < deadline:  # the pool notices the death in its own thread
-            simulator.AdvanceTo(context.get_time() + 0.1)
-            time.sleep(0.01)
+        simulator.AdvanceTo(0.1)
         assert [f.message.split(":")[0] for f in log.faults()] == ["BrokenProcessPool"]
         assert out(dut, context, "ready") == 0.0
         with pytest.raises(concurrent.futures.process.BrokenProcessPool):

@@ -140,8 +140,13 @@ class BackgroundPlanning:
         return self._pool.submit(job, *args)
 
     def warm(self, job):
-        """Let the worker build what ``job`` needs (its ``warm()``), ahead of the first solve."""
-        self._pool.submit(_warm, job)
+        """Let the worker build what ``job`` needs (its ``warm()``), ahead of the first solve. A
+        worker that has died already is left to the first solve to report (a fault where the
+        planner takes its result), not raised here, while the controller is being built."""
+        try:
+            self._pool.submit(_warm, job)
+        except concurrent.futures.BrokenExecutor:
+            pass
 
     def close(self):
         self._pool.shutdown(wait=False, cancel_futures=True)
