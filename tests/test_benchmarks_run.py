@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 import pytest
+from _commands import HANG_GUARD, run_command
 
 pytest.importorskip("pydrake")
 
@@ -38,20 +39,11 @@ def one_suite_alone(tmp_path_factory):
         process.wait()
 
 
-# s: hang guards only, far above the runs' own time (about 45 s and 7 s on 2 idle cores).
-HANG_GUARD = 900.0
-
-
 @pytest.mark.slow
 @pytest.mark.usefixtures("one_suite_alone")  # started first, it runs meanwhile
 def test_quick_run_of_every_suite_prints_each_table_and_writes_one_json(tmp_path):
     path = tmp_path / "results.json"
-    try:
-        done = subprocess.run([sys.executable, str(_SCRIPT), "--quick", "--json", str(path)], cwd=_ROOT,
-                              capture_output=True, text=True, timeout=HANG_GUARD)
-    except subprocess.TimeoutExpired as error:
-        pytest.fail(f"benchmarks/run.py --quick had not finished after {HANG_GUARD} s; its last progress:\n"
-                    f"{(error.stderr or b'').decode(errors='replace')[-2000:]}")
+    done = run_command([sys.executable, str(_SCRIPT), "--quick", "--json", str(path)], cwd=_ROOT)
     assert done.returncode == 0, done.stderr[-2000:]
     out = done.stdout
     assert out.count("machine:") == 1 and out.count("code:    commit") == 1

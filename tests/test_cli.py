@@ -1,19 +1,18 @@
 """Tests of the ``agriq`` command line."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+
+from _commands import run_agriq
 
 from agriq_drake import cli as mut
 from agriq_drake.kinematics import jaco2
 
 
 def run(*args):
-    return subprocess.run([sys.executable, "-m", "agriq_drake.cli", *args], capture_output=True, text=True,
-                          timeout=120)
+    return run_agriq(*args)
 
 
 def test_ik_on_the_example_pose_prints_every_branch_and_the_best(capsys):

@@ -2,11 +2,10 @@
 
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from _commands import run_agriq
 
 from agriq_drake import cli as mut
 from agriq_drake.kinematics import jaco2
@@ -61,8 +60,7 @@ def test_the_barycenter_mode_reports_C(capsys):
 
 
 def test_an_unreachable_target_exits_1_with_the_reason_on_stderr():
-    done = subprocess.run([sys.executable, "-m", "agriq_drake.cli", "plan", "--position", "2", "0", "0.7",
-                           "--no-picture"], capture_output=True, text=True, timeout=120)
+    done = run_agriq("plan", "--position", "2", "0", "0.7", "--no-picture")
     assert done.returncode == 1
     assert ("agriq plan: no placement: no (s, gamma) within the travel and pitch ranges reaches the target"
             in done.stderr)

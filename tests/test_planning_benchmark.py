@@ -1,16 +1,16 @@
 """benchmarks/planning.py runs (smoke size) and prints its table."""
 
-import subprocess
 import sys
 from pathlib import Path
+
+from _commands import run_command
 
 _ROOT = Path(__file__).resolve().parents[1]
 _SCRIPT = _ROOT / "benchmarks" / "planning.py"
 
 
 def test_quick_run_exits_0_and_prints_the_table():
-    done = subprocess.run([sys.executable, str(_SCRIPT), "--quick"], cwd=_ROOT, capture_output=True, text=True,
-                          timeout=30)
+    done = run_command([sys.executable, str(_SCRIPT), "--quick"], cwd=_ROOT)
     assert done.returncode == 0, done.stderr[-2000:]
     out = done.stdout
     assert "figure" in out and "target" in out and "ratios / notes" in out

@@ -11,27 +11,21 @@ import os
 import selectors
 import signal
 import subprocess
-import sys
 import time
 
 import pytest
 
+from _commands import run_agriq
 from _debian import debian_tool
 
-# s: hang guards, far above the work (the kinematic run takes about 15 s, a screenshot 2-5 s).
-SIM_GUARD = 600.0
+# s: a hang guard, far above the work (a screenshot takes 2-5 s).
 CHROMIUM_GUARD = 300.0
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                   "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 
 
 def run(*args):
-    try:
-        return subprocess.run([sys.executable, "-m", "agriq_drake.cli", "sim", *args], capture_output=True,
-                              text=True, timeout=SIM_GUARD)
-    except subprocess.TimeoutExpired as error:
-        pytest.fail(f"agriq sim {' '.join(args)} had not finished after {SIM_GUARD} s; stderr:\n"
-                    f"{(error.stderr or b'').decode(errors='replace')[-2000:]}")
+    return run_agriq("sim", *args)
 
 
 @pytest.fixture(scope="module")
