@@ -27,7 +27,7 @@ Why SDFormat (not URDF)
   actuator), static models for the world (``agriq_drake.world``) and nested models
   or ``<include>`` should a later file compose these.
 
-The arm model ``jaco2`` (ARCHITECTURE.md, "Frames and notation")
+The arm model ``jaco2`` (docs/frames.md, "Names in the robot description")
 ----------------------------------------------------------------
 - Model ``jaco2``; link ``base_link`` whose frame is the Kinova base frame {R},
   with the frame ``arm_base`` on it (identity), and the frame ``dh_frame_0`` = {R}

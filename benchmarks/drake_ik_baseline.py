@@ -41,7 +41,7 @@ from agriq_drake import description
 from agriq_drake.kinematics import jaco2
 from agriq_drake.params import load_robot_parameters
 
-# The candle pose (ARCHITECTURE.md): arm straight up; the default seed.
+# The candle pose (docs/frames.md): arm straight up; the default seed.
 CANDLE_DEG = (0.0, 180.0, 0.0, 180.0, 0.0, 180.0, 0.0)
 CONSTRAINT_MARGIN = 0.5
 SNOPT_MAJOR_FEASIBILITY_TOLERANCE = 1e-14

@@ -8,7 +8,6 @@
 #   [kinova]  Kinova Jaco2 (Gen2) 7-dof spherical-wrist user guide, DH table and
 #             actuator specification; the same figures appear in the authors'
 #             Jaco2SwivelIK (Colucci & Tagliavini, 2022).
-#   [arch]    ../shared/design/ARCHITECTURE.md of this project.
 
 arm:
   # Kinova model code: Jaco2, spherical wrist, 7 joints, 3-finger hand.
@@ -59,13 +58,13 @@ arm:
       speed_limit_deg_per_s: 48.0
 
 # The articulated base (paper sec. 2.2). Sources:
-#   [firmware]   the Agri.Q robot's low-level firmware (ARCHITECTURE.md);
+#   [firmware]   the Agri.Q robot's low-level firmware;
 #   [estimated]  not published; a plausible value, to be replaced by a measurement.
 base:
   wheel_radius: 0.2032               # m, 16 in tyre [firmware]
   track_width: 0.845                 # m, i of eq. 10 [firmware]
-  # m, b of eq. 4-5, {F} to {B} [estimated; 0.5-0.9 plausible]. ARCHITECTURE.md's
-  # estimate is 0.70, but with two 16 in wheels per side on each module (centres
+  # m, b of eq. 4-5, {F} to {B} [estimated; 0.5-0.9 plausible]. An estimate of
+  # 0.70 is also in use, but with two 16 in wheels per side on each module (centres
   # 0.44 m apart) the modules' wheels would overlap by 12 cm; 0.90 leaves 5 cm.
   module_distance: 0.90
   articulation_limit_deg: 40.0       # |delta| <= this [firmware]

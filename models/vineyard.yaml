@@ -5,8 +5,8 @@
 # from this file.
 #
 # Frame: {O}, the world, z up. The row runs along j_O; the robot drives along the
-# j_O axis through the origin (ARCHITECTURE.md: the base does not move along i_O
-# during placement), so the row's lateral offset is its distance from that path.
+# j_O axis through the origin (the base does not move along i_O during placement,
+# paper sec. 3.3), so the row's lateral offset is its distance from that path.
 # Every number here is [estimated]: typical of a vertical-shoot-positioned (VSP)
 # trellis, not a survey of a real vineyard.
 

@@ -53,7 +53,7 @@ def rotation_angle(R_a, R_b):
 
 
 def dh_frames(params, q):
-    """DH frames 0..7 in {R} from the table in ARCHITECTURE.md, independent of jaco2.py."""
+    """DH frames 0..7 in {R} from the table in docs/frames.md, independent of jaco2.py."""
     L = params.arm.lengths
     d = (-L.D1, 0.0, -(L.D2 + L.D3), -L.e2, -(L.D4 + L.D5), 0.0, -(L.D6 + L.D7))
     alpha = (-math.pi / 2,) * 6 + (-math.pi,)

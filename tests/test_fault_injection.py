@@ -1,4 +1,4 @@
-"""The task through a faulty LCM link (SAFETY.md line 8, issue 7 item 6).
+"""The task through a faulty LCM link (docs/safety.md rule 8, issue 7 item 6).
 
 The controller on the hardware station and the emulator on a second bus, joined
 by an LcmFaultInjector: 10 % loss (random, and in bursts of up to 3 ticks),

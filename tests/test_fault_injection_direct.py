@@ -1,4 +1,4 @@
-"""The link faults between the controller and a simulated station wired directly (SAFETY.md line 8).
+"""The link faults between the controller and a simulated station wired directly (docs/safety.md rule 8).
 
 The PortFaultInjector alone first: the faults it draws (loss, bursts, delay with
 jitter, duplicates, reordering, outages) against what was configured, and what

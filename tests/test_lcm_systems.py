@@ -451,7 +451,7 @@ def tolerant(lcm):
 
 
 def test_drakes_own_subscriber_throws_on_one_garbage_datagram():
-    """Guards the reason the tolerant serializer exists (SAFETY.md, "Drake LCM systems")."""
+    """Guards the reason the tolerant serializer exists: with pydrake's own serializer, one undecodable datagram raises out of AdvanceTo."""
     lcm, simulator, _, _ = status_loop(
         lambda lcm: (LcmSubscriberSystem.Make(KINOVA_JACO_STATUS, lcmt_jaco_status, lcm), None))
     lcm.Publish(KINOVA_JACO_STATUS, b"not a status")

@@ -322,7 +322,7 @@ def test_the_task_planned_in_the_background_reaches_the_same_grasp_as_planned_in
 
 
 def test_a_dead_worker_is_a_fault_of_the_planner_that_waits_for_it():
-    """SAFETY.md: an exception in a controller system is a fault report (and a safe stop); a planning
+    """docs/safety.md: an exception in a controller system is a fault report (and a safe stop); a planning
     worker that died (killed, out of memory) must not leave the planner waiting for ever."""
     import signal
 

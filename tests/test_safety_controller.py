@@ -1,4 +1,4 @@
-"""The safety contract with the whole controller in the loop (SAFETY.md 4, 7, 9, 10).
+"""The safety contract with the whole controller in the loop (docs/safety.md rules 4, 7, 9, 10).
 
 On the kinematic station (fast); the LCM station's start-up is checked through
 MakeLcmSimulation. Each test looks at what the station RECEIVES.
@@ -339,7 +339,7 @@ def status_trials(channel, rng, first, count):
 
 @pytest.mark.parametrize("channel", ["arm", "base"])
 def test_status_watchdog_randomized_trials_on_the_lcm_station(channel):
-    """SAFETY.md 3: a status that stops arriving is invalid within STATUS_TIMEOUT plus one tick
+    """docs/safety.md rule 3: a status that stops arriving is invalid within STATUS_TIMEOUT plus one tick
     (measured on the station's status_valid, which the limiter turns into a stop the same tick)."""
     from agriq_drake.stations.hardware_station import STATUS_TIMEOUT
 

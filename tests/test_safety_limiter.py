@@ -321,7 +321,7 @@ def test_bad_period_is_named():
         mut.SafetyLimiter(period=0.0)
 
 
-# Randomized watchdog trials (SAFETY.md 1-2): a CI size; the full campaign sets
+# Randomized watchdog trials (docs/safety.md rules 1-2): a CI size; the full campaign sets
 # AGRIQ_SAFETY_TRIALS=1000.
 WATCHDOG_TRIALS = int(os.environ.get("AGRIQ_SAFETY_TRIALS", "15"))
 

@@ -2,7 +2,7 @@
 
 ``unshare -n`` gives the test a network namespace of its own, with only the
 loopback interface: ``ip link set lo up`` and a multicast route on it
-(ARCHITECTURE.md, "LCM interface"). Inside it run ``agriq emulate`` (the kinematic
+(the README, "Run it on the robot"). Inside it run ``agriq emulate`` (the kinematic
 station behind the drivers, in the background), ``agriq deploy`` (the controller,
 in the foreground; both read diagrams/hardware.yaml) and a listener that writes
 every message of the bus, with its arrival time, to an LCM log (``lcm.EventLog``,

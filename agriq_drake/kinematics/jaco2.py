@@ -3,7 +3,7 @@ closed-form swivel-angle IK over all eight branches, and the swivel angle of bes
 modified manipulability (paper sec. 3.1-3.2, eq. 21-26; its ref. [27]).
 
 All functions are batched over leading axes and use numpy only. Frames follow the
-Kinova DH convention of ARCHITECTURE.md: {R} is the arm base frame b, DH frame 0 is
+Kinova DH convention of docs/frames.md: {R} is the arm base frame b, DH frame 0 is
 {R} turned by pi about x, and the end effector {E} is DH frame 7.
 
 The IK, derived here from the geometry
@@ -371,7 +371,7 @@ class Jaco2Model:
 
     def __init__(self, params):
         L = params.lengths
-        # Kinova DH table (ARCHITECTURE.md): a = 0, alpha = -pi/2 except -pi last.
+        # Kinova DH table (docs/frames.md): a = 0, alpha = -pi/2 except -pi last.
         self.d = np.array([-L.D1, 0.0, -(L.D2 + L.D3), -L.e2, -(L.D4 + L.D5), 0.0, -(L.D6 + L.D7)])
         self.alpha = np.array([-math.pi / 2] * 6 + [-math.pi])
         lower, upper = params.position_limits_rad()

@@ -4,7 +4,7 @@ Generalized coordinates q = (x1, y1, phi1, delta, gamma, q1..q7) (eq. 12): the
 front module's pose in the ground plane, the articulation angle delta =
 phi1 - phi2 (eq. 2), the panel pitch gamma and the raw Kinova joint angles.
 
-Frames (ARCHITECTURE.md): {O} world, z up; {F} front module, origin at the
+Frames (docs/frames.md): {O} world, z up; {F} front module, origin at the
 articulation joint on the ground plane; {B} back module, a distance b behind {F}
 along -i_B and turned by -delta about k; the panel turns about j_B through the
 hinge point p_BH by gamma (right-hand rule: positive gamma takes i_B towards

@@ -58,7 +58,7 @@ from agriq_drake.stations.lcm.wiring import publish, subscribe
 __all__ = ["MakeHardwareStation", "PUBLISH_COMMANDS", "STATUS_TIMEOUT", "SetpointBase", "StatusValidity",
            "command_publishers"]
 
-# s: a status older than this is not valid (SAFETY.md line 3).
+# s: a status older than this is not valid (docs/safety.md rule 3).
 STATUS_TIMEOUT = 0.05
 # MakeHardwareStation's publish_commands: when the arm's and the base's commands go out.
 PUBLISH_COMMANDS = ("periodic", "forced")

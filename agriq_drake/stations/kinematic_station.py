@@ -54,7 +54,7 @@ STATION_OUTPUTS = {
     # The controller latches nothing and moves nothing before both are 1.
     "arm.status_valid": 1,
     "base.status_valid": 1,
-    # The last software e-stop message: 0 none yet, 1 stop, 2 reset (SAFETY.md line 9).
+    # The last software e-stop message: 0 none yet, 1 stop, 2 reset (docs/safety.md rule 9).
     "safety.estop": 1,
 }
 # The validity outputs of the contract (constant 1 in the simulated stations).

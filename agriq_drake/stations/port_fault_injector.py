@@ -1,4 +1,4 @@
-"""A fault injector between the controller and a simulated station wired directly (SAFETY.md line 8).
+"""A fault injector between the controller and a simulated station wired directly (docs/safety.md rule 8).
 
 :class:`PortFaultInjector` stands where the link would be when the controller
 Diagram is wired to a simulated station's ports (``MakeSimulation(...,

@@ -1,6 +1,6 @@
 """Faults of the controller's systems: an exception is a report, not a dead control loop.
 
-SAFETY.md line 10: an exception inside any controller system leads to safe-stop
+docs/safety.md rule 10: an exception inside any controller system leads to safe-stop
 outputs and a fault report. Drake propagates an exception raised in a callback
 out of ``Simulator.AdvanceTo``, which would stop the loop with the last commands
 still streaming (or none at all). So every controller system derives from

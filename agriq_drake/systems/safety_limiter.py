@@ -1,6 +1,6 @@
 """SafetyLimiter: the last system before the station; what leaves the controller is within limits.
 
-SAFETY.md lines 1-4, 6, 9 and 10, applied to the values actually handed to the
+docs/safety.md rules 1-4, 6, 9 and 10, applied to the values actually handed to the
 station (and so published on LCM by the hardware station):
 
 - limits: wheel speeds and wheel acceleration, pitch rate and the pitch range,
@@ -41,7 +41,7 @@ __all__ = ["SafetyLimiter", "ESTOP_NONE", "ESTOP_STOP", "ESTOP_RESET", "ARM_ACCE
 
 # safety.estop: what the last e-stop message said.
 ESTOP_NONE, ESTOP_STOP, ESTOP_RESET = 0, 1, 2
-# s without a valid request before that part stops (SAFETY.md lines 1-2).
+# s without a valid request before that part stops (docs/safety.md rules 1-2).
 BASE_WATCHDOG = 0.1
 ARM_WATCHDOG = 0.05
 # rad/s^2 per joint: twice ArmTrajectory's profile (1 rad/s^2), so that a planned
@@ -50,7 +50,7 @@ ARM_ACCELERATION_LIMIT = 2.0
 # rad/s^2 per wheel side: 0.6 m/s^2 at the 0.2032 m wheel, twice the base
 # motion's along-row acceleration. [choice]
 WHEEL_ACCELERATION_LIMIT = 3.0
-# Margins inside the position limits (SAFETY.md line 6; drake-iiwa-driver clamps at
+# Margins inside the position limits (docs/safety.md rule 6; drake-iiwa-driver clamps at
 # limit - 1 deg). The arm's: the planner's LIMIT_MARGIN, so that every planned goal
 # is one the limiter lets the arm reach; the pitch's, the base planner's.
 JOINT_MARGIN = LIMIT_MARGIN

@@ -10,7 +10,7 @@ import struct
 class lcmt_agriq_estop(object):
     """
     The software e-stop on AGRIQ_ESTOP, from an operator's panel or any process
-    (SAFETY.md line 9). See docs/lcm_contract.md.
+    (docs/safety.md rule 9). See docs/lcm_contract.md.
     """
 
     __slots__ = ["utime", "command"]

@@ -41,11 +41,11 @@ __all__ = ["ARM_COMMAND_EXPIRY", "BASE_COMMAND_EXPIRY", "BaseCommandReceiver", "
            "TargetSender", "check_base_command", "check_jaco_command", "check_perception_request"]
 
 # s without a valid command after which the arm stops: the Jaco2's own behaviour
-# when velocity commands stop streaming (its buffer runs out "shortly after";
-# SAFETY.md, drake-jaco-driver). A choice of 50 ms, the controller's arm watchdog.
+# when velocity commands stop streaming (its buffer runs out "shortly after":
+# the README of drake-jaco-driver). A choice of 50 ms, the controller's arm watchdog.
 ARM_COMMAND_EXPIRY = 0.05
 # s without a valid command after which the base firmware stops wheels and pitch
-# (SAFETY.md line 1, driver rule B of docs/lcm_contract.md).
+# (docs/safety.md rule 1, driver rule B of docs/lcm_contract.md).
 BASE_COMMAND_EXPIRY = 0.1
 
 

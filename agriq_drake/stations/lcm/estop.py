@@ -1,4 +1,4 @@
-"""The software e-stop over LCM: ``agriq.lcmt_agriq_estop`` on ``AGRIQ_ESTOP`` (SAFETY.md line 9)."""
+"""The software e-stop over LCM: ``agriq.lcmt_agriq_estop`` on ``AGRIQ_ESTOP`` (docs/safety.md rule 9)."""
 
 import numbers
 

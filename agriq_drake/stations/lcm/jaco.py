@@ -3,7 +3,7 @@
 pydrake binds none of Drake's C++ Jaco LCM systems, so these are Python
 LeafSystems with the same ports and units (drake/manipulation/kinova_jaco/:
 jaco_command_sender.cc, jaco_status_receiver.cc, jaco_constants.h) and, on the
-receiving side, the validation of SAFETY.md 4-5 (see :mod:`.receiver`).
+receiving side, the validation of docs/safety.md rules 4-5 (see :mod:`.receiver`).
 
 Conventions kept from Drake:
 

@@ -1,7 +1,7 @@
 """The common machinery of the status and target receivers: validate, keep the last valid, age it.
 
 A receiver takes the message an ``LcmSubscriberSystem`` outputs (or a raw
-datagram, decoded here) and applies the contract of SAFETY.md 4 and 5: a message
+datagram, decoded here) and applies the contract of docs/safety.md rules 4 and 5: a message
 is accepted only if it passes its type's check and its ``utime`` is newer than the
 last accepted one; anything else is rejected, counted once, with a reason naming
 the field, and leaves the outputs on the last accepted message. Before the first

@@ -21,7 +21,7 @@ from agriq_drake.stations.perception import NO_TARGET
 
 __all__ = ["ARM_BASE_FRAME", "DEFAULT_QUATERNION_TOLERANCE", "TargetReceiver", "check_target"]
 
-ARM_BASE_FRAME = "arm_base"  # the frame name of {R} in the robot description (ARCHITECTURE.md)
+ARM_BASE_FRAME = "arm_base"  # the frame name of {R} in the robot description (docs/frames.md)
 # | |q| - 1 | allowed before normalizing: a double-precision sender is within 1e-12;
 # 1e-6 also admits one that went through single precision.
 DEFAULT_QUATERNION_TOLERANCE = 1e-6
@@ -79,7 +79,7 @@ class TargetReceiver(ValidatingReceiver):
     counted (:meth:`rejections`, :meth:`last_rejection`) and the outputs keep the
     last accepted target. Before the first, the outputs are id -1 and the
     identity with ``valid`` = 0 and ``status_age`` = inf. Validation here is of the
-    message only; the workspace and IK checks of SAFETY.md 7 are the controller's.
+    message only; the workspace and IK checks of docs/safety.md rule 7 are the controller's.
     See :class:`ValidatingReceiver`.
 
     Parameters
