@@ -1,4 +1,5 @@
-"""What every test module shares: Hypothesis's settings and the order the suite runs in.
+"""What every test module shares: Hypothesis's settings, the order the suite runs in, and
+the Debian tools some tests need.
 
 - Hypothesis: no per-example deadline and no "too slow" health check, in every
   property test (the ``ci`` profile, loaded here). Both are wall-clock bounds, and
@@ -7,12 +8,48 @@
   (``--dist loadscope`` in pyproject.toml keeps a module on one pytest-xdist worker,
   so its module-scoped fixtures are built once). The long modules start at once and
   the short ones fill in behind them, so the workers finish together.
+- Debian tools: if any of ``tests/_debian.TOOLS`` is missing, one background process
+  installs them as the session starts (``tests/_debian.py``), so that no worker waits
+  idle for apt while there are tests to run; a test that needs a tool waits for that
+  install's lock, then finds the tool (or installs it itself and reports apt's error).
 """
 
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import pytest
+from _debian import LOCKED, missing_tools
 from hypothesis import HealthCheck, settings
 
 settings.register_profile("ci", deadline=None, suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile("ci")
+
+# The background install of the session (process, its stderr file), on the controller.
+_INSTALL = pytest.StashKey[tuple]()
+
+
+def pytest_sessionstart(session):
+    if hasattr(session.config, "workerinput") or not missing_tools():  # a worker, or nothing to install
+        return
+    log = tempfile.TemporaryFile(mode="w+")
+    process = subprocess.Popen([sys.executable, str(Path(__file__).with_name("_debian.py"))], stdout=subprocess.PIPE,
+                               stderr=log, text=True)
+    # The tests start once it holds the lock (a process that failed to start says nothing: then
+    # each test installs what it needs itself).
+    if process.stdout.readline().strip() == LOCKED:
+        session.config.stash[_INSTALL] = (process, log)
+    else:
+        process.wait()
+        log.close()
+
+
+def pytest_sessionfinish(session):
+    process, log = session.config.stash.get(_INSTALL, (None, None))
+    if process is not None:
+        process.wait()  # done already: the tests that needed the tools waited for it
+        log.close()
 
 
 def pytest_collection_modifyitems(config, items):
