@@ -65,10 +65,9 @@ def run(args):
     diagram, _, _, visualizer = MakeSimulation(scenario, list(poses), meshcat=meshcat)
     output = Path(scenario.output_folder)
     output.mkdir(parents=True, exist_ok=True)
-    picture = write_diagram_picture(diagram, output)
+    picture, why_not = write_diagram_picture(diagram, output)
     if picture is None:
-        print(f"agriq sim: wrote {output / 'diagram.dot'}; Graphviz's dot is not installed (Debian: apt-get "
-              "install graphviz), so there is no diagram.png", file=sys.stderr)
+        print(f"agriq sim: wrote {output / 'diagram.dot'}; {why_not}, so there is no diagram.png", file=sys.stderr)
     if visualizer is not None:
         visualizer.StartRecording()
     started = time.perf_counter()
@@ -106,9 +105,15 @@ def run(args):
 DIAGRAM_DEPTH = 2
 
 
+# s: how long Graphviz may take to draw the diagram (it takes about a second).
+DOT_TIMEOUT = 120
+
+
 def write_diagram_picture(diagram, folder):
     """Write ``diagram.dot`` (Graphviz) into ``folder`` and, when Graphviz's ``dot``
-    is installed, ``diagram.png`` from it. Returns the PNG's path or None."""
+    is installed and works, ``diagram.png`` from it. Returns (the PNG's path, None), or
+    (None, why there is none): the picture is an extra, and a missing or failing
+    ``dot`` never fails the simulation."""
     import shutil
     import subprocess
 
@@ -116,10 +121,20 @@ def write_diagram_picture(diagram, folder):
     dot_file.write_text(diagram.GetGraphvizString(max_depth=DIAGRAM_DEPTH))
     dot = shutil.which("dot")
     if dot is None:
-        return None
+        return None, "Graphviz's dot is not installed (Debian: apt-get install graphviz)"
     png = dot_file.with_suffix(".png")
-    subprocess.run([dot, "-Tpng", "-o", str(png), str(dot_file)], check=True, timeout=120, capture_output=True)
-    return png
+    try:
+        done = subprocess.run([dot, "-Tpng", "-o", str(png), str(dot_file)], timeout=DOT_TIMEOUT,
+                              capture_output=True, text=True)
+    except subprocess.TimeoutExpired:
+        return None, f"Graphviz's dot ({dot}) did not finish within {DOT_TIMEOUT} s"
+    except OSError as error:
+        return None, f"Graphviz's dot ({dot}) could not run: {error}"
+    if done.returncode != 0:
+        said = done.stderr.strip().splitlines()
+        return None, (f"Graphviz's dot ({dot}) failed with exit {done.returncode}"
+                      + (f": {said[0]}" if said else ""))
+    return png, None
 
 
 def simulate_task(diagram, poses, duration, progress=None, step=0.1):

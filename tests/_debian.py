@@ -30,6 +30,8 @@ _GUARD = 900
 _LOCK = Path(tempfile.gettempdir()) / "agriq_drake-tests-apt.lock"
 # What the background install prints once it holds the lock.
 LOCKED = "locked"
+# The packages it is installing, one a line, while it holds the lock.
+_INSTALLING = _LOCK.with_suffix(".installing")
 
 
 def _apt_get(packages, *arguments):
@@ -50,18 +52,29 @@ def _install(packages):
     _apt_get(" ".join(packages), "install", "-y", "-qq", *packages)
 
 
+def _installing():
+    try:
+        return set(_INSTALLING.read_text().split())
+    except FileNotFoundError:
+        return set()
+
+
 def missing_tools():
     """The packages of :data:`TOOLS` whose binary is not on PATH."""
     return sorted({package for binary, package in TOOLS.items() if shutil.which(binary) is None})
 
 
 def debian_tool(binary, package):
-    """Path of ``binary``; ``apt-get install package`` first if it is not on PATH."""
+    """Path of ``binary``; ``apt-get install package`` first if it is not on PATH.
+
+    While the background install has ``package`` under way it waits for it, even when the
+    binary is there already: dpkg puts a package's files in place before it configures them
+    (Graphviz's ``dot`` fails until its plugins are registered)."""
     path = shutil.which(binary)
-    if path is not None:
+    if path is not None and package not in _installing():
         return path
     with open(_LOCK, "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)  # an install may be under way; then it may bring ours
+        fcntl.flock(lock, fcntl.LOCK_EX)
         path = shutil.which(binary)
         if path is None:
             _install([package])
@@ -75,10 +88,14 @@ def install_missing():
     (printing :data:`LOCKED` once it holds it). A failure is left to the tests to report."""
     with open(_LOCK, "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
-        print(LOCKED, flush=True)
         packages = missing_tools()
-        if packages and shutil.which("apt-get") is not None:
-            _install(packages)
+        _INSTALLING.write_text("\n".join(packages) + "\n")
+        print(LOCKED, flush=True)
+        try:
+            if packages and shutil.which("apt-get") is not None:
+                _install(packages)
+        finally:
+            _INSTALLING.unlink()
 
 
 if __name__ == "__main__":

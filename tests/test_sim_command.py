@@ -125,3 +125,27 @@ def test_the_replay_shows_the_robot_in_headless_chromium(kinematic_run, tmp_path
     # The modules' colour (0.85, 0.55, 0.15) of models/agriq.sdf: the robot is in view.
     module = (image[..., 0] > 0.75) & (image[..., 1] > 0.45) & (image[..., 1] < 0.8) & (image[..., 2] < 0.35)
     assert module.sum() > 500
+
+
+def test_a_failing_or_missing_dot_leaves_no_picture_and_says_why(tmp_path, monkeypatch):
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from agriq_drake.sim_command import write_diagram_picture
+
+    builder = DiagramBuilder()
+    builder.AddSystem(ConstantVectorSource([1.0]))
+    diagram = builder.Build()
+    tools = tmp_path / "bin"
+    tools.mkdir()
+    monkeypatch.setenv("PATH", str(tools))
+    assert write_diagram_picture(diagram, tmp_path) == (
+        None, "Graphviz's dot is not installed (Debian: apt-get install graphviz)")
+    assert (tmp_path / "diagram.dot").read_text().startswith("digraph")
+    # A dot that fails (for one, half installed: its plugins not configured yet) is reported in one line.
+    fake = tools / "dot"
+    fake.write_text("#!/bin/sh\necho 'Format: \"png\" not recognized. Use one of:' >&2\nexit 1\n")
+    fake.chmod(0o755)
+    assert write_diagram_picture(diagram, tmp_path) == (
+        None, f"Graphviz's dot ({fake}) failed with exit 1: Format: \"png\" not recognized. Use one of:")
+    assert not (tmp_path / "diagram.png").exists()
