@@ -24,6 +24,8 @@ from agriq_drake.systems.swivel_ik_system import PickJob, SwivelIkSystem
 
 Q_P = np.array([0.0, 0.0, np.pi / 2, 0.0, 0.1])
 Q_STOW = np.radians([0, 180, 0, 90, 0, 180, 0])
+# s: how long a test waits for the worker's answer before it fails (a hang guard).
+WORKER_GUARD = 120.0
 
 
 def side_target(position):
@@ -110,13 +112,24 @@ def worker():
 def test_the_background_worker_is_another_process_behind_the_control_loop(worker):
     pid = worker.worker_pid(timeout=120)
     assert pid != os.getpid()
-    if hasattr(os, "SCHED_IDLE"):  # Linux: behind every ordinary task of the machine
-        assert os.sched_getscheduler(pid) == os.SCHED_IDLE
-        assert os.sched_getscheduler(0) != os.SCHED_IDLE
-        return
     with open(f"/proc/{pid}/stat") as stat:
         niceness = int(stat.read().rsplit(")", 1)[1].split()[16])
     assert niceness == os.nice(0) + WORKER_NICENESS
+
+
+def test_close_stops_the_worker_without_waiting_for_its_job():
+    """Deploy closes the planning on its way out: a solve in flight must not hold the exit."""
+    import signal
+    import time
+
+    planning = BackgroundPlanning()
+    pid = planning.worker_pid(timeout=WORKER_GUARD)
+    process = planning._pool._processes[pid]
+    running = planning.submit(time.sleep, 3600.0)
+    planning.close()
+    process.join(timeout=WORKER_GUARD)
+    assert process.exitcode == -signal.SIGTERM, f"worker {pid} still running {WORKER_GUARD} s after close()"
+    assert running.cancelled() or not running.done() or running.exception() is not None  # never returned
 
 
 def test_the_background_worker_solves_as_inline_does(worker):
@@ -247,10 +260,6 @@ def test_the_ik_system_holds_its_last_goal_and_is_not_ready_while_a_solve_is_in_
     assert out(dut, context, "ready") == 1.0 and out(dut, context, "feasible") == 0.0
     assert "too far" in dut.reason(context)
     np.testing.assert_array_equal(dut.GetOutputPort("q_goal").Eval(context), goal)
-
-
-# s: how long a test waits for the worker's answer before it fails (a hang guard).
-WORKER_GUARD = 120.0
 
 
 class _Patient:

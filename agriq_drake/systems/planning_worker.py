@@ -29,10 +29,11 @@ import signal
 import sys
 
 PLANNING_MODES = ("inline", "background")
-# The worker process runs under Linux's SCHED_IDLE policy where there is one (it gets a core only
-# when no ordinary task wants it, so the control loop, the robot's drivers and anything else of the
-# machine come first), else at this niceness.
-WORKER_NICENESS = 5
+# The worker process runs at this niceness: behind the control loop and the robot's drivers
+# (a task at niceness 0 weighs about 10 times as much, and preempts it when it wakes), but never
+# starved. Linux's SCHED_IDLE (weight 3 of 1024) was: on a machine with a busy loop per core the
+# worker did not answer within 120 s, deploy's exit waited for it, and so did the task.
+WORKER_NICENESS = 10
 
 
 class _Finished:
@@ -74,12 +75,6 @@ class InlinePlanning:
 def _start_worker():
     """In the worker process: behind the control loop, and Ctrl-C is the parent's to handle."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    if hasattr(os, "SCHED_IDLE"):
-        try:
-            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
-            return
-        except OSError:  # not allowed here (a sandbox): fall back to niceness
-            pass
     try:
         os.nice(WORKER_NICENESS)
     except OSError:  # not allowed here: run at the parent's priority
@@ -149,7 +144,15 @@ class BackgroundPlanning:
             pass
 
     def close(self):
+        """Stop the worker now: the queued jobs are cancelled, and a job in flight is not waited
+        for (the process is terminated; otherwise the interpreter's exit would wait for it)."""
+        pids = list(getattr(self._pool, "_processes", None) or ())  # the pool's {pid: process}
         self._pool.shutdown(wait=False, cancel_futures=True)
+        for pid in pids:
+            try:
+                os.kill(pid, signal.SIGTERM)
+            except (ProcessLookupError, PermissionError):
+                pass
 
 
 class InFlight:
