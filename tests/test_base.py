@@ -176,3 +176,23 @@ def test_step_without_saturation_integrates_the_command_as_given():
     result = BASE.step(np.zeros(5), [10.0, 10.0, 0.0], 0.1, saturate=False)
     assert not result.saturated.any()
     assert result.q_P[0] == pytest.approx(10.0 * R * 0.1)
+
+
+def test_one_state_steps_as_the_batched_path_does_to_the_last_bit():
+    """step() takes a Python-float path for one state and one command (the control loop's case);
+    it must give exactly what the batched numpy path gives, saturation and limits included."""
+    model = BASE
+    rng = np.random.default_rng(3)
+    for n in range(600):
+        q = np.array([*rng.uniform(-5, 5, 2), rng.uniform(-7, 7), rng.uniform(-1, 1) * model.articulation_limit,
+                      rng.uniform(model.pitch_lower, model.pitch_upper)])
+        u = [rng.uniform(-10, 10, 3), np.array([1.0, 1.0, 0.0]) * rng.uniform(-7, 7), np.zeros(3),
+             np.array([6.0, -6.0, rng.choice([-1.0, 1.0])])][n % 4]  # any, straight, still, spinning at a limit
+        if n % 5 == 0:
+            q[3] = rng.choice([-1.0, 1.0]) * model.articulation_limit
+        dt, saturate = (0.01, 0.002, 0.1, 1.0)[n % 4], n % 3 != 0
+        one, batch = model.step(q, u, dt, saturate=saturate), model.step(q[None], u[None], dt, saturate=saturate)
+        for field in ("q_P", "u_applied", "saturated", "at_limit"):
+            expected = getattr(batch, field)[0]
+            got = getattr(one, field)
+            assert got.dtype == expected.dtype and np.array_equal(got, expected), (field, q, u, dt, saturate)

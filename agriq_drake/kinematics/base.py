@@ -32,6 +32,8 @@ PLATFORM_COUNT = 5
 COMMAND_COUNT = 3
 # Largest Runge-Kutta substep for delta: global error about 1e-12 rad over 10 s.
 STEP_SUBSTEP = 1e-3  # s
+# numpy's sinc puts its machine epsilon in place of a zero argument.
+_EPS = float(np.finfo(float).eps)
 
 
 @dataclasses.dataclass
@@ -167,6 +169,8 @@ class BaseModel:
         dt = float(dt)
         if not (math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"dt: expected a finite duration > 0 s, received {dt!r}")
+        if q_P.ndim == 1 and u_P.ndim == 1:
+            return self._step_one(q_P, u_P, dt, saturate)
         q_P, u_P = _broadcast_pair(q_P, u_P)
         u, saturated = self.saturate(u_P) if saturate else (u_P, np.zeros(u_P.shape, bool))
         v, w = self.front_motion(u)
@@ -196,6 +200,49 @@ class BaseModel:
         q_next = np.stack([x1, y1, phi1, delta, gamma], axis=-1)
         return StepResult(q_P=q_next, u_applied=u, saturated=saturated,
                           at_limit=np.stack([delta_stop, gamma_stop], axis=-1))
+
+    def _step_one(self, q_P, u_P, dt, saturate):
+        """:meth:`step` for one state and one command, on Python floats: the same operations in
+        the same order as the batched path, so the same numbers to the last bit (a control loop
+        steps one state at a time, where numpy's per-call cost would dominate)."""
+        x1, y1, phi1, delta, gamma = (float(value) for value in q_P)
+        requested = [float(value) for value in u_P]
+        if saturate:
+            limits = (self.wheel_speed_limit, self.wheel_speed_limit, self.pitch_rate_limit)
+            u = [-limit if value < -limit else (limit if value > limit else value)
+                 for value, limit in zip(requested, limits)]
+        else:
+            u = requested
+        R, i = self.wheel_radius, self.track_width
+        v, w = 0.5 * R * (u[0] + u[1]), R * (u[1] - u[0]) / i
+        half = 0.5 * w * dt
+        angle = math.pi * (half / math.pi)  # numpy's sinc, as the batched path computes it
+        angle = angle if angle != 0.0 else _EPS
+        chord = v * dt * (math.sin(angle) / angle)
+        heading = phi1 + half
+        x1 = x1 + chord * math.cos(heading)
+        y1 = y1 + chord * math.sin(heading)
+        phi1 = phi1 + w * dt
+        k = v / self.module_distance
+        substeps = max(1, math.ceil(dt / STEP_SUBSTEP - 1e-9))
+        h = dt / substeps
+        sin = math.sin
+        for _ in range(substeps):
+            k1 = w - k * sin(delta)
+            k2 = w - k * sin(delta + 0.5 * h * k1)
+            k3 = w - k * sin(delta + 0.5 * h * k2)
+            k4 = w - k * sin(delta + h * k3)
+            delta = delta + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        gamma = gamma + u[2] * dt
+        limit = self.articulation_limit
+        delta_stop = abs(delta) > limit
+        delta = -limit if delta < -limit else (limit if delta > limit else delta)
+        gamma_stop = gamma < self.pitch_lower or gamma > self.pitch_upper
+        gamma = self.pitch_lower if gamma < self.pitch_lower else (self.pitch_upper if gamma > self.pitch_upper
+                                                                   else gamma)
+        return StepResult(q_P=np.array([x1, y1, phi1, delta, gamma]), u_applied=np.array(u),
+                          saturated=np.array([a != b for a, b in zip(u, requested)]),
+                          at_limit=np.array([delta_stop, gamma_stop]))
 
     def integrate(self, q_P0, u_sequence, dt):
         """Apply each row of ``u_sequence`` (N, 3) for ``dt``; returns (N + 1, 5) states
