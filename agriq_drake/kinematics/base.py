@@ -183,15 +183,7 @@ class BaseModel:
         y1 = y1 + chord * np.sin(heading)
         phi1 = phi1 + w * dt
         # Back module: delta_dot = w - (v / b) sin(delta), v and w constant.
-        k = v / self.module_distance
-        substeps = max(1, math.ceil(dt / STEP_SUBSTEP - 1e-9))
-        h = dt / substeps
-        for _ in range(substeps):
-            k1 = w - k * np.sin(delta)
-            k2 = w - k * np.sin(delta + 0.5 * h * k1)
-            k3 = w - k * np.sin(delta + 0.5 * h * k2)
-            k4 = w - k * np.sin(delta + h * k3)
-            delta = delta + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        delta = _articulation_rk4(np.sin, delta, v / self.module_distance, w, dt)
         gamma = gamma + u[..., 2] * dt
         delta_stop = np.abs(delta) > self.articulation_limit
         delta = np.clip(delta, -self.articulation_limit, self.articulation_limit)
@@ -223,16 +215,7 @@ class BaseModel:
         x1 = x1 + chord * math.cos(heading)
         y1 = y1 + chord * math.sin(heading)
         phi1 = phi1 + w * dt
-        k = v / self.module_distance
-        substeps = max(1, math.ceil(dt / STEP_SUBSTEP - 1e-9))
-        h = dt / substeps
-        sin = math.sin
-        for _ in range(substeps):
-            k1 = w - k * sin(delta)
-            k2 = w - k * sin(delta + 0.5 * h * k1)
-            k3 = w - k * sin(delta + 0.5 * h * k2)
-            k4 = w - k * sin(delta + h * k3)
-            delta = delta + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        delta = _articulation_rk4(math.sin, delta, v / self.module_distance, w, dt)
         gamma = gamma + u[2] * dt
         limit = self.articulation_limit
         delta_stop = abs(delta) > limit
@@ -307,6 +290,21 @@ class BaseModel:
         phi2 = q_P[..., 2] - q_P[..., 3]
         b = self.module_distance
         return np.stack([q_P[..., 0] - b * np.cos(phi2), q_P[..., 1] - b * np.sin(phi2), phi2], axis=-1)
+
+
+def _articulation_rk4(sin, delta, k, w, dt):
+    """delta after ``dt`` of delta_dot = w - k sin(delta) (eq. 7, k = v / b; v and w constant), by
+    fourth-order Runge-Kutta on substeps of at most STEP_SUBSTEP; ``sin`` is numpy's (arrays) or
+    math's (floats), the same operations either way."""
+    substeps = max(1, math.ceil(dt / STEP_SUBSTEP - 1e-9))
+    h = dt / substeps
+    for _ in range(substeps):
+        k1 = w - k * sin(delta)
+        k2 = w - k * sin(delta + 0.5 * h * k1)
+        k3 = w - k * sin(delta + 0.5 * h * k2)
+        k4 = w - k * sin(delta + h * k3)
+        delta = delta + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return delta
 
 
 def _broadcast_pair(q_P, u_P):
