@@ -465,12 +465,13 @@ def _echo_main(url, duration):
 
     lcm.Subscribe(KINOVA_JACO_STATUS, arm)
     lcm.Subscribe(AGRIQ_BASE_STATUS, base)
+    # SIGINT (the suite's stop) sets a flag that the loop reads between polls: raised as
+    # KeyboardInterrupt it could land inside a subscription callback, within LCM's C code.
+    stopped = []
+    signal.signal(signal.SIGINT, lambda *_: stopped.append(True))
     end = time.monotonic() + float(duration)
-    try:
-        while time.monotonic() < end:
-            lcm.HandleSubscriptions(100)
-    except KeyboardInterrupt:
-        pass
+    while not stopped and time.monotonic() < end:
+        lcm.HandleSubscriptions(100)
     return 0
 
 
