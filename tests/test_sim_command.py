@@ -102,7 +102,10 @@ def screenshot(page, shot, profile):
                 if not chunk:
                     break  # Chromium exited
                 said += chunk
-    os.killpg(process.pid, signal.SIGKILL)
+    try:
+        os.killpg(process.pid, signal.SIGKILL)
+    except ProcessLookupError:  # Chromium and its children are gone already
+        pass
     process.wait()
     process.stderr.close()
     text = said.decode(errors="replace")
