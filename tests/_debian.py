@@ -6,7 +6,7 @@ a tool and without apt fails the test that needs it rather than skipping it.
 Installs are one at a time across the suite's processes (a file lock: dpkg takes
 one install at a time), and each apt-get call has a hang guard whose failure names
 the packages. ``tests/conftest.py`` starts :func:`install_missing` for every tool of
-:data:`TOOLS` in a background process as the session starts, holding the lock, so
+:data:`TOOLS` in a background process once the tests are collected, holding the lock, so
 the downloads overlap the first tests; a test that asks for a tool meanwhile waits
 for the lock and then finds it installed (or, if that install failed, tries itself
 and fails with apt's own message).
@@ -28,8 +28,8 @@ _ENV = {"DEBIAN_FRONTEND": "noninteractive", "PATH": "/usr/sbin:/usr/bin:/sbin:/
 # s per apt-get call: hang guards, far above a normal update (about 10 s) or install (under a minute).
 _GUARD = 900
 _LOCK = Path(tempfile.gettempdir()) / "agriq_drake-tests-apt.lock"
-# What the background install prints once it holds the lock.
-LOCKED = "locked"
+# What the background install prints once it holds the lock, or when another process does.
+LOCKED, BUSY = "locked", "busy"
 # The packages it is installing, one a line, while it holds the lock.
 _INSTALLING = _LOCK.with_suffix(".installing")
 
@@ -85,9 +85,14 @@ def debian_tool(binary, package):
 
 def install_missing():
     """Install every missing package of :data:`TOOLS` in one apt-get call, holding the lock
-    (printing :data:`LOCKED` once it holds it). A failure is left to the tests to report."""
+    (printing :data:`LOCKED` once it holds it), or print :data:`BUSY` and return if another
+    process holds it. A failure is left to the tests to report."""
     with open(_LOCK, "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            print(BUSY, flush=True)
+            return
         packages = missing_tools()
         _INSTALLING.write_text("\n".join(packages) + "\n")
         print(LOCKED, flush=True)

@@ -8,8 +8,9 @@ the Debian tools some tests need.
   (``--dist loadscope`` in pyproject.toml keeps a module on one pytest-xdist worker,
   so its module-scoped fixtures are built once). The long modules start at once and
   the short ones fill in behind them, so the workers finish together.
-- Debian tools: if any of ``tests/_debian.TOOLS`` is missing, one background process
-  installs them as the session starts (``tests/_debian.py``), so that no worker waits
+- Debian tools: if the collected tests include a module that needs them and any of
+  ``tests/_debian.TOOLS`` is missing, one background process installs them once the
+  tests are collected (``tests/_debian.py``), so that no worker waits
   idle for apt while there are tests to run; a test that needs a tool waits for that
   install's lock, then finds the tool (or installs it itself and reports apt's error).
 """
@@ -26,20 +27,24 @@ from hypothesis import HealthCheck, settings
 settings.register_profile("ci", deadline=None, suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile("ci")
 
-# The background install of the session (process, its stderr file), on the controller.
+# The background install this process started (process, its stderr file).
 _INSTALL = pytest.StashKey[tuple]()
 
 
-def pytest_sessionstart(session):
-    if hasattr(session.config, "workerinput") or not missing_tools():  # a worker, or nothing to install
+def _start_install(config, items):
+    """Start the background install if a collected module asks for Debian tools (it imports
+    ``debian_tool``) and one of them is missing. Under pytest-xdist every worker collects and
+    tries; the first takes the lock and the others return at once (BUSY)."""
+    needed = any(getattr(getattr(item, "module", None), "debian_tool", None) is not None for item in items)
+    if not needed or not missing_tools():
         return
     log = tempfile.TemporaryFile(mode="w+")
     process = subprocess.Popen([sys.executable, str(Path(__file__).with_name("_debian.py"))], stdout=subprocess.PIPE,
                                stderr=log, text=True)
-    # The tests start once it holds the lock (a process that failed to start says nothing: then
-    # each test installs what it needs itself).
+    # The tests start once it holds the lock, or once it says another process does (a process
+    # that failed to start says nothing: then each test installs what it needs itself).
     if process.stdout.readline().strip() == LOCKED:
-        session.config.stash[_INSTALL] = (process, log)
+        config.stash[_INSTALL] = (process, log)
     else:
         process.wait()
         log.close()
@@ -61,3 +66,4 @@ def pytest_collection_modifyitems(config, items):
 
     # A stable sort: within each half the collection order, and so each module's own order, stays.
     items.sort(key=lambda item: module_name(item) not in slow_modules)
+    _start_install(config, items)
