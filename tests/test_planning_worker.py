@@ -266,7 +266,7 @@ class _Patient:
     """A worker's Future that is not done the first time it is asked, and is done (once the
     worker has answered) every time after: the solve is in flight for one update, whatever
     the speeds of the simulation (which runs faster than real time) and of the worker (which
-    gets a core only when nothing else wants it)."""
+    runs behind every ordinary task of the machine)."""
 
     def __init__(self, future):
         self._future, self._asked = future, False
