@@ -24,8 +24,6 @@ from agriq_drake._argtypes import finite_float
 
 from agriq_drake.poses import (PLAN_BASE, PLAN_C_MOD_MIN, PLAN_POSITION, PLAN_RPY_DEG, base_state_from_degrees,
                                base_state_to_degrees, pose_from_position_rpy)
-# Re-exported: rotation_from_xyz_deg lived here before agriq_drake.poses, and callers import it from here.
-from agriq_drake.poses import rotation_from_xyz_deg  # noqa: F401
 
 # The authors' example pose (Jaco2SwivelIK, TestSwivelIK.m): position
 # (0.3, -0.4, 0.8) m in {R}, orientation eul2tform([pi/2 0 pi/2], 'XYZ').

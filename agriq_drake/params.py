@@ -14,10 +14,10 @@ import typing
 from pathlib import Path
 
 from agriq_drake._yaml import ParameterError, load_checked
+from agriq_drake.description.names import ARM_JOINT_COUNT
 
 __all__ = ["ParameterError", "load_robot_parameters", "RobotParameters"]
 
-ARM_JOINT_COUNT = 7
 
 
 @dataclasses.dataclass

@@ -20,6 +20,8 @@ import math
 
 import numpy as np
 
+from agriq_drake.planning.manipulability_map import DEFAULT_C_MOD_MIN
+
 # The example target of `agriq plan`, sims/fig6_manipulability_maps.py and
 # sims/fig8_base_placement.py: a grape cluster 0.45 m to the side of the arm's base
 # line, 0.95 m high, approached across the row and 45 deg downward.
@@ -27,7 +29,7 @@ PLAN_POSITION = (0.45, 0.30, 0.95)  # m, in {O}
 PLAN_RPY_DEG = (0.0, 135.0, 0.0)  # R = Rx Ry Rz
 # x1 m, y1 m, phi1 deg, delta deg, gamma deg: heading along the row, gamma = 0.1 rad.
 PLAN_BASE = (0.0, 0.0, 90.0, 0.0, 5.73)
-PLAN_C_MOD_MIN = 0.4  # the paper's threshold of the optimal area (sec. 3.3)
+PLAN_C_MOD_MIN = DEFAULT_C_MOD_MIN  # the paper's threshold of the optimal area (sec. 3.3)
 
 
 def rotation_from_xyz_deg(roll, pitch, yaw):

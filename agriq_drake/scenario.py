@@ -14,6 +14,7 @@ import typing
 from pathlib import Path
 
 from agriq_drake._yaml import ParameterError
+from agriq_drake.checks import check_time
 
 STATIONS = ("dynamic", "kinematic", "hardware")
 PLACEMENT_MODES = ("exact", "barycenter")
@@ -46,7 +47,10 @@ class Scenario:
         default_factory=lambda: [0.0, 180.0, 0.0, 90.0, 0.0, 180.0, 0.0])
     # Base placement: "exact" (best c_mod at the target) or "barycenter" (the paper's).
     placement_mode: str = "exact"
-    # Threshold of the optimal area and of "reachable well enough".
+    # Threshold of the optimal area and of "reachable well enough". Lower than the
+    # paper's 0.4 (agriq_drake.planning.manipulability_map.DEFAULT_C_MOD_MIN): the exact
+    # placement's best c_mod for the row's bunches is 0.30-0.32, and the articulation's
+    # drift under a real drive takes some of them just under 0.3.
     c_mod_min: float = 0.25
     # Allowed row travel of one placement, m (min, max).
     travel: typing.List[float] = dataclasses.field(default_factory=lambda: [-1.5, 1.5])
@@ -135,9 +139,10 @@ def check_scenario(scenario):
     if scenario.planning not in PLANNING:
         fail("planning", f"one of {PLANNING}")
     for field in ("simulation_duration", "plant_time_step", "control_period"):
-        value = getattr(scenario, field)
-        if not (math.isfinite(value) and value > 0.0):
-            fail(field, "a finite time > 0 s")
+        try:
+            check_time(f"scenario.{field}", getattr(scenario, field))
+        except ValueError as error:
+            raise ScenarioError(str(error)) from None
     if not (0.0 <= scenario.c_mod_min < 1.0):
         fail("c_mod_min", "a number in [0, 1)")
     if not 1 <= scenario.perception_samples <= 100:

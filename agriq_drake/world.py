@@ -36,8 +36,8 @@ import sys
 import typing
 from pathlib import Path
 
-from agriq_drake.description import (PACKAGE_NAME, SDF_VERSION, _approx, _pose_approx,
-                                     _pose_exact, make_parser, models_directory, write_or_check)
+from agriq_drake.description import PACKAGE_NAME, SDF_VERSION, make_parser, models_directory, write_or_check
+from agriq_drake.description.sdf import approx, pose_approx, pose_exact
 from agriq_drake._yaml import ParameterError, load_checked
 
 VINEYARD_YAML_FILENAME = "vineyard.yaml"
@@ -227,11 +227,11 @@ def _shape(name, pose, geometry, colour, collision=True):
 
 
 def _box(size):
-    return "<box><size>" + " ".join(_approx(v) for v in size) + "</size></box>"
+    return "<box><size>" + " ".join(approx(v) for v in size) + "</size></box>"
 
 
 def _cylinder(radius, length):
-    return f"<cylinder><radius>{_approx(radius)}</radius><length>{_approx(length)}</length></cylinder>"
+    return f"<cylinder><radius>{approx(radius)}</radius><length>{approx(length)}</length></cylinder>"
 
 
 def vineyard_sdf(params: VineyardParameters) -> str:
@@ -253,36 +253,36 @@ def vineyard_sdf(params: VineyardParameters) -> str:
         "    <static>true</static>",
         f'    <link name="{GROUND_LINK}">',
         "      <!-- Top face at z = 0. -->",
-        f'      {_pose_exact((0, 0, 0), (0, 0, 0), "__model__")}',
+        f'      {pose_exact((0, 0, 0), (0, 0, 0), "__model__")}',
     ]
-    lines += _shape("ground", _pose_approx((0, 0, -0.5 * g.thickness), (0, 0, 0)),
+    lines += _shape("ground", pose_approx((0, 0, -0.5 * g.thickness), (0, 0, 0)),
                     _box((g.size[0], g.size[1], g.thickness)), _COLOURS["ground"])
     lines += [
         "    </link>",
         f'    <link name="{ROW_LINK}">',
         "      <!-- On the row's centre line at y = 0, axes parallel to {O}'s. -->",
-        f'      {_pose_exact((r.lateral_offset, 0, 0), (0, 0, 0), "__model__")}',
+        f'      {pose_exact((r.lateral_offset, 0, 0), (0, 0, 0), "__model__")}',
     ]
     for k, y in enumerate(ys):
-        lines += _shape(f"post_{k}", _pose_approx((0, y, 0.5 * r.post_height), (0, 0, 0)),
+        lines += _shape(f"post_{k}", pose_approx((0, y, 0.5 * r.post_height), (0, 0, 0)),
                         _cylinder(r.post_radius, r.post_height), _COLOURS["post"])
     lines += ["      <!-- The fruiting wire, from the first post to the last (cylinder turned onto j). -->"]
-    lines += _shape("wire", _pose_approx((0, y_mid, r.wire_height), (math.pi / 2, 0, 0)),
+    lines += _shape("wire", pose_approx((0, y_mid, r.wire_height), (math.pi / 2, 0, 0)),
                     _cylinder(r.wire_radius, r.length), _COLOURS["wire"])
     canopy_height = r.canopy_top_height - r.canopy_bottom_height
     lines += ["      <!-- The canopy volume: visual only. -->"]
-    lines += _shape("canopy", _pose_approx((0, y_mid, r.canopy_bottom_height + 0.5 * canopy_height), (0, 0, 0)),
+    lines += _shape("canopy", pose_approx((0, y_mid, r.canopy_bottom_height + 0.5 * canopy_height), (0, 0, 0)),
                     _box((r.canopy_thickness, r.length, canopy_height)), _COLOURS["canopy"], collision=False)
     lines.append("    </link>")
     for target in grapes.targets:
         lines += [
             f'    <link name="{target.name}">',
-            f'      {_pose_exact(target.position, (0, 0, 0), "__model__")}',
+            f'      {pose_exact(target.position, (0, 0, 0), "__model__")}',
         ]
         # Visual only: the grasp pose is at the bunch's centre and the gripper's
         # closing is not simulated, so a solid bunch would push the arm away.
-        lines += _shape("bunch", _pose_approx((0, 0, 0), (0, 0, 0)),
-                        f"<sphere><radius>{_approx(grapes.radius)}</radius></sphere>", _COLOURS["grape"],
+        lines += _shape("bunch", pose_approx((0, 0, 0), (0, 0, 0)),
+                        f"<sphere><radius>{approx(grapes.radius)}</radius></sphere>", _COLOURS["grape"],
                         collision=False)
         lines.append("    </link>")
     lines += ["  </model>", "</sdf>"]

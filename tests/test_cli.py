@@ -9,6 +9,7 @@ from _commands import run_agriq
 
 from agriq_drake import cli as mut
 from agriq_drake.kinematics import jaco2
+from agriq_drake.poses import rotation_from_xyz_deg
 
 
 def run(*args):
@@ -29,7 +30,7 @@ def test_ik_json_reports_a_solution_that_reaches_the_target(capsys):
     assert report["reachable"] and len(report["branches"]) == 8
     X = jaco2.forward_kinematics(np.radians(report["best"]["q_deg"]))
     np.testing.assert_allclose(X[:3, 3], [0.4, 0.1, 0.5], atol=1e-9)
-    np.testing.assert_allclose(X[:3, :3], mut.rotation_from_xyz_deg(180, 0, 0), atol=1e-9)
+    np.testing.assert_allclose(X[:3, :3], rotation_from_xyz_deg(180, 0, 0), atol=1e-9)
     assert report["best"]["c_mod"] >= max(b["c_mod"] for b in report["branches"]) - 1e-12
 
 

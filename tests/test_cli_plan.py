@@ -10,6 +10,7 @@ from _commands import run_agriq
 from agriq_drake import cli as mut
 from agriq_drake.kinematics import jaco2
 from agriq_drake.kinematics.whole_body import default_kinematics
+from agriq_drake.poses import rotation_from_xyz_deg
 
 KIN = default_kinematics()
 # The gripper across the row (z_E = i_O, x_E down) is rpy (0, 90, 0); the paper's
@@ -46,7 +47,7 @@ def test_json_gives_a_plan_that_reaches_the_target(capsys, tmp_path):
         report["s_m"], abs=1e-12)
     X = KIN.X_OR(q_P) @ jaco2.forward_kinematics(np.radians(report["q_deg"]))
     target = np.eye(4)
-    target[:3, :3] = mut.rotation_from_xyz_deg(0, 90, 0)
+    target[:3, :3] = rotation_from_xyz_deg(0, 90, 0)
     target[:3, 3] = [0.5, 0.3, 0.7]
     np.testing.assert_allclose(X, target, atol=1e-9)
 

@@ -568,7 +568,7 @@ def test_property_arbitrary_matrices_raise_or_give_finite_results(entries, phi):
 @settings(max_examples=200, deadline=None)
 @given(position=st.tuples(*[st.floats(-1.5, 1.5)] * 3), angles=st.tuples(*[st.floats(-4, 4)] * 3))
 def test_property_best_swivel_on_any_rigid_pose_is_finite_and_consistent(position, angles):
-    from agriq_drake.cli import rotation_from_xyz_deg
+    from agriq_drake.poses import rotation_from_xyz_deg
 
     X = np.eye(4)
     X[:3, :3] = rotation_from_xyz_deg(*np.degrees(angles))

@@ -6,7 +6,6 @@ Simulator steps both in lock-step: the same controller Diagram as in the direct
 simulation, only the station differs.
 """
 
-import numpy as np
 import pytest
 from pydrake.lcm import DrakeLcm
 

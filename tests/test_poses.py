@@ -31,8 +31,7 @@ def test_base_state_degrees_round_trip():
     np.testing.assert_allclose(back, [0.5, -1.0, 90.0, -10.0, 5.73], atol=1e-12)
 
 
-def test_cli_uses_the_shared_example_and_still_exports_the_rotation():
-    assert cli.rotation_from_xyz_deg is mut.rotation_from_xyz_deg
+def test_cli_uses_the_shared_example():
     assert cli.PLAN_POSITION == mut.PLAN_POSITION and cli.PLAN_BASE == mut.PLAN_BASE
 
 

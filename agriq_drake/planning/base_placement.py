@@ -49,6 +49,7 @@ import math
 import numpy as np
 import scipy.optimize
 
+from agriq_drake.description.names import ARM_JOINT_COUNT
 from agriq_drake.kinematics import manipulability as _manip
 from agriq_drake.kinematics.jaco2 import JOINT_LIMITS, check_pose
 from agriq_drake.kinematics.whole_body import default_kinematics
@@ -267,7 +268,8 @@ class _Planner:
     def infeasible(self, mode, reason, barycenter=None, attempted=None):
         return Placement(feasible=False, mode=mode, reason=reason, s=0.0, gamma=float(self.q_P[4]),
                          q_P_initial=self.q_P.copy(), q_P_final=self.q_P.copy(), c_mod=0.0, branch=-1,
-                         swivel=0.0, q=np.zeros(7), X_RT=np.eye(4), barycenter=barycenter, attempted=attempted)
+                         swivel=0.0, q=np.zeros(ARM_JOINT_COUNT), X_RT=np.eye(4), barycenter=barycenter,
+                         attempted=attempted)
 
     # -- the paper's method ----------------------------------------------------------
 

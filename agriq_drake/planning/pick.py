@@ -33,6 +33,7 @@ import math
 
 import numpy as np
 
+from agriq_drake.description.names import ARM_JOINT_COUNT
 from agriq_drake.kinematics.jaco2 import check_pose
 from agriq_drake.planning.trajectories import wrap_to_pi
 
@@ -121,7 +122,8 @@ def _no_ik_reason(arm, X_RT, best):
 
 
 def _infeasible(reason, candidates=0, collisions=0):
-    return PickPlan(False, reason, np.zeros(7), np.zeros(7), candidates=candidates, collisions=collisions)
+    return PickPlan(False, reason, np.zeros(ARM_JOINT_COUNT), np.zeros(ARM_JOINT_COUNT), candidates=candidates,
+                    collisions=collisions)
 
 
 def plan_pick(arm, X_RT, q_start, *, q_place=None, approach_distance=DEFAULT_APPROACH_DISTANCE,
@@ -158,12 +160,13 @@ def plan_pick(arm, X_RT, q_start, *, q_place=None, approach_distance=DEFAULT_APP
     if X_RT.shape != (4, 4):
         raise ValueError(f"X_RT: expected one 4 x 4 pose, received shape {X_RT.shape}")
     q_start = np.asarray(q_start, dtype=float)
-    if q_start.shape != (7,) or not np.all(np.isfinite(q_start)):
-        raise ValueError(f"q_start: expected 7 finite joint angles (rad), received {q_start.tolist()}")
+    if q_start.shape != (ARM_JOINT_COUNT,) or not np.all(np.isfinite(q_start)):
+        raise ValueError(f"q_start: expected {ARM_JOINT_COUNT} finite joint angles (rad), received {q_start.tolist()}")
     if q_place is not None:
         q_place = np.asarray(q_place, dtype=float)
-        if q_place.shape != (7,) or not np.all(np.isfinite(q_place)):
-            raise ValueError(f"q_place: expected 7 finite joint angles (rad), received {q_place.tolist()}")
+        if q_place.shape != (ARM_JOINT_COUNT,) or not np.all(np.isfinite(q_place)):
+            raise ValueError(f"q_place: expected {ARM_JOINT_COUNT} finite joint angles (rad), "
+                             f"received {q_place.tolist()}")
     approach_distance = float(approach_distance)
     if not (math.isfinite(approach_distance) and approach_distance >= 0.0):
         raise ValueError(f"approach_distance: expected a finite length >= 0 m, received {approach_distance!r}")

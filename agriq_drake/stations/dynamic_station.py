@@ -33,15 +33,14 @@ from pydrake.multibody.tree import PdControllerGains
 from pydrake.geometry import CollisionFilterDeclaration
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
-from agriq_drake.description import (ARM_BASE_FRAME, ARM_JOINT_COUNT, ARTICULATION_JOINT, FRONT_MODULE,
-                                     PITCH_JOINT, add_robot, wheel_joint_name, wheel_names)
+from agriq_drake.description import (ARM_BASE_FRAME, ARM_JOINT_COUNT, ARM_JOINT_NAMES, ARTICULATION_JOINT,
+                                     FRONT_MODULE, PITCH_JOINT, add_robot, wheel_joint_name, wheel_names)
 from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.kinematics.whole_body import default_kinematics
-from agriq_drake.stations.kinematic_station import ARM_COUNT, COORDINATE_COUNT, export_station_ports
+from agriq_drake.stations.kinematic_station import COORDINATE_COUNT, export_station_ports
 from agriq_drake.stations.perception import SimulatedPerception, vineyard_grasp_poses
 from agriq_drake.world import add_vineyard
 
-ARM_JOINTS = tuple(f"arm_joint_{i}" for i in range(1, ARM_JOINT_COUNT + 1))
 
 # Actuator PD gains (N m/rad, N m s/rad). Wheels: velocity control only. The pitch
 # and the arm: stiff enough that gravity sags them by well under 1 mrad.
@@ -51,12 +50,12 @@ ARM_KP, ARM_KD = 1.0e5, 1.0e3
 
 # DriveCommand's discrete state.
 _GAMMA = 0
-_ARM = slice(1, 1 + ARM_COUNT)
-_WHEEL_RATES = slice(1 + ARM_COUNT, 3 + ARM_COUNT)
-_GAMMA_DOT = 3 + ARM_COUNT
-_ARM_DOT = slice(4 + ARM_COUNT, 4 + 2 * ARM_COUNT)
-_TIME = 4 + 2 * ARM_COUNT
-_DRIVE_SIZE = 5 + 2 * ARM_COUNT
+_ARM = slice(1, 1 + ARM_JOINT_COUNT)
+_WHEEL_RATES = slice(1 + ARM_JOINT_COUNT, 3 + ARM_JOINT_COUNT)
+_GAMMA_DOT = 3 + ARM_JOINT_COUNT
+_ARM_DOT = slice(4 + ARM_JOINT_COUNT, 4 + 2 * ARM_JOINT_COUNT)
+_TIME = 4 + 2 * ARM_JOINT_COUNT
+_DRIVE_SIZE = 5 + 2 * ARM_JOINT_COUNT
 
 
 class DriveCommand(LeafSystem):
@@ -82,8 +81,8 @@ class DriveCommand(LeafSystem):
         self._layout = layout
         self._wheels = self.DeclareVectorInputPort("base.wheel_velocity_commanded", 2)
         self._pitch_rate = self.DeclareVectorInputPort("base.pitch_rate_commanded", 1)
-        self.DeclareVectorInputPort("arm.position_commanded", ARM_COUNT)  # contract only (see kinematic station)
-        self._arm_velocity = self.DeclareVectorInputPort("arm.velocity_commanded", ARM_COUNT)
+        self.DeclareVectorInputPort("arm.position_commanded", ARM_JOINT_COUNT)  # contract only (see kinematic station)
+        self._arm_velocity = self.DeclareVectorInputPort("arm.velocity_commanded", ARM_JOINT_COUNT)
         q0 = np.asarray(initial_q, dtype=float)
         # (gamma_k, q_k (7), then the rates applied from t_k: wheels (2), gamma_dot,
         # qdot (7), then t_k): the desired angles ramp from their value at t_k.
@@ -152,8 +151,9 @@ class StationMeasurements(LeafSystem):
         super().__init__()
         nq = plant.num_positions()
         joint = lambda name: plant.GetJointByName(name, robot)  # noqa: E731
-        self._q_index = np.array([joint(n).position_start() for n in (ARTICULATION_JOINT, PITCH_JOINT, *ARM_JOINTS)])
-        self._v_arm = nq + np.array([joint(n).velocity_start() for n in ARM_JOINTS])
+        self._q_index = np.array([joint(n).position_start()
+                                  for n in (ARTICULATION_JOINT, PITCH_JOINT, *ARM_JOINT_NAMES)])
+        self._v_arm = nq + np.array([joint(n).velocity_start() for n in ARM_JOINT_NAMES])
         self._v_left = nq + np.array([joint(wheel_joint_name(w)).velocity_start()
                                       for w in wheel_names("front") if "_left_" in w])
         self._v_right = nq + np.array([joint(wheel_joint_name(w)).velocity_start()
@@ -167,8 +167,8 @@ class StationMeasurements(LeafSystem):
         self.DeclareVectorOutputPort("base.wheel_velocity_measured", 2, self._wheels)
         self.DeclareVectorOutputPort("base.articulation_measured", 1, self._select(self._q_index[0:1]))
         self.DeclareVectorOutputPort("base.pitch_measured", 1, self._select(self._q_index[1:2]))
-        self.DeclareVectorOutputPort("arm.position_measured", ARM_COUNT, self._select(self._q_index[2:]))
-        self.DeclareVectorOutputPort("arm.velocity_measured", ARM_COUNT, self._select(self._v_arm))
+        self.DeclareVectorOutputPort("arm.position_measured", ARM_JOINT_COUNT, self._select(self._q_index[2:]))
+        self.DeclareVectorOutputPort("arm.velocity_measured", ARM_JOINT_COUNT, self._select(self._v_arm))
         self.DeclareVectorOutputPort("state.q", COORDINATE_COUNT, self._output_q)
         self.DeclareAbstractOutputPort("state.X_OR", lambda: AbstractValue.Make(RigidTransform()), self._output_X_OR)
 
@@ -242,16 +242,16 @@ def MakeDynamicStation(initial_q, *, time_step=0.002, perception_noise=0.0, seed
         elif name == PITCH_JOINT:
             actuator.set_controller_gains(PdControllerGains(p=PITCH_KP, d=PITCH_KD))
             roles[index] = ("pitch", None)
-        elif name in ARM_JOINTS:
+        elif name in ARM_JOINT_NAMES:
             actuator.set_controller_gains(PdControllerGains(p=ARM_KP, d=ARM_KD))
-            roles[index] = ("arm", ARM_JOINTS.index(name))
+            roles[index] = ("arm", ARM_JOINT_NAMES.index(name))
         else:
             raise ValueError(f"unexpected actuated joint {name!r} in the robot model")
 
     # Initial pose: joints' defaults and the free front module on the ground.
     plant.GetJointByName(ARTICULATION_JOINT, robot).set_default_angle(q0[3])
     plant.GetJointByName(PITCH_JOINT, robot).set_default_angle(q0[4])
-    for k, name in enumerate(ARM_JOINTS):
+    for k, name in enumerate(ARM_JOINT_NAMES):
         plant.GetJointByName(name, robot).set_default_angle(q0[PLATFORM_COUNT + k])
     front = plant.GetBodyByName(FRONT_MODULE, robot)
     plant.SetDefaultFloatingBaseBodyPose(front, RigidTransform(RotationMatrix.MakeZRotation(q0[2]), [q0[0], q0[1], 0.0]))

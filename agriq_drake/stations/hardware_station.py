@@ -42,6 +42,7 @@ from drake import lcmt_jaco_command, lcmt_jaco_status
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import PassThrough
 
+from agriq_drake.checks import check_time
 from agriq_drake.lcmtypes import (AGRIQ_BASE_COMMAND, AGRIQ_BASE_SETPOINT, AGRIQ_BASE_STATUS, AGRIQ_ESTOP,
                                   AGRIQ_PERCEPTION_REQUEST, AGRIQ_TARGET, KINOVA_JACO_COMMAND, KINOVA_JACO_STATUS,
                                   lcmt_agriq_base_command, lcmt_agriq_base_setpoint, lcmt_agriq_base_status,
@@ -81,9 +82,7 @@ class StatusValidity(LeafSystem):
 
     def __init__(self, timeout=STATUS_TIMEOUT):
         super().__init__()
-        timeout = float(timeout)
-        if not (math.isfinite(timeout) and timeout > 0.0):
-            raise ValueError(f"timeout: expected a finite time > 0 s, received {timeout!r}")
+        timeout = check_time("timeout", timeout)
         self._timeout = timeout
         self._valid = self.DeclareVectorInputPort("valid", 1)
         self._age = self.DeclareVectorInputPort("status_age", 1)

@@ -20,21 +20,21 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import MatrixGain
 from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 
-from agriq_drake.description import add_robot, coordinate_indices
+from agriq_drake.checks import check_time
+from agriq_drake.description import ARM_JOINT_COUNT, add_robot, coordinate_indices
 from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.kinematics.whole_body import default_kinematics
 from agriq_drake.stations.perception import SimulatedPerception, vineyard_grasp_poses
 from agriq_drake.world import add_vineyard
 
-ARM_COUNT = 7
-COORDINATE_COUNT = PLATFORM_COUNT + ARM_COUNT
+COORDINATE_COUNT = PLATFORM_COUNT + ARM_JOINT_COUNT
 
 # The station contract: name -> size (perception.X_RT is an abstract RigidTransform).
 STATION_INPUTS = {
     "base.wheel_velocity_commanded": 2,
     "base.pitch_rate_commanded": 1,
-    "arm.position_commanded": ARM_COUNT,
-    "arm.velocity_commanded": ARM_COUNT,
+    "arm.position_commanded": ARM_JOINT_COUNT,
+    "arm.velocity_commanded": ARM_JOINT_COUNT,
     "perception.request": 1,
     # The base's placement goal (x_row, y1, gamma) of the supervisor: read only by a
     # base on the set-point interface (the hardware station's "setpoint" mode);
@@ -45,8 +45,8 @@ STATION_OUTPUTS = {
     "base.wheel_velocity_measured": 2,
     "base.articulation_measured": 1,
     "base.pitch_measured": 1,
-    "arm.position_measured": ARM_COUNT,
-    "arm.velocity_measured": ARM_COUNT,
+    "arm.position_measured": ARM_JOINT_COUNT,
+    "arm.velocity_measured": ARM_JOINT_COUNT,
     "perception.X_RT": 0,
     "perception.target_id": 1,
     # 1 once the arm's (the base's) measurements are a valid status, 0 before the
@@ -127,8 +127,8 @@ SIM_ONLY_INPUTS = (ESTOP_REQUEST,)
 # Discrete state layout: q (12), applied wheel speeds (2), applied arm velocity (7).
 _Q = slice(0, COORDINATE_COUNT)
 _WHEELS = slice(COORDINATE_COUNT, COORDINATE_COUNT + 2)
-_ARM_VELOCITY = slice(COORDINATE_COUNT + 2, COORDINATE_COUNT + 2 + ARM_COUNT)
-_STATE_SIZE = COORDINATE_COUNT + 2 + ARM_COUNT
+_ARM_VELOCITY = slice(COORDINATE_COUNT + 2, COORDINATE_COUNT + 2 + ARM_JOINT_COUNT)
+_STATE_SIZE = COORDINATE_COUNT + 2 + ARM_JOINT_COUNT
 
 
 class KinematicStation(LeafSystem):
@@ -180,9 +180,7 @@ class KinematicStation(LeafSystem):
         self._kinematics = kinematics or default_kinematics()
         self._base = self._kinematics.base
         self._arm = self._kinematics.arm
-        self._period = float(period if period is not None else self._base.control_period)
-        if not (np.isfinite(self._period) and self._period > 0.0):
-            raise ValueError(f"period: expected a finite time > 0 s, received {period!r}")
+        self._period = check_time("period", period if period is not None else self._base.control_period)
         q0 = self._kinematics.check_coordinates(np.asarray(initial_q, dtype=float), "initial_q")
         if q0.shape != (COORDINATE_COUNT,):
             raise ValueError(f"initial_q: expected one vector of {COORDINATE_COUNT} coordinates, "
@@ -195,8 +193,8 @@ class KinematicStation(LeafSystem):
                              f"[{self._arm.lower[j]!r}, {self._arm.upper[j]!r}] rad, received {arm[j]!r}")
         self._wheels_commanded = self.DeclareVectorInputPort("base.wheel_velocity_commanded", 2)
         self._pitch_rate_commanded = self.DeclareVectorInputPort("base.pitch_rate_commanded", 1)
-        self._arm_position_commanded = self.DeclareVectorInputPort("arm.position_commanded", ARM_COUNT)
-        self._arm_velocity_commanded = self.DeclareVectorInputPort("arm.velocity_commanded", ARM_COUNT)
+        self._arm_position_commanded = self.DeclareVectorInputPort("arm.position_commanded", ARM_JOINT_COUNT)
+        self._arm_velocity_commanded = self.DeclareVectorInputPort("arm.velocity_commanded", ARM_JOINT_COUNT)
         x0 = np.zeros(_STATE_SIZE)
         x0[_Q] = q0
         self._state = self.DeclareDiscreteState(x0)
@@ -205,8 +203,8 @@ class KinematicStation(LeafSystem):
         for name, size, part in (("base.wheel_velocity_measured", 2, _WHEELS),
                                  ("base.articulation_measured", 1, slice(3, 4)),
                                  ("base.pitch_measured", 1, slice(4, 5)),
-                                 ("arm.position_measured", ARM_COUNT, slice(PLATFORM_COUNT, COORDINATE_COUNT)),
-                                 ("arm.velocity_measured", ARM_COUNT, _ARM_VELOCITY),
+                                 ("arm.position_measured", ARM_JOINT_COUNT, slice(PLATFORM_COUNT, COORDINATE_COUNT)),
+                                 ("arm.velocity_measured", ARM_JOINT_COUNT, _ARM_VELOCITY),
                                  ("state.q", COORDINATE_COUNT, _Q)):
             self.DeclareVectorOutputPort(name, size, self._copier(part), prerequisites_of_calc=state_only)
         self.DeclareAbstractOutputPort("state.X_OR", lambda: AbstractValue.Make(RigidTransform()),

@@ -13,6 +13,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
+from agriq_drake.checks import check_time
 from agriq_drake.world import load_vineyard
 
 NO_TARGET = -1
@@ -106,9 +107,7 @@ class SimulatedPerception(LeafSystem):
         noise = float(noise)
         if not (np.isfinite(noise) and noise >= 0.0):
             raise ValueError(f"noise: expected a finite RMS error >= 0 m, received {noise!r}")
-        period = float(period)
-        if not (np.isfinite(period) and period > 0.0):
-            raise ValueError(f"period: expected a finite time > 0 s, received {period!r}")
+        period = check_time("period", period)
         self._targets = [RigidTransform(X) for X in X_OT]  # validates the rotations
         self._noise = noise
         self._seed = int(seed)

@@ -53,7 +53,6 @@ Context.
 
 import collections
 import dataclasses
-import math
 import operator
 import typing
 
@@ -62,6 +61,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
+from agriq_drake.checks import check_time
 from agriq_drake.lcmtypes import (AGRIQ_BASE_COMMAND, AGRIQ_BASE_SETPOINT, AGRIQ_BASE_STATUS, AGRIQ_ESTOP,
                                   AGRIQ_PERCEPTION_REQUEST, AGRIQ_TARGET, KINOVA_JACO_COMMAND, KINOVA_JACO_STATUS)
 from agriq_drake.stations.hardware_station import STATUS_TIMEOUT
@@ -190,9 +190,7 @@ class PortFaultInjector(LeafSystem):
         super().__init__()
         if not isinstance(faults, LinkFaults):
             raise ValueError(f"faults: expected a LinkFaults, received {faults!r}")
-        if isinstance(period, bool) or not isinstance(period, (int, float)) or not (
-                math.isfinite(period) and period > 0.0):
-            raise ValueError(f"period: expected a finite time > 0 s, received {period!r}")
+        period = check_time("period", period)
         self._faults, self._period = faults, float(period)
         self._rng = np.random.default_rng(faults.seed)  # scratch: its state lives in the Context
         self._inputs = []  # per channel: its input ports

@@ -9,6 +9,8 @@ import math
 import numpy as np
 from pydrake.common.value import AbstractValue
 
+from agriq_drake.checks import check_time
+from agriq_drake.description.names import ARM_JOINT_COUNT
 from agriq_drake.params import load_robot_parameters
 from agriq_drake.planning.trajectories import JointMove, wrap_to_pi
 from agriq_drake.systems.faults import GuardedLeafSystem, SharedState
@@ -21,7 +23,6 @@ __all__ = ["ArmTrajectory", "DEFAULT_ACCELERATION_LIMIT", "DEFAULT_PERIOD"]
 DEFAULT_ACCELERATION_LIMIT = 1.0
 # s; the Jaco2 expects joint commands streamed at 100 Hz.
 DEFAULT_PERIOD = 0.01
-ARM_JOINT_COUNT = 7
 # rad per joint: with a position gain, a move is done only once the measured arm
 # is this close to its end (0.3 deg: about 2 mm at the gripper). The profile's
 # clock alone is not enough when the measurements lag (over LCM, under load).
@@ -122,10 +123,8 @@ class ArmTrajectory(GuardedLeafSystem):
     def __init__(self, *, period=DEFAULT_PERIOD, acceleration_limits=DEFAULT_ACCELERATION_LIMIT, position_gain=0.0,
                  parameters=None):
         super().__init__()
-        period = float(period)
+        period = check_time("period", period)
         self._period = period
-        if not (np.isfinite(period) and period > 0.0):
-            raise ValueError(f"period: expected a finite time > 0 s, received {period!r}")
         arm = (parameters or load_robot_parameters()).arm
         self._speed_limits = np.asarray(arm.speed_limits_rad_per_s(), dtype=float)
         lower, upper = (np.asarray(limit, dtype=float) for limit in arm.position_limits_rad())

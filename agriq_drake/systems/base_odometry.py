@@ -4,6 +4,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 
+from agriq_drake.checks import check_time
 from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.kinematics.whole_body import default_kinematics
 from agriq_drake.systems.faults import GuardedLeafSystem
@@ -46,12 +47,10 @@ class BaseOdometry(GuardedLeafSystem):
         super().__init__()
         self._kinematics = kinematics or default_kinematics()
         self._base = self._kinematics.base
-        self._period = float(period if period is not None else self._base.control_period)
+        self._period = check_time("period", period if period is not None else self._base.control_period)
         initial_pose = np.asarray(initial_pose, dtype=float)
         if initial_pose.shape != (3,) or not np.all(np.isfinite(initial_pose)):
             raise ValueError(f"initial_pose: expected (x1, y1, phi1) finite, received {initial_pose.tolist()}")
-        if not (np.isfinite(self._period) and self._period > 0.0):
-            raise ValueError(f"period: expected a finite time > 0 s, received {period!r}")
         self._wheels = self.DeclareVectorInputPort("base.wheel_velocity_measured", 2)
         self._articulation = self.DeclareVectorInputPort("base.articulation_measured", 1)
         self._pitch = self.DeclareVectorInputPort("base.pitch_measured", 1)

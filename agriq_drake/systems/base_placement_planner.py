@@ -6,6 +6,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 
+from agriq_drake.checks import check_time
 from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.planning.base_placement import MODES, plan_placement
 from agriq_drake.systems.faults import GuardedLeafSystem
@@ -65,9 +66,7 @@ class BasePlacementPlanner(GuardedLeafSystem):
         super().__init__()
         if mode not in MODES:
             raise ValueError(f"mode: expected one of {MODES}, received {mode!r}")
-        period = float(period)
-        if not (np.isfinite(period) and period > 0.0):
-            raise ValueError(f"period: expected a finite time > 0 s, received {period!r}")
+        period = check_time("period", period)
         self._options = {k: v for k, v in (("c_mod_min", c_mod_min), ("travel", travel), ("kinematics", kinematics))
                          if v is not None}
         self._mode = mode

@@ -17,6 +17,8 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 
+from agriq_drake.checks import check_time
+from agriq_drake.description.names import ARM_JOINT_COUNT
 from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.kinematics.jaco2 import default_model
 from agriq_drake.systems.faults import GuardedLeafSystem, SharedState
@@ -158,16 +160,15 @@ class PickSupervisor(GuardedLeafSystem):
         super().__init__()
         if not (isinstance(target_count, (int, np.integer)) and target_count >= 0):
             raise ValueError(f"target_count: expected an integer >= 0, received {target_count!r}")
-        period = float(period)
-        if not (np.isfinite(period) and period > 0.0):
-            raise ValueError(f"period: expected a finite time > 0 s, received {period!r}")
+        period = check_time("period", period)
         if not (isinstance(samples, (int, np.integer)) and samples >= 1):
             raise ValueError(f"samples: expected an integer >= 1, received {samples!r}")
         self._samples = int(samples)
         if q_place is not None:
             q_place = np.asarray(q_place, dtype=float)
-            if q_place.shape != (7,) or not np.all(np.isfinite(q_place)):
-                raise ValueError(f"q_place: expected 7 finite joint angles (rad), received {q_place.tolist()}")
+            if q_place.shape != (ARM_JOINT_COUNT,) or not np.all(np.isfinite(q_place)):
+                raise ValueError(f"q_place: expected {ARM_JOINT_COUNT} finite joint angles (rad), "
+                                 f"received {q_place.tolist()}")
         self._q_place = q_place
         self._count = int(target_count)
         self._arm = arm or default_model()
@@ -175,11 +176,11 @@ class PickSupervisor(GuardedLeafSystem):
         self._perceived_id = self.DeclareVectorInputPort("perception.target_id", 1)
         self._X_OR = self.DeclareAbstractInputPort("X_OR_estimated", AbstractValue.Make(RigidTransform()))
         self._q_P = self.DeclareVectorInputPort("q_P_estimated", PLATFORM_COUNT)
-        self._q_arm = self.DeclareVectorInputPort("arm.position_measured", 7)
+        self._q_arm = self.DeclareVectorInputPort("arm.position_measured", ARM_JOINT_COUNT)
         self._placement = self.DeclareAbstractInputPort("placement", AbstractValue.Make(None))
         self._base_done = self.DeclareVectorInputPort("base.done", 1)
-        self._q_goal = self.DeclareVectorInputPort("ik.q_goal", 7)
-        self._q_approach = self.DeclareVectorInputPort("ik.q_approach", 7)
+        self._q_goal = self.DeclareVectorInputPort("ik.q_goal", ARM_JOINT_COUNT)
+        self._q_approach = self.DeclareVectorInputPort("ik.q_approach", ARM_JOINT_COUNT)
         self._ik_feasible = self.DeclareVectorInputPort("ik.feasible", 1)
         self._ik_c_mod = self.DeclareVectorInputPort("ik.c_mod", 1)
         self._arm_done = self.DeclareVectorInputPort("arm.done", 1)
@@ -206,8 +207,8 @@ class PickSupervisor(GuardedLeafSystem):
                                                                              else np.eye(4)))
         vector("base.goal", 3, lambda m: m.base_goal)
         abstract("ik.X_RT", RigidTransform(), lambda m: RigidTransform(m.X_RT if m.X_RT is not None else np.eye(4)))
-        vector("arm.goal", 7, lambda m: m.arm_goal if m.arm_goal is not None
-               else m.stow if m.stow is not None else np.zeros(7))  # with arm.go = 0: not a goal
+        vector("arm.goal", ARM_JOINT_COUNT, lambda m: m.arm_goal if m.arm_goal is not None
+               else m.stow if m.stow is not None else np.zeros(ARM_JOINT_COUNT))  # with arm.go = 0: not a goal
         vector("arm.go", 1, lambda m: [1.0 if m.arm_goal is not None else 0.0])
         vector("phase", 1, lambda m: [float(m.phase)])
         vector("target", 1, lambda m: [float(m.target)])

@@ -31,6 +31,8 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
+from agriq_drake.checks import check_time
+from agriq_drake.description.names import ARM_JOINT_COUNT
 from agriq_drake.params import load_robot_parameters
 from agriq_drake.planning.base_placement import PITCH_MARGIN as PLANNER_PITCH_MARGIN
 from agriq_drake.planning.pick import LIMIT_MARGIN
@@ -65,7 +67,7 @@ class _Memory(SharedState):
 
     wheels: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(2))
     pitch_rate: float = 0.0
-    arm_velocity: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(7))
+    arm_velocity: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(ARM_JOINT_COUNT))
     arm_position: np.ndarray | None = None  # None until a valid status gave a pose
     base_request: tuple | None = None  # (wheels, pitch_rate) of the last valid request
     base_request_time: float = -math.inf
@@ -146,9 +148,7 @@ class SafetyLimiter(LeafSystem):
 
     def __init__(self, *, period=0.01, fault_log=None, parameters=None):
         super().__init__()
-        period = float(period)
-        if not (math.isfinite(period) and period > 0.0):
-            raise ValueError(f"period: expected a finite time > 0 s, received {period!r}")
+        period = check_time("period", period)
         self._period = period
         self._fault_log = fault_log
         params = parameters or load_robot_parameters()
@@ -162,11 +162,12 @@ class SafetyLimiter(LeafSystem):
 
         self._in = {name: self.DeclareVectorInputPort(name, size) for name, size in (
             ("base.wheel_velocity_requested", 2), ("base.pitch_rate_requested", 1),
-            ("arm.position_requested", 7), ("arm.velocity_requested", 7), ("arm.position_measured", 7),
+            ("arm.position_requested", ARM_JOINT_COUNT), ("arm.velocity_requested", ARM_JOINT_COUNT),
+            ("arm.position_measured", ARM_JOINT_COUNT),
             ("base.pitch_measured", 1), ("arm.status_valid", 1), ("base.status_valid", 1), ("safety.estop", 1))}
         self._memory_index = self.DeclareAbstractState(AbstractValue.Make(_Memory()))
         tickets = {self.all_input_ports_ticket(), self.abstract_state_ticket(self._memory_index), self.time_ticket()}
-        blank = _Decision(np.zeros(2), 0.0, np.zeros(7), np.zeros(7), _Memory())
+        blank = _Decision(np.zeros(2), 0.0, np.zeros(ARM_JOINT_COUNT), np.zeros(ARM_JOINT_COUNT), _Memory())
         self._decision = self.DeclareCacheEntry(
             "this tick's commands", ValueProducer(allocate=AbstractValue.Make(blank).Clone, calc=self._calc_decision),
             prerequisites_of_calc=tickets)
@@ -178,10 +179,10 @@ class SafetyLimiter(LeafSystem):
         self.DeclareVectorOutputPort("base.pitch_rate_commanded", 1,
                                      lambda c, o: o.SetAtIndex(0, self._decided(c).pitch_rate),
                                      prerequisites_of_calc=decided)
-        self.DeclareVectorOutputPort("arm.position_commanded", 7,
+        self.DeclareVectorOutputPort("arm.position_commanded", ARM_JOINT_COUNT,
                                      lambda c, o: o.SetFromVector(self._decided(c).arm_position),
                                      prerequisites_of_calc=decided)
-        self.DeclareVectorOutputPort("arm.velocity_commanded", 7,
+        self.DeclareVectorOutputPort("arm.velocity_commanded", ARM_JOINT_COUNT,
                                      lambda c, o: o.SetFromVector(self._decided(c).arm_velocity),
                                      prerequisites_of_calc=decided)
         self.DeclareVectorOutputPort("safety.stopped", 1,
@@ -216,8 +217,8 @@ class SafetyLimiter(LeafSystem):
         except Exception as error:  # noqa: BLE001 - the limiter itself must fail safe
             memory = context.get_abstract_state(self._memory_index).get_value()
             hold = memory.hold if memory.hold is not None else memory.arm_position
-            hold = hold if hold is not None else np.zeros(7)
-            decision = _Decision(np.zeros(2), 0.0, hold, np.zeros(7), dataclasses.replace(
+            hold = hold if hold is not None else np.zeros(ARM_JOINT_COUNT)
+            decision = _Decision(np.zeros(2), 0.0, hold, np.zeros(ARM_JOINT_COUNT), dataclasses.replace(
                 memory, stopped=True, reasons=(f"safety limiter: {type(error).__name__}: {error}",)))
         value.set_value(decision)
 
@@ -278,8 +279,8 @@ class SafetyLimiter(LeafSystem):
             hold = memory.hold if memory.stopped and memory.hold is not None else last_measured
             # With no pose to hold yet, the reference is a placeholder (velocity 0 is the command).
             reference = hold if hold is not None else (
-                memory.arm_position if memory.arm_position is not None else np.zeros(7))
-            return _Decision(np.zeros(2), 0.0, np.array(reference), np.zeros(7), dataclasses.replace(
+                memory.arm_position if memory.arm_position is not None else np.zeros(ARM_JOINT_COUNT))
+            return _Decision(np.zeros(2), 0.0, np.array(reference), np.zeros(ARM_JOINT_COUNT), dataclasses.replace(
                 updated, stopped=True, hold=None if hold is None else np.array(hold),
                 stops=memory.stops + (0 if memory.stopped else 1)))
 
@@ -296,7 +297,7 @@ class SafetyLimiter(LeafSystem):
         # Arm: speed, acceleration, no push past a limit, the reference in limits and one tick away.
         velocity = np.clip(arm_request[1], -self._arm_speed, self._arm_speed)
         step = ARM_ACCELERATION_LIMIT * dt
-        previous_velocity = np.zeros(7) if memory.stopped else memory.arm_velocity
+        previous_velocity = np.zeros(ARM_JOINT_COUNT) if memory.stopped else memory.arm_velocity
         velocity = np.clip(velocity, previous_velocity - step, previous_velocity + step)
         if measured is not None:
             velocity = np.where(((measured >= self._upper) & (velocity > 0.0))

@@ -6,6 +6,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 
+from agriq_drake.checks import check_time
 from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.kinematics.jaco2 import default_model
 from agriq_drake.planning.pick import DEFAULT_APPROACH_DISTANCE, plan_pick
@@ -110,9 +111,7 @@ class SwivelIkSystem(GuardedLeafSystem):
         super().__init__()
         self._arm = arm or default_model()
         self._options = {k: v for k, v in (("variant", variant), ("alpha", alpha)) if v is not None}
-        period = float(period)
-        if not (np.isfinite(period) and period > 0.0):
-            raise ValueError(f"period: expected a finite time > 0 s, received {period!r}")
+        period = check_time("period", period)
         approach_distance = float(approach_distance)
         if not (np.isfinite(approach_distance) and approach_distance >= 0.0):
             raise ValueError(f"approach_distance: expected a finite length >= 0 m, received {approach_distance!r}")

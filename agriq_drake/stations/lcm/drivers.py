@@ -27,9 +27,10 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
+from agriq_drake.checks import check_time
 from agriq_drake.lcmtypes import (lcmt_agriq_base_command, lcmt_agriq_base_status, lcmt_agriq_perception_request,
                                   lcmt_agriq_target)
-from agriq_drake.stations.lcm.jaco import FINGER_URDF_TO_SDK, JACO_FINGER_COUNT, JACO_JOINT_COUNT, _check_count
+from agriq_drake.stations.lcm.jaco import FINGER_URDF_TO_SDK, JACO_FINGER_COUNT, JACO_JOINT_COUNT, check_count
 from agriq_drake.stations.lcm.messages import (finite_array, finite_number, finite_or_zero, reject,
                                                utime_from_seconds)
 from agriq_drake.stations.lcm.receiver import ValidatingReceiver
@@ -51,8 +52,8 @@ BASE_COMMAND_EXPIRY = 0.1
 
 def check_jaco_command(message, *, num_joints=JACO_JOINT_COUNT, num_fingers=JACO_FINGER_COUNT):
     """``{"position", "velocity"}`` (rad, rad/s) of an ``lcmt_jaco_command``, or MessageRejected."""
-    _check_count(message, "num_joints", num_joints)
-    _check_count(message, "num_fingers", num_fingers)
+    check_count(message, "num_joints", num_joints)
+    check_count(message, "num_fingers", num_fingers)
     values = {"position": finite_array(message.joint_position, "joint_position", num_joints),
               "velocity": finite_array(message.joint_velocity, "joint_velocity", num_joints)}
     finite_array(message.finger_position, "finger_position", num_fingers)
@@ -80,9 +81,7 @@ class _ExpiringCommandReceiver(ValidatingReceiver):
     the last valid command (and are zero before the first)."""
 
     def __init__(self, lcm_type, input_name, expiry):
-        expiry = float(expiry)
-        if not (math.isfinite(expiry) and expiry > 0.0):
-            raise ValueError(f"expiry: expected a finite time > 0 s, received {expiry!r}")
+        expiry = check_time("expiry", expiry)
         super().__init__(lcm_type, input_name)
         self._expiry = expiry
 

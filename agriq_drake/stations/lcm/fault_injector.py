@@ -33,6 +33,7 @@ import typing
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
+from agriq_drake.checks import check_time
 from agriq_drake.lcmtypes import (AGRIQ_BASE_COMMAND, AGRIQ_BASE_SETPOINT, AGRIQ_BASE_STATUS, AGRIQ_ESTOP,
                                   AGRIQ_PERCEPTION_REQUEST, AGRIQ_TARGET, KINOVA_JACO_COMMAND, KINOVA_JACO_STATUS)
 
@@ -142,9 +143,7 @@ class LcmFaultInjector(LeafSystem):
         super().__init__()
         if not isinstance(faults, LinkFaults):
             raise ValueError(f"faults: expected a LinkFaults, received {faults!r}")
-        step = float(step)
-        if not (math.isfinite(step) and step > 0.0):
-            raise ValueError(f"step: expected a finite time > 0 s, received {step!r}")
+        step = check_time("step", step)
         self._faults, self._step = faults, step
         self._rng = np.random.default_rng(faults.seed)
         self._lcms = {"down": (controller_lcm, robot_lcm), "up": (robot_lcm, controller_lcm)}

@@ -29,15 +29,16 @@ from drake import lcmt_jaco_command, lcmt_jaco_status
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
+from agriq_drake.description.names import ARM_JOINT_COUNT
 from agriq_drake.stations.lcm.messages import reject, utime_from_seconds
 from agriq_drake.stations.lcm.receiver import ValidatingReceiver
 
 __all__ = ["FINGER_SDK_TO_URDF", "FINGER_URDF_TO_SDK", "JACO_FINGER_COUNT", "JACO_JOINT_COUNT", "JacoCommandSender",
            "JacoStatusReceiver", "check_jaco_status"]
 
-# drake/manipulation/kinova_jaco/jaco_constants.h: kJacoDefaultArmNumJoints,
-# kJacoDefaultArmNumFingers, kFingerSdkToUrdf, kFingerUrdfToSdk.
-JACO_JOINT_COUNT = 7
+# drake/manipulation/kinova_jaco/jaco_constants.h: kJacoDefaultArmNumJoints (the arm's joint
+# count), kJacoDefaultArmNumFingers, kFingerSdkToUrdf, kFingerUrdfToSdk.
+JACO_JOINT_COUNT = ARM_JOINT_COUNT
 JACO_FINGER_COUNT = 3
 FINGER_SDK_TO_URDF = 1.34 / 118.68
 FINGER_URDF_TO_SDK = 1.0 / FINGER_SDK_TO_URDF
@@ -46,7 +47,7 @@ _JOINT_FIELDS = ("joint_position", "joint_velocity", "joint_torque", "joint_torq
 _FINGER_FIELDS = ("finger_position", "finger_velocity", "finger_torque", "finger_torque_external", "finger_current")
 
 
-def _check_count(message, field, expected):
+def check_count(message, field, expected):
     value = getattr(message, field)
     if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value != expected:
         reject(field, expected, repr(value))
@@ -94,8 +95,8 @@ def check_jaco_status(message, *, num_joints=JACO_JOINT_COUNT, num_fingers=JACO_
     converted from the SDK's units with :data:`FINGER_SDK_TO_URDF`. ``utime`` is
     not checked here (the receiver orders messages).
     """
-    _check_count(message, "num_joints", num_joints)
-    _check_count(message, "num_fingers", num_fingers)
+    check_count(message, "num_joints", num_joints)
+    check_count(message, "num_fingers", num_fingers)
     joints = _finite_arrays(message, _JOINT_FIELDS, num_joints, "num_joints")
     fingers = _finite_arrays(message, _FINGER_FIELDS, num_fingers, "num_fingers")
     velocity = joints[1] * joint_velocity_scale

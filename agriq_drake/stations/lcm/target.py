@@ -14,6 +14,7 @@ from pydrake.common.eigen_geometry import Quaternion
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RotationMatrix
 
+from agriq_drake.description.names import ARM_BASE_FRAME
 from agriq_drake.lcmtypes import lcmt_agriq_target
 from agriq_drake.stations.lcm.messages import finite_array, reject
 from agriq_drake.stations.lcm.receiver import ValidatingReceiver
@@ -21,7 +22,6 @@ from agriq_drake.stations.perception import NO_TARGET
 
 __all__ = ["ARM_BASE_FRAME", "DEFAULT_QUATERNION_TOLERANCE", "TargetReceiver", "check_target"]
 
-ARM_BASE_FRAME = "arm_base"  # the frame name of {R} in the robot description (docs/frames.md)
 # | |q| - 1 | allowed before normalizing: a double-precision sender is within 1e-12;
 # 1e-6 also admits one that went through single precision.
 DEFAULT_QUATERNION_TOLERANCE = 1e-6
