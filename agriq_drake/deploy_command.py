@@ -21,7 +21,7 @@ so the watchdogs still run. ``--loop clock`` is Drake's real-time pacing instead
 free-running clock, commands published at the end of each tick, a status waits
 up to one tick.
 
-``agriq emulate`` runs the hardware emulator (:mod:`agriq_drake.stations.emulator`):
+``agriq emulate`` runs the hardware emulator (:func:`agriq_drake.builders.MakeEmulator`):
 the scenario's simulated station behind drivers that behave like the robot's, on
 the same kind of bus, in real time, until Ctrl-C or ``--duration``.
 
@@ -114,13 +114,9 @@ def _scenario(args, prog, stations):
     return scenario
 
 
-def _setup(args, prog, stations, *, pump=True):
-    """(scenario, target names, X_OT, bus, DiagramBuilder), or None after printing why (exit code 2).
-    With ``pump`` the builder holds the bus's LcmInterfaceSystem (the Simulator pumps the bus);
-    without, the caller does (StatusDrivenLoop)."""
+def _setup(args, prog, stations):
+    """(scenario, target names, X_OT, bus), or None after printing why (exit code 2)."""
     from pydrake.lcm import DrakeLcm
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.lcm import LcmInterfaceSystem
 
     from agriq_drake.stations.perception import scenario_targets
 
@@ -132,11 +128,7 @@ def _setup(args, prog, stations, *, pump=True):
     except ValueError as error:
         print(f"{prog}: {error}", file=sys.stderr)
         return None
-    lcm = DrakeLcm(scenario.lcm_url)
-    builder = DiagramBuilder()
-    if pump:
-        builder.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
-    return scenario, names, poses, lcm, builder
+    return scenario, names, poses, DrakeLcm(scenario.lcm_url)
 
 
 def publish_stop(lcm, q_arm, *, start_time, repeats=STOP_REPEATS, period=0.01):
@@ -200,27 +192,20 @@ class StatusDrivenLoop:
     """
 
     def __init__(self, simulator, lcm, station, period):
-        from pydrake.systems.lcm import LcmSubscriberSystem
-
         from agriq_drake.lcmtypes import AGRIQ_BASE_STATUS, KINOVA_JACO_STATUS
-        from agriq_drake.stations.hardware_station import command_publishers
 
         if getattr(station, "publish_commands", None) != "forced":
-            raise ValueError("station: expected a hardware station built with publish_commands='forced' (this "
+            raise ValueError("station: expected a HardwareStation built with publish_commands='forced' (this "
                              f"loop publishes the commands itself), received publish_commands="
                              f"{getattr(station, 'publish_commands', None)!r}")
         self._simulator, self._lcm, self._period = simulator, lcm, float(period)
         context = simulator.get_mutable_context()
-        self._subscribers = [(system, system.GetMyContextFromRoot(context)) for system in station.GetSystems()
-                             if isinstance(system, LcmSubscriberSystem)]
-        self._publishers = [(system, system.GetMyContextFromRoot(context)) for system in command_publishers(station)]
+        self._subscribers = [(system, system.GetMyContextFromRoot(context)) for _, system in station.subscribers]
+        self._publishers = [(system, system.GetMyContextFromRoot(context)) for system in station.command_publishers]
         # Which statuses came in since the last wait (our own handlers, on the same bus).
         self._arrived = set()
-        # (the station names its subscribers after their channels' messages: stations/lcm/wiring.py)
-        names = {subscriber.get_name() for subscriber, _ in self._subscribers}
-        self._statuses = tuple(channel for channel, name in ((KINOVA_JACO_STATUS, "jaco_status_subscriber"),
-                                                            (AGRIQ_BASE_STATUS, "base_status_subscriber"))
-                               if name in names)
+        channels = {channel for channel, _ in station.subscribers}
+        self._statuses = tuple(channel for channel in (KINOVA_JACO_STATUS, AGRIQ_BASE_STATUS) if channel in channels)
         self._subscriptions = [lcm.Subscribe(channel, lambda _data, channel=channel: self._arrived.add(channel))
                                for channel in self._statuses]
 
@@ -278,34 +263,31 @@ def _loop_until(now, time_, period):
 def run_deploy(args):
     from pydrake.systems.analysis import Simulator
 
-    from agriq_drake.controller import MakeController, connect_controller
+    from agriq_drake.builders import MakeHardwareControl
     from agriq_drake.sim_command import print_table, table_rows
-    from agriq_drake.stations.hardware_station import MakeHardwareStation
     from agriq_drake.systems.pick_supervisor import Phase
 
     prog = "agriq deploy"
     # The status loop pumps the bus itself, between ticks: a datagram taken in by an
     # LcmInterfaceSystem in the middle of a tick would add steps to it and change its inputs
     # after the commit (StatusDrivenLoop.tick).
-    setup = _setup(args, prog, ("hardware",), pump=args.loop == "clock")
+    setup = _setup(args, prog, ("hardware",))
     if setup is None:
         return 2
-    scenario, names, _, lcm, builder = setup
-    station = builder.AddNamedSystem("station", MakeHardwareStation(
-        scenario, lcm, publish_commands="periodic" if args.loop == "clock" else "forced"))
-    controller = builder.AddNamedSystem("controller", MakeController(scenario, len(names)))
-    connect_controller(builder, station, controller)
-    diagram = builder.Build()
-    simulator = Simulator(diagram)
+    scenario, names, _, lcm = setup
+    control = MakeHardwareControl(scenario, len(names), lcm, pump=args.loop == "clock",
+                                  publish_commands="periodic" if args.loop == "clock" else "forced")
+    simulator = Simulator(control.diagram)
     if args.loop == "clock":
         simulator.set_target_realtime_rate(args.realtime_rate)
-    loop = StatusDrivenLoop(simulator, lcm, station, scenario.control_period) \
+    loop = StatusDrivenLoop(simulator, lcm, control.station, scenario.control_period) \
         if args.loop == "status" else None
     context = simulator.get_mutable_context()
+    controller, station = control.controller.diagram, control.station.diagram
     controller_context = controller.GetMyContextFromRoot(context)
     station_context = station.GetMyContextFromRoot(context)
     duration = args.duration if args.duration is not None else scenario.simulation_duration
-    where = "a worker process" if controller.planning.background else "the control loop"
+    where = "a worker process" if control.controller.planning.background else "the control loop"
     print(f"{prog}: controller on {scenario.lcm_url}, {len(names)} targets, planning in {where}; "
           f"Ctrl-C stops the robot", file=sys.stderr)
     code, phase, last = 1, Phase.START, None
@@ -350,20 +332,25 @@ def run_deploy(args):
         q_arm = station.GetOutputPort("arm.position_measured").Eval(station_context)
         publish_stop(lcm, q_arm, start_time=context.get_time(), period=scenario.control_period)
         print(f"{prog}: published zero velocities to the arm and the base", file=sys.stderr)
-        controller.planning.close()
+        control.controller.planning.close()
     return code
 
 
 def run_emulate(args):
     from pydrake.systems.analysis import Simulator
 
-    from agriq_drake.stations.emulator import MakeEmulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.lcm import LcmInterfaceSystem
+
+    from agriq_drake.builders import MakeEmulator
 
     prog = "agriq emulate"
     setup = _setup(args, prog, ("dynamic", "kinematic"))
     if setup is None:
         return 2
-    scenario, _, poses, lcm, builder = setup
+    scenario, _, poses, lcm = setup
+    builder = DiagramBuilder()
+    builder.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
     builder.AddNamedSystem("emulator", MakeEmulator(scenario, lcm, target_poses=poses))
     simulator = Simulator(builder.Build())
     simulator.set_target_realtime_rate(args.realtime_rate)

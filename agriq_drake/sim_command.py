@@ -35,7 +35,7 @@ def add_parser(subparsers):
 
 
 def run(args):
-    from agriq_drake.controller import MakeSimulation
+    from agriq_drake.builders import MakeSimulation
     from agriq_drake.scenario import ScenarioError, load_scenario
     from agriq_drake.stations.perception import scenario_targets
     from agriq_drake.systems.pick_supervisor import Phase
@@ -62,7 +62,8 @@ def run(args):
         meshcat = Meshcat()
         if args.meshcat:
             print(f"agriq sim: Meshcat at {meshcat.web_url()}", file=sys.stderr)
-    diagram, _, _, visualizer = MakeSimulation(scenario, list(poses), meshcat=meshcat)
+    simulation = MakeSimulation(scenario, list(poses), meshcat=meshcat)
+    diagram, visualizer = simulation.diagram, simulation.visualizer
     output = Path(scenario.output_folder)
     output.mkdir(parents=True, exist_ok=True)
     picture, why_not = write_diagram_picture(diagram, output)

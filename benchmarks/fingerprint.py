@@ -62,15 +62,14 @@ def lcm_part(faults=None):
     from pydrake.lcm import DrakeLcm
     from pydrake.systems.analysis import Simulator
 
-    from agriq_drake.controller import MakeLcmSimulation
+    from agriq_drake.builders import MakeLcmSimulation
     from agriq_drake.scenario import load_scenario
     from agriq_drake.stations.lcm.fault_injector import LinkFaults
 
     scenario = load_scenario(scenario_name="Kinematic", scenario_text="{targets: [grape_0]}")
     _, poses = _grasp_poses(["grape_0"])
     bus = DrakeLcm("memq://")
-    diagram, _, _, _ = MakeLcmSimulation(scenario, poses, lcm=bus,
-                                         faults=None if faults is None else LinkFaults(**faults))
+    diagram = MakeLcmSimulation(scenario, poses, lcm=bus, faults=None if faults is None else LinkFaults(**faults)).diagram
     simulator = Simulator(diagram)
     context = simulator.get_context()
     chunks = []
@@ -87,12 +86,12 @@ def direct_part(station, targets, duration=None):
     """Hash of the true q every 0.1 s and of the report of MakeSimulation on ``station``."""
     from pydrake.systems.analysis import Simulator
 
-    from agriq_drake.controller import MakeSimulation
+    from agriq_drake.builders import MakeSimulation
     from agriq_drake.scenario import load_scenario
 
     scenario = load_scenario(scenario_name="Default", scenario_text=f"{{station: {station}}}")
     names, poses = _grasp_poses(targets)
-    diagram, _, _, _ = MakeSimulation(scenario, poses)
+    diagram = MakeSimulation(scenario, poses).diagram
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
     duration = scenario.simulation_duration if duration is None else duration

@@ -370,7 +370,7 @@ def _deploy_main(out, *argv):
     # before agriq_drake is imported: nothing can take the LeafSystem.Declare*Event methods before the
     # timer wraps them (agriq_drake/systems/faults.py did once). CALLBACK_TIMER_ENV=0 leaves it out.
     timer = sim.CallbackTimer().__enter__() if os.environ.get(CALLBACK_TIMER_ENV, "1") != "0" else None
-    import agriq_drake.controller as controller_module
+    import agriq_drake.builders as builders_module
     import agriq_drake.deploy_command as deploy_module
     from agriq_drake import cli
     from agriq_drake.lcmtypes import AGRIQ_BASE_STATUS, KINOVA_JACO_STATUS
@@ -378,7 +378,7 @@ def _deploy_main(out, *argv):
     steps, controllers, publishes, woke = [], [], [], [None, None]
     takein = {KINOVA_JACO_STATUS: [], AGRIQ_BASE_STATUS: []}
     make_simulator, make_lcm = analysis.Simulator, pydrake.lcm.DrakeLcm
-    make_controller = controller_module.MakeController
+    make_controller = builders_module.MakeController
 
     def monitor(context):  # called at the end of every step, right after its publishes
         steps.append((context.get_time(), time.perf_counter(), time.thread_time()))
@@ -413,7 +413,7 @@ def _deploy_main(out, *argv):
                           time.thread_time()))
 
     loop_class.wait, loop_class.publish = timed_wait, timed_publish
-    analysis.Simulator, pydrake.lcm.DrakeLcm, controller_module.MakeController = Simulator, DrakeLcm, MakeController
+    analysis.Simulator, pydrake.lcm.DrakeLcm, builders_module.MakeController = Simulator, DrakeLcm, MakeController
     try:
         code = cli.main(argv)
     finally:
@@ -422,13 +422,12 @@ def _deploy_main(out, *argv):
     record = {"returncode": code, "steps": steps, "takein": takein, "publishes": publishes}
     if controllers and timer is not None:
         period = hardware_scenario().control_period
-        systems = controllers[0].GetSystems()
+        systems = controllers[0].systems
         record["callbacks"] = timer.summary(systems, period)
         record["callbacks"]["systems_timed"] = len(record["callbacks"]["by_system"])
         record["callbacks"]["systems"] = len(systems)
         # diagrams/hardware.yaml's Default plans in a worker process: no planning event in the loop
-        record["callbacks"]["planning_background"] = bool(getattr(controllers[0], "planning", None)
-                                                          and controllers[0].planning.background)
+        record["callbacks"]["planning_background"] = bool(controllers[0].planning.background)
         mine = {id(s) for s in systems}
         record["planning_ticks"] = sorted({round(c.time / period) for c in timer.calls
                                            if id(c.system) in mine and c.solves
@@ -666,12 +665,10 @@ def _relayed_run(scenario, poses, until, perturb=None):
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.lcm import LcmInterfaceSystem
 
-    from agriq_drake.controller import MakeController, connect_controller
+    from agriq_drake.builders import MakeEmulator, MakeHardwareControl
     from agriq_drake.deploy_command import StatusDrivenLoop
     from agriq_drake.lcmtypes import (AGRIQ_BASE_COMMAND, AGRIQ_BASE_STATUS, AGRIQ_PERCEPTION_REQUEST, AGRIQ_TARGET,
                                       KINOVA_JACO_COMMAND, KINOVA_JACO_STATUS, lcmt_agriq_base_status)
-    from agriq_drake.stations.emulator import MakeEmulator
-    from agriq_drake.stations.hardware_station import MakeHardwareStation
 
     robot, controller_bus = DrakeLcm("memq://"), DrakeLcm("memq://")
     types = {KINOVA_JACO_STATUS: lcmt_jaco_status, AGRIQ_BASE_STATUS: lcmt_agriq_base_status}
@@ -698,12 +695,9 @@ def _relayed_run(scenario, poses, until, perturb=None):
     robot_side.AddNamedSystem("emulator", MakeEmulator(hardware_scenario("KinematicEmulator"), robot,
                                                        target_poses=poses))
     emulator = Simulator(robot_side.Build())
-    builder = DiagramBuilder()
-    station = builder.AddNamedSystem("station", MakeHardwareStation(scenario, controller_bus,
-                                                                    publish_commands="forced"))
-    controller = builder.AddNamedSystem("controller", MakeController(scenario, len(poses)))
-    connect_controller(builder, station, controller)
-    deploy = Simulator(builder.Build())
+    control = MakeHardwareControl(scenario, len(poses), controller_bus, publish_commands="forced", pump=False)
+    station = control.station
+    deploy = Simulator(control.diagram)
     context = deploy.get_mutable_context()
     if perturb is not None:  # stamp the take-in of the perturbed status with the controller's time
         controller_bus.Subscribe(perturb[0], lambda data: taken_in.setdefault(_utime(data), context.get_time()))
@@ -780,7 +774,7 @@ def record_commands(seconds):
     from pydrake.lcm import DrakeLcm
     from pydrake.systems.analysis import Simulator
 
-    from agriq_drake.controller import MakeLcmSimulation
+    from agriq_drake.builders import MakeLcmSimulation
     from agriq_drake.lcmtypes import AGRIQ_BASE_COMMAND, AGRIQ_PERCEPTION_REQUEST, KINOVA_JACO_COMMAND
 
     scenario = hardware_scenario("KinematicEmulator", lcm_url="memq://")
@@ -791,7 +785,7 @@ def record_commands(seconds):
         lcm.Subscribe(channel, lambda data, channel=channel: by_tick.setdefault(
             round(_utime(data) / (period * 1e6)), []).append((channel, data)))
     gc.collect()
-    diagram, *_ = MakeLcmSimulation(scenario, task_poses(), lcm=lcm)
+    diagram = MakeLcmSimulation(scenario, task_poses(), lcm=lcm).diagram
     simulator = Simulator(diagram)
     simulator.Initialize()
     start = time.perf_counter()
@@ -884,7 +878,7 @@ def bench_emulator(station, by_tick, seconds):
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.lcm import LcmInterfaceSystem
 
-    from agriq_drake.stations.emulator import MakeEmulator
+    from agriq_drake.builders import MakeEmulator
 
     scenario = hardware_scenario("Emulator", station=station, lcm_url="memq://")
     gc.collect()
@@ -900,8 +894,8 @@ def bench_station_alone(station, by_tick, seconds):
     """The same station (MakeStation), no LCM and no drivers, driven by the same commands."""
     from pydrake.systems.framework import DiagramBuilder
 
-    from agriq_drake.controller import DRIVES
-    from agriq_drake.stations.station import MakeStation
+    from agriq_drake.builders import MakeStation
+    from agriq_drake.stations.contract import DRIVES
 
     scenario = hardware_scenario("Emulator", station=station, lcm_url="memq://")
     gc.collect()

@@ -1513,7 +1513,7 @@ def run_loop(channels, *, m, seed, duration=None, end_time=None, expected_ticks=
     from pydrake.lcm import DrakeLcm
     from pydrake.systems.analysis import Simulator
 
-    from agriq_drake.controller import MakeLcmSimulation
+    from agriq_drake.builders import MakeLcmSimulation
     from agriq_drake.scenario import load_scenario
     from agriq_drake.stations.perception import vineyard_grasp_poses
     from agriq_drake.systems.pick_supervisor import Phase
@@ -1523,7 +1523,7 @@ def run_loop(channels, *, m, seed, duration=None, end_time=None, expected_ticks=
     poses = list(poses)[:1]
     lcm = DrakeLcm("memq://")
     with capture_serializers() as serializers:
-        diagram, _, _, _ = MakeLcmSimulation(scenario, poses, lcm=lcm)
+        diagram = MakeLcmSimulation(scenario, poses, lcm=lcm).diagram
     loop = []
     for ch in channels:
         if ch.in_loop and ch.receiver_name:
@@ -1910,9 +1910,9 @@ def run(*, quick=False, n=None, m=None, seed=0, parts="AB", only=None, progress=
     # modules of two versions into one run.
     import importlib
 
-    for module in ("agriq_drake.controller", "agriq_drake.scenario", "agriq_drake.stations.emulator",
+    for module in ("agriq_drake.builders", "agriq_drake.scenario", "agriq_drake.stations.contract",
                    "agriq_drake.stations.hardware_station", "agriq_drake.stations.perception",
-                   "agriq_drake.stations.station", "agriq_drake.systems.pick_supervisor"):
+                   "agriq_drake.systems.pick_supervisor"):
         importlib.import_module(module)
 
     channels = make_channels()

@@ -145,12 +145,13 @@ def run_task(scenario):
     """Builds the task as agriq sim does (no Meshcat) and runs it to DONE or the scenario's duration."""
     from pydrake.systems.analysis import Simulator
 
-    from agriq_drake.controller import MakeSimulation
+    from agriq_drake.builders import MakeSimulation
     from agriq_drake.systems.pick_supervisor import Phase
 
     gc.collect()
     start = time.perf_counter()
-    diagram, _, controller, _ = MakeSimulation(scenario, task_poses(scenario))
+    simulation = MakeSimulation(scenario, task_poses(scenario))
+    diagram, controller = simulation.diagram, simulation.controller
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
     build = time.perf_counter() - start
@@ -172,7 +173,7 @@ def bench_station_alone(scenario, seconds):
     """The scenario's station with no controller, every input held at zero (the robot stands still)."""
     from pydrake.systems.analysis import Simulator
 
-    from agriq_drake.stations.station import MakeStation
+    from agriq_drake.builders import MakeStation
 
     gc.collect()
     station = MakeStation(scenario, target_poses=task_poses(scenario))
@@ -320,7 +321,7 @@ def bench_ticks(scenario):
     """The task with the controller's callbacks timed (CallbackTimer), and how it ran."""
     with CallbackTimer() as timer:
         task, controller = run_task(scenario)
-        figures = timer.summary(controller.GetSystems(), scenario.control_period)
+        figures = timer.summary(controller.systems, scenario.control_period)
     figures["task"] = task
     callbacks = figures["periodic_total_s"] + figures["planning_total_s"] + figures["initialization_s"]
     figures["controller_share_of_wall"] = callbacks / task["wall_s"]

@@ -4,10 +4,11 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from agriq_drake.controller import DRIVES, READS, MakeController, MakeSimulation
+from agriq_drake.builders import MakeController, MakeSimulation
+from agriq_drake.stations.contract import DRIVES, READS
 from agriq_drake.kinematics.whole_body import default_kinematics
 from agriq_drake.scenario import load_scenario
-from agriq_drake.stations.kinematic_station import STATION_INPUTS, STATION_OUTPUTS
+from agriq_drake.stations.contract import STATION_INPUTS, STATION_OUTPUTS
 from agriq_drake.stations.perception import grasp_pose
 from agriq_drake.systems.pick_supervisor import Phase
 
@@ -16,7 +17,7 @@ KIN = default_kinematics()
 
 def run(targets, scenario_text="{c_mod_min: 0.3}", seconds=80.0):
     scenario = load_scenario(scenario_name="Kinematic", scenario_text=scenario_text)
-    diagram, _, _, _ = MakeSimulation(scenario, targets)
+    diagram = MakeSimulation(scenario, targets).diagram
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
     grasps = {}  # target index -> true X_OE at the grasp
@@ -38,7 +39,7 @@ def rotation_angle(R):
 
 
 def test_the_controller_uses_only_station_ports_of_the_right_size():
-    controller = MakeController(load_scenario(scenario_name="Kinematic"), 1)
+    controller = MakeController(load_scenario(scenario_name="Kinematic"), 1).diagram
     for name in READS:
         assert name in STATION_OUTPUTS
         size = controller.GetInputPort(name).size()

@@ -25,9 +25,8 @@ import pytest
 from drake import lcmt_jaco_command
 from pydrake.lcm import DrakeLcm
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
 
-from agriq_drake.controller import ARM_POSITION_GAIN, MakeController, connect_controller
+from agriq_drake.builders import ARM_POSITION_GAIN, MakeHardwareControl
 from agriq_drake.deploy_command import StatusDrivenLoop, hardware_scenario_file
 from agriq_drake.lcmtypes import AGRIQ_BASE_COMMAND, AGRIQ_BASE_STATUS, KINOVA_JACO_COMMAND, KINOVA_JACO_STATUS
 from agriq_drake.params import load_robot_parameters
@@ -65,18 +64,14 @@ def deploy_rig(publish_commands="forced"):
     """The controller and the hardware station on one memq bus, as ``agriq deploy`` builds them."""
     scenario = load_scenario(hardware_scenario_file(), scenario_text='{lcm_url: "memq://", planning: inline}')
     lcm = DrakeLcm("memq://")
-    builder = DiagramBuilder()
-    station = builder.AddNamedSystem("station", MakeHardwareStation(scenario, lcm, publish_commands=publish_commands))
-    controller = builder.AddNamedSystem("controller", MakeController(scenario, 2))
-    connect_controller(builder, station, controller)
-    simulator = Simulator(builder.Build())
-    return scenario, lcm, station, controller, simulator
+    control = MakeHardwareControl(scenario, 2, lcm, publish_commands=publish_commands, pump=False)
+    return scenario, lcm, control.station, control.controller, Simulator(control.diagram)
 
 
 def test_each_tick_publishes_once_right_after_the_take_in_and_the_limiter_keeps_what_went_out():
     scenario, lcm, station, controller, simulator = deploy_rig()
     loop = StatusDrivenLoop(simulator, lcm, station, scenario.control_period)
-    limiter = controller.GetSubsystemByName("safety")
+    limiter = controller.safety
     limiter_context = limiter.GetMyContextFromRoot(simulator.get_mutable_context())
     sent = {KINOVA_JACO_COMMAND: [], AGRIQ_BASE_COMMAND: []}
     for channel, log in sent.items():
@@ -121,7 +116,7 @@ def test_each_tick_publishes_once_right_after_the_take_in_and_the_limiter_keeps_
 
 def test_the_loop_refuses_a_station_that_publishes_on_its_own():
     scenario, lcm, station, controller, simulator = deploy_rig("periodic")
-    with pytest.raises(ValueError, match=r"station: expected a hardware station built with "
+    with pytest.raises(ValueError, match=r"station: expected a HardwareStation built with "
                                          r"publish_commands='forced'.*received publish_commands='periodic'"):
         StatusDrivenLoop(simulator, lcm, station, scenario.control_period)
     with pytest.raises(ValueError, match=r"publish_commands: expected one of \('periodic', 'forced'\), "

@@ -7,7 +7,7 @@ from pydrake.systems.analysis import Simulator
 from agriq_drake.scenario import Scenario
 from agriq_drake.kinematics.whole_body import default_kinematics
 from agriq_drake.stations.dynamic_station import MakeDynamicStation
-from agriq_drake.stations.kinematic_station import SIM_ONLY_INPUTS, SIM_ONLY_OUTPUTS, STATION_INPUTS, STATION_OUTPUTS
+from agriq_drake.stations.contract import SIM_ONLY_INPUTS, SIM_ONLY_OUTPUTS, STATION_INPUTS, STATION_OUTPUTS
 from agriq_drake.stations.perception import grasp_pose
 
 KIN = default_kinematics()
@@ -106,12 +106,13 @@ def test_perception_sees_the_target_from_the_true_arm_base():
 
 
 def test_make_simulation_builds_the_dynamic_station_for_a_dynamic_scenario():
-    from agriq_drake.controller import MakeSimulation
+    from agriq_drake.builders import MakeSimulation
     from agriq_drake.scenario import load_scenario
 
     scenario = load_scenario(scenario_name="Default")
     assert scenario.station == "dynamic"
-    diagram, station, _, _ = MakeSimulation(scenario, [grasp_pose([0.5, -0.6, 0.8])])
+    simulation = MakeSimulation(scenario, [grasp_pose([0.5, -0.6, 0.8])])
+    diagram, station = simulation.diagram, simulation.station
     assert station.get_name() == "station" and station.HasOutputPort("query_object")
     np.testing.assert_allclose(diagram.GetOutputPort("state.q").Eval(diagram.CreateDefaultContext())[:3],
                                [0.0, 0.0, np.pi / 2], atol=1e-12)

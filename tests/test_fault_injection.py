@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from agriq_drake.controller import MakeLcmSimulation
+from agriq_drake.builders import MakeLcmSimulation
 from agriq_drake.kinematics import jaco2
 from agriq_drake.planning.trajectories import wrap_to_pi
 from agriq_drake.scenario import load_scenario
@@ -55,10 +55,11 @@ def run(faults, targets, seconds):
                              scenario_text=f"{{targets: [{', '.join(targets)}]}}")
     names, poses = vineyard_grasp_poses()
     poses = poses[[names.index(t) for t in targets]]
-    diagram, _, controller, _ = MakeLcmSimulation(scenario, list(poses), faults=faults)
+    built = MakeLcmSimulation(scenario, list(poses), faults=faults)
+    diagram = built.diagram
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
-    arm = controller.GetSubsystemByName("arm_trajectory")
+    arm = built.controller.arm_trajectory
     arm_context = arm.GetMyContextFromRoot(context)
     samples = []  # (time, phase, tracking error m, stopped, q)
     while context.get_time() < seconds:
@@ -73,12 +74,13 @@ def run(faults, targets, seconds):
                         q, timing))
         if phase == Phase.DONE:
             break
-    return diagram, context, samples
+    return built, context, samples
 
 
 @pytest.mark.slow
 def test_with_the_issues_faults_the_task_completes_and_the_arm_tracks_within_1_cm_rms():
-    diagram, context, samples = run(LinkFaults(**ISSUE_FAULTS, seed=11), TARGETS, 60.0 * len(TARGETS))
+    built, context, samples = run(LinkFaults(**ISSUE_FAULTS, seed=11), TARGETS, 60.0 * len(TARGETS))
+    diagram = built.diagram
     assert samples[-1][1] == Phase.DONE
     report = diagram.GetOutputPort("report").Eval(context)
     for name, outcome in zip(TARGETS, report):  # grape_5 is out of reach in any case
@@ -90,7 +92,7 @@ def test_with_the_issues_faults_the_task_completes_and_the_arm_tracks_within_1_c
     assert np.sqrt(np.mean(path ** 2)) <= 0.01
     print(f"arm tracking over {path.size} samples: path error {1e3 * np.sqrt(np.mean(path ** 2)):.2f} mm RMS, "
           f"timing error {1e3 * np.sqrt(np.mean(timing ** 2)):.2f} mm RMS")
-    stats = diagram.fault_injector.statistics()
+    stats = built.fault_injector.statistics()
     jaco = stats["KINOVA_JACO_COMMAND"]
     assert 0.07 < jaco["lost"] / jaco["sent"] < 0.13  # the faults really happened
     assert jaco["duplicated"] > 0 and jaco["reordered"] > 0
@@ -99,7 +101,8 @@ def test_with_the_issues_faults_the_task_completes_and_the_arm_tracks_within_1_c
 @pytest.mark.slow
 def test_with_the_link_down_beyond_the_watchdogs_the_robot_stops_and_the_controller_says_why():
     outage = (9.0, 10.0)  # during the first arm move
-    diagram, context, samples = run(LinkFaults(outages=(outage,), seed=12), ["grape_0"], 60.0)
+    built, context, samples = run(LinkFaults(outages=(outage,), seed=12), ["grape_0"], 60.0)
+    diagram = built.diagram
     during = [s for s in samples if outage[0] + 0.15 <= s[0] <= outage[1]]
     assert during and all(s[1] in ARM_MOVES for s in during)
     # The emulated arm stops on its own (the Kinova, 50 ms after the last command): q stands still.

@@ -17,11 +17,12 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from test_fault_injection import ISSUE_FAULTS, TARGETS, path_error
 
-from agriq_drake.controller import DRIVES, READS, MakeSimulation
+from agriq_drake.builders import MakeSimulation
+from agriq_drake.stations.contract import DRIVES, READS
 from agriq_drake.kinematics import jaco2
 from agriq_drake.scenario import load_scenario
 from agriq_drake.stations import port_fault_injector as mut
-from agriq_drake.stations.kinematic_station import STATION_INPUTS, STATION_OUTPUTS
+from agriq_drake.stations.contract import STATION_INPUTS, STATION_OUTPUTS
 from agriq_drake.stations.lcm.fault_injector import LinkFaults
 from agriq_drake.stations.perception import NO_TARGET, vineyard_grasp_poses
 from agriq_drake.systems.pick_supervisor import ARM_MOVES, Phase
@@ -225,11 +226,12 @@ def run(faults, targets, seconds):
     """The task on the kinematic station through a PortFaultInjector, sampled every 50 ms."""
     scenario = load_scenario(scenario_name="Kinematic", scenario_text=f"{{targets: [{', '.join(targets)}]}}")
     names, poses = vineyard_grasp_poses()
-    diagram, _, controller, _ = MakeSimulation(scenario, [poses[names.index(t)] for t in targets], faults=faults)
-    assert diagram.GetSubsystemByName("fault_injector") is diagram.fault_injector
+    built = MakeSimulation(scenario, [poses[names.index(t)] for t in targets], faults=faults)
+    diagram = built.diagram
+    assert built.fault_injector is not None
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
-    arm = controller.GetSubsystemByName("arm_trajectory")
+    arm = built.controller.arm_trajectory
     arm_context = arm.GetMyContextFromRoot(context)
     samples = []
     while context.get_time() < seconds:
@@ -242,12 +244,13 @@ def run(faults, targets, seconds):
                             reasons=diagram.GetOutputPort("safety.reasons").Eval(context)))
         if phase == Phase.DONE:
             break
-    return diagram, context, samples
+    return built, context, samples
 
 
 @pytest.mark.slow
 def test_with_the_issues_faults_on_the_direct_wiring_the_task_completes_within_1_cm_rms():
-    diagram, context, samples = run(LinkFaults(**ISSUE_FAULTS, seed=11), TARGETS, 60.0 * len(TARGETS))
+    built, context, samples = run(LinkFaults(**ISSUE_FAULTS, seed=11), TARGETS, 60.0 * len(TARGETS))
+    diagram = built.diagram
     assert samples[-1]["phase"] == Phase.DONE
     for name, outcome in zip(TARGETS, diagram.GetOutputPort("report").Eval(context)):
         assert outcome.placed or (name == "grape_5" and outcome.reason.startswith("infeasible:")), outcome.reason
@@ -256,14 +259,15 @@ def test_with_the_issues_faults_on_the_direct_wiring_the_task_completes_within_1
     assert path.size > 100
     assert rms <= 0.01, f"arm path error {1e3 * rms:.2f} mm RMS over {path.size} samples (max {1e3 * path.max():.1f})"
     print(f"direct wiring, {len(TARGETS)} targets: arm path error {1e3 * rms:.2f} mm RMS over {path.size} samples")
-    jaco = diagram.fault_injector.statistics(context)["KINOVA_JACO_COMMAND"]
+    jaco = built.fault_injector.statistics(context)["KINOVA_JACO_COMMAND"]
     assert 0.07 < jaco["lost"] / jaco["sent"] < 0.13 and jaco["duplicated"] > 0 and jaco["reordered"] > 0
 
 
 @pytest.mark.slow
 def test_with_the_link_down_beyond_the_watchdogs_the_robot_stops_says_why_and_then_completes():
     outages = {(2.0, 3.0): (Phase.MOVE_BASE,), (9.0, 10.0): ARM_MOVES}  # while the base, then the arm, moves
-    diagram, context, samples = run(LinkFaults(outages=tuple(outages), seed=12), ["grape_0"], 60.0)
+    built, context, samples = run(LinkFaults(outages=tuple(outages), seed=12), ["grape_0"], 60.0)
+    diagram = built.diagram
     for (start, end), phases in outages.items():
         during = [s for s in samples if start + 0.15 <= s["time"] <= end]
         assert during and all(s["phase"] in phases for s in during)

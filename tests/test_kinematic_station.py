@@ -9,6 +9,7 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.analysis import Simulator
 
 from agriq_drake.kinematics.whole_body import default_kinematics
+from agriq_drake.stations import contract
 from agriq_drake.stations import kinematic_station as mut
 from agriq_drake.stations.perception import SimulatedPerception, grasp_pose, vineyard_grasp_poses
 
@@ -167,20 +168,18 @@ def port_names(system, kind):
 
 def test_diagram_exports_exactly_the_station_ports():
     diagram = mut.MakeKinematicStation(Q0, with_geometry=False)
-    assert port_names(diagram, "input") == set(mut.STATION_INPUTS) | set(mut.SIM_ONLY_INPUTS)
-    assert port_names(diagram, "output") == set(mut.STATION_OUTPUTS) | {"state.q"}
-    for name, size in {**mut.STATION_INPUTS, **mut.STATION_OUTPUTS}.items():
-        port = diagram.GetInputPort(name) if name in mut.STATION_INPUTS else diagram.GetOutputPort(name)
+    assert port_names(diagram, "input") == set(contract.STATION_INPUTS) | set(contract.SIM_ONLY_INPUTS)
+    assert port_names(diagram, "output") == set(contract.STATION_OUTPUTS) | {"state.q"}
+    for name, size in {**contract.STATION_INPUTS, **contract.STATION_OUTPUTS}.items():
+        port = diagram.GetInputPort(name) if name in contract.STATION_INPUTS else diagram.GetOutputPort(name)
         assert port.size() == size, name
 
 
 def test_diagram_with_geometry_moves_the_robot_and_answers_queries():
     diagram = mut.MakeKinematicStation(Q0)
-    assert port_names(diagram, "output") == set(mut.STATION_OUTPUTS) | set(mut.SIM_ONLY_OUTPUTS)
-    names = {diagram.GetSubsystemByName(n).get_name() for n in
-             ("kinematic_station", "perception", "scene_graph", "q_to_plant_positions",
-              "plant_positions_to_geometry_pose")}
-    assert len(names) == 5
+    assert port_names(diagram, "output") == set(contract.STATION_OUTPUTS) | set(contract.SIM_ONLY_OUTPUTS)
+    assert all(diagram.HasSubsystemNamed(n) for n in ("kinematic_station", "perception", "scene_graph",
+                                                      "q_to_plant_positions", "plant_positions_to_geometry_pose"))
     context = diagram.CreateDefaultContext()
     diagram.GetInputPort("base.wheel_velocity_commanded").FixValue(context, [2.0, 2.0])
     diagram.GetInputPort("base.pitch_rate_commanded").FixValue(context, [0.0])
@@ -198,7 +197,7 @@ def test_diagram_with_geometry_moves_the_robot_and_answers_queries():
     assert inspector.num_geometries() > 0
     # the robot's geometry moved with state.q: some frame pose differs from t = 0's
     start = diagram.CreateDefaultContext()
-    for name in mut.STATION_INPUTS:
+    for name in contract.STATION_INPUTS:
         diagram.GetInputPort(name).FixValue(start, np.zeros(diagram.GetInputPort(name).size()))
     start_query = diagram.GetOutputPort("query_object").Eval(start)
     moved = [g for g in inspector.GetAllGeometryIds()

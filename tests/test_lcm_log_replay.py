@@ -29,14 +29,11 @@ import pytest
 from drake import lcmt_jaco_command
 from pydrake.lcm import DrakeLcm
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.lcm import LcmInterfaceSystem
 
-from agriq_drake.controller import DRIVES, READS, MakeController, MakeLcmSimulation
+from agriq_drake.builders import MakeHardwareControl, MakeLcmSimulation
 from agriq_drake.lcmtypes import (AGRIQ_BASE_COMMAND, AGRIQ_BASE_STATUS, AGRIQ_PERCEPTION_REQUEST, AGRIQ_TARGET,
                                   KINOVA_JACO_COMMAND, KINOVA_JACO_STATUS, lcmt_agriq_base_command)
 from agriq_drake.scenario import load_scenario
-from agriq_drake.stations.hardware_station import MakeHardwareStation
 from agriq_drake.stations.perception import vineyard_grasp_poses
 from agriq_drake.systems.pick_supervisor import Phase
 
@@ -74,7 +71,8 @@ def record(path):
     to the LCM log ``path``; returns the supervisor's phase at the end."""
     the_scenario = scenario()
     bus = DrakeLcm("memq://")
-    diagram, _, controller, _ = MakeLcmSimulation(the_scenario, target_poses(), lcm=bus)
+    built = MakeLcmSimulation(the_scenario, target_poses(), lcm=bus)
+    diagram, controller = built.diagram, built.controller.diagram
     simulator = Simulator(diagram)
     context = simulator.get_context()
     log = lcm.EventLog(str(path), "w", overwrite=True)
@@ -108,15 +106,9 @@ def replay(events):
     period = the_scenario.control_period
     bus = DrakeLcm("memq://")
     # As MakeLcmSimulation, without the emulator: the same systems in the same order.
-    builder = DiagramBuilder()
-    builder.AddNamedSystem("lcm_interface", LcmInterfaceSystem(bus))
-    station = builder.AddNamedSystem("station", MakeHardwareStation(the_scenario, bus))
-    controller = builder.AddNamedSystem("controller", MakeController(the_scenario, len(TARGETS)))
-    for name in READS:
-        builder.Connect(station.GetOutputPort(name), controller.GetInputPort(name))
-    for name in DRIVES:
-        builder.Connect(controller.GetOutputPort(name), station.GetInputPort(name))
-    simulator = Simulator(builder.Build())
+    control = MakeHardwareControl(the_scenario, len(TARGETS), bus)
+    controller = control.controller.diagram
+    simulator = Simulator(control.diagram)
     context = simulator.get_context()
     commands = []
     bus.SubscribeAllChannels(lambda channel, data: commands.append(

@@ -373,7 +373,7 @@ def test_base_status_receiver_unpacks_and_validates():
 
 
 def test_base_status_port_names_are_those_of_the_station_contract():
-    from agriq_drake.stations.kinematic_station import STATION_OUTPUTS
+    from agriq_drake.stations.contract import STATION_OUTPUTS
     dut = mut.BaseStatusReceiver()
     for name in ("base.wheel_velocity_measured", "base.articulation_measured", "base.pitch_measured"):
         assert dut.GetOutputPort(name).size() == STATION_OUTPUTS[name]

@@ -9,7 +9,7 @@ simulation, only the station differs.
 import pytest
 from pydrake.lcm import DrakeLcm
 
-from agriq_drake.controller import MakeLcmSimulation, MakeSimulation
+from agriq_drake.builders import MakeLcmSimulation, MakeSimulation
 from agriq_drake.kinematics.whole_body import default_kinematics
 from agriq_drake.scenario import load_scenario
 from agriq_drake.sim_command import simulate_task
@@ -25,10 +25,10 @@ def test_through_lcm_the_task_reaches_the_same_targets_as_the_direct_simulation(
     scenario = load_scenario(scenario_name="Kinematic", scenario_text="{targets: [grape_0, grape_1, grape_5]}")
     names, poses = vineyard_grasp_poses()
     poses = poses[[names.index(name) for name in scenario.targets]]
-    direct, *_ = MakeSimulation(scenario, list(poses))
+    direct = MakeSimulation(scenario, list(poses)).diagram
     direct_report, direct_truth, direct_phase, _ = simulate_task(direct, poses, scenario.simulation_duration)
     lcm = DrakeLcm("memq://")
-    through, station, _, emulator = MakeLcmSimulation(scenario, list(poses), lcm=lcm)
+    through = MakeLcmSimulation(scenario, list(poses), lcm=lcm).diagram
     report, truth, phase, _ = simulate_task(through, poses, scenario.simulation_duration)
     assert direct_phase == phase == Phase.DONE
     assert [o.placed for o in report] == [o.placed for o in direct_report]

@@ -293,28 +293,28 @@ class PatientPlanning(BackgroundPlanning):
 def run_task(planning):
     """One target of the row on the kinematic station, the controller planning ``planning``
     (``background``: in the real worker, its answers waited for): its report."""
-    from agriq_drake.controller import MakeSimulation
+    from agriq_drake.builders import MakeSimulation
     from agriq_drake.scenario import load_scenario
     from agriq_drake.stations.perception import vineyard_grasp_poses
     from agriq_drake.systems.pick_supervisor import Phase
 
     scenario = load_scenario(scenario_name="Kinematic", scenario_text=f"{{targets: [grape_1], planning: {planning}}}")
     names, poses = vineyard_grasp_poses()
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setattr("agriq_drake.controller.make_planning",
-                      lambda mode: PatientPlanning() if mode == "background" else make_planning(mode))
-        diagram, _, controller, _ = MakeSimulation(scenario, [poses[names.index("grape_1")]])
-    assert controller.planning.background == (planning == "background")
-    simulator = Simulator(diagram)
+    executor = PatientPlanning() if planning == "background" else make_planning(planning)
+    simulation = MakeSimulation(scenario, [poses[names.index("grape_1")]], planning=executor)
+    assert simulation.controller.planning is executor
+    assert executor.background == (planning == "background")
+    controller = simulation.controller.diagram
+    simulator = Simulator(simulation.diagram)
     context = simulator.get_mutable_context()
     own = controller.GetMyContextFromRoot(context)
     try:
         simulator.Initialize()
         while context.get_time() < 90.0 and controller.GetOutputPort("phase").Eval(own)[0] != Phase.DONE:
             simulator.AdvanceTo(context.get_time() + 0.1)
-        return controller.GetOutputPort("report").Eval(own)[0], controller.fault_log.describe()
+        return controller.GetOutputPort("report").Eval(own)[0], simulation.controller.fault_log.describe()
     finally:
-        controller.planning.close()
+        executor.close()
 
 
 def test_the_task_planned_in_the_background_reaches_the_same_grasp_as_planned_inline():

@@ -16,11 +16,11 @@ from pydrake.lcm import DrakeLcm
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 
-from agriq_drake.controller import MakeController, MakeLcmSimulation, MakeSimulation
+from agriq_drake.builders import MakeController, MakeLcmSimulation, MakeSimulation
 from agriq_drake.kinematics.whole_body import default_kinematics
 from agriq_drake.lcmtypes import AGRIQ_BASE_COMMAND, KINOVA_JACO_COMMAND, lcmt_agriq_base_command, lcmt_agriq_target
 from agriq_drake.scenario import initial_coordinates, load_scenario
-from agriq_drake.stations.kinematic_station import ESTOP_REQUEST
+from agriq_drake.stations.contract import ESTOP_REQUEST
 from agriq_drake.stations.lcm import TargetReceiver
 from agriq_drake.stations.perception import grasp_pose
 from agriq_drake.systems import base_motion_controller
@@ -36,9 +36,10 @@ COMMANDS = ("base.wheel_velocity_commanded", "base.pitch_rate_commanded", "arm.v
 TRIALS = int(os.environ.get("AGRIQ_SAFETY_TRIALS", "12"))
 
 
-def received(diagram, context):
-    """What the controller hands the station now (its exported DRIVES)."""
-    controller = diagram.GetSubsystemByName("controller")
+def received(built, context):
+    """What the controller of ``built`` (a Simulation or an LcmSimulation) hands the station now
+    (its exported DRIVES)."""
+    controller = built.controller.diagram
     controller_context = controller.GetMyContextFromRoot(context)
     return {name: np.array(controller.GetOutputPort(name).Eval(controller_context)) for name in COMMANDS}
 
@@ -62,37 +63,39 @@ def test_an_exception_in_a_controller_system_is_a_safe_stop_and_a_report_not_a_d
         return original(self, context, *args)
 
     monkeypatch.setattr(base_motion_controller.BaseMotionController, method, failing)
-    diagram, _, controller, _ = MakeSimulation(SCENARIO, [TARGET])
+    simulation = MakeSimulation(SCENARIO, [TARGET])
+    diagram = simulation.diagram
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
     simulator.AdvanceTo(1.5)
-    assert moving(received(diagram, context))  # the base is on its way
+    assert moving(received(simulation, context))  # the base is on its way
     simulator.AdvanceTo(stop_time)  # the fault has happened: no exception comes out of AdvanceTo
     assert diagram.GetOutputPort("safety.stopped").Eval(context)[0] == 1.0
-    assert not moving(received(diagram, context))
+    assert not moving(received(simulation, context))
     q = np.array(diagram.GetOutputPort("state.q").Eval(context))
     simulator.AdvanceTo(4.0)  # still alive, still stopped, the robot still
     np.testing.assert_allclose(diagram.GetOutputPort("state.q").Eval(context), q, atol=1e-9)
     reasons = diagram.GetOutputPort("safety.reasons").Eval(context)
     assert any("controller fault: base_motion." in r and "RuntimeError: injected fault" in r
                for r in reasons)
-    assert controller.fault_log.faults()[0].count > 100  # recorded every tick, reported once
+    assert simulation.controller.fault_log.faults()[0].count > 100  # recorded every tick, reported once
 
 
 def test_the_estop_stops_every_velocity_within_one_tick_and_latches_until_reset():
-    diagram, _, _, _ = MakeSimulation(SCENARIO, [TARGET])
+    simulation = MakeSimulation(SCENARIO, [TARGET])
+    diagram = simulation.diagram
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
     diagram.GetInputPort(ESTOP_REQUEST).FixValue(context, [0.0])
     simulator.AdvanceTo(1.5)
-    assert moving(received(diagram, context))
+    assert moving(received(simulation, context))
     diagram.GetInputPort(ESTOP_REQUEST).FixValue(context, [float(ESTOP_STOP)])
     simulator.AdvanceTo(1.5 + 0.01)  # one tick
-    assert not moving(received(diagram, context))
+    assert not moving(received(simulation, context))
     q = np.array(diagram.GetOutputPort("state.q").Eval(context))
     diagram.GetInputPort(ESTOP_REQUEST).FixValue(context, [0.0])  # the button released: still latched
     simulator.AdvanceTo(4.0)
-    assert not moving(received(diagram, context))
+    assert not moving(received(simulation, context))
     np.testing.assert_allclose(diagram.GetOutputPort("state.q").Eval(context), q, atol=1e-6)
     assert diagram.GetOutputPort("safety.reasons").Eval(context)[0].startswith("e-stop latched")
     diagram.GetInputPort(ESTOP_REQUEST).FixValue(context, [float(ESTOP_RESET)])
@@ -108,8 +111,9 @@ def test_over_lcm_no_motion_is_published_before_the_first_valid_status():
     from drake import lcmt_jaco_command
 
     lcm.Subscribe(KINOVA_JACO_COMMAND, lambda data: published.append(("arm", lcmt_jaco_command.decode(data))))
-    diagram, station, controller, _ = MakeLcmSimulation(SCENARIO, [TARGET], lcm=lcm)
-    simulator = Simulator(diagram)
+    built = MakeLcmSimulation(SCENARIO, [TARGET], lcm=lcm)
+    controller = built.controller.diagram
+    simulator = Simulator(built.diagram)
     context = simulator.get_mutable_context()
     controller_context = controller.GetMyContextFromRoot(context)
     first_valid = None
@@ -139,7 +143,7 @@ def bench_controller():
     never reused."""
     if not _BENCH or len(_BENCH[0].fault_log):
         _BENCH[:] = [MakeController(SCENARIO, 1)]
-    controller = _BENCH[0]
+    controller = _BENCH[0].diagram
     context = controller.CreateDefaultContext()
     q0 = initial_coordinates(SCENARIO)
     fixed = {"base.wheel_velocity_measured": np.zeros(2), "base.articulation_measured": [q0[3]],
@@ -212,7 +216,7 @@ def run_bench(X_RT, seconds=3.0):
         if controller.GetOutputPort("phase").Eval(context)[0] == Phase.DONE:
             break
     outcome = controller.GetOutputPort("report").Eval(context)[0]
-    faults = controller.fault_log.describe()
+    faults = _BENCH[0].fault_log.describe()
     test = os.environ.get("PYTEST_CURRENT_TEST", "run_bench").split("::")[-1].split("[")[0]
     report(f"{test} (run_bench)", trials=1, ticks=ticks, ticks_moving=len(moved), controller_faults=len(faults),
            max_simulated_s=context.get_time(),
@@ -292,7 +296,7 @@ def status_trials(channel, rng, first, count):
         lcm = DrakeLcm("memq://")
         builder = DiagramBuilder()
         builder.AddSystem(LcmInterfaceSystem(lcm))
-        station = builder.AddSystem(MakeHardwareStation(SCENARIO, lcm))
+        station = builder.AddSystem(MakeHardwareStation(SCENARIO, lcm).diagram)
         diagram = builder.Build()
         simulator = Simulator(diagram)
         context = simulator.get_mutable_context()
@@ -371,20 +375,21 @@ def test_over_lcm_the_estop_message_stops_within_one_tick_and_latches_until_rese
     from agriq_drake.stations.lcm.estop import make_estop
 
     lcm = DrakeLcm("memq://")
-    diagram, _, controller, _ = MakeLcmSimulation(SCENARIO, [TARGET], lcm=lcm)
+    built = MakeLcmSimulation(SCENARIO, [TARGET], lcm=lcm)
+    diagram = built.diagram
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
     simulator.AdvanceTo(1.5)
-    assert moving(received(diagram, context))
+    assert moving(received(built, context))
     lcm.Publish(AGRIQ_ESTOP, make_estop(10**12).encode())
     simulator.AdvanceTo(1.5 + 0.01)  # one tick
-    assert not moving(received(diagram, context))
+    assert not moving(received(built, context))
     simulator.AdvanceTo(3.0)
-    assert not moving(received(diagram, context))
+    assert not moving(received(built, context))
     assert diagram.GetOutputPort("safety.reasons").Eval(context)[0].startswith("e-stop latched")
     lcm.Publish(AGRIQ_ESTOP, make_estop(10**12 + 1, reset=True).encode())
     simulator.AdvanceTo(3.5)
-    assert moving(received(diagram, context))
+    assert moving(received(built, context))
 
 
 def test_agriq_estop_publishes_a_stop_then_a_reset_that_the_receiver_accepts():

@@ -4,11 +4,12 @@ import numpy as np
 import pytest
 from pydrake.lcm import DrakeLcm
 
-from agriq_drake.controller import DRIVES, READS, MakeController
+from agriq_drake.builders import MakeController
+from agriq_drake.stations.contract import DRIVES, READS
 from agriq_drake.scenario import load_scenario
-from agriq_drake.stations.kinematic_station import (SIM_ONLY_INPUTS, SIM_ONLY_OUTPUTS, STATION_INPUTS,
+from agriq_drake.stations.contract import (SIM_ONLY_INPUTS, SIM_ONLY_OUTPUTS, STATION_INPUTS,
                                                    STATION_OUTPUTS)
-from agriq_drake.stations.station import MakeStation
+from agriq_drake.builders import MakeStation
 
 
 @pytest.mark.parametrize("station", ["kinematic", "dynamic", "hardware"])
@@ -23,7 +24,7 @@ def test_each_station_exports_the_contract_the_controller_uses(station):
     assert contract == STATION_OUTPUTS
     if station == "hardware":
         assert contract == outputs and inputs == STATION_INPUTS  # no ground truth, no sim-only e-stop button
-    controller = MakeController(scenario, 1)
+    controller = MakeController(scenario, 1).diagram
     for name in READS:
         assert controller.GetInputPort(name).size() == outputs[name]
     for name in DRIVES:

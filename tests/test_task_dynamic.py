@@ -35,7 +35,7 @@ import multiprocessing
 import numpy as np
 import pytest
 
-from agriq_drake.controller import MakeSimulation
+from agriq_drake.builders import MakeSimulation
 from agriq_drake.scenario import load_scenario
 from agriq_drake.sim_command import simulate_task
 from agriq_drake.stations.perception import vineyard_grasp_poses
@@ -55,7 +55,7 @@ def run_default(scenario_text):
     if scenario.targets:
         chosen = [names.index(name) for name in scenario.targets]
         names, poses = [names[k] for k in chosen], poses[chosen]
-    diagram, _, _, _ = MakeSimulation(scenario, list(poses))
+    diagram = MakeSimulation(scenario, list(poses)).diagram
     report, truth, phase, _ = simulate_task(diagram, poses, scenario.simulation_duration)
     return names, report, truth, phase
 

@@ -1,8 +1,8 @@
 """HardwareStation: the station contract over LCM, for the real Agri.Q (or its emulator).
 
-The controller Diagram of :func:`agriq_drake.controller.MakeController` is wired
+The controller Diagram of :func:`agriq_drake.builders.MakeController` is wired
 to this station exactly as to a simulated one: it exports the same ports
-(``STATION_INPUTS``, ``STATION_OUTPUTS``) and no sim-only ones. Inside, each port
+(:mod:`agriq_drake.stations.contract`) and no sim-only ones. Inside, each port
 is one channel of docs/lcm_contract.md:
 
 ==============================  =========================  ============================
@@ -19,7 +19,7 @@ safety.estop                    AGRIQ_ESTOP                tolerant subscriber, 
 
 Commands are published every ``scenario.control_period`` (100 Hz), or, with
 ``publish_commands="forced"``, only when the loop running the Diagram forces it
-(:func:`command_publishers`; ``agriq deploy``'s status-driven loop publishes
+(``HardwareStation.command_publishers``; ``agriq deploy``'s status-driven loop publishes
 each tick's commands as soon as the tick's statuses are taken in). A status is
 valid once one has been accepted and while it is younger than
 ``STATUS_TIMEOUT``; the controller latches nothing and moves nothing before both
@@ -35,11 +35,12 @@ always "valid". The controller's odometry then tracks its own commands, not the
 robot: what the set-point interface cannot do is said in docs/lcm_contract.md.
 """
 
+import dataclasses
 import math
 
 import numpy as np
 from drake import lcmt_jaco_command, lcmt_jaco_status
-from pydrake.systems.framework import DiagramBuilder, LeafSystem
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import PassThrough
 
 from agriq_drake.checks import check_time
@@ -57,14 +58,12 @@ from agriq_drake.stations.lcm.target import TargetReceiver
 from agriq_drake.stations.lcm.wiring import publish, subscribe
 
 __all__ = ["MakeHardwareStation", "PUBLISH_COMMANDS", "STATUS_TIMEOUT", "SetpointBase", "StatusValidity",
-           "command_publishers"]
+           "HardwareStation"]
 
 # s: a status older than this is not valid (docs/safety.md rule 3).
 STATUS_TIMEOUT = 0.05
 # MakeHardwareStation's publish_commands: when the arm's and the base's commands go out.
 PUBLISH_COMMANDS = ("periodic", "forced")
-# The systems that publish the robot's commands (wiring.publish names them "<name>_publisher").
-_COMMAND_PUBLISHERS = ("jaco_command_publisher", "base_command_publisher")
 
 
 class StatusValidity(LeafSystem):
@@ -166,14 +165,22 @@ def _export_validity(builder, receiver, name):
     builder.ExportOutput(validity.get_output_port(), f"{name}.status_valid")
 
 
-def command_publishers(station):
-    """The publisher systems of the arm's and (on the velocity interface) the base's commands in
-    ``station`` (a MakeHardwareStation Diagram), for a loop that forces their publish."""
-    return [station.GetSubsystemByName(name) for name in _COMMAND_PUBLISHERS if station.HasSubsystemNamed(name)]
+@dataclasses.dataclass(frozen=True)
+class HardwareStation:
+    """What :func:`MakeHardwareStation` builds: the station Diagram and what a real-time loop needs of it."""
+
+    # The station Diagram: the ports of the station contract, over LCM.
+    diagram: Diagram
+    # "periodic" or "forced" (MakeHardwareStation's argument).
+    publish_commands: str
+    # The publishers of the arm's and (velocity interface) the base's commands: a loop forces their publish.
+    command_publishers: tuple
+    # (channel, LcmSubscriberSystem) of every message the station takes in: a loop takes them in each tick.
+    subscribers: tuple
 
 
 def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic"):
-    """The LCM station Diagram.
+    """The LCM station: its Diagram and the handles of a real-time loop (a :class:`HardwareStation`).
 
     Parameters
     ----------
@@ -188,8 +195,12 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic"):
     publish_commands : str
         "periodic" (default): the arm's and the base's commands are published every
         control period, at the end of each Simulator step that reaches a tick.
-        "forced": only on ``ForcedPublish`` of :func:`command_publishers`, so the
+        "forced": only on ``ForcedPublish`` of ``command_publishers``, so the
         loop chooses the moment (the perception request still goes out periodically).
+
+    Returns
+    -------
+    HardwareStation
     """
     from pydrake.lcm import DrakeLcm
     from pydrake.systems.lcm import LcmInterfaceSystem
@@ -202,8 +213,9 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic"):
         lcm = DrakeLcm(scenario.lcm_url)
         builder.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
     period = scenario.control_period
-    jaco = publish(builder, lcm, KINOVA_JACO_COMMAND, lcmt_jaco_command, JacoCommandSender(), name="jaco_command",
-                   period=period, forced_only=forced)
+    jaco, jaco_publisher = publish(builder, lcm, KINOVA_JACO_COMMAND, lcmt_jaco_command, JacoCommandSender(),
+                                   name="jaco_command", period=period, forced_only=forced)
+    command_publishers = [jaco_publisher]
     builder.ExportInput(jaco.GetInputPort("position"), "arm.position_commanded")
     builder.ExportInput(jaco.GetInputPort("velocity"), "arm.velocity_commanded")
     if scenario.base_interface == "setpoint":
@@ -213,17 +225,25 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic"):
         for port in ("base.goal", "base.wheel_velocity_commanded", "base.pitch_rate_commanded"):
             builder.ExportInput(base.GetInputPort(port), port)
     else:
-        base = publish(builder, lcm, AGRIQ_BASE_COMMAND, lcmt_agriq_base_command, BaseCommandSender(),
-                       name="base_command", period=period, forced_only=forced)
+        base, base_publisher = publish(builder, lcm, AGRIQ_BASE_COMMAND, lcmt_agriq_base_command, BaseCommandSender(),
+                                       name="base_command", period=period, forced_only=forced)
+        command_publishers.append(base_publisher)
         for port in ("base.wheel_velocity_commanded", "base.pitch_rate_commanded"):
             builder.ExportInput(base.GetInputPort(port), port)
         unused = builder.AddNamedSystem("base_goal_unused", PassThrough(3))
         builder.ExportInput(unused.get_input_port(), "base.goal")
     request = publish(builder, lcm, AGRIQ_PERCEPTION_REQUEST, lcmt_agriq_perception_request,
-                      PerceptionRequestSender(), name="perception_request", period=period)
+                      PerceptionRequestSender(), name="perception_request", period=period).sender
     builder.ExportInput(request.GetInputPort("perception.request"), "perception.request")
 
-    arm = subscribe(builder, lcm, KINOVA_JACO_STATUS, lcmt_jaco_status, JacoStatusReceiver(), name="jaco_status")
+    subscribers = []
+
+    def take_in(channel, lcm_type, receiver, name):
+        subscription = subscribe(builder, lcm, channel, lcm_type, receiver, name=name)
+        subscribers.append((channel, subscription.subscriber))
+        return subscription.receiver
+
+    arm = take_in(KINOVA_JACO_STATUS, lcmt_jaco_status, JacoStatusReceiver(), "jaco_status")
     builder.ExportOutput(arm.GetOutputPort("position_measured"), "arm.position_measured")
     builder.ExportOutput(arm.GetOutputPort("velocity_measured"), "arm.velocity_measured")
     _export_validity(builder, arm, "arm")
@@ -232,17 +252,15 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic"):
                      "base.status_valid"):
             builder.ExportOutput(base.GetOutputPort(port), port)
     else:
-        base_status = subscribe(builder, lcm, AGRIQ_BASE_STATUS, lcmt_agriq_base_status, BaseStatusReceiver(),
-                                name="base_status")
+        base_status = take_in(AGRIQ_BASE_STATUS, lcmt_agriq_base_status, BaseStatusReceiver(), "base_status")
         for port in ("base.wheel_velocity_measured", "base.articulation_measured", "base.pitch_measured"):
             builder.ExportOutput(base_status.GetOutputPort(port), port)
         _export_validity(builder, base_status, "base")
-    estop = subscribe(builder, lcm, AGRIQ_ESTOP, lcmt_agriq_estop, EstopReceiver(), name="estop")
+    estop = take_in(AGRIQ_ESTOP, lcmt_agriq_estop, EstopReceiver(), "estop")
     builder.ExportOutput(estop.GetOutputPort("safety.estop"), "safety.estop")
-    target = subscribe(builder, lcm, AGRIQ_TARGET, lcmt_agriq_target, TargetReceiver(), name="target")
+    target = take_in(AGRIQ_TARGET, lcmt_agriq_target, TargetReceiver(), "target")
     builder.ExportOutput(target.GetOutputPort("perception.X_RT"), "perception.X_RT")
     builder.ExportOutput(target.GetOutputPort("perception.target_id"), "perception.target_id")
     diagram = builder.Build()
     diagram.set_name("hardware_station")
-    diagram.publish_commands = publish_commands  # for the loops that rely on it (deploy_command.StatusDrivenLoop)
-    return diagram
+    return HardwareStation(diagram, publish_commands, tuple(command_publishers), tuple(subscribers))

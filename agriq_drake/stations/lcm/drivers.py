@@ -1,6 +1,6 @@
 """The robot's side of the LCM contract: what the arm, base and perception drivers do.
 
-The hardware emulator (:mod:`agriq_drake.stations.emulator`) puts these systems
+The hardware emulator (:func:`agriq_drake.builders.MakeEmulator`) puts these systems
 around a simulated station so that it behaves, on LCM, like the real drivers of
 docs/lcm_contract.md:
 

@@ -1,27 +1,43 @@
 """Wiring one LCM channel into a Diagram: subscriber -> receiver, or sender -> publisher."""
 
-from pydrake.systems.framework import TriggerType
+import typing
+
+from pydrake.systems.framework import LeafSystem, TriggerType
 from pydrake.systems.lcm import LcmPublisherSystem
 
 from agriq_drake.stations.lcm.messages import MakeTolerantLcmSubscriber
 
-__all__ = ["publish", "subscribe"]
+__all__ = ["publish", "subscribe", "Subscription", "Publication"]
+
+
+class Subscription(typing.NamedTuple):
+    """One channel taken in: the receiver (its ports are the signals) and the subscriber feeding it."""
+
+    receiver: LeafSystem
+    subscriber: LeafSystem
+
+
+class Publication(typing.NamedTuple):
+    """One channel sent: the sender (its ports are the signals) and the publisher it feeds."""
+
+    sender: LeafSystem
+    publisher: LeafSystem
 
 
 def subscribe(builder, lcm, channel, lcm_type, receiver, *, name):
     """Add a tolerant subscriber of ``channel`` feeding ``receiver`` (a ValidatingReceiver);
-    returns the receiver as added to ``builder``."""
+    returns both as added to ``builder`` (a :class:`Subscription`)."""
     subscriber, _ = MakeTolerantLcmSubscriber(channel, lcm_type, lcm)
     subscriber = builder.AddNamedSystem(f"{name}_subscriber", subscriber)
     receiver = builder.AddNamedSystem(f"{name}_receiver", receiver)
     builder.Connect(subscriber.get_output_port(), receiver.get_input_port(0))
-    return receiver
+    return Subscription(receiver, subscriber)
 
 
 def publish(builder, lcm, channel, lcm_type, sender, *, name, period, forced_only=False):
     """Add ``sender`` and a publisher of its message on ``channel`` every ``period`` s (with
-    ``forced_only``: only when the caller forces a publish, ``ForcedPublish``); returns the
-    sender as added to ``builder``. The publisher is named ``{name}_publisher``."""
+    ``forced_only``: only when the caller forces a publish, ``ForcedPublish``); returns both
+    as added to ``builder`` (a :class:`Publication`). The publisher is named ``{name}_publisher``."""
     sender = builder.AddNamedSystem(f"{name}_sender", sender)
     if forced_only:
         made = LcmPublisherSystem.Make(channel, lcm_type, lcm, use_cpp_serializer=False,
@@ -30,4 +46,4 @@ def publish(builder, lcm, channel, lcm_type, sender, *, name, period, forced_onl
         made = LcmPublisherSystem.Make(channel, lcm_type, lcm, publish_period=period, use_cpp_serializer=False)
     publisher = builder.AddNamedSystem(f"{name}_publisher", made)
     builder.Connect(sender.get_output_port(0), publisher.get_input_port())
-    return sender
+    return Publication(sender, publisher)

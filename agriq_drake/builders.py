@@ -1,0 +1,429 @@
+"""Every Diagram of the project, built from a Scenario: the stations, the controller and their wirings.
+
+- :func:`MakeStation`: the station a scenario names (dynamic, kinematic or hardware),
+  behind the station contract (:mod:`agriq_drake.stations.contract`);
+- :func:`MakeController`: the controller Diagram, whose inputs are the contract's
+  ``READS`` and whose outputs its ``DRIVES``, so it is wired to any station unchanged;
+- :func:`MakeSimulation`: the controller on a simulated station (``agriq sim``);
+- :func:`MakeEmulator`: a simulated station behind drivers that behave on LCM like the
+  robot's (``agriq emulate``);
+- :func:`MakeLcmSimulation`: the controller on the hardware station and the emulator on
+  one bus, in one Diagram (tests and benchmarks of the LCM path);
+- :func:`MakeHardwareControl`: the controller on the hardware station alone (``agriq
+  deploy``, and a log replay).
+
+Each returns a small typed value: the Diagram and handles to what its callers use of it
+(the fault log, the planning executor, the fault injector, the station's publishers), so
+no caller finds a subsystem by its name.
+"""
+
+import dataclasses
+import typing
+
+from pydrake.systems.framework import Diagram, DiagramBuilder
+
+from agriq_drake.stations.contract import ESTOP_REQUEST, SIM_ONLY_OUTPUTS, connect_controller
+
+__all__ = ["MakeStation", "MakeController", "MakeSimulation", "MakeEmulator", "MakeLcmSimulation",
+           "MakeHardwareControl", "Controller", "Simulation", "LcmSimulation", "HardwareControl",
+           "REPLAY_PERIOD", "ARM_POSITION_GAIN"]
+
+# s between two frames of a Meshcat recording (the replay).
+REPLAY_PERIOD = 0.1
+# 1/s: the arm's velocity commands close on the planned path (ArmTrajectory).
+ARM_POSITION_GAIN = 5.0
+# The stations MakeStation builds in simulation.
+SIMULATED = ("dynamic", "kinematic")
+
+
+@dataclasses.dataclass(frozen=True)
+class Controller:
+    """What :func:`MakeController` builds."""
+
+    # The controller Diagram: inputs READS, outputs DRIVES, report, phase, target, safety.*.
+    diagram: Diagram
+    # The controller systems' exceptions (FaultLog); any fault stops the robot for good.
+    fault_log: typing.Any
+    # Where placement and IK are solved (agriq_drake.systems.planning_worker); close() stops a worker.
+    planning: typing.Any
+    # The leaf systems, in the order they were added.
+    odometry: typing.Any
+    planner: typing.Any
+    base_motion: typing.Any
+    swivel_ik: typing.Any
+    arm_trajectory: typing.Any
+    supervisor: typing.Any
+    safety: typing.Any
+
+    @property
+    def systems(self):
+        """Every leaf system of the controller, in the order they were added."""
+        return (self.odometry, self.planner, self.base_motion, self.swivel_ik, self.arm_trajectory,
+                self.supervisor, self.safety)
+
+
+@dataclasses.dataclass(frozen=True)
+class Simulation:
+    """What :func:`MakeSimulation` builds."""
+
+    # Exports report, phase, target, safety.stopped, safety.reasons, state.q; takes safety.estop_request.
+    diagram: Diagram
+    # The simulated station's Diagram.
+    station: Diagram
+    controller: Controller
+    # The MeshcatVisualizer of the station's geometry, or None without a meshcat.
+    visualizer: typing.Any = None
+    # The PortFaultInjector between station and controller, or None without faults.
+    fault_injector: typing.Any = None
+
+
+@dataclasses.dataclass(frozen=True)
+class LcmSimulation:
+    """What :func:`MakeLcmSimulation` builds."""
+
+    # Exports report, phase, target, safety.stopped, safety.reasons and the emulator's state.q.
+    diagram: Diagram
+    # The hardware station (agriq_drake.stations.hardware_station.HardwareStation).
+    station: typing.Any
+    controller: Controller
+    # The emulator's Diagram (MakeEmulator).
+    emulator: Diagram
+    # The LcmFaultInjector between the two buses, or None without faults.
+    fault_injector: typing.Any = None
+
+
+@dataclasses.dataclass(frozen=True)
+class HardwareControl:
+    """What :func:`MakeHardwareControl` builds."""
+
+    diagram: Diagram
+    # The hardware station (HardwareStation: its Diagram, publishers and subscribers).
+    station: typing.Any
+    controller: Controller
+
+
+def MakeStation(scenario, hardware=False, *, target_poses=None, with_geometry=False, lcm=None):
+    """The station Diagram of ``scenario``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        ``scenario.station`` picks the simulation: "dynamic" (a discrete
+        MultibodyPlant, SAP) or "kinematic" (integrated kinematics).
+    hardware : bool
+        True (or ``scenario.station`` "hardware"): the LCM station of the real
+        robot, on ``lcm`` or else a bus of ``scenario.lcm_url`` (the Diagram of
+        :func:`~agriq_drake.stations.hardware_station.MakeHardwareStation`).
+    target_poses : array-like (N, 4, 4), optional
+        The grasp poses X_OT the simulated perception observes; by default every
+        grape target of ``models/vineyard.yaml``.
+    with_geometry : bool
+        Give the kinematic station a SceneGraph (for a viewer); the dynamic one
+        always has its plant's.
+    """
+    from agriq_drake.scenario import initial_coordinates
+    from agriq_drake.stations.perception import vineyard_grasp_poses
+
+    if hardware or scenario.station == "hardware":
+        from agriq_drake.stations.hardware_station import MakeHardwareStation
+
+        return MakeHardwareStation(scenario, lcm).diagram
+    if target_poses is None:
+        _, target_poses = vineyard_grasp_poses()
+    q0 = initial_coordinates(scenario)
+    if scenario.station == "kinematic":
+        from agriq_drake.stations.kinematic_station import MakeKinematicStation
+
+        return MakeKinematicStation(q0, perception_noise=scenario.perception_noise, seed=scenario.seed,
+                                    period=scenario.control_period, with_geometry=with_geometry,
+                                    target_poses=target_poses)
+    if scenario.station == "dynamic":
+        from agriq_drake.stations.dynamic_station import MakeDynamicStation
+
+        return MakeDynamicStation(q0, time_step=scenario.plant_time_step, perception_noise=scenario.perception_noise,
+                                  seed=scenario.seed, period=scenario.control_period, target_poses=target_poses)
+    raise ValueError(f"scenario.station: expected one of {SIMULATED} or 'hardware', received {scenario.station!r}")
+
+
+def MakeController(scenario, target_count, kinematics=None, *, planning=None):
+    """The controller for ``scenario`` over ``target_count`` targets (a :class:`Controller`).
+
+    Its collision checks run on a plant of its own, built here from ``models/``
+    (the robot, its container and the vineyard row), never on a station's. The
+    placement planner and the IK system solve on ``planning`` (an executor of
+    :mod:`agriq_drake.systems.planning_worker`), by default where
+    ``scenario.planning`` says; ``Controller.planning.close()`` stops a background
+    worker.
+    """
+    from agriq_drake.collision import RobotCollisionChecker
+    from agriq_drake.kinematics.whole_body import default_kinematics
+    from agriq_drake.params import load_robot_parameters
+    from agriq_drake.planning.pick import plan_place
+    from agriq_drake.poses import base_state_from_degrees
+    from agriq_drake.systems.arm_trajectory import ArmTrajectory
+    from agriq_drake.systems.base_motion_controller import BaseMotionController
+    from agriq_drake.systems.base_odometry import BaseOdometry
+    from agriq_drake.systems.base_placement_planner import BasePlacementPlanner
+    from agriq_drake.systems.faults import FaultLog, GuardedLeafSystem
+    from agriq_drake.systems.pick_supervisor import PickSupervisor
+    from agriq_drake.systems.planning_worker import make_planning
+    from agriq_drake.systems.safety_limiter import SafetyLimiter
+    from agriq_drake.systems.swivel_ik_system import SwivelIkSystem
+
+    kinematics = kinematics or default_kinematics()
+    planning = planning if planning is not None else make_planning(scenario.planning)
+    builder = DiagramBuilder()
+    q_P0 = base_state_from_degrees(scenario.initial_base)
+    checker = RobotCollisionChecker()
+    q_place, _ = plan_place(kinematics.arm, load_robot_parameters(), is_free=checker.arm_checks(q_P0)[0])
+    odometry = builder.AddNamedSystem("odometry", BaseOdometry(initial_pose=q_P0[:3], kinematics=kinematics))
+    planner = builder.AddNamedSystem("planner", BasePlacementPlanner(
+        mode=scenario.placement_mode, c_mod_min=scenario.c_mod_min, travel=scenario.travel, kinematics=kinematics,
+        planning=planning))
+    motion = builder.AddNamedSystem("base_motion", BaseMotionController(kinematics=kinematics))
+    ik = builder.AddNamedSystem("swivel_ik", SwivelIkSystem(arm=kinematics.arm, checker=checker, q_place=q_place,
+                                                            planning=planning))
+    arm = builder.AddNamedSystem("arm_trajectory", ArmTrajectory(period=scenario.control_period,
+                                                                  position_gain=ARM_POSITION_GAIN))
+    supervisor = builder.AddNamedSystem("supervisor", PickSupervisor(
+        target_count, period=scenario.control_period, arm=kinematics.arm, q_place=q_place,
+        samples=scenario.perception_samples))
+
+    def connect(source, output, sink, input_):
+        builder.Connect(source.GetOutputPort(output), sink.GetInputPort(input_))
+
+    connect(odometry, "q_P_estimated", planner, "q_P")
+    connect(odometry, "q_P_estimated", motion, "q_P_estimated")
+    connect(odometry, "q_P_estimated", supervisor, "q_P_estimated")
+    connect(odometry, "q_P_estimated", ik, "q_P")
+    connect(odometry, "X_OR_estimated", supervisor, "X_OR_estimated")
+    connect(supervisor, "planner.X_OT", planner, "X_OT")
+    connect(planner, "placement", supervisor, "placement")
+    connect(supervisor, "base.goal", motion, "base.goal")
+    connect(motion, "done", supervisor, "base.done")
+    connect(planner, "ready", supervisor, "planner.ready")
+    connect(ik, "ready", supervisor, "ik.ready")
+    connect(supervisor, "ik.X_RT", ik, "X_RT")
+    for name in ("q_goal", "q_approach", "feasible", "c_mod"):
+        connect(ik, name, supervisor, f"ik.{name}")
+    connect(supervisor, "arm.goal", arm, "arm.goal")
+    connect(supervisor, "arm.go", arm, "go")
+    connect(arm, "done", supervisor, "arm.done")
+    # The last stage: every command to the station passes the SafetyLimiter.
+    faults = FaultLog()
+    limiter = builder.AddNamedSystem("safety", SafetyLimiter(period=scenario.control_period, fault_log=faults))
+    connect(motion, "base.wheel_velocity_commanded", limiter, "base.wheel_velocity_requested")
+    connect(motion, "base.pitch_rate_commanded", limiter, "base.pitch_rate_requested")
+    connect(arm, "arm.position_commanded", limiter, "arm.position_requested")
+    connect(arm, "arm.velocity_commanded", limiter, "arm.velocity_requested")
+    # Station outputs in: one exported input may feed several systems.
+    for name in ("base.wheel_velocity_measured", "base.articulation_measured"):
+        builder.ExportInput(odometry.GetInputPort(name), name)
+    pitch = builder.ExportInput(odometry.GetInputPort("base.pitch_measured"), "base.pitch_measured")
+    builder.ConnectInput(pitch, limiter.GetInputPort("base.pitch_measured"))
+    measured = builder.ExportInput(arm.GetInputPort("arm.position_measured"), "arm.position_measured")
+    builder.ConnectInput(measured, supervisor.GetInputPort("arm.position_measured"))
+    builder.ConnectInput(measured, ik.GetInputPort("arm.position_measured"))
+    builder.ConnectInput(measured, limiter.GetInputPort("arm.position_measured"))
+    builder.ExportInput(limiter.GetInputPort("safety.estop"), "safety.estop")
+    builder.ExportInput(supervisor.GetInputPort("perception.X_RT"), "perception.X_RT")
+    builder.ExportInput(supervisor.GetInputPort("perception.target_id"), "perception.target_id")
+    arm_valid = builder.ExportInput(arm.GetInputPort("arm.status_valid"), "arm.status_valid")
+    builder.ConnectInput(arm_valid, supervisor.GetInputPort("arm.status_valid"))
+    builder.ConnectInput(arm_valid, limiter.GetInputPort("arm.status_valid"))
+    base_valid = builder.ExportInput(supervisor.GetInputPort("base.status_valid"), "base.status_valid")
+    builder.ConnectInput(base_valid, limiter.GetInputPort("base.status_valid"))
+    # Station inputs out, through the limiter.
+    for name in ("base.wheel_velocity_commanded", "base.pitch_rate_commanded", "arm.position_commanded",
+                 "arm.velocity_commanded"):
+        builder.ExportOutput(limiter.GetOutputPort(name), name)
+    # The arm's move reads whether the command handed over last tick was a stop (the limiter's state, not a
+    # second decision per tick).
+    connect(limiter, "safety.stopped_last_tick", arm, "safety.stopped")
+    builder.ExportOutput(limiter.GetOutputPort("safety.stopped"), "safety.stopped")
+    builder.ExportOutput(limiter.GetOutputPort("safety.reasons"), "safety.reasons")
+    builder.ExportOutput(supervisor.GetOutputPort("perception.request"), "perception.request")
+    builder.ExportOutput(supervisor.GetOutputPort("base.goal"), "base.goal")
+    builder.ExportOutput(supervisor.GetOutputPort("report"), "report")
+    builder.ExportOutput(supervisor.GetOutputPort("phase"), "phase")
+    builder.ExportOutput(supervisor.GetOutputPort("target"), "target")
+    for system in (odometry, planner, motion, ik, arm, supervisor):
+        assert isinstance(system, GuardedLeafSystem)
+        system.set_fault_log(faults)
+    diagram = builder.Build()
+    diagram.set_name("controller")
+    return Controller(diagram, faults, planning, odometry, planner, motion, ik, arm, supervisor, limiter)
+
+
+def MakeSimulation(scenario, target_poses, *, with_geometry=False, meshcat=None, faults=None, planning=None):
+    """The controller wired to the scenario's simulated station (a :class:`Simulation`).
+
+    With a ``meshcat``, a MeshcatVisualizer of the station's geometry is added
+    (``Simulation.visualizer``), publishing every REPLAY_PERIOD seconds. With
+    ``faults`` (a :class:`~agriq_drake.stations.lcm.fault_injector.LinkFaults`)
+    every port of READS and DRIVES passes a
+    :class:`~agriq_drake.stations.port_fault_injector.PortFaultInjector`
+    (``Simulation.fault_injector``), which treats each channel's values at each
+    control tick as one message of a faulty link. ``planning`` goes to :func:`MakeController`.
+    """
+    from agriq_drake.stations.port_fault_injector import PortFaultInjector
+
+    builder = DiagramBuilder()
+    injector = None
+    if faults is not None:  # first: a bad ``faults`` is refused before anything is built
+        injector = PortFaultInjector(faults, period=scenario.control_period)
+    station = MakeStation(scenario, target_poses=target_poses, with_geometry=with_geometry or meshcat is not None)
+    station = builder.AddNamedSystem("station", station)
+    controller = MakeController(scenario, len(target_poses), planning=planning)
+    builder.AddNamedSystem("controller", controller.diagram)
+    if injector is None:
+        connect_controller(builder, station, controller.diagram)
+    else:  # the injector is a station to the controller and a controller to the station
+        builder.AddNamedSystem("fault_injector", injector)
+        connect_controller(builder, station, injector)
+        connect_controller(builder, injector, controller.diagram)
+    builder.ExportInput(station.GetInputPort(ESTOP_REQUEST), ESTOP_REQUEST)
+    for name in ("safety.stopped", "safety.reasons", "report", "phase", "target"):
+        builder.ExportOutput(controller.diagram.GetOutputPort(name), name)
+    builder.ExportOutput(station.GetOutputPort("state.q"), "state.q")
+    visualizer = None
+    if meshcat is not None:
+        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
+
+        params = MeshcatVisualizerParams()
+        params.publish_period = REPLAY_PERIOD
+        visualizer = MeshcatVisualizer.AddToBuilder(builder, station.GetOutputPort("query_object"), meshcat, params)
+    return Simulation(builder.Build(), station, controller, visualizer, injector)
+
+
+def MakeEmulator(scenario, lcm=None, *, target_poses=None, with_geometry=False):
+    """The hardware emulator's Diagram: the scenario's simulated station behind the robot's LCM drivers.
+
+    The station :func:`MakeStation` names (dynamic or kinematic) is wrapped in systems
+    that behave on LCM like the real drivers (docs/lcm_contract.md,
+    :mod:`agriq_drake.stations.lcm.drivers`): the Kinova driver streams the last
+    joint-velocity command to the arm, stops it ``ARM_COMMAND_EXPIRY`` after commands
+    stop, and publishes ``KINOVA_JACO_STATUS`` at 100 Hz; the base firmware's
+    wheel-speed loop and pitch motor follow ``AGRIQ_BASE_COMMAND``, stop after
+    ``BASE_COMMAND_EXPIRY`` without one, and publish ``AGRIQ_BASE_STATUS`` at 100 Hz;
+    the perception node answers ``AGRIQ_PERCEPTION_REQUEST`` with the simulated
+    observation on ``AGRIQ_TARGET`` at 100 Hz. So ``agriq deploy`` can be tried with no
+    robot (``agriq emulate`` in another terminal), and tests run the whole task through
+    LCM. The emulator also exports the station's sim-only ground truth (``state.q``
+    and, for a viewer, ``query_object``), which the controller never sees.
+
+    ``lcm`` as for :func:`~agriq_drake.stations.hardware_station.MakeHardwareStation`
+    (not given: ``DrakeLcm(scenario.lcm_url)`` pumped by an ``LcmInterfaceSystem``
+    inside). ``target_poses`` and ``with_geometry`` go to the simulated station.
+    """
+    from drake import lcmt_jaco_command, lcmt_jaco_status
+    from pydrake.lcm import DrakeLcm
+    from pydrake.systems.lcm import LcmInterfaceSystem
+
+    from agriq_drake.lcmtypes import (AGRIQ_BASE_COMMAND, AGRIQ_BASE_STATUS, AGRIQ_PERCEPTION_REQUEST,
+                                      AGRIQ_TARGET, KINOVA_JACO_COMMAND, KINOVA_JACO_STATUS,
+                                      lcmt_agriq_base_command, lcmt_agriq_base_status,
+                                      lcmt_agriq_perception_request, lcmt_agriq_target)
+    from agriq_drake.stations.lcm.drivers import (BaseCommandReceiver, BaseStatusSender, JacoCommandReceiver,
+                                                  JacoStatusSender, PerceptionRequestReceiver, TargetSender)
+    from agriq_drake.stations.lcm.wiring import publish, subscribe
+
+    if scenario.station == "hardware":
+        raise ValueError("scenario.station: expected the simulated station to emulate ('dynamic' or 'kinematic'), "
+                         "received 'hardware'")
+    builder = DiagramBuilder()
+    if lcm is None:
+        lcm = DrakeLcm(scenario.lcm_url)
+        builder.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
+    station = builder.AddNamedSystem("station", MakeStation(scenario, target_poses=target_poses,
+                                                            with_geometry=with_geometry))
+    period = scenario.control_period
+
+    def to_station(subscription, *ports):
+        for port in ports:
+            builder.Connect(subscription.receiver.GetOutputPort(port), station.GetInputPort(port))
+
+    def from_station(publication, *ports):
+        for port in ports:
+            builder.Connect(station.GetOutputPort(port), publication.sender.GetInputPort(port))
+
+    to_station(subscribe(builder, lcm, KINOVA_JACO_COMMAND, lcmt_jaco_command, JacoCommandReceiver(),
+                         name="jaco_command"), "arm.position_commanded", "arm.velocity_commanded")
+    to_station(subscribe(builder, lcm, AGRIQ_BASE_COMMAND, lcmt_agriq_base_command, BaseCommandReceiver(),
+                         name="base_command"), "base.wheel_velocity_commanded", "base.pitch_rate_commanded")
+    to_station(subscribe(builder, lcm, AGRIQ_PERCEPTION_REQUEST, lcmt_agriq_perception_request,
+                         PerceptionRequestReceiver(), name="perception_request"), "perception.request")
+    from_station(publish(builder, lcm, KINOVA_JACO_STATUS, lcmt_jaco_status, JacoStatusSender(),
+                         name="jaco_status", period=period), "arm.position_measured", "arm.velocity_measured")
+    from_station(publish(builder, lcm, AGRIQ_BASE_STATUS, lcmt_agriq_base_status, BaseStatusSender(period=period),
+                         name="base_status", period=period),
+                 "base.wheel_velocity_measured", "base.articulation_measured", "base.pitch_measured")
+    from_station(publish(builder, lcm, AGRIQ_TARGET, lcmt_agriq_target, TargetSender(), name="target",
+                         period=period), "perception.X_RT", "perception.target_id")
+    for name in SIM_ONLY_OUTPUTS:
+        if station.HasOutputPort(name):
+            builder.ExportOutput(station.GetOutputPort(name), name)
+    diagram = builder.Build()
+    diagram.set_name("emulator")
+    return diagram
+
+
+def MakeLcmSimulation(scenario, target_poses, *, lcm=None, faults=None):
+    """The controller on the LCM station and the emulator of ``scenario.station`` on the
+    same bus, in one Diagram, so one Simulator steps both in lock-step (a :class:`LcmSimulation`).
+
+    ``lcm`` defaults to an in-process ``DrakeLcm("memq://")``; one
+    ``LcmInterfaceSystem`` pumps it. With ``faults`` (a
+    :class:`~agriq_drake.stations.lcm.fault_injector.LinkFaults`) the station and
+    the emulator are on two buses joined by an ``LcmFaultInjector``
+    (``LcmSimulation.fault_injector``). The diagram exports ``report``, ``phase``,
+    ``target``, the safety outputs and the emulator's ground truth ``state.q``, as
+    ``MakeSimulation``'s does.
+    """
+    from pydrake.lcm import DrakeLcm
+    from pydrake.systems.lcm import LcmInterfaceSystem
+
+    from agriq_drake.stations.hardware_station import MakeHardwareStation
+    from agriq_drake.stations.lcm.fault_injector import LcmFaultInjector
+
+    lcm = lcm if lcm is not None else DrakeLcm("memq://")
+    robot_lcm = lcm if faults is None else DrakeLcm("memq://")
+    builder = DiagramBuilder()
+    builder.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
+    injector = None
+    if faults is not None:
+        builder.AddNamedSystem("robot_lcm_interface", LcmInterfaceSystem(robot_lcm))
+        injector = builder.AddNamedSystem("fault_injector", LcmFaultInjector(lcm, robot_lcm, faults))
+    station = MakeHardwareStation(scenario, lcm)
+    builder.AddNamedSystem("station", station.diagram)
+    controller = MakeController(scenario, len(target_poses))
+    builder.AddNamedSystem("controller", controller.diagram)
+    emulator = builder.AddNamedSystem("emulator", MakeEmulator(scenario, robot_lcm, target_poses=target_poses))
+    connect_controller(builder, station.diagram, controller.diagram)
+    for name in ("report", "phase", "target", "safety.stopped", "safety.reasons"):
+        builder.ExportOutput(controller.diagram.GetOutputPort(name), name)
+    builder.ExportOutput(emulator.GetOutputPort("state.q"), "state.q")
+    return LcmSimulation(builder.Build(), station, controller, emulator, injector)
+
+
+def MakeHardwareControl(scenario, target_count, lcm, *, publish_commands="periodic", pump=True):
+    """The controller on the hardware station, on the bus ``lcm`` (a :class:`HardwareControl`).
+
+    With ``pump`` an ``LcmInterfaceSystem`` in the Diagram pumps the bus (the Simulator
+    takes the messages in); without, the loop running the Diagram does
+    (``agriq deploy``'s status-driven loop). ``publish_commands`` as for
+    :func:`~agriq_drake.stations.hardware_station.MakeHardwareStation`.
+    """
+    from pydrake.systems.lcm import LcmInterfaceSystem
+
+    from agriq_drake.stations.hardware_station import MakeHardwareStation
+
+    builder = DiagramBuilder()
+    if pump:
+        builder.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
+    station = MakeHardwareStation(scenario, lcm, publish_commands=publish_commands)
+    builder.AddNamedSystem("station", station.diagram)
+    controller = MakeController(scenario, target_count)
+    builder.AddNamedSystem("controller", controller.diagram)
+    connect_controller(builder, station.diagram, controller.diagram)
+    return HardwareControl(builder.Build(), station, controller)
