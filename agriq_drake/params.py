@@ -14,9 +14,12 @@ import typing
 from pathlib import Path
 
 from agriq_drake._yaml import ParameterError, load_checked
-from agriq_drake.description.names import ARM_JOINT_COUNT
 
-__all__ = ["ParameterError", "load_robot_parameters", "RobotParameters"]
+__all__ = ["ParameterError", "load_robot_parameters", "RobotParameters", "ARM_JOINT_COUNT"]
+
+# The Jaco2 j2s7s300: 7 joints (and 3 fingers). The one definition; agriq_drake.description.names
+# gives it with the models' names.
+ARM_JOINT_COUNT = 7
 
 
 

@@ -47,8 +47,8 @@ def run(args):
         print(f"agriq sim: {error}", file=sys.stderr)
         return 2
     if scenario.station not in ("kinematic", "dynamic"):
-        print(f"agriq sim: scenario.station: the {scenario.station!r} station is not built yet; the dynamic "
-              "and kinematic ones are", file=sys.stderr)
+        print(f"agriq sim: scenario.station: expected a simulated station ('dynamic' or 'kinematic'), received "
+              f"{scenario.station!r} (the robot runs with agriq deploy)", file=sys.stderr)
         return 2
     try:
         names, poses = scenario_targets(scenario.targets)

@@ -36,9 +36,9 @@ import sys
 import typing
 from pathlib import Path
 
+from agriq_drake._yaml import ParameterError, load_checked
 from agriq_drake.description import PACKAGE_NAME, SDF_VERSION, make_parser, models_directory, write_or_check
 from agriq_drake.description.sdf import approx, pose_approx, pose_exact
-from agriq_drake._yaml import ParameterError, load_checked
 
 VINEYARD_YAML_FILENAME = "vineyard.yaml"
 VINEYARD_SDF_FILENAME = "vineyard_row.sdf"

@@ -1,6 +1,6 @@
 """LCM benchmark: the controller's latency on the bus in real time, and the emulator's real-time margin.
 
-Measures (issue 6, section 5), on the task of ``agriq deploy`` (every grape target of
+Measures, on the task of ``agriq deploy`` (every grape target of
 the row) against the hardware emulator:
 
 (0) the machine's own interruptions: one thread that never sleeps reads the clock
@@ -368,7 +368,8 @@ def _deploy_main(out, *argv):
 
     argv = list(argv[1:] if argv[:1] == ("--",) else argv)
     # before agriq_drake is imported: nothing can take the LeafSystem.Declare*Event methods before the
-    # timer wraps them (agriq_drake/systems/faults.py did once). CALLBACK_TIMER_ENV=0 leaves it out.
+    # timer wraps them (a module that keeps a reference to one would escape it). CALLBACK_TIMER_ENV=0
+    # leaves the timer out.
     timer = sim.CallbackTimer().__enter__() if os.environ.get(CALLBACK_TIMER_ENV, "1") != "0" else None
     import agriq_drake.builders as builders_module
     import agriq_drake.deploy_command as deploy_module

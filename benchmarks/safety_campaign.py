@@ -1,4 +1,4 @@
-"""The safety campaigns of issue 7 at full size, in one command.
+"""The safety campaigns of docs/safety.md at full size, in one command.
 
     python benchmarks/safety_campaign.py            # everything: 46 CPU-min, about 25 min on 2 free cores
     python benchmarks/safety_campaign.py --quick    # the CI sizes (what `pytest` runs), about 2 min

@@ -1,4 +1,4 @@
-"""Malformed-input campaign (issue 7 item 3, docs/safety.md rule 5): every subscribed LCM channel, both sides.
+"""Malformed-input campaign (docs/safety.md rule 5): every subscribed LCM channel, both sides.
 
 Part A, decode and validation. For each subscribed channel, N generated payloads
 (random bytes, random bodies behind the right fingerprint, bit flips and byte
@@ -76,7 +76,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import _common  # noqa: E402
 
-FULL_N = 100_000     # payloads per channel, Part A (issue 7 item 3)
+FULL_N = 100_000     # payloads per channel, Part A (docs/safety.md rule 5)
 FULL_M = 10_000      # malformed messages injected into the running loop, Part B
 QUICK_N = 300
 QUICK_M = 300
@@ -1947,7 +1947,7 @@ def main(argv=None):
     code = _common.code_state(["agriq_drake/stations/lcm", "agriq_drake/base_bridge.py", "benchmarks/safety_fuzz.py"])
     command = "python benchmarks/safety_fuzz.py" + "".join(f" {a}" for a in (sys.argv[1:] if argv is None else argv))
     size = "QUICK (CI) run" if args.quick else "full run"
-    print(f"Malformed-input campaign (issue 7 item 3, docs/safety.md rule 5), {size}"
+    print(f"Malformed-input campaign (docs/safety.md rule 5), {size}"
           f", seed {args.seed}, {started:%Y-%m-%d %H:%M:%S} UTC")
     print(f"machine: {machine['cpu']}, {machine['cores']} cores ({machine['cores_usable']} usable), Python "
           f"{machine['python']}, numpy {machine['numpy']}, drake {machine['drake']}")

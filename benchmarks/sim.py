@@ -1,6 +1,6 @@
 """Simulation benchmark: the main job ``agriq sim``, each station's real-time factor, the controller's cost per tick.
 
-Measures (issue 5), on the task of ``agriq sim``: every grape target of the row, in order:
+Measures, on the task of ``agriq sim``: every grape target of the row, in order:
 
 (1) the real command ``python -m agriq_drake.cli sim`` on the default scenario (the
     dynamic station), in a subprocess writing its report and replay into a temporary

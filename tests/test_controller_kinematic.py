@@ -5,10 +5,9 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from agriq_drake.builders import MakeController, MakeSimulation
-from agriq_drake.stations.contract import DRIVES, READS
 from agriq_drake.kinematics.whole_body import default_kinematics
 from agriq_drake.scenario import load_scenario
-from agriq_drake.stations.contract import STATION_INPUTS, STATION_OUTPUTS
+from agriq_drake.stations.contract import DRIVES, READS, STATION_INPUTS, STATION_OUTPUTS
 from agriq_drake.stations.perception import grasp_pose
 from agriq_drake.systems.pick_supervisor import Phase
 

@@ -1,6 +1,6 @@
 """``agriq deploy``'s status-driven loop (deploy_command.StatusDrivenLoop).
 
-What the latency target rests on (issue 6 section 5):
+What the latency target of benchmarks/lcm.py rests on:
 
 - the command computed from a status goes out right after the status is taken
   in, stamped with the tick that took it in, for the arm and for the base

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from agriq_drake.scenario import Scenario
 from agriq_drake.kinematics.whole_body import default_kinematics
-from agriq_drake.stations.dynamic_station import MakeDynamicStation
+from agriq_drake.scenario import Scenario
 from agriq_drake.stations.contract import SIM_ONLY_INPUTS, SIM_ONLY_OUTPUTS, STATION_INPUTS, STATION_OUTPUTS
+from agriq_drake.stations.dynamic_station import MakeDynamicStation
 from agriq_drake.stations.perception import grasp_pose
 
 KIN = default_kinematics()

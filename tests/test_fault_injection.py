@@ -1,4 +1,4 @@
-"""The task through a faulty LCM link (docs/safety.md rule 8, issue 7 item 6).
+"""The task through a faulty LCM link (docs/safety.md rule 8).
 
 The controller on the hardware station and the emulator on a second bus, joined
 by an LcmFaultInjector: 10 % loss (random, and in bursts of up to 3 ticks),
@@ -33,7 +33,7 @@ from agriq_drake.systems.pick_supervisor import ARM_MOVES, Phase
 
 # 10 % of datagrams lost: 7 % one at a time, 3 % in bursts of 1-3 (mean 2: a burst
 # starts with probability 1.5 %).
-ISSUE_FAULTS = dict(loss=0.07, burst=0.015, burst_ticks=3, delay=0.02, jitter=0.01, duplicate=0.05, reorder=0.05)
+FIELD_FAULTS = dict(loss=0.07, burst=0.015, burst_ticks=3, delay=0.02, jitter=0.01, duplicate=0.05, reorder=0.05)
 # Targets of the faulty-link task: two in CI; the full campaign (AGRIQ_SAFETY_FULL=1) runs the default row.
 FULL = os.environ.get("AGRIQ_SAFETY_FULL") == "1"
 TARGETS = (["grape_0", "grape_1", "grape_2", "grape_3", "grape_4", "grape_5"] if FULL else ["grape_0", "grape_2"])
@@ -78,8 +78,8 @@ def run(faults, targets, seconds):
 
 
 @pytest.mark.slow
-def test_with_the_issues_faults_the_task_completes_and_the_arm_tracks_within_1_cm_rms():
-    built, context, samples = run(LinkFaults(**ISSUE_FAULTS, seed=11), TARGETS, 60.0 * len(TARGETS))
+def test_with_field_faults_the_task_completes_and_the_arm_tracks_within_1_cm_rms():
+    built, context, samples = run(LinkFaults(**FIELD_FAULTS, seed=11), TARGETS, 60.0 * len(TARGETS))
     diagram = built.diagram
     assert samples[-1][1] == Phase.DONE
     report = diagram.GetOutputPort("report").Eval(context)

@@ -4,7 +4,7 @@ The PortFaultInjector alone first: the faults it draws (loss, bursts, delay with
 jitter, duplicates, reordering, outages) against what was configured, and what
 each receiving side does when messages stop (the arm's command expires after
 50 ms, the base's after 100 ms, a status is not valid 50 ms after the last one).
-Then the task on the kinematic station through it, with the issue's faults (the
+Then the task on the kinematic station through it, with FIELD_FAULTS (the
 same figures and the same path error as tests/test_fault_injection.py over LCM),
 and with the link down beyond the watchdogs.
 """
@@ -15,14 +15,13 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
-from test_fault_injection import ISSUE_FAULTS, TARGETS, path_error
+from test_fault_injection import FIELD_FAULTS, TARGETS, path_error
 
 from agriq_drake.builders import MakeSimulation
-from agriq_drake.stations.contract import DRIVES, READS
 from agriq_drake.kinematics import jaco2
 from agriq_drake.scenario import load_scenario
 from agriq_drake.stations import port_fault_injector as mut
-from agriq_drake.stations.contract import STATION_INPUTS, STATION_OUTPUTS
+from agriq_drake.stations.contract import DRIVES, READS, STATION_INPUTS, STATION_OUTPUTS
 from agriq_drake.stations.lcm.fault_injector import LinkFaults
 from agriq_drake.stations.perception import NO_TARGET, vineyard_grasp_poses
 from agriq_drake.systems.pick_supervisor import ARM_MOVES, Phase
@@ -102,8 +101,8 @@ def test_a_zero_delay_link_adds_one_tick_and_a_delay_of_two_ticks_adds_two():
     assert np.isnan(sent[:2]).all() and np.allclose(np.arange(2, 50) * PERIOD - sent[2:], 0.02)
 
 
-def test_with_the_issues_faults_the_rates_are_those_configured_and_time_never_goes_back():
-    faults = LinkFaults(**ISSUE_FAULTS, seed=3)
+def test_with_field_faults_the_rates_are_those_configured_and_time_never_goes_back():
+    faults = LinkFaults(**FIELD_FAULTS, seed=3)
     sent, statistics = received(faults, 2000)
     assert set(statistics) == set(mut.CHANNELS)
     for channel, counts in statistics.items():
@@ -185,10 +184,10 @@ def test_when_messages_stop_each_side_does_what_the_real_receivers_do(duplicate)
 
 
 def test_one_seed_gives_one_sequence_of_faults():
-    faults = LinkFaults(**ISSUE_FAULTS, seed=7)
+    faults = LinkFaults(**FIELD_FAULTS, seed=7)
     first, statistics = received(faults, 500, "arm.position_measured")
     again, statistics_again = received(faults, 500, "arm.position_measured")
-    other, statistics_other = received(LinkFaults(**ISSUE_FAULTS, seed=8), 500, "arm.position_measured")
+    other, statistics_other = received(LinkFaults(**FIELD_FAULTS, seed=8), 500, "arm.position_measured")
     assert np.array_equal(first, again, equal_nan=True) and statistics == statistics_again
     assert not np.array_equal(first, other, equal_nan=True) and statistics != statistics_other
 
@@ -248,8 +247,8 @@ def run(faults, targets, seconds):
 
 
 @pytest.mark.slow
-def test_with_the_issues_faults_on_the_direct_wiring_the_task_completes_within_1_cm_rms():
-    built, context, samples = run(LinkFaults(**ISSUE_FAULTS, seed=11), TARGETS, 60.0 * len(TARGETS))
+def test_with_field_faults_on_the_direct_wiring_the_task_completes_within_1_cm_rms():
+    built, context, samples = run(LinkFaults(**FIELD_FAULTS, seed=11), TARGETS, 60.0 * len(TARGETS))
     diagram = built.diagram
     assert samples[-1]["phase"] == Phase.DONE
     for name, outcome in zip(TARGETS, diagram.GetOutputPort("report").Eval(context)):

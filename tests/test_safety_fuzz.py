@@ -1,4 +1,4 @@
-"""The malformed-input campaign (issue 7 item 3, docs/safety.md rule 5) at CI size, and property tests of
+"""The malformed-input campaign (docs/safety.md rule 5) at CI size, and property tests of
 the decoders and checks of every subscribed channel.
 
 The campaign is benchmarks/safety_fuzz.py (the full size is ``python benchmarks/safety_fuzz.py``,

@@ -62,7 +62,7 @@ def test_sim_refuses_bad_scenarios_clearly():
     done = run("--scenario_name", "Kinematic", "--scenario_text", "{targets: [grape_9]}")
     assert done.returncode == 2 and "scenario.targets: expected names among" in done.stderr
     done = run("--scenario_text", "{station: hardware}")
-    assert done.returncode == 2 and "the 'hardware' station is not built yet" in done.stderr
+    assert done.returncode == 2 and "expected a simulated station ('dynamic' or 'kinematic'), received 'hardware'" in done.stderr
 
 
 @pytest.mark.slow

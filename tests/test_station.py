@@ -5,11 +5,10 @@ import pytest
 from pydrake.lcm import DrakeLcm
 
 from agriq_drake.builders import MakeController
-from agriq_drake.stations.contract import DRIVES, READS
-from agriq_drake.scenario import load_scenario
-from agriq_drake.stations.contract import (SIM_ONLY_INPUTS, SIM_ONLY_OUTPUTS, STATION_INPUTS,
-                                                   STATION_OUTPUTS)
 from agriq_drake.builders import MakeStation
+from agriq_drake.scenario import load_scenario
+from agriq_drake.stations.contract import (DRIVES, READS, SIM_ONLY_INPUTS, SIM_ONLY_OUTPUTS, STATION_INPUTS,
+                                          STATION_OUTPUTS)
 
 
 @pytest.mark.parametrize("station", ["kinematic", "dynamic", "hardware"])

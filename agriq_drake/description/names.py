@@ -1,9 +1,11 @@
 """The names and counts of the robot description: files, models, frames, joints, wheels.
 
 The single home of every name a tool or a test finds in ``models/*.sdf`` (docs/frames.md,
-"Names in the robot description") and of the arm's joint count; the generators, the
-plant loaders and the stations take them from here.
+"Names in the robot description"); the generators, the plant loaders and the stations
+take them from here, with the arm's joint count (defined in :mod:`agriq_drake.params`).
 """
+
+from agriq_drake.params import ARM_JOINT_COUNT  # noqa: F401 - given with the names
 
 PACKAGE_NAME = "agriq"
 ARM_SDF_FILENAME = "jaco2_arm.sdf"
@@ -13,7 +15,6 @@ ARM_BASE_LINK = "base_link"
 ARM_BASE_FRAME = "arm_base"
 END_EFFECTOR_FRAME = "end_effector"
 DH_FRAME_0 = "dh_frame_0"
-ARM_JOINT_COUNT = 7  # the Jaco2 j2s7s300: 7 joints (and 3 fingers)
 ARM_JOINT_NAMES = tuple(f"arm_joint_{i}" for i in range(1, ARM_JOINT_COUNT + 1))
 SDF_VERSION = "1.9"
 

@@ -49,10 +49,10 @@ import math
 import numpy as np
 import scipy.optimize
 
-from agriq_drake.description.names import ARM_JOINT_COUNT
 from agriq_drake.kinematics import manipulability as _manip
 from agriq_drake.kinematics.jaco2 import JOINT_LIMITS, check_pose
 from agriq_drake.kinematics.whole_body import default_kinematics
+from agriq_drake.params import ARM_JOINT_COUNT
 from agriq_drake.planning.manipulability_map import DEFAULT_C_MOD_MIN, slice_map
 
 MODES = ("barycenter", "exact")

@@ -33,8 +33,8 @@ import math
 
 import numpy as np
 
-from agriq_drake.description.names import ARM_JOINT_COUNT
 from agriq_drake.kinematics.jaco2 import check_pose
+from agriq_drake.params import ARM_JOINT_COUNT
 from agriq_drake.planning.trajectories import wrap_to_pi
 
 __all__ = ["PickPlan", "plan_pick", "release_poses", "plan_place", "nearest_equivalent",

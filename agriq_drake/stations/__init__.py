@@ -1,2 +1,2 @@
-"""Stations: the systems the controller drives (a kinematic simulation now; later the
-multibody simulation and the hardware adapters), all exporting the same port names."""
+"""Stations: what the controller drives (the dynamic and kinematic simulations, and the robot over
+LCM), all exporting the ports of the station contract (:mod:`agriq_drake.stations.contract`)."""

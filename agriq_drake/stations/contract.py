@@ -12,7 +12,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, PassThrough
 
-from agriq_drake.description.names import ARM_JOINT_COUNT
+from agriq_drake.params import ARM_JOINT_COUNT
 
 __all__ = ["STATION_INPUTS", "STATION_OUTPUTS", "STATUS_VALID", "ESTOP_REQUEST", "SIM_ONLY_OUTPUTS",
            "SIM_ONLY_INPUTS", "READS", "DRIVES", "OptionalSignal", "export_station_ports", "connect_controller"]

@@ -49,11 +49,11 @@ from agriq_drake.lcmtypes import (AGRIQ_BASE_COMMAND, AGRIQ_BASE_SETPOINT, AGRIQ
                                   lcmt_agriq_base_command, lcmt_agriq_base_setpoint, lcmt_agriq_base_status,
                                   lcmt_agriq_estop, lcmt_agriq_perception_request, lcmt_agriq_target)
 from agriq_drake.poses import base_state_from_degrees
-from agriq_drake.stations.lcm.messages import finite_or_zero, utime_from_seconds
 from agriq_drake.stations.lcm.base import BaseCommandSender, BaseStatusReceiver
 from agriq_drake.stations.lcm.drivers import PerceptionRequestSender
 from agriq_drake.stations.lcm.estop import EstopReceiver
 from agriq_drake.stations.lcm.jaco import JacoCommandSender, JacoStatusReceiver
+from agriq_drake.stations.lcm.messages import finite_or_zero, utime_from_seconds
 from agriq_drake.stations.lcm.target import TargetReceiver
 from agriq_drake.stations.lcm.wiring import publish, subscribe
 

@@ -64,8 +64,8 @@ from pydrake.systems.framework import LeafSystem
 from agriq_drake.checks import check_time
 from agriq_drake.lcmtypes import (AGRIQ_BASE_COMMAND, AGRIQ_BASE_SETPOINT, AGRIQ_BASE_STATUS, AGRIQ_ESTOP,
                                   AGRIQ_PERCEPTION_REQUEST, AGRIQ_TARGET, KINOVA_JACO_COMMAND, KINOVA_JACO_STATUS)
-from agriq_drake.stations.hardware_station import STATUS_TIMEOUT
 from agriq_drake.stations.contract import STATION_INPUTS, STATION_OUTPUTS
+from agriq_drake.stations.hardware_station import STATUS_TIMEOUT
 from agriq_drake.stations.lcm.drivers import ARM_COMMAND_EXPIRY, BASE_COMMAND_EXPIRY
 from agriq_drake.stations.lcm.fault_injector import ChannelCounts, LinkFaults, draw_fate
 from agriq_drake.stations.perception import NO_TARGET

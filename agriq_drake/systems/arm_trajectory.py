@@ -10,8 +10,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 
 from agriq_drake.checks import check_time
-from agriq_drake.description.names import ARM_JOINT_COUNT
-from agriq_drake.params import load_robot_parameters
+from agriq_drake.params import ARM_JOINT_COUNT, load_robot_parameters
 from agriq_drake.planning.trajectories import JointMove, wrap_to_pi
 from agriq_drake.systems.faults import GuardedLeafSystem, SharedState
 

@@ -18,9 +18,9 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 
 from agriq_drake.checks import check_time
-from agriq_drake.description.names import ARM_JOINT_COUNT
 from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.kinematics.jaco2 import default_model
+from agriq_drake.params import ARM_JOINT_COUNT
 from agriq_drake.systems.faults import GuardedLeafSystem, SharedState
 
 # The planner and the IK system look at their requests in periodic updates (0.1 s by

@@ -32,8 +32,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from agriq_drake.checks import check_time
-from agriq_drake.description.names import ARM_JOINT_COUNT
-from agriq_drake.params import load_robot_parameters
+from agriq_drake.params import ARM_JOINT_COUNT, load_robot_parameters
 from agriq_drake.planning.base_placement import PITCH_MARGIN as PLANNER_PITCH_MARGIN
 from agriq_drake.planning.pick import LIMIT_MARGIN
 from agriq_drake.systems.faults import SharedState

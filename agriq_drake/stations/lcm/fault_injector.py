@@ -1,4 +1,4 @@
-"""An in-process fault injector on the LCM link (docs/safety.md rule 8, issue 7 item 6).
+"""An in-process fault injector on the LCM link (docs/safety.md rule 8).
 
 :class:`LcmFaultInjector` relays the contract's channels between two buses — the
 controller's (the hardware station) and the robot's (the emulator) — and on the

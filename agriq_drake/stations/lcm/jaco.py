@@ -29,7 +29,7 @@ from drake import lcmt_jaco_command, lcmt_jaco_status
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
-from agriq_drake.description.names import ARM_JOINT_COUNT
+from agriq_drake.params import ARM_JOINT_COUNT
 from agriq_drake.stations.lcm.messages import reject, utime_from_seconds
 from agriq_drake.stations.lcm.receiver import ValidatingReceiver
 
