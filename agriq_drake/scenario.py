@@ -15,6 +15,7 @@ from pathlib import Path
 
 from agriq_drake._yaml import ParameterError
 from agriq_drake.checks import check_time
+from agriq_drake.timing import TIMING
 
 STATIONS = ("dynamic", "kinematic", "hardware")
 PLACEMENT_MODES = ("exact", "barycenter")
@@ -36,7 +37,7 @@ class Scenario:
     # The MultibodyPlant's discrete time step, s (dynamic station).
     plant_time_step: float = 0.002
     # The controller's period, s: the Jaco2 expects commands at 100 Hz.
-    control_period: float = 0.01
+    control_period: float = TIMING.control_period
     # Grape targets of the world to sample, by name; empty: all of them, in order.
     targets: typing.List[str] = dataclasses.field(default_factory=list)
     # Initial base state: x1 (m), y1 (m), phi1 (deg), delta (deg), gamma (deg).

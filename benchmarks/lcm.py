@@ -27,7 +27,7 @@ the row) against the hardware emulator:
       minus the arrival of the latest status before it, for the arm
       (KINOVA_JACO_STATUS -> KINOVA_JACO_COMMAND) and the base (AGRIQ_BASE_STATUS ->
       AGRIQ_BASE_COMMAND): p50, p99; target p99 <= 5 ms. Deploy's default loop
-      (deploy_command.StatusDrivenLoop) runs a tick when a status arrives, so this
+      (agriq_drake.runtime.status_loop.StatusDrivenLoop) runs a tick when a status arrives, so this
       is mostly the time deploy takes from a status to the command it makes.
     - causal latency, the same target read as cause to effect: each status's arrival
       minus the arrival of the first command computed from it. Deploy takes a
@@ -372,7 +372,7 @@ def _deploy_main(out, *argv):
     # leaves the timer out.
     timer = sim.CallbackTimer().__enter__() if os.environ.get(CALLBACK_TIMER_ENV, "1") != "0" else None
     import agriq_drake.builders as builders_module
-    import agriq_drake.deploy_command as deploy_module
+    import agriq_drake.runtime.status_loop as status_loop_module
     from agriq_drake import cli
     from agriq_drake.lcmtypes import AGRIQ_BASE_STATUS, KINOVA_JACO_STATUS
 
@@ -400,7 +400,7 @@ def _deploy_main(out, *argv):
         controllers.append(make_controller(*args, **kwargs))
         return controllers[-1]
 
-    loop_class = deploy_module.StatusDrivenLoop
+    loop_class = status_loop_module.StatusDrivenLoop
     wait, publish = loop_class.wait, loop_class.publish
 
     def timed_wait(self):  # the loop's wake-up: when its poll returned
@@ -667,7 +667,7 @@ def _relayed_run(scenario, poses, until, perturb=None):
     from pydrake.systems.lcm import LcmInterfaceSystem
 
     from agriq_drake.builders import MakeEmulator, MakeHardwareControl
-    from agriq_drake.deploy_command import StatusDrivenLoop
+    from agriq_drake.runtime.status_loop import StatusDrivenLoop
     from agriq_drake.lcmtypes import (AGRIQ_BASE_COMMAND, AGRIQ_BASE_STATUS, AGRIQ_PERCEPTION_REQUEST, AGRIQ_TARGET,
                                       KINOVA_JACO_COMMAND, KINOVA_JACO_STATUS, lcmt_agriq_base_status)
 

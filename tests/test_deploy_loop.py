@@ -1,4 +1,4 @@
-"""``agriq deploy``'s status-driven loop (deploy_command.StatusDrivenLoop).
+"""``agriq deploy``'s status-driven loop (agriq_drake.runtime.status_loop.StatusDrivenLoop).
 
 What the latency target of benchmarks/lcm.py rests on:
 
@@ -27,9 +27,10 @@ from pydrake.lcm import DrakeLcm
 from pydrake.systems.analysis import Simulator
 
 from agriq_drake.builders import ARM_POSITION_GAIN, MakeHardwareControl
-from agriq_drake.deploy_command import StatusDrivenLoop, hardware_scenario_file
+from agriq_drake.deploy_command import hardware_scenario_file
 from agriq_drake.lcmtypes import AGRIQ_BASE_COMMAND, AGRIQ_BASE_STATUS, KINOVA_JACO_COMMAND, KINOVA_JACO_STATUS
 from agriq_drake.params import load_robot_parameters
+from agriq_drake.runtime.status_loop import StatusDrivenLoop
 from agriq_drake.scenario import load_scenario
 from agriq_drake.stations.hardware_station import MakeHardwareStation
 from test_lcm_systems import base_status, jaco_status
@@ -161,13 +162,42 @@ def test_deploy_with_no_robot_on_the_bus_keeps_ticking_and_stops_the_robot_at_th
 
 
 def test_the_controller_clock_follows_the_statuses_within_the_lead_limit_and_catches_up():
-    from agriq_drake.deploy_command import LEAD_LIMIT, _loop_until
+    from agriq_drake.runtime.status_loop import LEAD_LIMIT, next_tick
 
     h = PERIOD
     # Steady state: one tick per status, up to a tick and the statuses' jitter ahead of the wall clock.
-    assert _loop_until(now=0.503, time_=0.51, period=h) == pytest.approx(0.52)
-    assert _loop_until(now=0.50, time_=0.50 + LEAD_LIMIT * h, period=h) == pytest.approx(0.53)
+    assert next_tick(now=0.503, time_=0.51, period=h) == pytest.approx(0.52)
+    assert next_tick(now=0.50, time_=0.50 + LEAD_LIMIT * h, period=h) == pytest.approx(0.53)
     # Further ahead (a burst of statuses): no tick; what came waits for its tick.
-    assert _loop_until(now=0.50, time_=0.50 + (LEAD_LIMIT + 1) * h, period=h) is None
+    assert next_tick(now=0.50, time_=0.50 + (LEAD_LIMIT + 1) * h, period=h) is None
     # Behind (a stall): straight to the last tick time not after the wall clock.
-    assert _loop_until(now=0.567, time_=0.50, period=h) == pytest.approx(0.56)
+    assert next_tick(now=0.567, time_=0.50, period=h) == pytest.approx(0.56)
+
+
+def test_the_stop_path_sends_zero_velocities_packed_by_the_senders_each_newer_than_the_last():
+    from agriq_drake.lcmtypes import lcmt_agriq_base_command
+    from agriq_drake.runtime.stop import publish_stop
+    from agriq_drake.timing import TIMING
+
+    lcm = DrakeLcm("memq://")
+    arm, base = [], []
+    lcm.Subscribe(KINOVA_JACO_COMMAND, lambda data: arm.append(lcmt_jaco_command.decode(data)))
+    lcm.Subscribe(AGRIQ_BASE_COMMAND, lambda data: base.append(lcmt_agriq_base_command.decode(data)))
+    q = np.linspace(0.5, 3.5, 7)
+    publish_stop(lcm, q, start_time=12.34, period=0.001)
+    while lcm.HandleSubscriptions(0) > 0:
+        pass
+    assert len(arm) == len(base) == TIMING.stop_repeats
+    assert [m.utime for m in arm] == [m.utime for m in base] == [round((12.34 + (k + 1) * 0.001) * 1e6)
+                                                                for k in range(TIMING.stop_repeats)]
+    for m in arm:
+        assert (m.num_joints, m.num_fingers) == (7, 3)
+        np.testing.assert_array_equal(m.joint_position, q)
+        assert list(m.joint_velocity) == [0.0] * 7 and list(m.finger_velocity) == [0.0] * 3
+    for m in base:
+        assert (m.left_wheel_velocity, m.right_wheel_velocity, m.pitch_rate) == (0.0, 0.0, 0.0)
+    arm.clear()
+    publish_stop(lcm, [float("nan")] * 7, start_time=0.0, repeats=1, period=0.001)
+    while lcm.HandleSubscriptions(0) > 0:
+        pass
+    assert list(arm[0].joint_position) == [0.0] * 7  # never a non-finite reference

@@ -34,11 +34,12 @@ import pytest
 from _debian import debian_tool
 from drake import lcmt_jaco_command, lcmt_jaco_status
 
-from agriq_drake.deploy_command import STOP_REPEATS, hardware_scenario_file
+from agriq_drake.deploy_command import hardware_scenario_file
 from agriq_drake.lcmtypes import (AGRIQ_BASE_COMMAND, AGRIQ_BASE_STATUS, AGRIQ_PERCEPTION_REQUEST, AGRIQ_TARGET,
                                   KINOVA_JACO_COMMAND, KINOVA_JACO_STATUS, LCM_PERIOD, lcmt_agriq_base_command,
                                   lcmt_agriq_base_status, lcmt_agriq_perception_request, lcmt_agriq_target)
 from agriq_drake.scenario import load_scenario
+from agriq_drake.timing import TIMING
 
 # The channels of docs/lcm_contract.md §2 that the velocity interface streams.
 CONTRACT_CHANNELS = (KINOVA_JACO_COMMAND, KINOVA_JACO_STATUS, AGRIQ_BASE_COMMAND, AGRIQ_BASE_STATUS, AGRIQ_TARGET,
@@ -160,7 +161,7 @@ def test_deploy_against_the_emulator_over_udpm_places_the_target(run):
 
 # Each contract channel's message type, and whether its sender publishes every period of its
 # own clock (the emulator's Simulator does; deploy's commands skip the ticks a late loop
-# catches up on, deploy_command._loop_until).
+# catches up on, agriq_drake.runtime.status_loop.next_tick).
 MESSAGE_TYPES = {KINOVA_JACO_COMMAND: (lcmt_jaco_command, False), KINOVA_JACO_STATUS: (lcmt_jaco_status, True),
                  AGRIQ_BASE_COMMAND: (lcmt_agriq_base_command, False), AGRIQ_BASE_STATUS: (lcmt_agriq_base_status, True),
                  AGRIQ_TARGET: (lcmt_agriq_target, True),
@@ -194,9 +195,9 @@ def test_every_contract_channel_carried_messages_at_100_hz(run):
 @pytest.mark.slow
 def test_the_last_commands_after_deploy_exits_are_stops(run):
     _, channels = run
-    arm = [lcmt_jaco_command.decode(d) for _, d in channels[KINOVA_JACO_COMMAND][-STOP_REPEATS:]]
-    base = [lcmt_agriq_base_command.decode(d) for _, d in channels[AGRIQ_BASE_COMMAND][-STOP_REPEATS:]]
-    assert len(arm) == len(base) == STOP_REPEATS
+    arm = [lcmt_jaco_command.decode(d) for _, d in channels[KINOVA_JACO_COMMAND][-TIMING.stop_repeats:]]
+    base = [lcmt_agriq_base_command.decode(d) for _, d in channels[AGRIQ_BASE_COMMAND][-TIMING.stop_repeats:]]
+    assert len(arm) == len(base) == TIMING.stop_repeats
     for message in arm:
         assert message.num_joints == 7 and list(message.joint_velocity) == [0.0] * 7
         assert message.num_fingers == 3 and list(message.finger_velocity) == [0.0] * 3

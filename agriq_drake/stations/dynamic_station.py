@@ -39,6 +39,7 @@ from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.kinematics.whole_body import default_kinematics
 from agriq_drake.stations.kinematic_station import COORDINATE_COUNT, export_station_ports
 from agriq_drake.stations.perception import SimulatedPerception, vineyard_grasp_poses
+from agriq_drake.timing import TIMING
 from agriq_drake.world import add_vineyard
 
 
@@ -192,7 +193,7 @@ class StationMeasurements(LeafSystem):
         output.set_value(self._poses.Eval(context)[self._R_body] @ self._X_BR)
 
 
-def MakeDynamicStation(initial_q, *, time_step=0.002, perception_noise=0.0, seed=0, period=0.01,
+def MakeDynamicStation(initial_q, *, time_step=0.002, perception_noise=0.0, seed=0, period=TIMING.control_period,
                        target_poses=None):
     """The dynamic station Diagram (see the module docstring).
 

@@ -56,12 +56,13 @@ from agriq_drake.stations.lcm.jaco import JacoCommandSender, JacoStatusReceiver
 from agriq_drake.stations.lcm.messages import finite_or_zero, utime_from_seconds
 from agriq_drake.stations.lcm.target import TargetReceiver
 from agriq_drake.stations.lcm.wiring import publish, subscribe
+from agriq_drake.timing import TIMING
 
 __all__ = ["MakeHardwareStation", "PUBLISH_COMMANDS", "STATUS_TIMEOUT", "SetpointBase", "StatusValidity",
            "HardwareStation"]
 
-# s: a status older than this is not valid (docs/safety.md rule 3).
-STATUS_TIMEOUT = 0.05
+# s: a status older than this is not valid (docs/safety.md rule 3; agriq_drake.timing).
+STATUS_TIMEOUT = TIMING.status_timeout
 # MakeHardwareStation's publish_commands: when the arm's and the base's commands go out.
 PUBLISH_COMMANDS = ("periodic", "forced")
 
@@ -117,7 +118,7 @@ class SetpointBase(LeafSystem):
     integrated from ``initial_pitch``; ``base.status_valid`` is 1.
     """
 
-    def __init__(self, lcm, *, initial_pitch, forward=1.0, period=0.01):
+    def __init__(self, lcm, *, initial_pitch, forward=1.0, period=TIMING.control_period):
         super().__init__()
         self._lcm, self._forward, self._period = lcm, float(forward), float(period)
         self._goal = self.DeclareVectorInputPort("base.goal", 3)

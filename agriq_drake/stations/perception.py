@@ -14,6 +14,7 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
 from agriq_drake.checks import check_time
+from agriq_drake.timing import TIMING
 from agriq_drake.world import load_vineyard
 
 NO_TARGET = -1
@@ -99,7 +100,7 @@ class SimulatedPerception(LeafSystem):
     random stream. The outputs copy state (no direct feedthrough).
     """
 
-    def __init__(self, target_poses, *, noise=0.0, seed=0, period=0.01):
+    def __init__(self, target_poses, *, noise=0.0, seed=0, period=TIMING.control_period):
         super().__init__()
         X_OT = np.asarray(target_poses, dtype=float)
         if X_OT.ndim != 3 or X_OT.shape[1:] != (4, 4) or not np.all(np.isfinite(X_OT)):

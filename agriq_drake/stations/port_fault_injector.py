@@ -70,6 +70,7 @@ from agriq_drake.stations.lcm.drivers import ARM_COMMAND_EXPIRY, BASE_COMMAND_EX
 from agriq_drake.stations.lcm.fault_injector import ChannelCounts, LinkFaults, draw_fate
 from agriq_drake.stations.perception import NO_TARGET
 from agriq_drake.systems.faults import SharedState
+from agriq_drake.timing import TIMING
 
 __all__ = ["CHANNELS", "COMMAND_CHANNELS", "EXPIRY", "PortFaultInjector", "STATUS_CHANNELS", "TIME_TOLERANCE"]
 
@@ -186,7 +187,7 @@ class PortFaultInjector(LeafSystem):
         s between two ticks: the controller's control period (10 ms).
     """
 
-    def __init__(self, faults=LinkFaults(), *, period=0.01):
+    def __init__(self, faults=LinkFaults(), *, period=TIMING.control_period):
         super().__init__()
         if not isinstance(faults, LinkFaults):
             raise ValueError(f"faults: expected a LinkFaults, received {faults!r}")

@@ -13,6 +13,7 @@ from agriq_drake.checks import check_time
 from agriq_drake.params import ARM_JOINT_COUNT, load_robot_parameters
 from agriq_drake.planning.trajectories import JointMove, wrap_to_pi
 from agriq_drake.systems.faults import GuardedLeafSystem, SharedState
+from agriq_drake.timing import TIMING
 
 __all__ = ["ArmTrajectory", "DEFAULT_ACCELERATION_LIMIT", "DEFAULT_PERIOD"]
 
@@ -21,7 +22,7 @@ __all__ = ["ArmTrajectory", "DEFAULT_ACCELERATION_LIMIT", "DEFAULT_PERIOD"]
 # rad/s, is reached in under a second).
 DEFAULT_ACCELERATION_LIMIT = 1.0
 # s; the Jaco2 expects joint commands streamed at 100 Hz.
-DEFAULT_PERIOD = 0.01
+DEFAULT_PERIOD = TIMING.control_period
 # rad per joint: with a position gain, a move is done only once the measured arm
 # is this close to its end (0.3 deg: about 2 mm at the gripper). The profile's
 # clock alone is not enough when the measurements lag (over LCM, under load).

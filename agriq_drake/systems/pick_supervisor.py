@@ -22,6 +22,7 @@ from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.kinematics.jaco2 import default_model
 from agriq_drake.params import ARM_JOINT_COUNT
 from agriq_drake.systems.faults import GuardedLeafSystem, SharedState
+from agriq_drake.timing import TIMING
 
 # The planner and the IK system look at their requests in periodic updates (0.1 s by
 # default): a result is read no sooner than this after its request (and once they are ready).
@@ -156,7 +157,7 @@ class PickSupervisor(GuardedLeafSystem):
     being worked on.
     """
 
-    def __init__(self, target_count, *, period=0.01, arm=None, q_place=None, samples=1):
+    def __init__(self, target_count, *, period=TIMING.control_period, arm=None, q_place=None, samples=1):
         super().__init__()
         if not (isinstance(target_count, (int, np.integer)) and target_count >= 0):
             raise ValueError(f"target_count: expected an integer >= 0, received {target_count!r}")

@@ -36,15 +36,16 @@ from agriq_drake.params import ARM_JOINT_COUNT, load_robot_parameters
 from agriq_drake.planning.base_placement import PITCH_MARGIN as PLANNER_PITCH_MARGIN
 from agriq_drake.planning.pick import LIMIT_MARGIN
 from agriq_drake.systems.faults import SharedState
+from agriq_drake.timing import TIMING
 
 __all__ = ["SafetyLimiter", "ESTOP_NONE", "ESTOP_STOP", "ESTOP_RESET", "ARM_ACCELERATION_LIMIT",
            "WHEEL_ACCELERATION_LIMIT", "ARM_WATCHDOG", "BASE_WATCHDOG", "JOINT_MARGIN", "PITCH_MARGIN"]
 
 # safety.estop: what the last e-stop message said.
 ESTOP_NONE, ESTOP_STOP, ESTOP_RESET = 0, 1, 2
-# s without a valid request before that part stops (docs/safety.md rules 1-2).
-BASE_WATCHDOG = 0.1
-ARM_WATCHDOG = 0.05
+# s without a valid request before that part stops (docs/safety.md rules 1-2; agriq_drake.timing).
+BASE_WATCHDOG = TIMING.base_watchdog
+ARM_WATCHDOG = TIMING.arm_watchdog
 # rad/s^2 per joint: twice ArmTrajectory's profile (1 rad/s^2), so that a planned
 # move passes untouched and a jump in the request does not. [choice]
 ARM_ACCELERATION_LIMIT = 2.0
@@ -145,7 +146,7 @@ class SafetyLimiter(LeafSystem):
         The limits; the shipped parameter file by default.
     """
 
-    def __init__(self, *, period=0.01, fault_log=None, parameters=None):
+    def __init__(self, *, period=TIMING.control_period, fault_log=None, parameters=None):
         super().__init__()
         period = check_time("period", period)
         self._period = period

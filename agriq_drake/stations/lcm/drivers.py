@@ -36,18 +36,16 @@ from agriq_drake.stations.lcm.messages import (finite_array, finite_number, fini
 from agriq_drake.stations.lcm.receiver import ValidatingReceiver
 from agriq_drake.stations.lcm.target import ARM_BASE_FRAME
 from agriq_drake.stations.perception import NO_TARGET
+from agriq_drake.timing import TIMING
 
 __all__ = ["ARM_COMMAND_EXPIRY", "BASE_COMMAND_EXPIRY", "BaseCommandReceiver", "BaseStatusSender",
            "JacoCommandReceiver", "JacoStatusSender", "PerceptionRequestReceiver", "PerceptionRequestSender",
            "TargetSender", "check_base_command", "check_jaco_command", "check_perception_request"]
 
-# s without a valid command after which the arm stops: the Jaco2's own behaviour
-# when velocity commands stop streaming (its buffer runs out "shortly after":
-# the README of drake-jaco-driver). A choice of 50 ms, the controller's arm watchdog.
-ARM_COMMAND_EXPIRY = 0.05
-# s without a valid command after which the base firmware stops wheels and pitch
-# (docs/safety.md rule 1, driver rule B of docs/lcm_contract.md).
-BASE_COMMAND_EXPIRY = 0.1
+# s without a valid command after which the arm driver stops the arm, and the base
+# firmware the wheels and the pitch (agriq_drake.timing).
+ARM_COMMAND_EXPIRY = TIMING.arm_command_expiry
+BASE_COMMAND_EXPIRY = TIMING.base_command_expiry
 
 
 def check_jaco_command(message, *, num_joints=JACO_JOINT_COUNT, num_fingers=JACO_FINGER_COUNT):
@@ -249,7 +247,7 @@ class BaseStatusSender(LeafSystem):
     ``utime`` is the context time.
     """
 
-    def __init__(self, *, period=0.01):
+    def __init__(self, *, period=TIMING.control_period):
         super().__init__()
         self._wheels = self.DeclareVectorInputPort("base.wheel_velocity_measured", 2)
         self._articulation = self.DeclareVectorInputPort("base.articulation_measured", 1)

@@ -1,0 +1,103 @@
+"""A run of the controller on the robot over LCM, as ``agriq deploy`` starts it.
+
+:func:`run_on_robot` builds the controller on the hardware station
+(:func:`agriq_drake.builders.MakeHardwareControl`) on the bus, runs it in real time,
+prints the supervisor's phase as it changes and the table per target at the end, and on
+Ctrl-C, at the end of the run or on any error publishes zero velocities to the arm and the
+base (:func:`agriq_drake.runtime.stop.publish_stop`) before it returns.
+
+Two ways to keep time: ``loop="status"`` (the default) lets the robot's statuses drive it
+(:class:`agriq_drake.runtime.status_loop.StatusDrivenLoop`); ``loop="clock"`` is Drake's
+real-time pacing instead: ticks on a free-running clock, commands published at the end of
+each tick, a status waits up to one tick.
+"""
+
+import gc
+import sys
+import time
+
+from agriq_drake.runtime.status_loop import StatusDrivenLoop, next_tick
+from agriq_drake.runtime.stop import publish_stop
+
+__all__ = ["run_on_robot", "LOOPS"]
+
+# run_on_robot's loop: who sets the pace.
+LOOPS = ("status", "clock")
+
+
+def run_on_robot(scenario, names, lcm, *, loop="status", duration=None, realtime_rate=1.0, prog="agriq deploy"):
+    """Run the task over the targets ``names`` on the robot on ``lcm``; returns the exit code.
+
+    0: done, and every target the planner called feasible was reached and placed; 1: not, or
+    an error; 130: Ctrl-C. Progress goes to stderr, the table to stdout.
+    """
+    from pydrake.systems.analysis import Simulator
+
+    from agriq_drake.builders import MakeHardwareControl
+    from agriq_drake.report import print_table, table_rows
+    from agriq_drake.systems.pick_supervisor import Phase
+
+    if loop not in LOOPS:
+        raise ValueError(f"loop: expected one of {LOOPS}, received {loop!r}")
+    # The status loop pumps the bus itself, between ticks: a datagram taken in by an
+    # LcmInterfaceSystem in the middle of a tick would add steps to it and change its inputs
+    # after the commit (StatusDrivenLoop.tick).
+    control = MakeHardwareControl(scenario, len(names), lcm, pump=loop == "clock",
+                                  publish_commands="periodic" if loop == "clock" else "forced")
+    simulator = Simulator(control.diagram)
+    if loop == "clock":
+        simulator.set_target_realtime_rate(realtime_rate)
+    status_loop = StatusDrivenLoop(simulator, lcm, control.station, scenario.control_period) \
+        if loop == "status" else None
+    context = simulator.get_mutable_context()
+    controller, station = control.controller.diagram, control.station.diagram
+    controller_context = controller.GetMyContextFromRoot(context)
+    station_context = station.GetMyContextFromRoot(context)
+    duration = duration if duration is not None else scenario.simulation_duration
+    where = "a worker process" if control.controller.planning.background else "the control loop"
+    print(f"{prog}: controller on {scenario.lcm_url}, {len(names)} targets, planning in {where}; "
+          f"Ctrl-C stops the robot", file=sys.stderr)
+    code, phase, last = 1, Phase.START, None
+    try:
+        simulator.Initialize()
+        # Everything built so far lives as long as the run: keep it out of the garbage
+        # collector's full passes, whose pauses would land inside ticks.
+        gc.collect()
+        gc.freeze()
+        started = time.monotonic()
+        while context.get_time() < duration:
+            if loop == "clock":
+                simulator.AdvanceTo(min(context.get_time() + 0.1, duration))
+            else:
+                status_loop.wait()
+                until = next_tick((time.monotonic() - started) * realtime_rate, context.get_time(),
+                                  scenario.control_period)
+                if until is None:
+                    continue
+                status_loop.tick(min(until, duration))
+            phase = Phase(int(controller.GetOutputPort("phase").Eval(controller_context)[0]))
+            current = int(controller.GetOutputPort("target").Eval(controller_context)[0])
+            if (current, phase) != last:
+                where = names[current] if current < len(names) else "-"
+                waiting = " (waiting for the first valid arm and base status)" if phase == Phase.START else ""
+                print(f"[{context.get_time():7.2f} s] {where}: {phase.name.lower()}{waiting}", file=sys.stderr)
+                last = (current, phase)
+            if phase == Phase.DONE:
+                break
+        rows = table_rows(names, controller.GetOutputPort("report").Eval(controller_context), {})
+        print_table(rows)
+        failed = [r["target"] for r in rows
+                  if not (r["reached"] and r["placed"]) and not r["reason"].startswith("infeasible")]
+        code = 0 if phase == Phase.DONE and not failed else 1
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted; stopping the robot", file=sys.stderr)
+        code = 130
+    except Exception as error:  # noqa: BLE001 - whatever failed, the robot is stopped first
+        print(f"{prog}: {type(error).__name__}: {error}; stopping the robot", file=sys.stderr)
+        code = 1
+    finally:
+        q_arm = station.GetOutputPort("arm.position_measured").Eval(station_context)
+        publish_stop(lcm, q_arm, start_time=context.get_time(), period=scenario.control_period)
+        print(f"{prog}: published zero velocities to the arm and the base", file=sys.stderr)
+        control.controller.planning.close()
+    return code

@@ -1,0 +1,123 @@
+"""The status-driven real-time loop: the robot's statuses set the controller's pace.
+
+When a status arrives the bus is drained, the statuses are taken into the station's
+subscribers, and the arm's and the base's commands of the current tick are published at
+once, computed from them; only then do the tick's updates run (planners, supervisor,
+moves, odometry), while the next status is on its way. So the time from a status in to
+the command computed from it is the receivers', the SafetyLimiter's and the senders'
+work, not the whole tick's. The controller's clock advances one tick per status burst,
+never more than ``LEAD_LIMIT`` ticks ahead of the wall clock (:func:`next_tick`), and
+catches up with it after a stall; with no status it ticks every two periods at most, so
+the watchdogs still run. The timing values are :data:`agriq_drake.timing.TIMING`'s.
+"""
+
+import math
+import time
+
+from agriq_drake.timing import TIMING
+
+__all__ = ["StatusDrivenLoop", "next_tick", "LEAD_LIMIT", "PAIR_WAIT", "DRAIN_LIMIT"]
+
+LEAD_LIMIT = TIMING.lead_limit
+PAIR_WAIT = TIMING.pair_wait
+DRAIN_LIMIT = TIMING.drain_limit
+
+
+class StatusDrivenLoop:
+    """Answers the robot's statuses as soon as they arrive: take them in, publish, then update.
+
+    ``simulator``'s Diagram holds the hardware ``station``, built with
+    ``publish_commands="forced"``, and the controller wired to it; the station's LCM
+    systems are on ``lcm``, which this loop pumps itself. :meth:`wait` blocks
+    until the next status (at most ``2 * period`` s; other datagrams do not end
+    the wait), then takes the rest of the bus's queue without waiting, and waits
+    (up to ``PAIR_WAIT`` s) only for the other status of the same period (of
+    those the station subscribes to) if it has not come yet. :meth:`tick` then, at the context's current instant t (a
+    control tick whose updates have not run yet):
+
+    1. takes the new messages into the station's subscribers (their forced
+       updates), so that everything evaluated at t reads them;
+    2. publishes the arm's and the base's commands of t (:meth:`publish`): the
+       controller's outputs at t, computed from its state and the statuses just
+       taken in. The arm's velocity command closes on the measured position
+       (ArmTrajectory's position gain) and the base's law reads the measured
+       pitch and articulation through the odometry, both by direct feedthrough,
+       so the status is in the command that leaves right after it (pipeline
+       depth 0, benchmarks/lcm.py (1b));
+    3. advances the Diagram to ``until``: the updates at t (the SafetyLimiter
+       commits the very decision that was published, since no input changed
+       in between; the planners, the supervisor, the moves and the odometry
+       step), which prepare the state of the next tick while the robot's next
+       status is on its way.
+
+    The status-to-command path is thus steps 1 and 2 only: the receivers, the
+    limiter's decision, the two senders and their encoding, not the whole tick.
+    """
+
+    def __init__(self, simulator, lcm, station, period):
+        from agriq_drake.lcmtypes import AGRIQ_BASE_STATUS, KINOVA_JACO_STATUS
+
+        if getattr(station, "publish_commands", None) != "forced":
+            raise ValueError("station: expected a HardwareStation built with publish_commands='forced' (this "
+                             f"loop publishes the commands itself), received publish_commands="
+                             f"{getattr(station, 'publish_commands', None)!r}")
+        self._simulator, self._lcm, self._period = simulator, lcm, float(period)
+        context = simulator.get_mutable_context()
+        self._subscribers = [(system, system.GetMyContextFromRoot(context)) for _, system in station.subscribers]
+        self._publishers = [(system, system.GetMyContextFromRoot(context)) for system in station.command_publishers]
+        # Which statuses came in since the last wait (our own handlers, on the same bus).
+        self._arrived = set()
+        channels = {channel for channel, _ in station.subscribers}
+        self._statuses = tuple(channel for channel in (KINOVA_JACO_STATUS, AGRIQ_BASE_STATUS) if channel in channels)
+        self._subscriptions = [lcm.Subscribe(channel, lambda _data, channel=channel: self._arrived.add(channel))
+                               for channel in self._statuses]
+
+    def wait(self):
+        """Block until a status arrives (at most ``2 * period`` s) and drain the bus. True if one did.
+
+        Other datagrams on the bus (targets, the e-stop, and on a multicast bus every
+        message of every process, this loop's own commands included) are taken by
+        their subscribers' buffers but do not end the wait: only a status or the
+        deadline starts a tick."""
+        self._arrived.clear()
+        deadline = time.monotonic() + 2.0 * self._period
+        while not self._arrived:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0.0:
+                return False
+            self._lcm.HandleSubscriptions(max(1, math.ceil(1000.0 * remaining)))
+        polls = 0
+        deadline = time.monotonic() + PAIR_WAIT
+        while polls < DRAIN_LIMIT:  # a flood must not stall the tick
+            polls += 1
+            if self._lcm.HandleSubscriptions(0) > 0:
+                continue
+            if not self._arrived or self._arrived.issuperset(self._statuses) or time.monotonic() >= deadline:
+                break
+            # One status of the period is here and the other is not yet: wait a little for it.
+            if self._lcm.HandleSubscriptions(max(1, int(1000 * PAIR_WAIT))) == 0:
+                break
+        return True
+
+    def publish(self):
+        """Publish the commands of the context's instant (step 2)."""
+        for publisher, context in self._publishers:
+            publisher.ForcedPublish(context)
+
+    def tick(self, until):
+        """Steps 1-3 above: take the messages in, publish the commands of now, advance to ``until``."""
+        for subscriber, context in self._subscribers:
+            subscriber.ExecuteForcedEvents(context, publish=False)
+        self.publish()
+        self._simulator.AdvanceTo(until)
+
+
+def next_tick(now, time_, period, lead_limit=LEAD_LIMIT):
+    """Where a tick at ``time_`` advances to, the wall clock being at ``now`` (both in the
+    controller's seconds): None if the controller is more than ``lead_limit`` ticks ahead of the
+    wall clock (a burst of statuses: what came waits for its tick), else the next tick, or, if
+    the loop has fallen behind, the last tick time not after the wall clock (the ticks in
+    between run their updates unpublished)."""
+    if time_ > now + lead_limit * period + 1e-9:
+        return None
+    return max(time_ + period, math.floor(now / period + 1e-9) * period)

@@ -1,0 +1,45 @@
+"""The timing rules of the controller, the stations and the real-time loop, in one place.
+
+Every period, watchdog, timeout and expiry the project uses is a field of :class:`Timing`,
+and ``TIMING`` holds the values in force; the systems that apply a rule take their default
+from it. The rules themselves are docs/safety.md's (watchdogs, status validity) and
+docs/lcm_contract.md's (what a driver does when commands stop).
+"""
+
+import dataclasses
+
+__all__ = ["Timing", "TIMING"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Timing:
+    # s, the controller's tick: the Jaco2 expects its commands streamed at 100 Hz.
+    control_period: float = 0.01
+    # s: a status older than this is not valid (docs/safety.md rule 3).
+    status_timeout: float = 0.05
+    # s without a valid arm request before the SafetyLimiter stops the arm (docs/safety.md rules 1-2).
+    arm_watchdog: float = 0.05
+    # s without a valid base request before the SafetyLimiter stops wheels and pitch (rules 1-2).
+    base_watchdog: float = 0.1
+    # s without a valid command after which the arm driver stops the arm: the Jaco2's own
+    # behaviour when velocity commands stop streaming (its buffer runs out "shortly after":
+    # the README of drake-jaco-driver). A choice equal to the controller's arm watchdog.
+    arm_command_expiry: float = 0.05
+    # s without a valid command after which the base firmware stops wheels and pitch
+    # (docs/safety.md rule 1, driver rule B of docs/lcm_contract.md).
+    base_command_expiry: float = 0.1
+    # Zero-velocity commands ``agriq deploy`` publishes on the way out, one control period apart.
+    stop_repeats: int = 5
+    # Ticks the status-driven loop's clock may lead the wall clock by. In steady state it leads
+    # by up to one tick plus the statuses' jitter (their phase against the wall clock's grid is
+    # whatever the start made it), so a limit of one tick made an early status wait for the next
+    # one; two hold off only the bursts a driver sends when it catches up after a stall.
+    lead_limit: int = 2
+    # s the status-driven loop waits for the other status of a period (the arm and base drivers
+    # publish apart).
+    pair_wait: float = 0.001
+    # Bus polls after the first datagram of a tick, before the tick runs (a flood must not stall it).
+    drain_limit: int = 20
+
+
+TIMING = Timing()
