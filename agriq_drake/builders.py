@@ -24,7 +24,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from agriq_drake.stations.contract import ESTOP_REQUEST, SIM_ONLY_OUTPUTS, connect_controller
 
-__all__ = ["MakeStation", "MakeController", "MakeSimulation", "MakeEmulator", "MakeLcmSimulation",
+__all__ = ["MakeStation", "MakeController", "MakeSimulation", "MakeEmulator", "MakeLcmSimulation", "SIMULATED",
            "MakeHardwareControl", "Controller", "Simulation", "LcmSimulation", "HardwareControl",
            "REPLAY_PERIOD", "ARM_POSITION_GAIN"]
 

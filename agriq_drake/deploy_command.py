@@ -23,6 +23,9 @@ import sys
 import time
 from pathlib import Path
 
+from agriq_drake.timing import TIMING
+
+
 def hardware_scenario_file():
     return Path(str(importlib.resources.files("agriq_drake.diagrams").joinpath("hardware.yaml")))
 
@@ -86,9 +89,7 @@ def _scenario(args, prog, stations):
 
 
 def _setup(args, prog, stations):
-    """(scenario, target names, X_OT, bus), or None after printing why (exit code 2)."""
-    from pydrake.lcm import DrakeLcm
-
+    """(scenario, target names, X_OT), or None after printing why (exit code 2)."""
     from agriq_drake.stations.perception import scenario_targets
 
     scenario = _scenario(args, prog, stations)
@@ -99,25 +100,24 @@ def _setup(args, prog, stations):
     except ValueError as error:
         print(f"{prog}: {error}", file=sys.stderr)
         return None
-    return scenario, names, poses, DrakeLcm(scenario.lcm_url)
+    return scenario, names, poses
 
 
 def run_deploy(args):
+    from pydrake.lcm import DrakeLcm
+
     from agriq_drake.runtime.deploy import run_on_robot
 
     setup = _setup(args, "agriq deploy", ("hardware",))
     if setup is None:
         return 2
-    scenario, names, _, lcm = setup
-    return run_on_robot(scenario, names, lcm, loop=args.loop, duration=args.duration,
+    scenario, names, _ = setup
+    return run_on_robot(scenario, names, DrakeLcm(scenario.lcm_url), loop=args.loop, duration=args.duration,
                         realtime_rate=args.realtime_rate)
 
 
 def run_emulate(args):
     from pydrake.systems.analysis import Simulator
-
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.lcm import LcmInterfaceSystem
 
     from agriq_drake.builders import MakeEmulator
 
@@ -125,11 +125,8 @@ def run_emulate(args):
     setup = _setup(args, prog, ("dynamic", "kinematic"))
     if setup is None:
         return 2
-    scenario, _, poses, lcm = setup
-    builder = DiagramBuilder()
-    builder.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
-    builder.AddNamedSystem("emulator", MakeEmulator(scenario, lcm, target_poses=poses))
-    simulator = Simulator(builder.Build())
+    scenario, _, poses = setup
+    simulator = Simulator(MakeEmulator(scenario, target_poses=poses))  # on a bus of its own, pumped inside
     simulator.set_target_realtime_rate(args.realtime_rate)
     context = simulator.get_mutable_context()
     print(f"{prog}: the {scenario.station} station on {scenario.lcm_url}; Ctrl-C stops", file=sys.stderr)
@@ -147,7 +144,7 @@ def run_emulate(args):
     return 0
 
 
-def publish_estop(lcm, *, reset=False, repeats=3, period=0.01):
+def publish_estop(lcm, *, reset=False, repeats=3, period=TIMING.control_period):
     """Publish the e-stop (or its reset) ``repeats`` times, one ``period`` apart. ``utime``
     is the sender's clock (Unix time, us), strictly increasing between copies."""
     from agriq_drake.lcmtypes import AGRIQ_ESTOP

@@ -1,8 +1,10 @@
 """The timing rules of the controller, the stations and the real-time loop, in one place.
 
-Every period, watchdog, timeout and expiry the project uses is a field of :class:`Timing`,
-and ``TIMING`` holds the values in force; the systems that apply a rule take their default
-from it. The rules themselves are docs/safety.md's (watchdogs, status validity) and
+The controller's and the stations' periods, the watchdogs, the status timeout, the drivers'
+command expiry and the real-time loop's limits are the fields of :class:`Timing`, and
+``TIMING`` holds the values in force; the systems that apply a rule take their default from
+it (the base's own control period is the parameter file's, ``base.control_period``). The
+rules themselves are docs/safety.md's (watchdogs, status validity) and
 docs/lcm_contract.md's (what a driver does when commands stop).
 """
 
@@ -15,6 +17,8 @@ __all__ = ["Timing", "TIMING"]
 class Timing:
     # s, the controller's tick: the Jaco2 expects its commands streamed at 100 Hz.
     control_period: float = 0.01
+    # s between two looks of the base placement planner and the IK system at their inputs.
+    planning_period: float = 0.1
     # s: a status older than this is not valid (docs/safety.md rule 3).
     status_timeout: float = 0.05
     # s without a valid arm request before the SafetyLimiter stops the arm (docs/safety.md rules 1-2).

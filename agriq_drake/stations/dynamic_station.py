@@ -1,7 +1,7 @@
 """DynamicStation: the Agri.Q as a discrete MultibodyPlant (SAP) in the vineyard row.
 
-The same station contract as :mod:`agriq_drake.stations.kinematic_station`
-(``STATION_INPUTS``, ``STATION_OUTPUTS``, sim-only ``state.q`` and ``query_object``),
+The station contract of :mod:`agriq_drake.stations.contract` (with the sim-only
+``state.q`` and ``query_object``), as the kinematic station,
 but the robot is a multibody model of ``models/agriq.sdf`` whose front module is
 FREE (a 6-dof floating body) on the ground of ``models/vineyard_row.sdf``; it moves
 only through wheel-ground contact.
@@ -37,7 +37,8 @@ from agriq_drake.description import (ARM_BASE_FRAME, ARM_JOINT_COUNT, ARM_JOINT_
                                      FRONT_MODULE, PITCH_JOINT, add_robot, wheel_joint_name, wheel_names)
 from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.kinematics.whole_body import default_kinematics
-from agriq_drake.stations.kinematic_station import COORDINATE_COUNT, export_station_ports
+from agriq_drake.stations.contract import export_station_ports
+from agriq_drake.stations.kinematic_station import COORDINATE_COUNT
 from agriq_drake.stations.perception import SimulatedPerception, vineyard_grasp_poses
 from agriq_drake.timing import TIMING
 from agriq_drake.world import add_vineyard

@@ -120,7 +120,7 @@ class SetpointBase(LeafSystem):
 
     def __init__(self, lcm, *, initial_pitch, forward=1.0, period=TIMING.control_period):
         super().__init__()
-        self._lcm, self._forward, self._period = lcm, float(forward), float(period)
+        self._lcm, self._forward, self._period = lcm, float(forward), check_time("period", period)
         self._goal = self.DeclareVectorInputPort("base.goal", 3)
         self._wheels = self.DeclareVectorInputPort("base.wheel_velocity_commanded", 2)
         self._pitch_rate = self.DeclareVectorInputPort("base.pitch_rate_commanded", 1)

@@ -5,7 +5,7 @@ front-module arc, the towed back module, the pitch), the arm integrates its
 velocity command; no dynamics, no contact. It exports the same port names as the
 multibody and hardware stations (:mod:`agriq_drake.stations.contract`), so the
 controller can be developed and tested against it quickly, plus sim-only ground
-truth (``SIM_ONLY_OUTPUTS``) that tests and visualization may read and the
+truth (``state.q``, ``query_object``) that tests and visualization may read and the
 controller must not. :func:`MakeKinematicStation` wires it to
 :class:`~agriq_drake.stations.perception.SimulatedPerception` and, for
 visualization, to a SceneGraph holding the robot and the vineyard row.

@@ -6,6 +6,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import ValueProducer
 
+from agriq_drake.checks import check_time
 from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.kinematics.whole_body import default_kinematics
 from agriq_drake.systems.faults import GuardedLeafSystem
@@ -63,8 +64,8 @@ class BaseMotionController(GuardedLeafSystem):
     def __init__(self, *, speed=DEFAULT_SPEED, acceleration=DEFAULT_ACCELERATION, period=None, kinematics=None):
         super().__init__()
         self._base = (kinematics or default_kinematics()).base
-        self._period = float(period if period is not None else self._base.control_period)
-        for name, value in (("speed", speed), ("acceleration", acceleration), ("period", self._period)):
+        self._period = check_time("period", period if period is not None else self._base.control_period)
+        for name, value in (("speed", speed), ("acceleration", acceleration)):
             if not (np.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name}: expected a finite number > 0, received {value!r}")
         self._speed, self._acceleration = float(speed), float(acceleration)

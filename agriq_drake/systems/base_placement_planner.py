@@ -11,6 +11,7 @@ from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.planning.base_placement import MODES, plan_placement
 from agriq_drake.systems.faults import GuardedLeafSystem
 from agriq_drake.systems.planning_worker import InFlight, InlinePlanning
+from agriq_drake.timing import TIMING
 
 
 @dataclasses.dataclass(frozen=True)
@@ -62,7 +63,8 @@ class BasePlacementPlanner(GuardedLeafSystem):
     the target solved for is that one.
     """
 
-    def __init__(self, *, mode="exact", period=0.1, c_mod_min=None, travel=None, kinematics=None, planning=None):
+    def __init__(self, *, mode="exact", period=TIMING.planning_period, c_mod_min=None, travel=None, kinematics=None,
+                 planning=None):
         super().__init__()
         if mode not in MODES:
             raise ValueError(f"mode: expected one of {MODES}, received {mode!r}")

@@ -12,6 +12,7 @@ from agriq_drake.kinematics.jaco2 import default_model
 from agriq_drake.planning.pick import DEFAULT_APPROACH_DISTANCE, plan_pick
 from agriq_drake.systems.faults import GuardedLeafSystem, SharedState
 from agriq_drake.systems.planning_worker import InFlight, InlinePlanning
+from agriq_drake.timing import TIMING
 
 
 @dataclasses.dataclass(frozen=True)
@@ -106,7 +107,7 @@ class SwivelIkSystem(GuardedLeafSystem):
         m behind the target along z_E of the pre-grasp.
     """
 
-    def __init__(self, *, period=0.1, variant=None, alpha=None, arm=None, checker=None, q_place=None,
+    def __init__(self, *, period=TIMING.planning_period, variant=None, alpha=None, arm=None, checker=None, q_place=None,
                  approach_distance=DEFAULT_APPROACH_DISTANCE, planning=None):
         super().__init__()
         self._arm = arm or default_model()

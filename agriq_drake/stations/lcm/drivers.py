@@ -253,7 +253,7 @@ class BaseStatusSender(LeafSystem):
         self._articulation = self.DeclareVectorInputPort("base.articulation_measured", 1)
         self._pitch = self.DeclareVectorInputPort("base.pitch_measured", 1)
         self._angles = self.DeclareDiscreteState(2)
-        self._period = float(period)
+        self._period = check_time("period", period)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._integrate)
         self.DeclareAbstractOutputPort("lcmt_agriq_base_status", lambda: AbstractValue.Make(lcmt_agriq_base_status()),
                                        self._calc)

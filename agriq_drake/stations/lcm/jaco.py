@@ -34,7 +34,7 @@ from agriq_drake.stations.lcm.messages import reject, utime_from_seconds
 from agriq_drake.stations.lcm.receiver import ValidatingReceiver
 
 __all__ = ["FINGER_SDK_TO_URDF", "FINGER_URDF_TO_SDK", "JACO_FINGER_COUNT", "JACO_JOINT_COUNT", "JacoCommandSender",
-           "JacoStatusReceiver", "check_jaco_status"]
+           "JacoStatusReceiver", "check_count", "check_jaco_status"]
 
 # drake/manipulation/kinova_jaco/jaco_constants.h: kJacoDefaultArmNumJoints (the arm's joint
 # count), kJacoDefaultArmNumFingers, kFingerSdkToUrdf, kFingerUrdfToSdk.
