@@ -24,21 +24,6 @@ from pydrake.systems.framework import LeafSystem
 
 __all__ = ["Fault", "FaultLog", "GuardedLeafSystem", "SharedState"]
 
-# Declare* methods of LeafSystem whose callback argument is guarded, and the
-# position of that argument.
-_EVENT_DECLARATIONS = {
-    "DeclarePeriodicUnrestrictedUpdateEvent": 2,
-    "DeclarePeriodicDiscreteUpdateEvent": 2,
-    "DeclarePeriodicPublishEvent": 2,
-    "DeclareInitializationUnrestrictedUpdateEvent": 0,
-    "DeclareInitializationDiscreteUpdateEvent": 0,
-    "DeclarePerStepUnrestrictedUpdateEvent": 0,
-    "DeclarePerStepDiscreteUpdateEvent": 0,
-    "DeclareForcedUnrestrictedUpdateEvent": 0,
-}
-_OUTPUT_DECLARATIONS = {"DeclareVectorOutputPort": 2, "DeclareAbstractOutputPort": 2}
-
-
 class SharedState:
     """Base of abstract-state values that are never changed in place.
 
@@ -98,8 +83,10 @@ class FaultLog:
 class GuardedLeafSystem(LeafSystem):
     """A LeafSystem whose declared callbacks record exceptions in a FaultLog instead of raising.
 
-    Subclasses declare events and output ports as usual; the guard wraps the
-    callbacks at declaration. :meth:`set_fault_log` switches it on.
+    Subclasses declare events and output ports as usual: each ``Declare*`` method below
+    wraps its callback in the guard and hands it to LeafSystem's own.
+    :meth:`set_fault_log` switches the guard on. These are the declarations the
+    controller's systems use; a system that needs another adds it here.
     """
 
     def __init__(self):
@@ -124,23 +111,42 @@ class GuardedLeafSystem(LeafSystem):
                 return None
         return guarded
 
+    # --- events: the callback is the last positional argument -------------------------------
+    def DeclarePeriodicUnrestrictedUpdateEvent(self, period_sec, offset_sec, update):  # noqa: N802
+        return super().DeclarePeriodicUnrestrictedUpdateEvent(
+            period_sec, offset_sec, self._guard(update, "DeclarePeriodicUnrestrictedUpdateEvent"))
 
-def _guarding(method_name, position):
-    def declare(self, *args, **kwargs):
-        method = getattr(LeafSystem, method_name)  # looked up per call: tools may wrap it (benchmarks/sim.py)
-        args = list(args)
-        if len(args) > position and callable(args[position]):
-            args[position] = self._guard(args[position], method_name)
-        else:
-            for key in ("update", "calc", "publish"):
-                if callable(kwargs.get(key)):
-                    kwargs[key] = self._guard(kwargs[key], method_name)
-        return method(self, *args, **kwargs)
+    def DeclarePeriodicDiscreteUpdateEvent(self, period_sec, offset_sec, update):  # noqa: N802
+        return super().DeclarePeriodicDiscreteUpdateEvent(
+            period_sec, offset_sec, self._guard(update, "DeclarePeriodicDiscreteUpdateEvent"))
 
-    declare.__name__ = method_name
-    declare.__doc__ = getattr(LeafSystem, method_name).__doc__
-    return declare
+    def DeclarePeriodicPublishEvent(self, period_sec, offset_sec, publish):  # noqa: N802
+        return super().DeclarePeriodicPublishEvent(period_sec, offset_sec,
+                                                   self._guard(publish, "DeclarePeriodicPublishEvent"))
 
+    def DeclareInitializationUnrestrictedUpdateEvent(self, update):  # noqa: N802
+        return super().DeclareInitializationUnrestrictedUpdateEvent(
+            self._guard(update, "DeclareInitializationUnrestrictedUpdateEvent"))
 
-for _name, _position in {**_EVENT_DECLARATIONS, **_OUTPUT_DECLARATIONS}.items():
-    setattr(GuardedLeafSystem, _name, _guarding(_name, _position))
+    def DeclareInitializationDiscreteUpdateEvent(self, update):  # noqa: N802
+        return super().DeclareInitializationDiscreteUpdateEvent(
+            self._guard(update, "DeclareInitializationDiscreteUpdateEvent"))
+
+    def DeclarePerStepUnrestrictedUpdateEvent(self, update):  # noqa: N802
+        return super().DeclarePerStepUnrestrictedUpdateEvent(
+            self._guard(update, "DeclarePerStepUnrestrictedUpdateEvent"))
+
+    def DeclarePerStepDiscreteUpdateEvent(self, update):  # noqa: N802
+        return super().DeclarePerStepDiscreteUpdateEvent(self._guard(update, "DeclarePerStepDiscreteUpdateEvent"))
+
+    def DeclareForcedUnrestrictedUpdateEvent(self, update):  # noqa: N802
+        return super().DeclareForcedUnrestrictedUpdateEvent(
+            self._guard(update, "DeclareForcedUnrestrictedUpdateEvent"))
+
+    # --- output ports: the calculation is the third argument ---------------------------------
+    def DeclareVectorOutputPort(self, name, size, calc, **kwargs):  # noqa: N802
+        return super().DeclareVectorOutputPort(name, size, self._guard(calc, "DeclareVectorOutputPort"), **kwargs)
+
+    def DeclareAbstractOutputPort(self, name, alloc, calc, **kwargs):  # noqa: N802
+        return super().DeclareAbstractOutputPort(name, alloc, self._guard(calc, "DeclareAbstractOutputPort"),
+                                                 **kwargs)
