@@ -201,3 +201,11 @@ def test_the_stop_path_sends_zero_velocities_packed_by_the_senders_each_newer_th
     while lcm.HandleSubscriptions(0) > 0:
         pass
     assert list(arm[0].joint_position) == [0.0] * 7  # never a non-finite reference
+
+
+def test_a_run_on_the_robot_refuses_an_unknown_loop_before_it_builds_anything():
+    from agriq_drake.runtime.deploy import run_on_robot
+
+    scenario = load_scenario(hardware_scenario_file(), scenario_text='{lcm_url: "memq://"}')
+    with pytest.raises(ValueError, match=r"^loop: expected one of \('status', 'clock'\), received 'sometimes'$"):
+        run_on_robot(scenario, ["grape_0"], DrakeLcm("memq://"), loop="sometimes")
