@@ -19,6 +19,7 @@ from agriq_drake.lcmtypes.agriq import (
     lcmt_agriq_perception_request,
     lcmt_agriq_target,
 )
+from agriq_drake.timing import TIMING
 
 __all__ = [
     "AGRIQ_BASE_COMMAND",
@@ -50,5 +51,6 @@ AGRIQ_BASE_SETPOINT = "AGRIQ_BASE_SETPOINT"    # lcmt_agriq_base_setpoint, contr
 
 # s; the streamed channels (commands and status) run at 100 Hz: the rate the Jaco2
 # expects joint velocities at (Drake's kJacoLcmStatusPeriod, 0.010 s, in
-# manipulation/kinova_jaco/jaco_constants.h) and the base's 10 ms control period.
-LCM_PERIOD = 0.01
+# manipulation/kinova_jaco/jaco_constants.h) and the base's 10 ms control period: the
+# controller's period (agriq_drake.timing).
+LCM_PERIOD = TIMING.control_period
