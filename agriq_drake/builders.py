@@ -24,7 +24,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from agriq_drake.stations.contract import ESTOP_REQUEST, SIM_ONLY_OUTPUTS, connect_controller
 
-__all__ = ["MakeStation", "MakeController", "MakeSimulation", "MakeEmulator", "MakeLcmSimulation", "SIMULATED",
+__all__ = ["MakeStation", "MakeController", "MakeSimulation", "MakeEmulator", "MakeLcmSimulation",
            "MakeHardwareControl", "Controller", "Simulation", "LcmSimulation", "HardwareControl",
            "REPLAY_PERIOD", "ARM_POSITION_GAIN"]
 
@@ -32,8 +32,6 @@ __all__ = ["MakeStation", "MakeController", "MakeSimulation", "MakeEmulator", "M
 REPLAY_PERIOD = 0.1
 # 1/s: the arm's velocity commands close on the planned path (ArmTrajectory).
 ARM_POSITION_GAIN = 5.0
-# The stations MakeStation builds in simulation.
-SIMULATED = ("dynamic", "kinematic")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -102,62 +100,74 @@ class HardwareControl:
     controller: Controller
 
 
-def MakeStation(scenario, hardware=False, *, target_poses=None, with_geometry=False, lcm=None):
+def _files(scenario, files):
+    from agriq_drake.scenario import load_scenario_files
+
+    return files if files is not None else load_scenario_files(scenario)
+
+
+def MakeStation(scenario, hardware=False, *, target_poses=None, with_geometry=False, lcm=None, files=None):
     """The station Diagram of ``scenario``.
 
     Parameters
     ----------
     scenario : Scenario
-        ``scenario.station`` picks the simulation: "dynamic" (a discrete
-        MultibodyPlant, SAP) or "kinematic" (integrated kinematics).
+        ``scenario.station`` picks the station: :class:`~agriq_drake.scenario.Dynamic`
+        (a discrete MultibodyPlant), :class:`~agriq_drake.scenario.Kinematic`
+        (integrated kinematics) or :class:`~agriq_drake.scenario.Hardware`.
     hardware : bool
-        True (or ``scenario.station`` "hardware"): the LCM station of the real
-        robot, on ``lcm`` or else a bus of ``scenario.lcm_url`` (the Diagram of
+        True (or a Hardware station): the LCM station of the real robot, on ``lcm``
+        or else the scenario's bus (the Diagram of
         :func:`~agriq_drake.stations.hardware_station.MakeHardwareStation`).
     target_poses : array-like (N, 4, 4), optional
-        The grasp poses X_OT the simulated perception observes; by default every
-        grape target of ``models/vineyard.yaml``.
+        The grasp poses X_OT the simulated perception observes; by default the
+        scenario's targets.
     with_geometry : bool
         Give the kinematic station a SceneGraph (for a viewer); the dynamic one
         always has its plant's.
+    files : ScenarioFiles, optional
+        The scenario's files, read by the caller; read here when not given.
     """
-    from agriq_drake.scenario import initial_coordinates
-    from agriq_drake.stations.perception import vineyard_grasp_poses
+    from agriq_drake.scenario import Dynamic, Hardware, Kinematic, initial_coordinates
 
-    if hardware or scenario.station == "hardware":
+    config = scenario.station
+    if hardware or isinstance(config, Hardware):
         from agriq_drake.stations.hardware_station import MakeHardwareStation
 
         return MakeHardwareStation(scenario, lcm).diagram
+    files = _files(scenario, files)
     if target_poses is None:
-        _, target_poses = vineyard_grasp_poses()
+        target_poses = files.target_poses
     q0 = initial_coordinates(scenario)
-    if scenario.station == "kinematic":
+    period = scenario.controller.control_period
+    if isinstance(config, Kinematic):
         from agriq_drake.stations.kinematic_station import MakeKinematicStation
 
-        return MakeKinematicStation(q0, perception_noise=scenario.perception_noise, seed=scenario.seed,
-                                    period=scenario.control_period, with_geometry=with_geometry,
-                                    target_poses=target_poses)
-    if scenario.station == "dynamic":
+        return MakeKinematicStation(q0, perception_noise=config.perception_noise, seed=scenario.random_seed,
+                                    period=period, with_geometry=with_geometry, target_poses=target_poses,
+                                    kinematics=files.kinematics)
+    if isinstance(config, Dynamic):
         from agriq_drake.stations.dynamic_station import MakeDynamicStation
 
-        return MakeDynamicStation(q0, time_step=scenario.plant_time_step, perception_noise=scenario.perception_noise,
-                                  seed=scenario.seed, period=scenario.control_period, target_poses=target_poses)
-    raise ValueError(f"scenario.station: expected one of {SIMULATED} or 'hardware', received {scenario.station!r}")
+        return MakeDynamicStation(q0, plant_config=config.plant_config, perception_noise=config.perception_noise,
+                                  seed=scenario.random_seed, period=period, target_poses=target_poses,
+                                  kinematics=files.kinematics)
+    raise ValueError(f"scenario.station: expected Dynamic, Kinematic or Hardware, received {config!r}")
 
 
-def MakeController(scenario, target_count, kinematics=None, *, planning=None):
+def MakeController(scenario, target_count=None, *, planning=None, files=None):
     """The controller for ``scenario`` over ``target_count`` targets (a :class:`Controller`).
 
-    Its collision checks run on a plant of its own, built here from ``models/``
+    ``target_count`` defaults to the number of the scenario's targets; ``files`` (the
+    scenario's :class:`~agriq_drake.scenario.ScenarioFiles`) are read here when not
+    given. Its collision checks run on a plant of its own, built here from ``models/``
     (the robot, its container and the vineyard row), never on a station's. The
     placement planner and the IK system solve on ``planning`` (an executor of
     :mod:`agriq_drake.systems.planning_worker`), by default where
-    ``scenario.planning`` says; ``Controller.planning.close()`` stops a background
-    worker.
+    ``scenario.controller.planning`` says; ``Controller.planning.close()`` stops a
+    background worker.
     """
     from agriq_drake.collision import RobotCollisionChecker
-    from agriq_drake.kinematics.whole_body import default_kinematics
-    from agriq_drake.params import load_robot_parameters
     from agriq_drake.planning.pick import plan_place
     from agriq_drake.poses import base_state_from_degrees
     from agriq_drake.systems.arm_trajectory import ArmTrajectory
@@ -170,24 +180,28 @@ def MakeController(scenario, target_count, kinematics=None, *, planning=None):
     from agriq_drake.systems.safety_limiter import SafetyLimiter
     from agriq_drake.systems.swivel_ik_system import SwivelIkSystem
 
-    kinematics = kinematics or default_kinematics()
-    planning = planning if planning is not None else make_planning(scenario.planning)
+    files = _files(scenario, files)
+    if target_count is None:
+        target_count = len(files.target_names)
+    kinematics, config = files.kinematics, scenario.controller
+    period, placement = config.control_period, config.placement
+    # Inline() -> "inline", Background() -> "background": the executors of planning_worker.
+    planning = planning if planning is not None else make_planning(type(config.planning).__name__.lower())
     builder = DiagramBuilder()
-    q_P0 = base_state_from_degrees(scenario.initial_base)
+    q_P0 = base_state_from_degrees(scenario.task.initial_base)
     checker = RobotCollisionChecker()
-    q_place, _ = plan_place(kinematics.arm, load_robot_parameters(), is_free=checker.arm_checks(q_P0)[0])
+    q_place, _ = plan_place(kinematics.arm, files.parameters, is_free=checker.arm_checks(q_P0)[0])
     odometry = builder.AddNamedSystem("odometry", BaseOdometry(initial_pose=q_P0[:3], kinematics=kinematics))
     planner = builder.AddNamedSystem("planner", BasePlacementPlanner(
-        mode=scenario.placement_mode, c_mod_min=scenario.c_mod_min, travel=scenario.travel, kinematics=kinematics,
+        mode=placement.mode, c_mod_min=placement.c_mod_min, travel=placement.travel, kinematics=kinematics,
         planning=planning))
     motion = builder.AddNamedSystem("base_motion", BaseMotionController(kinematics=kinematics))
     ik = builder.AddNamedSystem("swivel_ik", SwivelIkSystem(arm=kinematics.arm, checker=checker, q_place=q_place,
                                                             planning=planning))
-    arm = builder.AddNamedSystem("arm_trajectory", ArmTrajectory(period=scenario.control_period,
-                                                                  position_gain=ARM_POSITION_GAIN))
+    arm = builder.AddNamedSystem("arm_trajectory", ArmTrajectory(period=period, position_gain=ARM_POSITION_GAIN,
+                                                                  parameters=files.parameters))
     supervisor = builder.AddNamedSystem("supervisor", PickSupervisor(
-        target_count, period=scenario.control_period, arm=kinematics.arm, q_place=q_place,
-        samples=scenario.perception_samples))
+        target_count, period=period, arm=kinematics.arm, q_place=q_place, samples=config.perception_samples))
 
     def connect(source, output, sink, input_):
         builder.Connect(source.GetOutputPort(output), sink.GetInputPort(input_))
@@ -211,7 +225,8 @@ def MakeController(scenario, target_count, kinematics=None, *, planning=None):
     connect(arm, "done", supervisor, "arm.done")
     # The last stage: every command to the station passes the SafetyLimiter.
     faults = FaultLog()
-    limiter = builder.AddNamedSystem("safety", SafetyLimiter(period=scenario.control_period, fault_log=faults))
+    limiter = builder.AddNamedSystem("safety", SafetyLimiter(period=period, fault_log=faults,
+                                                             parameters=files.parameters))
     connect(motion, "base.wheel_velocity_commanded", limiter, "base.wheel_velocity_requested")
     connect(motion, "base.pitch_rate_commanded", limiter, "base.pitch_rate_requested")
     connect(arm, "arm.position_commanded", limiter, "arm.position_requested")
@@ -255,8 +270,13 @@ def MakeController(scenario, target_count, kinematics=None, *, planning=None):
     return Controller(diagram, faults, planning, odometry, planner, motion, ik, arm, supervisor, limiter)
 
 
-def MakeSimulation(scenario, target_poses, *, with_geometry=False, meshcat=None, faults=None, planning=None):
+def MakeSimulation(scenario, target_poses=None, *, with_geometry=False, meshcat=None, faults=None, planning=None,
+                   files=None):
     """The controller wired to the scenario's simulated station (a :class:`Simulation`).
+
+    The station's perception observes ``target_poses`` (X_OT, (N, 4, 4)), by default
+    the scenario's targets. The scenario's files are read once, here, unless ``files``
+    gives them.
 
     With a ``meshcat``, a MeshcatVisualizer of the station's geometry is added
     (``Simulation.visualizer``), publishing every REPLAY_PERIOD seconds. With
@@ -271,10 +291,13 @@ def MakeSimulation(scenario, target_poses, *, with_geometry=False, meshcat=None,
     builder = DiagramBuilder()
     injector = None
     if faults is not None:  # first: a bad ``faults`` is refused before anything is built
-        injector = PortFaultInjector(faults, period=scenario.control_period)
-    station = MakeStation(scenario, target_poses=target_poses, with_geometry=with_geometry or meshcat is not None)
+        injector = PortFaultInjector(faults, period=scenario.controller.control_period)
+    files = _files(scenario, files)
+    target_poses = files.target_poses if target_poses is None else target_poses
+    station = MakeStation(scenario, target_poses=target_poses, with_geometry=with_geometry or meshcat is not None,
+                          files=files)
     station = builder.AddNamedSystem("station", station)
-    controller = MakeController(scenario, len(target_poses), planning=planning)
+    controller = MakeController(scenario, len(target_poses), planning=planning, files=files)
     builder.AddNamedSystem("controller", controller.diagram)
     if injector is None:
         connect_controller(builder, station, controller.diagram)
@@ -296,7 +319,7 @@ def MakeSimulation(scenario, target_poses, *, with_geometry=False, meshcat=None,
     return Simulation(builder.Build(), station, controller, visualizer, injector)
 
 
-def MakeEmulator(scenario, lcm=None, *, target_poses=None, with_geometry=False):
+def MakeEmulator(scenario, lcm=None, *, target_poses=None, with_geometry=False, files=None):
     """The hardware emulator's Diagram: the scenario's simulated station behind the robot's LCM drivers.
 
     The station :func:`MakeStation` names (dynamic or kinematic) is wrapped in systems
@@ -313,8 +336,9 @@ def MakeEmulator(scenario, lcm=None, *, target_poses=None, with_geometry=False):
     and, for a viewer, ``query_object``), which the controller never sees.
 
     ``lcm`` as for :func:`~agriq_drake.stations.hardware_station.MakeHardwareStation`
-    (not given: ``DrakeLcm(scenario.lcm_url)`` pumped by an ``LcmInterfaceSystem``
-    inside). ``target_poses`` and ``with_geometry`` go to the simulated station.
+    (not given: a ``DrakeLcm`` of the scenario's ``DEFAULT_LCM_BUS``, pumped by an
+    ``LcmInterfaceSystem`` inside). ``target_poses``, ``with_geometry`` and ``files`` go
+    to the simulated station.
     """
     from drake import lcmt_jaco_command, lcmt_jaco_status
     from pydrake.lcm import DrakeLcm
@@ -328,16 +352,18 @@ def MakeEmulator(scenario, lcm=None, *, target_poses=None, with_geometry=False):
                                                   JacoStatusSender, PerceptionRequestReceiver, TargetSender)
     from agriq_drake.stations.lcm.wiring import publish, subscribe
 
-    if scenario.station == "hardware":
-        raise ValueError("scenario.station: expected the simulated station to emulate ('dynamic' or 'kinematic'), "
-                         "received 'hardware'")
+    from agriq_drake.scenario import DEFAULT_LCM_BUS, SIMULATED_STATIONS
+
+    if not isinstance(scenario.station, SIMULATED_STATIONS):
+        raise ValueError("scenario.station: expected the simulated station to emulate (Dynamic or Kinematic), "
+                         f"received {scenario.station!r}")
     builder = DiagramBuilder()
     if lcm is None:
-        lcm = DrakeLcm(scenario.lcm_url)
+        lcm = DrakeLcm(scenario.lcm_url(DEFAULT_LCM_BUS))
         builder.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
     station = builder.AddNamedSystem("station", MakeStation(scenario, target_poses=target_poses,
-                                                            with_geometry=with_geometry))
-    period = scenario.control_period
+                                                            with_geometry=with_geometry, files=files))
+    period = scenario.controller.control_period
 
     def to_station(subscription, *ports):
         for port in ports:
@@ -368,7 +394,7 @@ def MakeEmulator(scenario, lcm=None, *, target_poses=None, with_geometry=False):
     return diagram
 
 
-def MakeLcmSimulation(scenario, target_poses, *, lcm=None, faults=None):
+def MakeLcmSimulation(scenario, target_poses=None, *, lcm=None, faults=None, files=None):
     """The controller on the LCM station and the emulator of ``scenario.station`` on the
     same bus, in one Diagram, so one Simulator steps both in lock-step (a :class:`LcmSimulation`).
 
@@ -378,7 +404,7 @@ def MakeLcmSimulation(scenario, target_poses, *, lcm=None, faults=None):
     the emulator are on two buses joined by an ``LcmFaultInjector``
     (``LcmSimulation.fault_injector``). The diagram exports ``report``, ``phase``,
     ``target``, the safety outputs and the emulator's ground truth ``state.q``, as
-    ``MakeSimulation``'s does.
+    ``MakeSimulation``'s does. ``target_poses`` and ``files`` as for :func:`MakeSimulation`.
     """
     from pydrake.lcm import DrakeLcm
     from pydrake.systems.lcm import LcmInterfaceSystem
@@ -394,11 +420,14 @@ def MakeLcmSimulation(scenario, target_poses, *, lcm=None, faults=None):
     if faults is not None:
         builder.AddNamedSystem("robot_lcm_interface", LcmInterfaceSystem(robot_lcm))
         injector = builder.AddNamedSystem("fault_injector", LcmFaultInjector(lcm, robot_lcm, faults))
+    files = _files(scenario, files)
+    target_poses = files.target_poses if target_poses is None else target_poses
     station = MakeHardwareStation(scenario, lcm)
     builder.AddNamedSystem("station", station.diagram)
-    controller = MakeController(scenario, len(target_poses))
+    controller = MakeController(scenario, len(target_poses), files=files)
     builder.AddNamedSystem("controller", controller.diagram)
-    emulator = builder.AddNamedSystem("emulator", MakeEmulator(scenario, robot_lcm, target_poses=target_poses))
+    emulator = builder.AddNamedSystem("emulator", MakeEmulator(scenario, robot_lcm, target_poses=target_poses,
+                                                               files=files))
     connect_controller(builder, station.diagram, controller.diagram)
     for name in ("report", "phase", "target", "safety.stopped", "safety.reasons"):
         builder.ExportOutput(controller.diagram.GetOutputPort(name), name)
@@ -406,13 +435,14 @@ def MakeLcmSimulation(scenario, target_poses, *, lcm=None, faults=None):
     return LcmSimulation(builder.Build(), station, controller, emulator, injector)
 
 
-def MakeHardwareControl(scenario, target_count, lcm, *, publish_commands="periodic", pump=True):
+def MakeHardwareControl(scenario, lcm, *, target_count=None, publish_commands="periodic", pump=True, files=None):
     """The controller on the hardware station, on the bus ``lcm`` (a :class:`HardwareControl`).
 
     With ``pump`` an ``LcmInterfaceSystem`` in the Diagram pumps the bus (the Simulator
     takes the messages in); without, the loop running the Diagram does
     (``agriq deploy``'s status-driven loop). ``publish_commands`` as for
-    :func:`~agriq_drake.stations.hardware_station.MakeHardwareStation`.
+    :func:`~agriq_drake.stations.hardware_station.MakeHardwareStation`; ``target_count``
+    and ``files`` as for :func:`MakeController`.
     """
     from pydrake.systems.lcm import LcmInterfaceSystem
 
@@ -423,7 +453,7 @@ def MakeHardwareControl(scenario, target_count, lcm, *, publish_commands="period
         builder.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
     station = MakeHardwareStation(scenario, lcm, publish_commands=publish_commands)
     builder.AddNamedSystem("station", station.diagram)
-    controller = MakeController(scenario, target_count)
+    controller = MakeController(scenario, target_count, files=files)
     builder.AddNamedSystem("controller", controller.diagram)
     connect_controller(builder, station.diagram, controller.diagram)
     return HardwareControl(builder.Build(), station, controller)

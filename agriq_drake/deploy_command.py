@@ -35,7 +35,7 @@ def _add_common(parser, default_name):
                         help="scenario file (default: the installed diagrams/hardware.yaml)")
     parser.add_argument("--scenario_name", default=default_name, help="scenario in the file (default %(default)s)")
     parser.add_argument("--scenario_text", default="{}", help="YAML applied over the scenario, e.g. "
-                                                              "\"{lcm_url: 'udpm://239.255.76.67:7667?ttl=1'}\"")
+                                                              "\"{lcm_buses: {default: {lcm_url: 'udpm://239.255.76.67:7667?ttl=1'}}}\"")
     parser.add_argument("--duration", type=float, default=None,
                         help="stop after this many seconds (default: the scenario's simulation_duration for "
                              "deploy, until Ctrl-C for emulate)")
@@ -62,74 +62,61 @@ def add_parser(subparsers):
                                               "velocity to zero within one tick, until a reset.")
     estop.add_argument("--reset", action="store_true", help="send the reset instead of the stop")
     estop.add_argument("--lcm_url", default=None,
-                       help="the bus (default: the lcm_url of diagrams/hardware.yaml's Default scenario)")
+                       help="the bus (default: the hardware station's bus of diagrams/hardware.yaml's Default scenario)")
     estop.add_argument("--repeats", type=int, default=3, help="copies sent, 10 ms apart (default %(default)s)")
     estop.set_defaults(run=run_estop)
 
 
-def _scenario(args, prog, stations):
-    from agriq_drake.scenario import ScenarioError, load_scenario
+def _setup(args, prog, kinds, what):
+    """(scenario, its files), or None after printing why (exit code 2). ``kinds``: the
+    station types the command runs, ``what``: how to name them."""
+    from agriq_drake.scenario import ScenarioError, load_scenario, load_scenario_files
 
-    try:
-        scenario = load_scenario(args.scenario_file or hardware_scenario_file(), scenario_name=args.scenario_name,
-                                 scenario_text=args.scenario_text)
-    except (ScenarioError, OSError) as error:
-        print(f"{prog}: {error}", file=sys.stderr)
-        return None
-    if scenario.station not in stations:
-        print(f"{prog}: scenario.station: expected one of {stations}, received {scenario.station!r}",
-              file=sys.stderr)
-        return None
     for name in ("duration", "realtime_rate"):
         value = getattr(args, name)
         if value is not None and not value > 0.0:
             print(f"{prog}: --{name}: expected a number > 0, received {value!r}", file=sys.stderr)
             return None
-    return scenario
-
-
-def _setup(args, prog, stations):
-    """(scenario, target names, X_OT), or None after printing why (exit code 2)."""
-    from agriq_drake.stations.perception import scenario_targets
-
-    scenario = _scenario(args, prog, stations)
-    if scenario is None:
-        return None
     try:
-        names, poses = scenario_targets(scenario.targets)
-    except ValueError as error:
+        scenario = load_scenario(args.scenario_file or hardware_scenario_file(), scenario_name=args.scenario_name,
+                                 scenario_text=args.scenario_text)
+        if not isinstance(scenario.station, kinds):
+            raise ScenarioError(f"scenario.station: expected {what}, received {scenario.station!r}")
+        return scenario, load_scenario_files(scenario)
+    except (ScenarioError, OSError) as error:
         print(f"{prog}: {error}", file=sys.stderr)
         return None
-    return scenario, names, poses
 
 
 def run_deploy(args):
     from pydrake.lcm import DrakeLcm
 
     from agriq_drake.runtime.deploy import run_on_robot
+    from agriq_drake.scenario import Hardware
 
-    setup = _setup(args, "agriq deploy", ("hardware",))
+    setup = _setup(args, "agriq deploy", Hardware, "a Hardware station (!Hardware)")
     if setup is None:
         return 2
-    scenario, names, _ = setup
-    return run_on_robot(scenario, names, DrakeLcm(scenario.lcm_url), loop=args.loop, duration=args.duration,
+    scenario, files = setup
+    return run_on_robot(scenario, DrakeLcm(scenario.lcm_url()), files=files, loop=args.loop, duration=args.duration,
                         realtime_rate=args.realtime_rate)
 
 
 def run_emulate(args):
-    from pydrake.systems.analysis import Simulator
-
     from agriq_drake.builders import MakeEmulator
+    from agriq_drake.runtime.simulate import make_simulator
+    from agriq_drake.scenario import DEFAULT_LCM_BUS, SIMULATED_STATIONS
 
     prog = "agriq emulate"
-    setup = _setup(args, prog, ("dynamic", "kinematic"))
+    setup = _setup(args, prog, SIMULATED_STATIONS, "a simulated station to emulate (!Dynamic or !Kinematic)")
     if setup is None:
         return 2
-    scenario, _, poses = setup
-    simulator = Simulator(MakeEmulator(scenario, target_poses=poses))  # on a bus of its own, pumped inside
+    scenario, files = setup
+    simulator = make_simulator(scenario, MakeEmulator(scenario, files=files))  # on a bus of its own, pumped inside
     simulator.set_target_realtime_rate(args.realtime_rate)
     context = simulator.get_mutable_context()
-    print(f"{prog}: the {scenario.station} station on {scenario.lcm_url}; Ctrl-C stops", file=sys.stderr)
+    kind = type(scenario.station).__name__.lower()
+    print(f"{prog}: the {kind} station on {scenario.lcm_url(DEFAULT_LCM_BUS)}; Ctrl-C stops", file=sys.stderr)
     started = time.monotonic()
     try:
         simulator.Initialize()
@@ -164,7 +151,7 @@ def run_estop(args):
     if not 1 <= args.repeats <= 100:
         print(f"agriq estop: --repeats: expected 1 to 100, received {args.repeats}", file=sys.stderr)
         return 2
-    url = args.lcm_url or load_scenario(hardware_scenario_file()).lcm_url
+    url = args.lcm_url or load_scenario(hardware_scenario_file()).lcm_url()
     publish_estop(DrakeLcm(url), reset=args.reset, repeats=args.repeats)
     print(f"agriq estop: sent {'reset' if args.reset else 'STOP'} on {url}", file=sys.stderr)
     return 0

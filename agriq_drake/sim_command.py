@@ -11,13 +11,10 @@ when Graphviz is installed). Exits 1 if a target that the planner
 declared feasible was not reached, 2 on a bad scenario.
 """
 
-import dataclasses
 import json
 import sys
 import time
 from pathlib import Path
-
-import numpy as np
 
 from agriq_drake.report import print_table, table_rows
 
@@ -28,7 +25,7 @@ def add_parser(subparsers):
     parser.add_argument("--scenario_file", default=None, help="scenario file (default diagrams/scenarios.yaml)")
     parser.add_argument("--scenario_name", default="Default", help="scenario in the file (default %(default)s)")
     parser.add_argument("--scenario_text", default="{}", help="YAML applied over the scenario, e.g. "
-                                                              "\"{station: kinematic}\"")
+                                                              "\"{station: !Kinematic {}}\"")
     parser.add_argument("--no_replay", action="store_true", help="do not write the Meshcat replay (replay.html)")
     parser.add_argument("--meshcat", action="store_true", help="show the simulation live in Meshcat "
                                                                "(prints the URL) as well as recording it")
@@ -37,25 +34,22 @@ def add_parser(subparsers):
 
 def run(args):
     from agriq_drake.builders import MakeSimulation
-    from agriq_drake.scenario import ScenarioError, load_scenario
-    from agriq_drake.stations.perception import scenario_targets
+    from agriq_drake.runtime.simulate import make_simulator, simulate_task
+    from agriq_drake.scenario import (SIMULATED_STATIONS, ScenarioError, load_scenario, load_scenario_files,
+                                      scenario_as_dict)
     from agriq_drake.systems.pick_supervisor import Phase
 
     try:
         scenario = load_scenario(args.scenario_file, scenario_name=args.scenario_name,
                                  scenario_text=args.scenario_text)
+        if not isinstance(scenario.station, SIMULATED_STATIONS):
+            raise ScenarioError(f"scenario.station: expected a simulated station (!Dynamic or !Kinematic), "
+                                f"received {scenario.station!r} (the robot runs with agriq deploy)")
+        files = load_scenario_files(scenario)
     except (ScenarioError, OSError) as error:
         print(f"agriq sim: {error}", file=sys.stderr)
         return 2
-    if scenario.station not in ("kinematic", "dynamic"):
-        print(f"agriq sim: scenario.station: expected a simulated station ('dynamic' or 'kinematic'), received "
-              f"{scenario.station!r} (the robot runs with agriq deploy)", file=sys.stderr)
-        return 2
-    try:
-        names, poses = scenario_targets(scenario.targets)
-    except ValueError as error:
-        print(f"agriq sim: {error}", file=sys.stderr)
-        return 2
+    names, poses = files.target_names, files.target_poses
     meshcat = None
     if args.meshcat or not args.no_replay:
         from pydrake.geometry import Meshcat
@@ -63,7 +57,7 @@ def run(args):
         meshcat = Meshcat()
         if args.meshcat:
             print(f"agriq sim: Meshcat at {meshcat.web_url()}", file=sys.stderr)
-    simulation = MakeSimulation(scenario, list(poses), meshcat=meshcat)
+    simulation = MakeSimulation(scenario, meshcat=meshcat, files=files)
     diagram, visualizer = simulation.diagram, simulation.visualizer
     output = Path(scenario.output_folder)
     output.mkdir(parents=True, exist_ok=True)
@@ -78,7 +72,9 @@ def run(args):
         where = names[current] if current < len(names) else "-"
         print(f"[{now:7.2f} s] {where}: {phase.name.lower()}", file=sys.stderr)
 
-    report, truth, phase, simulated = simulate_task(diagram, poses, scenario.simulation_duration, progress)
+    report, truth, phase, simulated = simulate_task(diagram, poses, scenario.simulation_duration, progress,
+                                                    simulator=make_simulator(scenario, diagram),
+                                                    kinematics=files.kinematics)
     wall = time.perf_counter() - started
     if visualizer is not None:
         visualizer.StopRecording()
@@ -87,7 +83,7 @@ def run(args):
             (output / "replay.html").write_text(meshcat.StaticHtml())
     rows = table_rows(names, report, truth)
     print_table(rows)
-    summary = {"scenario": dataclasses.asdict(scenario), "simulated_time_s": simulated,
+    summary = {"scenario": scenario_as_dict(scenario), "simulated_time_s": simulated,
                "wall_time_s": wall, "finished": phase == Phase.DONE, "targets": rows}
     (output / "report.json").write_text(json.dumps(summary, indent=2))
     replay = "" if args.no_replay else f"; replay: {output / 'replay.html'}"
@@ -137,40 +133,3 @@ def write_diagram_picture(diagram, folder):
         return None, (f"Graphviz's dot ({dot}) failed with exit {done.returncode}"
                       + (f": {said[0]}" if said else ""))
     return png, None
-
-
-def simulate_task(diagram, poses, duration, progress=None, step=0.1):
-    """Run the task of a MakeSimulation ``diagram`` over the targets ``poses`` (X_OT).
-
-    Advances in ``step`` s until the supervisor is done or ``duration`` s passed,
-    calling ``progress(time, target, phase)`` on every change of phase. Returns
-    ``(report, truth, phase, simulated time)``: the supervisor's list of
-    TargetOutcome, {target index: (position error m, orientation error deg)} of
-    the true end effector against the true target at the end of its grasp (the
-    simulation's ground truth), and the last phase.
-    """
-    from pydrake.systems.analysis import Simulator
-
-    from agriq_drake.kinematics.whole_body import default_kinematics
-    from agriq_drake.systems.pick_supervisor import Phase
-
-    simulator = Simulator(diagram)
-    context = simulator.get_mutable_context()
-    kinematics = default_kinematics()
-    truth, last = {}, None
-    while context.get_time() < duration:
-        simulator.AdvanceTo(min(context.get_time() + step, duration))
-        phase = Phase(int(diagram.GetOutputPort("phase").Eval(context)[0]))
-        current = int(diagram.GetOutputPort("target").Eval(context)[0])
-        if phase == Phase.GRASP:  # the last sample of the dwell stays
-            X = kinematics.X_OE(diagram.GetOutputPort("state.q").Eval(context))
-            target = poses[current]
-            R = X[:3, :3].T @ target[:3, :3]
-            truth[current] = (float(np.linalg.norm(X[:3, 3] - target[:3, 3])),
-                              float(np.degrees(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))))
-        if progress is not None and (current, phase) != last:
-            progress(context.get_time(), current, phase)
-            last = (current, phase)
-        if phase == Phase.DONE:
-            break
-    return diagram.GetOutputPort("report").Eval(context), truth, phase, context.get_time()

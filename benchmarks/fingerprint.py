@@ -66,7 +66,7 @@ def lcm_part(faults=None):
     from agriq_drake.scenario import load_scenario
     from agriq_drake.stations.lcm.fault_injector import LinkFaults
 
-    scenario = load_scenario(scenario_name="Kinematic", scenario_text="{targets: [grape_0]}")
+    scenario = load_scenario(scenario_name="Kinematic", scenario_text="{task: {targets: [grape_0]}}")
     _, poses = _grasp_poses(["grape_0"])
     bus = DrakeLcm("memq://")
     diagram = MakeLcmSimulation(scenario, poses, lcm=bus, faults=None if faults is None else LinkFaults(**faults)).diagram
@@ -76,7 +76,7 @@ def lcm_part(faults=None):
     bus.SubscribeAllChannels(lambda channel, data: chunks.append(
         struct.pack("<q", int(round(context.get_time() * 1e6))) + channel.encode() + b"\0" + bytes(data)))
     simulator.Initialize()
-    period = scenario.control_period
+    period = scenario.controller.control_period
     for k in range(1, int(round(LCM_DURATION / period)) + 1):
         simulator.AdvanceTo(k * period)
     return _digest(chunks), f"{len(chunks)} messages"
@@ -89,7 +89,7 @@ def direct_part(station, targets, duration=None):
     from agriq_drake.builders import MakeSimulation
     from agriq_drake.scenario import load_scenario
 
-    scenario = load_scenario(scenario_name="Default", scenario_text=f"{{station: {station}}}")
+    scenario = load_scenario(scenario_name="Default", scenario_text=f"{{station: !{station.capitalize()} {{}}}}")
     names, poses = _grasp_poses(targets)
     diagram = MakeSimulation(scenario, poses).diagram
     simulator = Simulator(diagram)

@@ -157,12 +157,19 @@ QUICK = dict(realtime_s=1.5, warmup_s=0.3, arm_probes_s=(0.3,), base_probes_s=(1
 GAP_S = 5e-4
 
 
-def hardware_scenario(name="Default", **fields):
-    """A scenario of diagrams/hardware.yaml (the one deploy and emulate read), with ``fields`` over it."""
+def hardware_scenario(name="Default", *, lcm_url=None, inline=False, station=None):
+    """A scenario of diagrams/hardware.yaml (the one deploy and emulate read): on the bus ``lcm_url``, with
+    planning in the control tick (``inline``), on the simulated ``station`` ("dynamic" or "kinematic")."""
     from agriq_drake.deploy_command import hardware_scenario_file
-    from agriq_drake.scenario import load_scenario
+    from agriq_drake.scenario import Dynamic, Inline, Kinematic, load_scenario
 
-    return load_scenario(hardware_scenario_file(), scenario_name=name, scenario_text=json.dumps(fields))
+    fields = {} if lcm_url is None else {"lcm_buses": {"default": {"lcm_url": lcm_url}}}
+    scenario = load_scenario(hardware_scenario_file(), scenario_name=name, scenario_text=json.dumps(fields))
+    if inline:
+        scenario.controller.planning = Inline()
+    if station is not None:
+        scenario.station = {"dynamic": Dynamic, "kinematic": Kinematic}[station]()
+    return scenario
 
 
 def task_poses():
@@ -311,7 +318,7 @@ def _netns_main(config_json):
     listener = KernelStampedListener(url, channels)
     arrivals, pump = listener.arrivals, listener.pump
 
-    text = json.dumps({"lcm_url": url})
+    text = json.dumps({"lcm_buses": {"default": {"lcm_url": url}}})
     here = os.path.abspath(__file__)
     commands = {
         "emulate": [sys.executable, "-m", "agriq_drake.cli", "emulate", "--scenario_name", "KinematicEmulator",
@@ -422,7 +429,7 @@ def _deploy_main(out, *argv):
             timer.__exit__(None, None, None)
     record = {"returncode": code, "steps": steps, "takein": takein, "publishes": publishes}
     if controllers and timer is not None:
-        period = hardware_scenario().control_period
+        period = hardware_scenario().controller.control_period
         systems = controllers[0].systems
         record["callbacks"] = timer.summary(systems, period)
         record["callbacks"]["systems_timed"] = len(record["callbacks"]["by_system"])
@@ -618,7 +625,7 @@ def bench_realtime(sizes, depths):
     from agriq_drake.lcmtypes import AGRIQ_BASE_COMMAND, AGRIQ_BASE_STATUS, KINOVA_JACO_COMMAND, KINOVA_JACO_STATUS
 
     scenario = hardware_scenario()
-    period, url = scenario.control_period, scenario.lcm_url
+    period, url = scenario.controller.control_period, scenario.lcm_url()
     record = run_realtime(sizes, url)
     out = {"url": url, "seconds": record["seconds"], "returncodes": record.get("returncodes", {}),
            "logs": {k: v[-600:] for k, v in record.get("logs", {}).items()}}
@@ -696,16 +703,16 @@ def _relayed_run(scenario, poses, until, perturb=None):
     robot_side.AddNamedSystem("emulator", MakeEmulator(hardware_scenario("KinematicEmulator"), robot,
                                                        target_poses=poses))
     emulator = Simulator(robot_side.Build())
-    control = MakeHardwareControl(scenario, len(poses), controller_bus, publish_commands="forced", pump=False)
+    control = MakeHardwareControl(scenario, controller_bus, target_count=len(poses), publish_commands="forced", pump=False)
     station = control.station
     deploy = Simulator(control.diagram)
     context = deploy.get_mutable_context()
     if perturb is not None:  # stamp the take-in of the perturbed status with the controller's time
         controller_bus.Subscribe(perturb[0], lambda data: taken_in.setdefault(_utime(data), context.get_time()))
-    loop = StatusDrivenLoop(deploy, controller_bus, station, scenario.control_period)
+    loop = StatusDrivenLoop(deploy, controller_bus, station, scenario.controller.control_period)
     emulator.Initialize()
     deploy.Initialize()
-    period = scenario.control_period
+    period = scenario.controller.control_period
     k = 0
     while context.get_time() < until - 1e-9:
         emulator.AdvanceTo(k * period)  # the robot's tick k: its statuses are published
@@ -736,8 +743,8 @@ def bench_depth(sizes):
     # Inline planning: the probe compares two runs message by message, so a plan must arrive at the same
     # tick in both (in the background it arrives when the worker is done). The tick's own path is the
     # same in both modes.
-    scenario = hardware_scenario(lcm_url="memq://", planning="inline")
-    period, poses = scenario.control_period, task_poses()
+    scenario = hardware_scenario(lcm_url="memq://", inline=True)
+    period, poses = scenario.controller.control_period, task_poses()
     horizon = (MAX_DEPTH + 1) * period
     start = time.perf_counter()
     reference, _ = _relayed_run(scenario, poses, max(sizes["arm_probes_s"] + sizes["base_probes_s"]) + horizon)
@@ -779,7 +786,7 @@ def record_commands(seconds):
     from agriq_drake.lcmtypes import AGRIQ_BASE_COMMAND, AGRIQ_PERCEPTION_REQUEST, KINOVA_JACO_COMMAND
 
     scenario = hardware_scenario("KinematicEmulator", lcm_url="memq://")
-    period = scenario.control_period
+    period = scenario.controller.control_period
     lcm = DrakeLcm("memq://")
     by_tick = {}
     for channel in (KINOVA_JACO_COMMAND, AGRIQ_BASE_COMMAND, AGRIQ_PERCEPTION_REQUEST):
@@ -887,7 +894,7 @@ def bench_emulator(station, by_tick, seconds):
     builder = DiagramBuilder()
     builder.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
     builder.AddNamedSystem("emulator", MakeEmulator(scenario, lcm, target_poses=task_poses()))
-    builder.AddNamedSystem("replayer", _replayer(lcm, by_tick, scenario.control_period))
+    builder.AddNamedSystem("replayer", _replayer(lcm, by_tick, scenario.controller.control_period))
     return _timed(builder.Build(), seconds)
 
 
@@ -903,7 +910,7 @@ def bench_station_alone(station, by_tick, seconds):
     builder = DiagramBuilder()
     system = builder.AddNamedSystem("station", MakeStation(scenario, target_poses=task_poses()))
     names = [n for n in DRIVES if system.HasInputPort(n) and n in COMMAND_PORTS]
-    source = builder.AddNamedSystem("commands", _command_source(by_tick, scenario.control_period, names))
+    source = builder.AddNamedSystem("commands", _command_source(by_tick, scenario.controller.control_period, names))
     for name in names:
         builder.Connect(source.GetOutputPort(name), system.GetInputPort(name))
     for i in range(system.num_input_ports()):  # any other input (a sim-only one, say) at zero
@@ -921,7 +928,7 @@ def bench_replayer_alone(by_tick, seconds):
     lcm = DrakeLcm("memq://")
     builder = DiagramBuilder()
     builder.AddSystem(LcmInterfaceSystem(lcm))
-    builder.AddSystem(_replayer(lcm, by_tick, hardware_scenario().control_period))
+    builder.AddSystem(_replayer(lcm, by_tick, hardware_scenario().controller.control_period))
     return _timed(builder.Build(), seconds)
 
 

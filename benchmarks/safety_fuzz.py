@@ -1538,7 +1538,7 @@ def run_loop(channels, *, m, seed, duration=None, end_time=None, expected_ticks=
     rng = random.Random(f"{seed}:loop")
     generators = {ch.name: Generator(ch, random.Random(f"{seed}:loop:{ch.key}"), channels, malformed_only=True)
                   for ch, _ in loop}
-    period = scenario.control_period
+    period = scenario.controller.control_period
     duration = scenario.simulation_duration if duration is None else duration
     if duration < scenario.simulation_duration:
         expected_ticks = min(expected_ticks, int(duration / period))

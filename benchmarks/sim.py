@@ -31,6 +31,7 @@ the code state (commit, uncommitted changes, hash of the sources measured).
     python benchmarks/sim.py --json out.json
 """
 
+import dataclasses
 import functools
 import gc
 import importlib
@@ -82,24 +83,22 @@ QUICK = dict(cli_scenario="Kinematic", targets=["grape_0"], dynamic_duration_s=0
 
 def task_scenario(sizes, station, duration=None):
     """The default scenario on ``station`` with the sizes' targets (and a cap on its simulated time)."""
-    from agriq_drake.scenario import load_scenario
+    from agriq_drake.scenario import Dynamic, Kinematic, load_scenario
 
-    fields = {"station": station}
+    fields = {}
     if sizes["targets"]:
-        fields["targets"] = sizes["targets"]
+        fields["task"] = {"targets": sizes["targets"]}
     if duration is not None:
         fields["simulation_duration"] = duration
-    return load_scenario(scenario_text=json.dumps(fields))  # JSON is YAML
+    scenario = load_scenario(scenario_text=json.dumps(fields))  # JSON is YAML
+    return dataclasses.replace(scenario, station={"dynamic": Dynamic, "kinematic": Kinematic}[station]())
 
 
 def task_poses(scenario):
     """The grape poses of the scenario's targets, in its order (all of the row when it names none)."""
-    from agriq_drake.stations.perception import vineyard_grasp_poses
+    from agriq_drake.scenario import load_scenario_files
 
-    names, poses = vineyard_grasp_poses()
-    if scenario.targets:
-        poses = poses[[names.index(n) for n in scenario.targets]]
-    return list(poses)
+    return list(load_scenario_files(scenario).target_poses)
 
 
 # ----------------------------------------------------------------------------------
@@ -134,7 +133,7 @@ def bench_cli(sizes, replay):
     with tempfile.TemporaryDirectory(prefix="agriq_sim_benchmark_") as folder:
         fields = {"output_folder": folder}
         if sizes["targets"]:
-            fields["targets"] = sizes["targets"]
+            fields["task"] = {"targets": sizes["targets"]}
         return run_cli([*args, "--scenario_text", json.dumps(fields)], folder)
 
 
@@ -321,7 +320,7 @@ def bench_ticks(scenario):
     """The task with the controller's callbacks timed (CallbackTimer), and how it ran."""
     with CallbackTimer() as timer:
         task, controller = run_task(scenario)
-        figures = timer.summary(controller.systems, scenario.control_period)
+        figures = timer.summary(controller.systems, scenario.controller.control_period)
     figures["task"] = task
     callbacks = figures["periodic_total_s"] + figures["planning_total_s"] + figures["initialization_s"]
     figures["controller_share_of_wall"] = callbacks / task["wall_s"]

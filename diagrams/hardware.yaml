@@ -10,19 +10,23 @@
 # The controller on the LCM station, against the real base, arm and perception
 # (or an emulator on the same bus).
 Default:
-  station: hardware
-  lcm_url: "udpm://239.255.76.67:7667?ttl=0"
-  # The placement and IK solves (40-300 ms) run in a worker process, so the
-  # control loop answers every status within its period meanwhile.
-  planning: background
+  station: !Hardware {}
+  lcm_buses:
+    default: {lcm_url: "udpm://239.255.76.67:7667?ttl=0"}
+  controller:
+    # The placement and IK solves (40-300 ms) run in a worker process, so the
+    # control loop answers every status within its period meanwhile.
+    planning: !Background {}
 
 # The hardware emulator: the dynamic station behind drivers that behave like the
 # robot's, on the same bus.
 Emulator:
-  station: dynamic
-  lcm_url: "udpm://239.255.76.67:7667?ttl=0"
+  station: !Dynamic {}
+  lcm_buses:
+    default: {lcm_url: "udpm://239.255.76.67:7667?ttl=0"}
 
 # The same, with the faster kinematic station.
 KinematicEmulator:
-  station: kinematic
-  lcm_url: "udpm://239.255.76.67:7667?ttl=0"
+  station: !Kinematic {}
+  lcm_buses:
+    default: {lcm_url: "udpm://239.255.76.67:7667?ttl=0"}

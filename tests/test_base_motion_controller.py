@@ -16,7 +16,7 @@ def drive(q_P, goal, seconds, **kwargs):
     """Close the loop: the controller's commands integrated by the base model. At each tick the
     command is read with that tick's pose (the outputs are direct feedthrough), held over the
     period, and the tick's update stores what the law gave."""
-    dut = BaseMotionController(**kwargs)
+    dut = BaseMotionController(kinematics=default_kinematics(), **kwargs)
     context = dut.CreateDefaultContext()
     simulator = Simulator(dut, context)
     q_P = np.array(q_P, dtype=float)
@@ -64,7 +64,7 @@ def test_drives_backwards_to_a_goal_behind():
 
 
 def test_non_finite_input_commands_no_motion_and_bad_arguments_are_named():
-    dut = BaseMotionController()
+    dut = BaseMotionController(kinematics=default_kinematics())
     context = dut.CreateDefaultContext()
     dut.GetInputPort("q_P_estimated").FixValue(context, [0.0, 0.0, np.nan, 0.0, 0.0])
     dut.GetInputPort("base.goal").FixValue(context, [0.0, 1.0, 0.0])
@@ -72,11 +72,11 @@ def test_non_finite_input_commands_no_motion_and_bad_arguments_are_named():
     np.testing.assert_array_equal(dut.GetOutputPort("base.wheel_velocity_commanded").Eval(context), [0.0, 0.0])
     assert dut.GetOutputPort("base.pitch_rate_commanded").Eval(context)[0] == 0.0
     with pytest.raises(ValueError, match=r"speed: expected a finite number > 0, received 0"):
-        BaseMotionController(speed=0)
+        BaseMotionController(kinematics=default_kinematics(), speed=0)
 
 
 def test_the_command_answers_the_pose_it_is_read_with_and_the_update_keeps_it():
-    dut = BaseMotionController()
+    dut = BaseMotionController(kinematics=default_kinematics())
     context = dut.CreateDefaultContext()
     dut.GetInputPort("base.goal").FixValue(context, [0.0, 1.0, 0.3])
     dut.GetInputPort("q_P_estimated").FixValue(context, [0.0, 0.0, math.pi / 2, 0.0, 0.1])

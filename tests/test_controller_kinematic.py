@@ -14,7 +14,7 @@ from agriq_drake.systems.pick_supervisor import Phase
 KIN = default_kinematics()
 
 
-def run(targets, scenario_text="{c_mod_min: 0.3}", seconds=80.0):
+def run(targets, scenario_text="{controller: {placement: {c_mod_min: 0.3}}}", seconds=80.0):
     scenario = load_scenario(scenario_name="Kinematic", scenario_text=scenario_text)
     diagram = MakeSimulation(scenario, targets).diagram
     simulator = Simulator(diagram)
@@ -63,7 +63,8 @@ def test_a_feasible_target_is_reached_and_an_infeasible_one_reported_with_no_arm
 @pytest.mark.slow
 def test_the_task_with_5_mm_perception_noise():
     targets = [grasp_pose([0.5, -0.6, 0.8]), grasp_pose([0.45, -0.3, 0.75])]
-    report, grasps, phase = run(targets, "{c_mod_min: 0.3, perception_noise: 0.005, seed: 3}")
+    report, grasps, phase = run(targets, "{controller: {placement: {c_mod_min: 0.3}}, station: !Kinematic {perception_noise: 0.005}, "
+                                 "random_seed: 3}")
     assert phase == Phase.DONE and all(o.reached for o in report)
     for i in (0, 1):
         assert np.linalg.norm(grasps[i][:3, 3] - targets[i][:3, 3]) <= 0.01

@@ -36,6 +36,8 @@ from agriq_drake.stations.hardware_station import MakeHardwareStation
 from test_lcm_systems import base_status, jaco_status
 
 ROOT = Path(__file__).resolve().parents[1]
+# The hardware scenario on an in-process bus, planning in the control tick.
+MEMQ_INLINE = '{lcm_buses: {default: {lcm_url: "memq://"}}, controller: {planning: !Inline {}}}'
 
 
 def load_lcm_benchmark():
@@ -63,15 +65,15 @@ PERIOD = 0.01
 
 def deploy_rig(publish_commands="forced"):
     """The controller and the hardware station on one memq bus, as ``agriq deploy`` builds them."""
-    scenario = load_scenario(hardware_scenario_file(), scenario_text='{lcm_url: "memq://", planning: inline}')
+    scenario = load_scenario(hardware_scenario_file(), scenario_text=MEMQ_INLINE)
     lcm = DrakeLcm("memq://")
-    control = MakeHardwareControl(scenario, 2, lcm, publish_commands=publish_commands, pump=False)
+    control = MakeHardwareControl(scenario, lcm, target_count=2, publish_commands=publish_commands, pump=False)
     return scenario, lcm, control.station, control.controller, Simulator(control.diagram)
 
 
 def test_each_tick_publishes_once_right_after_the_take_in_and_the_limiter_keeps_what_went_out():
     scenario, lcm, station, controller, simulator = deploy_rig()
-    loop = StatusDrivenLoop(simulator, lcm, station, scenario.control_period)
+    loop = StatusDrivenLoop(simulator, lcm, station, scenario.controller.control_period)
     limiter = controller.safety
     limiter_context = limiter.GetMyContextFromRoot(simulator.get_mutable_context())
     sent = {KINOVA_JACO_COMMAND: [], AGRIQ_BASE_COMMAND: []}
@@ -119,7 +121,7 @@ def test_the_loop_refuses_a_station_that_publishes_on_its_own():
     scenario, lcm, station, controller, simulator = deploy_rig("periodic")
     with pytest.raises(ValueError, match=r"station: expected a HardwareStation built with "
                                          r"publish_commands='forced'.*received publish_commands='periodic'"):
-        StatusDrivenLoop(simulator, lcm, station, scenario.control_period)
+        StatusDrivenLoop(simulator, lcm, station, scenario.controller.control_period)
     with pytest.raises(ValueError, match=r"publish_commands: expected one of \('periodic', 'forced'\), "
                                          r"received 'sometimes'"):
         MakeHardwareStation(scenario, lcm, publish_commands="sometimes")
@@ -131,14 +133,14 @@ def test_only_a_status_or_the_deadline_ends_the_wait():
     from agriq_drake.lcmtypes import AGRIQ_TARGET, lcmt_agriq_target
 
     scenario, lcm, station, controller, simulator = deploy_rig()
-    loop = StatusDrivenLoop(simulator, lcm, station, scenario.control_period)
+    loop = StatusDrivenLoop(simulator, lcm, station, scenario.controller.control_period)
     # Another channel's datagram (on udpm, even this loop's own commands come back): the wait goes on
     # to its deadline, two periods, and says no status came.
     lcm.Publish(AGRIQ_TARGET, lcmt_agriq_target().encode())
     lcm.Publish(KINOVA_JACO_COMMAND, lcmt_jaco_command().encode())
     start = time.monotonic()
     assert loop.wait() is False
-    assert time.monotonic() - start >= 2 * scenario.control_period - 1e-3
+    assert time.monotonic() - start >= 2 * scenario.controller.control_period - 1e-3
     # A status ends it; the other status of the period is drained with it.
     lcm.Publish(KINOVA_JACO_STATUS, jaco_status(utime=10_000).encode())
     lcm.Publish(AGRIQ_BASE_STATUS, base_status(utime=10_000).encode())
@@ -152,7 +154,7 @@ def test_deploy_with_no_robot_on_the_bus_keeps_ticking_and_stops_the_robot_at_th
 
     # Both loops: the status loop ticks on its deadline, the clock loop on Drake's pacing (its
     # station publishes the commands itself); neither moves anything without a valid status.
-    code = cli.main(["deploy", "--scenario_text", "{lcm_url: 'memq://', planning: inline}", "--duration", "0.3",
+    code = cli.main(["deploy", "--scenario_text", MEMQ_INLINE, "--duration", "0.3",
                      "--loop", loop])
     err = capsys.readouterr().err
     assert code == 1, err  # the task was not done
@@ -206,6 +208,6 @@ def test_the_stop_path_sends_zero_velocities_packed_by_the_senders_each_newer_th
 def test_a_run_on_the_robot_refuses_an_unknown_loop_before_it_builds_anything():
     from agriq_drake.runtime.deploy import run_on_robot
 
-    scenario = load_scenario(hardware_scenario_file(), scenario_text='{lcm_url: "memq://"}')
+    scenario = load_scenario(hardware_scenario_file(), scenario_text='{lcm_buses: {default: {lcm_url: "memq://"}}}')
     with pytest.raises(ValueError, match=r"^loop: expected one of \('status', 'clock'\), received 'sometimes'$"):
-        run_on_robot(scenario, ["grape_0"], DrakeLcm("memq://"), loop="sometimes")
+        run_on_robot(scenario, DrakeLcm("memq://"), loop="sometimes")

@@ -5,18 +5,18 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from agriq_drake.kinematics.whole_body import default_kinematics
-from agriq_drake.scenario import Scenario
+from agriq_drake.scenario import Dynamic, Scenario
 from agriq_drake.stations.contract import SIM_ONLY_INPUTS, SIM_ONLY_OUTPUTS, STATION_INPUTS, STATION_OUTPUTS
 from agriq_drake.stations.dynamic_station import MakeDynamicStation
 from agriq_drake.stations.perception import grasp_pose
 
 KIN = default_kinematics()
 R_WHEEL = KIN.base.wheel_radius
-Q0 = np.concatenate([[0.0, 0.0, np.pi / 2, 0.0, 0.1], np.radians(Scenario().initial_arm)])
+Q0 = np.concatenate([[0.0, 0.0, np.pi / 2, 0.0, 0.1], np.radians(Scenario().task.initial_arm)])
 
 
 def simulate(seconds, *, wheels=(0.0, 0.0), pitch_rate=0.0, arm_rate=None, q0=Q0):
-    station = MakeDynamicStation(q0)
+    station = MakeDynamicStation(q0, kinematics=KIN)
     simulator = Simulator(station)
     context = simulator.get_mutable_context()
     station.GetInputPort("base.wheel_velocity_commanded").FixValue(context, np.array(wheels, dtype=float))
@@ -31,7 +31,7 @@ def simulate(seconds, *, wheels=(0.0, 0.0), pitch_rate=0.0, arm_rate=None, q0=Q0
 
 
 def test_the_station_exports_exactly_the_contract_ports():
-    station = MakeDynamicStation(Q0)
+    station = MakeDynamicStation(Q0, kinematics=KIN)
     inputs = {station.get_input_port(i).get_name(): station.get_input_port(i).size()
               for i in range(station.num_input_ports())}
     outputs = {station.get_output_port(i).get_name(): station.get_output_port(i).size()
@@ -44,7 +44,7 @@ def test_the_station_exports_exactly_the_contract_ports():
 
 
 def test_the_initial_state_is_initial_q():
-    station = MakeDynamicStation(Q0)
+    station = MakeDynamicStation(Q0, kinematics=KIN)
     context = station.CreateDefaultContext()
     np.testing.assert_allclose(station.GetOutputPort("state.q").Eval(context), Q0, atol=1e-12)
     np.testing.assert_allclose(station.GetOutputPort("arm.position_measured").Eval(context), Q0[5:], atol=1e-12)
@@ -91,7 +91,7 @@ def test_an_arm_velocity_command_moves_the_arm_joints_accordingly():
 
 def test_perception_sees_the_target_from_the_true_arm_base():
     X_OT = grasp_pose([0.5, 0.2, 0.8])
-    station = MakeDynamicStation(Q0, target_poses=[X_OT])
+    station = MakeDynamicStation(Q0, kinematics=KIN, target_poses=[X_OT])
     simulator = Simulator(station)
     context = simulator.get_mutable_context()
     for name, size in STATION_INPUTS.items():
@@ -110,7 +110,7 @@ def test_make_simulation_builds_the_dynamic_station_for_a_dynamic_scenario():
     from agriq_drake.scenario import load_scenario
 
     scenario = load_scenario(scenario_name="Default")
-    assert scenario.station == "dynamic"
+    assert isinstance(scenario.station, Dynamic)
     simulation = MakeSimulation(scenario, [grasp_pose([0.5, -0.6, 0.8])])
     diagram, station = simulation.diagram, simulation.station
     assert station.get_name() == "station" and station.HasOutputPort("query_object")

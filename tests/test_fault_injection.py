@@ -52,7 +52,7 @@ def path_error(move, q_arm, tip):
 
 def run(faults, targets, seconds):
     scenario = load_scenario(scenario_name="Kinematic",
-                             scenario_text=f"{{targets: [{', '.join(targets)}]}}")
+                             scenario_text=f"{{task: {{targets: [{', '.join(targets)}]}}}}")
     names, poses = vineyard_grasp_poses()
     poses = poses[[names.index(t) for t in targets]]
     built = MakeLcmSimulation(scenario, list(poses), faults=faults)

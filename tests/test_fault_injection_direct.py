@@ -223,7 +223,7 @@ def test_make_simulation_refuses_faults_that_are_not_link_faults():
 
 def run(faults, targets, seconds):
     """The task on the kinematic station through a PortFaultInjector, sampled every 50 ms."""
-    scenario = load_scenario(scenario_name="Kinematic", scenario_text=f"{{targets: [{', '.join(targets)}]}}")
+    scenario = load_scenario(scenario_name="Kinematic", scenario_text=f"{{task: {{targets: [{', '.join(targets)}]}}}}")
     names, poses = vineyard_grasp_poses()
     built = MakeSimulation(scenario, [poses[names.index(t)] for t in targets], faults=faults)
     diagram = built.diagram

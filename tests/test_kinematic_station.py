@@ -28,7 +28,7 @@ def station_context(dut, wheels, pitch_rate, arm_velocity):
 
 
 def test_station_base_follows_the_saturating_model_and_the_arm_integrates_clipped():
-    dut = mut.KinematicStation(Q0)
+    dut = mut.KinematicStation(Q0, kinematics=KIN)
     wheels = [2.0, 3.0 * KIN.base.wheel_speed_limit]  # the right wheel beyond its limit
     arm_velocity = np.array([0.1, 10.0, -0.2, -10.0, 0.0, 0.3, -0.5])  # q2, q4 beyond the speed limit
     context = station_context(dut, wheels, 1.0, arm_velocity)  # pitch rate beyond its limit
@@ -58,7 +58,7 @@ def test_station_base_follows_the_saturating_model_and_the_arm_integrates_clippe
 def test_station_arm_stops_at_joint_limits_and_on_a_zero_command():
     q0 = Q0.copy()
     q0[5 + 1] = KIN.arm.lower[1] + 0.05  # q2 close to its lower limit
-    dut = mut.KinematicStation(q0)
+    dut = mut.KinematicStation(q0, kinematics=KIN)
     arm_velocity = np.zeros(7)
     arm_velocity[1] = -0.5
     context = station_context(dut, [0.0, 0.0], 0.0, arm_velocity)
@@ -75,11 +75,11 @@ def test_station_arm_stops_at_joint_limits_and_on_a_zero_command():
 
 def test_station_bad_arguments_are_named():
     with pytest.raises(ValueError, match=r"initial_q\[6\] \(q2\): expected within"):
-        mut.KinematicStation(np.concatenate([np.zeros(5), np.zeros(7)]))
+        mut.KinematicStation(np.concatenate([np.zeros(5), np.zeros(7)]), kinematics=KIN)
     with pytest.raises(ValueError, match=r"period: expected a finite time > 0 s"):
-        mut.KinematicStation(Q0, period=0.0)
+        mut.KinematicStation(Q0, period=0.0, kinematics=KIN)
     with pytest.raises(ValueError, match=r"initial_q"):
-        mut.KinematicStation(Q0[:11])
+        mut.KinematicStation(Q0[:11], kinematics=KIN)
 
 
 def test_grasp_pose_points_across_the_row_with_x_down():
@@ -167,7 +167,7 @@ def port_names(system, kind):
 
 
 def test_diagram_exports_exactly_the_station_ports():
-    diagram = mut.MakeKinematicStation(Q0, with_geometry=False)
+    diagram = mut.MakeKinematicStation(Q0, kinematics=KIN, with_geometry=False)
     assert port_names(diagram, "input") == set(contract.STATION_INPUTS) | set(contract.SIM_ONLY_INPUTS)
     assert port_names(diagram, "output") == set(contract.STATION_OUTPUTS) | {"state.q"}
     for name, size in {**contract.STATION_INPUTS, **contract.STATION_OUTPUTS}.items():
@@ -176,7 +176,7 @@ def test_diagram_exports_exactly_the_station_ports():
 
 
 def test_diagram_with_geometry_moves_the_robot_and_answers_queries():
-    diagram = mut.MakeKinematicStation(Q0)
+    diagram = mut.MakeKinematicStation(Q0, kinematics=KIN)
     assert port_names(diagram, "output") == set(contract.STATION_OUTPUTS) | set(contract.SIM_ONLY_OUTPUTS)
     assert all(diagram.HasSubsystemNamed(n) for n in ("kinematic_station", "perception", "scene_graph",
                                                       "q_to_plant_positions", "plant_positions_to_geometry_pose"))

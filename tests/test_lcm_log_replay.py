@@ -49,7 +49,7 @@ pytestmark = pytest.mark.slow
 
 
 def scenario():
-    return load_scenario(scenario_name="Kinematic", scenario_text=f"{{targets: [{', '.join(TARGETS)}]}}")
+    return load_scenario(scenario_name="Kinematic", scenario_text=f"{{task: {{targets: [{', '.join(TARGETS)}]}}}}")
 
 
 def target_poses():
@@ -81,7 +81,7 @@ def record(path):
     bus.SubscribeAllChannels(lambda channel, data: log.write_event(
         int(round(context.get_time() * 1e6)), channel, data))
     simulator.Initialize()
-    period = the_scenario.control_period
+    period = the_scenario.controller.control_period
     # AdvanceTo(k * period): the same floating-point times as the periodic events.
     for k in range(1, steps(period) + 1):
         simulator.AdvanceTo(k * period)
@@ -103,10 +103,10 @@ def replay(events):
     of ``events`` in lock-step; returns ([(µs, channel, data)] of the commands the
     controller published, its phase at the end)."""
     the_scenario = scenario()
-    period = the_scenario.control_period
+    period = the_scenario.controller.control_period
     bus = DrakeLcm("memq://")
     # As MakeLcmSimulation, without the emulator: the same systems in the same order.
-    control = MakeHardwareControl(the_scenario, len(TARGETS), bus)
+    control = MakeHardwareControl(the_scenario, bus)
     controller = control.controller.diagram
     simulator = Simulator(control.diagram)
     context = simulator.get_context()
@@ -150,8 +150,8 @@ def velocities(commands):
 
 def test_the_log_holds_every_channel_at_100_hz_on_the_control_grid(recording):
     _, events, phase = recording
-    period_us = int(round(scenario().control_period * 1e6))
-    n = steps(scenario().control_period)
+    period_us = int(round(scenario().controller.control_period * 1e6))
+    n = steps(scenario().controller.control_period)
     counts = collections.Counter(channel for _, channel, _ in events)
     # every channel once per control period: commands and status at 100 Hz, the
     # perception node answering at 100 Hz too
@@ -171,7 +171,7 @@ def test_two_replays_of_the_log_yield_the_same_command_stream(replays):
         assert a == b, f"command {k} differs: {a[:2]} vs {b[:2]}"  # channel, utime and every byte
     assert first_phase == second_phase
     counts = collections.Counter(channel for _, channel, _ in first)
-    n = steps(scenario().control_period)
+    n = steps(scenario().controller.control_period)
     assert counts == dict.fromkeys(COMMAND_CHANNELS, n)
     # not a stream of stops: the replayed controller drove the base and the arm
     arm, base = velocities(first)

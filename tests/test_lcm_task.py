@@ -11,9 +11,8 @@ from pydrake.lcm import DrakeLcm
 
 from agriq_drake.builders import MakeLcmSimulation, MakeSimulation
 from agriq_drake.kinematics.whole_body import default_kinematics
-from agriq_drake.scenario import load_scenario
-from agriq_drake.sim_command import simulate_task
-from agriq_drake.stations.perception import vineyard_grasp_poses
+from agriq_drake.runtime.simulate import simulate_task
+from agriq_drake.scenario import load_scenario, load_scenario_files
 from agriq_drake.systems.pick_supervisor import Phase
 
 KIN = default_kinematics()
@@ -22,13 +21,14 @@ KIN = default_kinematics()
 @pytest.mark.slow
 def test_through_lcm_the_task_reaches_the_same_targets_as_the_direct_simulation():
     # Three of the row's targets (two feasible, grape_5 not) keep the test short.
-    scenario = load_scenario(scenario_name="Kinematic", scenario_text="{targets: [grape_0, grape_1, grape_5]}")
-    names, poses = vineyard_grasp_poses()
-    poses = poses[[names.index(name) for name in scenario.targets]]
-    direct = MakeSimulation(scenario, list(poses)).diagram
+    scenario = load_scenario(scenario_name="Kinematic",
+                             scenario_text="{task: {targets: [grape_0, grape_1, grape_5]}}")
+    files = load_scenario_files(scenario)
+    poses = files.target_poses
+    direct = MakeSimulation(scenario, files=files).diagram
     direct_report, direct_truth, direct_phase, _ = simulate_task(direct, poses, scenario.simulation_duration)
     lcm = DrakeLcm("memq://")
-    through = MakeLcmSimulation(scenario, list(poses), lcm=lcm).diagram
+    through = MakeLcmSimulation(scenario, lcm=lcm, files=files).diagram
     report, truth, phase, _ = simulate_task(through, poses, scenario.simulation_duration)
     assert direct_phase == phase == Phase.DONE
     assert [o.placed for o in report] == [o.placed for o in direct_report]

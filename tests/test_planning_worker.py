@@ -298,7 +298,7 @@ def run_task(planning):
     from agriq_drake.stations.perception import vineyard_grasp_poses
     from agriq_drake.systems.pick_supervisor import Phase
 
-    scenario = load_scenario(scenario_name="Kinematic", scenario_text=f"{{targets: [grape_1], planning: {planning}}}")
+    scenario = load_scenario(scenario_name="Kinematic", scenario_text=f"{{task: {{targets: [grape_1]}}, controller: {{planning: !{planning.capitalize()} {{}}}}}}")
     names, poses = vineyard_grasp_poses()
     executor = PatientPlanning() if planning == "background" else make_planning(planning)
     simulation = MakeSimulation(scenario, [poses[names.index("grape_1")]], planning=executor)

@@ -29,7 +29,7 @@ from agriq_drake.systems.safety_limiter import ESTOP_RESET, ESTOP_STOP
 from _safety_report import report
 
 KIN = default_kinematics()
-SCENARIO = load_scenario(scenario_name="Kinematic", scenario_text="{c_mod_min: 0.3}")
+SCENARIO = load_scenario(scenario_name="Kinematic", scenario_text="{controller: {placement: {c_mod_min: 0.3}}}")
 TARGET = grasp_pose([0.5, -0.6, 0.8])
 COMMANDS = ("base.wheel_velocity_commanded", "base.pitch_rate_commanded", "arm.velocity_commanded")
 # Randomized bad-target trials: a CI size; the full campaign sets AGRIQ_SAFETY_TRIALS=1000.

@@ -40,7 +40,7 @@ def shared_limiter():
     """The SafetyLimiter every Bench without a fault log runs: a System holds no state (its
     Context does), so each Bench's fresh default Context starts it exactly as a new one would."""
     if not _SHARED:
-        _SHARED.append(mut.SafetyLimiter(period=PERIOD))
+        _SHARED.append(mut.SafetyLimiter(parameters=PARAMS, period=PERIOD))
     return _SHARED[0]
 
 
@@ -51,7 +51,8 @@ class Bench:
     every example and trial starts from the limiter's initial state."""
 
     def __init__(self, fault_log=None, **inputs):
-        self.dut = shared_limiter() if fault_log is None else mut.SafetyLimiter(period=PERIOD, fault_log=fault_log)
+        self.dut = shared_limiter() if fault_log is None else mut.SafetyLimiter(
+            parameters=PARAMS, period=PERIOD, fault_log=fault_log)
         self.context = self.dut.CreateDefaultContext()
         defaults = {"base.wheel_velocity_requested": [0.0, 0.0], "base.pitch_rate_requested": [0.0],
                     "arm.position_requested": Q_HOME, "arm.velocity_requested": np.zeros(7),
@@ -318,7 +319,7 @@ def test_a_controller_fault_stops_for_good_and_is_reported():
 
 def test_bad_period_is_named():
     with pytest.raises(ValueError, match=r"period: expected a finite time > 0 s, received 0.0"):
-        mut.SafetyLimiter(period=0.0)
+        mut.SafetyLimiter(parameters=PARAMS, period=0.0)
 
 
 # Randomized watchdog trials (docs/safety.md rules 1-2): a CI size; the full campaign sets

@@ -35,7 +35,7 @@ def kinematic_run(tmp_path_factory):
     debian_tool("dot", "graphviz")
     folder = tmp_path_factory.mktemp("sim")
     done = run("--scenario_name", "Kinematic",
-               "--scenario_text", f"{{targets: [grape_2, grape_5], output_folder: '{folder}'}}")
+               "--scenario_text", f"{{task: {{targets: [grape_2, grape_5]}}, output_folder: '{folder}'}}")
     assert done.returncode == 0, done.stderr
     return done, folder
 
@@ -57,12 +57,13 @@ def test_sim_runs_the_task_prints_a_table_and_writes_the_report(kinematic_run):
 
 
 def test_sim_refuses_bad_scenarios_clearly():
-    done = run("--scenario_text", "{statoin: kinematic}")
+    done = run("--scenario_text", "{statoin: !Kinematic {}}")
     assert done.returncode == 2 and "['statoin'] were unknown" in done.stderr
-    done = run("--scenario_name", "Kinematic", "--scenario_text", "{targets: [grape_9]}")
-    assert done.returncode == 2 and "scenario.targets: expected names among" in done.stderr
-    done = run("--scenario_text", "{station: hardware}")
-    assert done.returncode == 2 and "expected a simulated station ('dynamic' or 'kinematic'), received 'hardware'" in done.stderr
+    done = run("--scenario_name", "Kinematic", "--scenario_text", "{task: {targets: [grape_9]}}")
+    assert done.returncode == 2 and "scenario.task.targets: expected names among" in done.stderr
+    done = run("--scenario_text", "{station: !Hardware {}}")
+    assert done.returncode == 2
+    assert "scenario.station: expected a simulated station (!Dynamic or !Kinematic), received Hardware(" in done.stderr
 
 
 @pytest.mark.slow

@@ -13,7 +13,7 @@ from agriq_drake.stations.contract import (DRIVES, READS, SIM_ONLY_INPUTS, SIM_O
 
 @pytest.mark.parametrize("station", ["kinematic", "dynamic", "hardware"])
 def test_each_station_exports_the_contract_the_controller_uses(station):
-    scenario = load_scenario(scenario_text=f"{{station: {station}}}")
+    scenario = load_scenario(scenario_text=f"{{station: !{station.capitalize()} {{}}}}")
     dut = MakeStation(scenario, lcm=DrakeLcm("memq://")) if station == "hardware" else MakeStation(scenario)
     inputs = {dut.get_input_port(i).get_name(): dut.get_input_port(i).size() for i in range(dut.num_input_ports())}
     outputs = {dut.get_output_port(i).get_name(): dut.get_output_port(i).size()
@@ -31,7 +31,8 @@ def test_each_station_exports_the_contract_the_controller_uses(station):
 
 
 def test_the_hardware_station_builds_its_own_bus_from_the_scenario():
-    dut = MakeStation(load_scenario(scenario_text="{lcm_url: 'memq://'}"), hardware=True)
+    dut = MakeStation(load_scenario(scenario_text="{lcm_buses: {default: {lcm_url: 'memq://'}}}"),
+                      hardware=True)
     assert dut.HasSubsystemNamed("lcm_interface") and dut.HasOutputPort("arm.status_valid")
 
 
@@ -65,27 +66,16 @@ def test_the_setpoint_interface_sends_each_new_placement_once_and_models_the_bas
 
 
 def test_the_hardware_station_on_the_setpoint_interface_exports_the_same_contract():
-    scenario = load_scenario(scenario_text="{station: hardware, base_interface: setpoint}")
+    scenario = load_scenario(scenario_text="{station: !Hardware {base_driver: !BaseSetpointDriver {}}}")
     dut = MakeStation(scenario, lcm=DrakeLcm("memq://"))
     assert {dut.get_input_port(i).get_name() for i in range(dut.num_input_ports())} == set(STATION_INPUTS)
     assert {dut.get_output_port(i).get_name() for i in range(dut.num_output_ports())} == set(STATION_OUTPUTS)
     assert dut.HasSubsystemNamed("setpoint_base") and not dut.HasSubsystemNamed("base_status_subscriber")
 
 
-def test_scenario_targets_keeps_the_scenarios_order_and_names_an_unknown_target():
-    from agriq_drake.stations.perception import scenario_targets, vineyard_grasp_poses
-
-    all_names, all_poses = vineyard_grasp_poses()
-    names, poses = scenario_targets(["grape_3", "grape_0"])
-    assert names == ["grape_3", "grape_0"]
-    np.testing.assert_array_equal(poses, all_poses[[3, 0]])
-    assert scenario_targets([])[0] == all_names
-    with pytest.raises(ValueError, match=r"scenario.targets: expected names among .* received \['grape_9'\]"):
-        scenario_targets(["grape_0", "grape_9"])
-
-
 def test_agriq_deploy_refuses_an_unknown_target_before_opening_anything(capsys):
     from agriq_drake.cli import main
 
-    assert main(["deploy", "--scenario_text", "{targets: [grape_9], lcm_url: 'memq://'}"]) == 2
-    assert "scenario.targets: expected names among" in capsys.readouterr().err
+    assert main(["deploy", "--scenario_text",
+                 "{task: {targets: [grape_9]}, lcm_buses: {default: {lcm_url: 'memq://'}}}"]) == 2
+    assert "scenario.task.targets: expected names among" in capsys.readouterr().err

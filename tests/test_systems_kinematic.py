@@ -26,7 +26,7 @@ def odometry_context(dut, wheels, delta, gamma):
 
 
 def test_odometry_latches_the_angles_and_follows_the_model():
-    dut = BaseOdometry(initial_pose=(1.0, 2.0, math.pi / 2))
+    dut = BaseOdometry(kinematics=KIN, initial_pose=(1.0, 2.0, math.pi / 2))
     assert [dut.get_input_port(i).get_name() for i in range(3)] == [
         "base.wheel_velocity_measured", "base.articulation_measured", "base.pitch_measured"]
     context = odometry_context(dut, [2.0, 3.0], 0.1, 0.2)
@@ -45,7 +45,7 @@ def test_odometry_latches_the_angles_and_follows_the_model():
 
 
 def test_odometry_skips_non_finite_samples_and_clips_angles():
-    dut = BaseOdometry()
+    dut = BaseOdometry(kinematics=KIN)
     context = odometry_context(dut, [1.0, np.nan], 2.0, 0.0)
     simulator = Simulator(dut, context)
     simulator.AdvanceTo(0.05)
@@ -57,9 +57,9 @@ def test_odometry_skips_non_finite_samples_and_clips_angles():
 
 def test_odometry_bad_arguments_are_named():
     with pytest.raises(ValueError, match=r"initial_pose: expected \(x1, y1, phi1\) finite"):
-        BaseOdometry(initial_pose=(0.0, np.nan, 0.0))
+        BaseOdometry(kinematics=KIN, initial_pose=(0.0, np.nan, 0.0))
     with pytest.raises(ValueError, match=r"period: expected a finite time > 0 s, received 0"):
-        BaseOdometry(period=0)
+        BaseOdometry(kinematics=KIN, period=0)
 
 
 def test_swivel_ik_system_gives_the_best_goal_and_holds_it_on_an_infeasible_target():

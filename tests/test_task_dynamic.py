@@ -36,9 +36,8 @@ import numpy as np
 import pytest
 
 from agriq_drake.builders import MakeSimulation
-from agriq_drake.scenario import load_scenario
-from agriq_drake.sim_command import simulate_task
-from agriq_drake.stations.perception import vineyard_grasp_poses
+from agriq_drake.runtime.simulate import simulate_task
+from agriq_drake.scenario import Dynamic, load_scenario, load_scenario_files
 from agriq_drake.systems.pick_supervisor import Phase
 
 INFEASIBLE = "grape_5"  # 1.5 m high: out of reach with a horizontal approach
@@ -50,14 +49,11 @@ def run_default(scenario_text):
     """(names, report, truth, phase) of the Default scenario with ``scenario_text``
     (at module level: the worker process runs it too)."""
     scenario = load_scenario(scenario_name="Default", scenario_text=scenario_text)
-    assert scenario.station == "dynamic"
-    names, poses = vineyard_grasp_poses()
-    if scenario.targets:
-        chosen = [names.index(name) for name in scenario.targets]
-        names, poses = [names[k] for k in chosen], poses[chosen]
-    diagram = MakeSimulation(scenario, list(poses)).diagram
-    report, truth, phase, _ = simulate_task(diagram, poses, scenario.simulation_duration)
-    return names, report, truth, phase
+    assert isinstance(scenario.station, Dynamic)
+    files = load_scenario_files(scenario)
+    diagram = MakeSimulation(scenario, files=files).diagram
+    report, truth, phase, _ = simulate_task(diagram, files.target_poses, scenario.simulation_duration)
+    return files.target_names, report, truth, phase
 
 
 @pytest.fixture(scope="module")
@@ -66,8 +62,9 @@ def runs():
     spawn = multiprocessing.get_context("spawn")
     with concurrent.futures.ProcessPoolExecutor(max_workers=1, mp_context=spawn) as pool:
         noisy = pool.submit(run_default,
-                            f"{{perception_noise: {NOISE}, seed: 7, targets: [{', '.join(NOISY_TARGETS)}]}}")
-        clean = run_default("{perception_noise: 0.0, seed: 7}")
+                            f"{{station: {{perception_noise: {NOISE}}}, random_seed: 7, "
+                            f"task: {{targets: [{', '.join(NOISY_TARGETS)}]}}}}")
+        clean = run_default("{station: {perception_noise: 0.0}, random_seed: 7}")
         return {0.0: clean, NOISE: noisy.result()}
 
 

@@ -90,9 +90,9 @@ SCRIPT = textwrap.dedent("""\
     while [ ! -e listener.ready ] && [ $i -lt 1200 ]; do sleep 0.05; i=$((i + 1)); done
     [ -e listener.ready ] || { echo "run.sh: the listener did not subscribe within 60 s" >&2; exit 3; }
     $AGRIQ emulate --scenario_name KinematicEmulator \\
-        --scenario_text "{targets: [grape_0], lcm_url: '$URL'}" >emulate.out 2>emulate.err &
+        --scenario_text "{task: {targets: [grape_0]}, lcm_buses: {default: {lcm_url: '$URL'}}}" >emulate.out 2>emulate.err &
     EMULATOR=$!
-    $AGRIQ deploy --scenario_text "{targets: [grape_0]}" --duration "$DURATION" >deploy.out 2>deploy.err
+    $AGRIQ deploy --scenario_text "{task: {targets: [grape_0]}}" --duration "$DURATION" >deploy.out 2>deploy.err
     echo $? >deploy.rc
     kill -TERM $EMULATOR
     wait $EMULATOR
@@ -123,7 +123,7 @@ def run(tmp_path_factory):
     folder = tmp_path_factory.mktemp("udpm_netns")
     (folder / "listener.py").write_text(LISTENER)
     (folder / "run.sh").write_text(SCRIPT)
-    url = load_scenario(hardware_scenario_file(), scenario_name="Default").lcm_url
+    url = load_scenario(hardware_scenario_file(), scenario_name="Default").lcm_url()
     assert url.startswith("udpm://"), url
     env = dict(os.environ, IP=ip, PY=sys.executable, AGRIQ=agriq_command(), URL=url, DURATION=str(DEPLOY_DURATION),
                END=END_CHANNEL)

@@ -25,8 +25,10 @@ __all__ = ["run_on_robot", "LOOPS"]
 LOOPS = ("status", "clock")
 
 
-def run_on_robot(scenario, names, lcm, *, loop="status", duration=None, realtime_rate=1.0, prog="agriq deploy"):
-    """Run the task over the targets ``names`` on the robot on ``lcm``; returns the exit code.
+def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, realtime_rate=1.0, prog="agriq deploy"):
+    """Run the scenario's task on the robot on ``lcm``; returns the exit code.
+
+    ``files``: the scenario's :class:`~agriq_drake.scenario.ScenarioFiles`, read here when not given.
 
     0: done, and every target the planner called feasible was reached and placed; 1: not, or
     an error; 130: Ctrl-C. Progress goes to stderr, the table to stdout.
@@ -35,6 +37,7 @@ def run_on_robot(scenario, names, lcm, *, loop="status", duration=None, realtime
 
     from agriq_drake.builders import MakeHardwareControl
     from agriq_drake.report import print_table, table_rows
+    from agriq_drake.scenario import load_scenario_files
     from agriq_drake.systems.pick_supervisor import Phase
 
     if loop not in LOOPS:
@@ -42,12 +45,14 @@ def run_on_robot(scenario, names, lcm, *, loop="status", duration=None, realtime
     # The status loop pumps the bus itself, between ticks: a datagram taken in by an
     # LcmInterfaceSystem in the middle of a tick would add steps to it and change its inputs
     # after the commit (StatusDrivenLoop.tick).
-    control = MakeHardwareControl(scenario, len(names), lcm, pump=loop == "clock",
+    files = files if files is not None else load_scenario_files(scenario)
+    names, period = files.target_names, scenario.controller.control_period
+    control = MakeHardwareControl(scenario, lcm, files=files, pump=loop == "clock",
                                   publish_commands="periodic" if loop == "clock" else "forced")
     simulator = Simulator(control.diagram)
     if loop == "clock":
         simulator.set_target_realtime_rate(realtime_rate)
-    status_loop = StatusDrivenLoop(simulator, lcm, control.station, scenario.control_period) \
+    status_loop = StatusDrivenLoop(simulator, lcm, control.station, period) \
         if loop == "status" else None
     context = simulator.get_mutable_context()
     controller, station = control.controller.diagram, control.station.diagram
@@ -55,7 +60,7 @@ def run_on_robot(scenario, names, lcm, *, loop="status", duration=None, realtime
     station_context = station.GetMyContextFromRoot(context)
     duration = duration if duration is not None else scenario.simulation_duration
     where = "a worker process" if control.controller.planning.background else "the control loop"
-    print(f"{prog}: controller on {scenario.lcm_url}, {len(names)} targets, planning in {where}; "
+    print(f"{prog}: controller on {scenario.lcm_url()}, {len(names)} targets, planning in {where}; "
           f"Ctrl-C stops the robot", file=sys.stderr)
     code, phase, last = 1, Phase.START, None
     try:
@@ -71,7 +76,7 @@ def run_on_robot(scenario, names, lcm, *, loop="status", duration=None, realtime
             else:
                 status_loop.wait()
                 until = next_tick((time.monotonic() - started) * realtime_rate, context.get_time(),
-                                  scenario.control_period)
+                                  period)
                 if until is None:
                     continue
                 status_loop.tick(min(until, duration))
@@ -97,7 +102,7 @@ def run_on_robot(scenario, names, lcm, *, loop="status", duration=None, realtime
         code = 1
     finally:
         q_arm = station.GetOutputPort("arm.position_measured").Eval(station_context)
-        publish_stop(lcm, q_arm, start_time=context.get_time(), period=scenario.control_period)
+        publish_stop(lcm, q_arm, start_time=context.get_time(), period=period)
         print(f"{prog}: published zero velocities to the arm and the base", file=sys.stderr)
         control.controller.planning.close()
     return code

@@ -28,7 +28,7 @@ pose X_OR (body pose of the arm's base link, on which frame ``arm_base`` sits).
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+from pydrake.multibody.plant import AddMultibodyPlant
 from pydrake.multibody.tree import PdControllerGains
 from pydrake.geometry import CollisionFilterDeclaration
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
@@ -36,7 +36,6 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from agriq_drake.description import (ARM_BASE_FRAME, ARM_JOINT_COUNT, ARM_JOINT_NAMES, ARTICULATION_JOINT,
                                      FRONT_MODULE, PITCH_JOINT, add_robot, wheel_joint_name, wheel_names)
 from agriq_drake.kinematics.base import PLATFORM_COUNT
-from agriq_drake.kinematics.whole_body import default_kinematics
 from agriq_drake.stations.contract import export_station_ports
 from agriq_drake.stations.kinematic_station import COORDINATE_COUNT
 from agriq_drake.stations.perception import SimulatedPerception, vineyard_grasp_poses
@@ -194,8 +193,8 @@ class StationMeasurements(LeafSystem):
         output.set_value(self._poses.Eval(context)[self._R_body] @ self._X_BR)
 
 
-def MakeDynamicStation(initial_q, *, time_step=0.002, perception_noise=0.0, seed=0, period=TIMING.control_period,
-                       target_poses=None):
+def MakeDynamicStation(initial_q, *, kinematics, plant_config=None, perception_noise=0.0, seed=0,
+                       period=TIMING.control_period, target_poses=None):
     """The dynamic station Diagram (see the module docstring).
 
     Parameters
@@ -203,8 +202,11 @@ def MakeDynamicStation(initial_q, *, time_step=0.002, perception_noise=0.0, seed
     initial_q : array-like (12,)
         (x1, y1, phi1, delta, gamma, q1..q7) at t = 0; the front module is placed on
         the ground plane (z = 0 at the articulation, wheels touching the ground).
-    time_step : float
-        The discrete MultibodyPlant's step, s.
+    kinematics : AgriQKinematics
+        The robot's model (agriq_drake.kinematics.whole_body): the drive's integration.
+    plant_config : MultibodyPlantConfig, optional
+        Drake's config of the plant; a discrete one is required. By default the
+        scenario's: a 2 ms step, SAP contact (agriq_drake.scenario.Dynamic).
     perception_noise, seed, target_poses :
         As for ``MakeKinematicStation``.
     period : float
@@ -217,7 +219,13 @@ def MakeDynamicStation(initial_q, *, time_step=0.002, perception_noise=0.0, seed
         Inputs ``STATION_INPUTS``, outputs ``STATION_OUTPUTS``, sim-only ``state.q``
         and ``query_object``.
     """
-    kinematics = default_kinematics()
+    if plant_config is None:
+        from agriq_drake.scenario import Dynamic
+
+        plant_config = Dynamic().plant_config
+    if not plant_config.time_step > 0.0:
+        raise ValueError(f"plant_config.time_step: expected a discrete plant's step > 0 s, "
+                         f"received {plant_config.time_step!r}")
     q0 = kinematics.check_coordinates(np.asarray(initial_q, dtype=float), "initial_q")
     if q0.shape != (COORDINATE_COUNT,):
         raise ValueError(f"initial_q: expected one vector of {COORDINATE_COUNT} coordinates, "
@@ -225,8 +233,7 @@ def MakeDynamicStation(initial_q, *, time_step=0.002, perception_noise=0.0, seed
     if target_poses is None:
         _, target_poses = vineyard_grasp_poses()
     builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlant(
-        MultibodyPlantConfig(time_step=float(time_step), discrete_contact_approximation="sap"), builder)
+    plant, scene_graph = AddMultibodyPlant(plant_config, builder)
     robot = add_robot(plant, base_joint=None)
     add_vineyard(plant)
 

@@ -17,7 +17,7 @@ perception.X_RT, .target_id     AGRIQ_TARGET               tolerant subscriber, 
 safety.estop                    AGRIQ_ESTOP                tolerant subscriber, EstopReceiver
 ==============================  =========================  ============================
 
-Commands are published every ``scenario.control_period`` (100 Hz), or, with
+Commands are published every ``scenario.controller.control_period`` (100 Hz), or, with
 ``publish_commands="forced"``, only when the loop running the Diagram forces it
 (``HardwareStation.command_publishers``; ``agriq deploy``'s status-driven loop publishes
 each tick's commands as soon as the tick's statuses are taken in). A status is
@@ -25,7 +25,7 @@ valid once one has been accepted and while it is younger than
 ``STATUS_TIMEOUT``; the controller latches nothing and moves nothing before both
 are valid. ``base.goal`` is not used.
 
-With ``scenario.base_interface`` "setpoint" the base is driven through the
+With a :class:`~agriq_drake.scenario.BaseSetpointDriver` the base is driven through the
 firmware's AUTO mode instead (``agriq base-bridge``): :class:`SetpointBase`
 publishes each new placement goal on ``AGRIQ_BASE_SETPOINT`` as an advance along
 the row and a pitch, and, since that interface sends no status back, the base's
@@ -186,12 +186,13 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic"):
     Parameters
     ----------
     scenario : Scenario
-        ``control_period`` (s) is the commands' publish period; ``lcm_url`` the bus
-        when ``lcm`` is not given.
+        ``controller.control_period`` (s) is the commands' publish period;
+        ``station`` (a :class:`~agriq_drake.scenario.Hardware`, or its defaults for
+        another kind) names the base's driver and the bus used when ``lcm`` is not given.
     lcm : DrakeLcmInterface, optional
         The bus to use. When given, the caller pumps it (an ``LcmInterfaceSystem``
         in the enclosing Diagram, or ``HandleSubscriptions``); when not, a
-        ``DrakeLcm(scenario.lcm_url)`` is made and the station holds its own
+        ``DrakeLcm(scenario.lcm_url())`` is made and the station holds its own
         ``LcmInterfaceSystem``.
     publish_commands : str
         "periodic" (default): the arm's and the base's commands are published every
@@ -206,21 +207,25 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic"):
     from pydrake.lcm import DrakeLcm
     from pydrake.systems.lcm import LcmInterfaceSystem
 
+    from agriq_drake.scenario import BaseSetpointDriver, Hardware
+
+    config = scenario.station if isinstance(scenario.station, Hardware) else Hardware()
+    setpoint = isinstance(config.base_driver, BaseSetpointDriver)
     if publish_commands not in PUBLISH_COMMANDS:
         raise ValueError(f"publish_commands: expected one of {PUBLISH_COMMANDS}, received {publish_commands!r}")
     forced = publish_commands == "forced"
     builder = DiagramBuilder()
     if lcm is None:
-        lcm = DrakeLcm(scenario.lcm_url)
+        lcm = DrakeLcm(scenario.lcm_url())
         builder.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
-    period = scenario.control_period
+    period = scenario.controller.control_period
     jaco, jaco_publisher = publish(builder, lcm, KINOVA_JACO_COMMAND, lcmt_jaco_command, JacoCommandSender(),
                                    name="jaco_command", period=period, forced_only=forced)
     command_publishers = [jaco_publisher]
     builder.ExportInput(jaco.GetInputPort("position"), "arm.position_commanded")
     builder.ExportInput(jaco.GetInputPort("velocity"), "arm.velocity_commanded")
-    if scenario.base_interface == "setpoint":
-        initial = base_state_from_degrees(scenario.initial_base)
+    if setpoint:
+        initial = base_state_from_degrees(scenario.task.initial_base)
         base = builder.AddNamedSystem("setpoint_base", SetpointBase(
             lcm, initial_pitch=initial[4], forward=1.0 if math.sin(initial[2]) >= 0.0 else -1.0, period=period))
         for port in ("base.goal", "base.wheel_velocity_commanded", "base.pitch_rate_commanded"):
@@ -248,7 +253,7 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic"):
     builder.ExportOutput(arm.GetOutputPort("position_measured"), "arm.position_measured")
     builder.ExportOutput(arm.GetOutputPort("velocity_measured"), "arm.velocity_measured")
     _export_validity(builder, arm, "arm")
-    if scenario.base_interface == "setpoint":
+    if setpoint:
         for port in ("base.wheel_velocity_measured", "base.articulation_measured", "base.pitch_measured",
                      "base.status_valid"):
             builder.ExportOutput(base.GetOutputPort(port), port)

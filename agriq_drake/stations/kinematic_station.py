@@ -23,7 +23,6 @@ from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 from agriq_drake.checks import check_time
 from agriq_drake.description import ARM_JOINT_COUNT, add_robot, coordinate_indices
 from agriq_drake.kinematics.base import PLATFORM_COUNT
-from agriq_drake.kinematics.whole_body import default_kinematics
 from agriq_drake.stations.contract import export_station_ports
 from agriq_drake.stations.perception import SimulatedPerception, vineyard_grasp_poses
 from agriq_drake.world import add_vineyard
@@ -68,8 +67,7 @@ class KinematicStation(LeafSystem):
       limits (2, 4, 6) are clipped to their ranges; the continuous joints are not
       wrapped. A zero velocity command holds the arm where it is.
       ``arm.position_commanded`` is read by nothing here: the Jaco2 is streamed
-      velocities, and the port exists only for the contract (a later station may use
-      it to correct drift).
+      velocities, and the port exists for the station contract.
 
     A non-finite command component is applied as zero (the axis stops).
 
@@ -81,9 +79,9 @@ class KinematicStation(LeafSystem):
     hardware station has no such ports). No output has direct feedthrough.
     """
 
-    def __init__(self, initial_q, *, period=None, kinematics=None):
+    def __init__(self, initial_q, *, kinematics, period=None):
         super().__init__()
-        self._kinematics = kinematics or default_kinematics()
+        self._kinematics = kinematics
         self._base = self._kinematics.base
         self._arm = self._kinematics.arm
         self._period = check_time("period", period if period is not None else self._base.control_period)
@@ -147,7 +145,7 @@ class KinematicStation(LeafSystem):
         output.set_value(RigidTransform(self._kinematics.X_OR(q_P)))
 
 
-def MakeKinematicStation(initial_q, *, perception_noise=0.0, seed=0, period=None, with_geometry=True,
+def MakeKinematicStation(initial_q, *, kinematics, perception_noise=0.0, seed=0, period=None, with_geometry=True,
                          target_poses=None):
     """The kinematic station Diagram: a KinematicStation, its SimulatedPerception and
     (``with_geometry``) a SceneGraph showing the robot and the vineyard row.
@@ -156,6 +154,8 @@ def MakeKinematicStation(initial_q, *, perception_noise=0.0, seed=0, period=None
     ----------
     initial_q : array-like (12,)
         (x1, y1, phi1, delta, gamma, q1..q7) at t = 0.
+    kinematics : AgriQKinematics
+        The robot's model (agriq_drake.kinematics.whole_body).
     perception_noise : float
         Standard deviation of the perceived target position, per axis, m.
     seed : int
@@ -186,7 +186,8 @@ def MakeKinematicStation(initial_q, *, perception_noise=0.0, seed=0, period=None
     if target_poses is None:
         _, target_poses = vineyard_grasp_poses()
     builder = DiagramBuilder()
-    station = builder.AddNamedSystem("kinematic_station", KinematicStation(initial_q, period=period))
+    station = builder.AddNamedSystem("kinematic_station", KinematicStation(initial_q, period=period,
+                                                                                kinematics=kinematics))
     perception = builder.AddNamedSystem(
         "perception", SimulatedPerception(target_poses, noise=perception_noise, seed=seed, period=station.period))
     builder.Connect(station.GetOutputPort("state.X_OR"), perception.GetInputPort("state.X_OR"))

@@ -43,22 +43,6 @@ def grasp_pose(position):
     return X_OT
 
 
-def scenario_targets(selection, vineyard=None):
-    """(names, X_OT) of the grape targets named in ``selection`` (a scenario's ``targets``),
-    in its order; every target of the vineyard when it names none.
-
-    Raises ValueError naming ``scenario.targets`` for a name the vineyard does not have.
-    """
-    names, poses = vineyard_grasp_poses(vineyard)
-    if not selection:
-        return names, poses
-    unknown = [n for n in selection if n not in names]
-    if unknown:
-        raise ValueError(f"scenario.targets: expected names among {names}, received {unknown}")
-    chosen = [names.index(n) for n in selection]
-    return [names[k] for k in chosen], poses[chosen]
-
-
 def vineyard_grasp_poses(vineyard=None):
     """(names, X_OT (N, 4, 4)) of the grape targets of ``vineyard`` (by default
     :func:`agriq_drake.world.load_vineyard`), in the order of the parameter file."""

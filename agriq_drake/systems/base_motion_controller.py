@@ -8,7 +8,6 @@ from pydrake.systems.framework import ValueProducer
 
 from agriq_drake.checks import check_time
 from agriq_drake.kinematics.base import PLATFORM_COUNT
-from agriq_drake.kinematics.whole_body import default_kinematics
 from agriq_drake.systems.faults import GuardedLeafSystem
 
 # Along-row motion: a task choice, below the base's 1.285 m/s wheel-speed cap.
@@ -61,9 +60,9 @@ class BaseMotionController(GuardedLeafSystem):
     settled count and ``done``, which is state).
     """
 
-    def __init__(self, *, speed=DEFAULT_SPEED, acceleration=DEFAULT_ACCELERATION, period=None, kinematics=None):
+    def __init__(self, *, kinematics, speed=DEFAULT_SPEED, acceleration=DEFAULT_ACCELERATION, period=None):
         super().__init__()
-        self._base = (kinematics or default_kinematics()).base
+        self._base = kinematics.base
         self._period = check_time("period", period if period is not None else self._base.control_period)
         for name, value in (("speed", speed), ("acceleration", acceleration)):
             if not (np.isfinite(value) and value > 0.0):

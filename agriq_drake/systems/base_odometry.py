@@ -6,7 +6,6 @@ from pydrake.math import RigidTransform
 
 from agriq_drake.checks import check_time
 from agriq_drake.kinematics.base import PLATFORM_COUNT
-from agriq_drake.kinematics.whole_body import default_kinematics
 from agriq_drake.systems.faults import GuardedLeafSystem
 
 
@@ -43,9 +42,9 @@ class BaseOdometry(GuardedLeafSystem):
     over the coming period.
     """
 
-    def __init__(self, *, initial_pose=(0.0, 0.0, 0.0), period=None, kinematics=None):
+    def __init__(self, *, kinematics, initial_pose=(0.0, 0.0, 0.0), period=None):
         super().__init__()
-        self._kinematics = kinematics or default_kinematics()
+        self._kinematics = kinematics
         self._base = self._kinematics.base
         self._period = check_time("period", period if period is not None else self._base.control_period)
         initial_pose = np.asarray(initial_pose, dtype=float)

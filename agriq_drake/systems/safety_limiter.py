@@ -32,7 +32,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from agriq_drake.checks import check_time
-from agriq_drake.params import ARM_JOINT_COUNT, load_robot_parameters
+from agriq_drake.params import ARM_JOINT_COUNT
 from agriq_drake.planning.base_placement import PITCH_MARGIN as PLANNER_PITCH_MARGIN
 from agriq_drake.planning.pick import LIMIT_MARGIN
 from agriq_drake.systems.faults import SharedState
@@ -142,16 +142,16 @@ class SafetyLimiter(LeafSystem):
         s, the controller's tick (commands at 100 Hz).
     fault_log : FaultLog, optional
         The controller systems' exceptions; any fault stops for good.
-    parameters : RobotParameters, optional
-        The limits; the shipped parameter file by default.
+    parameters : RobotParameters
+        The robot's limits (agriq_drake.params).
     """
 
-    def __init__(self, *, period=TIMING.control_period, fault_log=None, parameters=None):
+    def __init__(self, *, parameters, period=TIMING.control_period, fault_log=None):
         super().__init__()
         period = check_time("period", period)
         self._period = period
         self._fault_log = fault_log
-        params = parameters or load_robot_parameters()
+        params = parameters
         lower, upper = (np.array(x, dtype=float) for x in params.arm.position_limits_rad())
         self._lower, self._upper = lower + JOINT_MARGIN, upper - JOINT_MARGIN  # +-inf stay infinite
         self._arm_speed = np.array(params.arm.speed_limits_rad_per_s(), dtype=float)
