@@ -10,7 +10,7 @@ docs/lcm_contract.md's (what a driver does when commands stop).
 
 import dataclasses
 
-__all__ = ["Timing", "TIMING"]
+__all__ = ["Timing", "TIMING", "expired"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,3 +47,12 @@ class Timing:
 
 
 TIMING = Timing()
+
+
+def expired(age, limit, *, tolerance=0.0):
+    """The rule of every watchdog and expiry of :class:`Timing`: what was received ``age`` s ago
+    has expired when it is older than ``limit`` s by more than ``tolerance`` (a NaN age has).
+
+    The drivers' command expiry, the hardware station's status validity and the port fault
+    injector's receivers all apply it."""
+    return not age <= limit + tolerance

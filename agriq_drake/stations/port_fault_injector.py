@@ -24,20 +24,21 @@ datagrams of the LCM link, with the same :class:`LinkFaults` and the same draw
   (a copy sent no later than the one it holds, a duplicate or one overtaken, is
   discarded and refreshes nothing) and
 
-  - ``arm.velocity_commanded`` falls to zero ``ARM_COMMAND_EXPIRY`` (50 ms) after
+  - ``arm.velocity_commanded`` falls to zero ``TIMING.arm_command_expiry`` (50 ms) after
     the last accepted Jaco command (the Kinova stops on its own, A4; the emulator's
     ``JacoCommandReceiver``); ``arm.position_commanded`` holds;
   - ``base.wheel_velocity_commanded`` and ``base.pitch_rate_commanded`` fall to
-    zero ``BASE_COMMAND_EXPIRY`` (100 ms) after the last accepted base command
+    zero ``TIMING.base_command_expiry`` (100 ms) after the last accepted base command
     (the firmware's stop, B4; ``BaseCommandReceiver``);
   - ``arm.status_valid`` and ``base.status_valid`` are the station's own flag
-    while the last accepted status is at most ``STATUS_TIMEOUT`` (50 ms) old, 0
+    while the last accepted status is at most ``TIMING.status_timeout`` (50 ms) old, 0
     after (and before the first): the hardware station's ``StatusValidity``, R5;
   - every other port holds the last accepted value; before the first message
     each port gives what its receiver gives before one (zeros; no target
     ``NO_TARGET`` and the identity pose; a NaN ``base.goal``, no goal).
 
-  "After" is "more than, to within ``TIME_TOLERANCE``".
+  "After" is :func:`agriq_drake.timing.expired`'s rule, to within ``TIME_TOLERANCE``: the
+  rule the drivers and the hardware station's ``StatusValidity`` apply.
 
 Timing. A message sampled at tick t_k and released at r is seen by the systems
 that read the injector at the first tick at or after r, and never before t_k+1:
@@ -65,12 +66,10 @@ from agriq_drake.checks import check_time
 from agriq_drake.lcmtypes import (AGRIQ_BASE_COMMAND, AGRIQ_BASE_SETPOINT, AGRIQ_BASE_STATUS, AGRIQ_ESTOP,
                                   AGRIQ_PERCEPTION_REQUEST, AGRIQ_TARGET, KINOVA_JACO_COMMAND, KINOVA_JACO_STATUS)
 from agriq_drake.stations.contract import STATION_INPUTS, STATION_OUTPUTS
-from agriq_drake.stations.hardware_station import STATUS_TIMEOUT
-from agriq_drake.stations.lcm.drivers import ARM_COMMAND_EXPIRY, BASE_COMMAND_EXPIRY
 from agriq_drake.stations.lcm.fault_injector import ChannelCounts, LinkFaults, draw_fate
 from agriq_drake.stations.perception import NO_TARGET
 from agriq_drake.systems.faults import SharedState
-from agriq_drake.timing import TIMING
+from agriq_drake.timing import TIMING, expired
 
 __all__ = ["CHANNELS", "COMMAND_CHANNELS", "EXPIRY", "PortFaultInjector", "STATUS_CHANNELS", "TIME_TOLERANCE"]
 
@@ -90,13 +89,14 @@ STATUS_CHANNELS = {
     AGRIQ_ESTOP: ("safety.estop",),
 }
 CHANNELS = {**COMMAND_CHANNELS, **STATUS_CHANNELS}
-# s after the last accepted message past which a port gives its default (the receiving side's watchdog).
+# s after the last accepted message past which a port gives its default: the receiving side's
+# watchdog of agriq_drake.timing, applied by its rule (agriq_drake.timing.expired).
 EXPIRY = {
-    "arm.velocity_commanded": ARM_COMMAND_EXPIRY,
-    "base.wheel_velocity_commanded": BASE_COMMAND_EXPIRY,
-    "base.pitch_rate_commanded": BASE_COMMAND_EXPIRY,
-    "arm.status_valid": STATUS_TIMEOUT,
-    "base.status_valid": STATUS_TIMEOUT,
+    "arm.velocity_commanded": TIMING.arm_command_expiry,
+    "base.wheel_velocity_commanded": TIMING.base_command_expiry,
+    "base.pitch_rate_commanded": TIMING.base_command_expiry,
+    "arm.status_valid": TIMING.status_timeout,
+    "base.status_valid": TIMING.status_timeout,
 }
 # s: release and expiry times are compared to within this (tick times are sums of floats).
 TIME_TOLERANCE = 1e-9
@@ -232,7 +232,7 @@ class PortFaultInjector(LeafSystem):
             now = context.get_time()
             channel = context.get_abstract_state(self._link).get_value().channels[index]
             held = _receive(channel.held, channel.in_flight, now)
-            live = held is not None and (expiry is None or now - held.released <= expiry + TIME_TOLERANCE)
+            live = held is not None and (expiry is None or not expired(now - held.released, expiry, tolerance=TIME_TOLERANCE))
             value = held.values[slot] if live else default
             if abstract:
                 output.set_value(value)

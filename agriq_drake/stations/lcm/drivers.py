@@ -36,7 +36,7 @@ from agriq_drake.stations.lcm.messages import (finite_array, finite_number, fini
 from agriq_drake.stations.lcm.receiver import ValidatingReceiver
 from agriq_drake.stations.lcm.target import ARM_BASE_FRAME
 from agriq_drake.stations.perception import NO_TARGET
-from agriq_drake.timing import TIMING
+from agriq_drake.timing import TIMING, expired
 
 __all__ = ["ARM_COMMAND_EXPIRY", "BASE_COMMAND_EXPIRY", "BaseCommandReceiver", "BaseStatusSender",
            "JacoCommandReceiver", "JacoStatusSender", "PerceptionRequestReceiver", "PerceptionRequestSender",
@@ -86,7 +86,7 @@ class _ExpiringCommandReceiver(ValidatingReceiver):
     def _live(self, context):
         """The values of the last valid command, or None if there is none or it expired."""
         memory = self.memory(context)
-        if memory.values is None or context.get_time() - memory.accepted_time > self._expiry:
+        if memory.values is None or expired(context.get_time() - memory.accepted_time, self._expiry):
             return None
         return memory.values
 
