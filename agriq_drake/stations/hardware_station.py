@@ -56,7 +56,7 @@ from agriq_drake.stations.lcm.jaco import JacoCommandSender, JacoStatusReceiver
 from agriq_drake.stations.lcm.messages import finite_or_zero, utime_from_seconds
 from agriq_drake.stations.lcm.target import TargetReceiver
 from agriq_drake.stations.lcm.wiring import publish, subscribe
-from agriq_drake.timing import TIMING
+from agriq_drake.timing import TIMING, expired
 
 __all__ = ["MakeHardwareStation", "PUBLISH_COMMANDS", "STATUS_TIMEOUT", "SetpointBase", "StatusValidity",
            "HardwareStation"]
@@ -89,7 +89,7 @@ class StatusValidity(LeafSystem):
         self.DeclareVectorOutputPort("status_valid", 1, self._calc)
 
     def _calc(self, context, output):
-        valid = self._valid.Eval(context)[0] > 0.5 and self._age.Eval(context)[0] <= self._timeout
+        valid = self._valid.Eval(context)[0] > 0.5 and not expired(self._age.Eval(context)[0], self._timeout)
         output.SetAtIndex(0, 1.0 if valid else 0.0)
 
 
@@ -109,13 +109,19 @@ class SetpointBase(LeafSystem):
         - base.pitch_measured
         - base.status_valid
 
-    Every ``period``: when ``base.goal`` (x_row, y1, gamma) is finite and differs
-    from the last one seen, and a last one exists (the first is where the base
-    stands), an ``lcmt_agriq_base_setpoint`` is published on ``lcm``: advance =
-    ``forward`` (y1 - y1_last), m along the heading (``forward`` = +1 for a base
-    facing +j_O), pitch_ref = gamma, roll_ref = 0. The measured outputs are the
-    commanded wheel speeds, articulation 0 and the commanded pitch rate
-    integrated from ``initial_pitch``; ``base.status_valid`` is 1.
+    Every ``period`` a periodic unrestricted update decides: when ``base.goal``
+    (x_row, y1, gamma) is finite and differs from the last one seen, and a last
+    one exists (the first is where the base stands), it records a set-point:
+    advance = ``forward`` (y1 - y1_last), m along the heading (``forward`` = +1
+    for a base facing +j_O), pitch_ref = gamma, roll_ref = 0, utime = the tick.
+    A periodic publish event (same period), as Drake's ``LcmPublisherSystem``
+    publishes, sends on ``lcm`` the ``lcmt_agriq_base_setpoint`` the last update
+    recorded: publish events at a tick run before that tick's updates, so a
+    set-point decided at t leaves at the end of the step that reaches t +
+    ``period``, with the utime of t. The publish changes no state; each update
+    is seen by one publish. The measured outputs are the commanded wheel
+    speeds, articulation 0 and the commanded pitch rate integrated from
+    ``initial_pitch``; ``base.status_valid`` is 1.
     """
 
     def __init__(self, lcm, *, initial_pitch, forward=1.0, period=TIMING.control_period):
@@ -124,9 +130,12 @@ class SetpointBase(LeafSystem):
         self._goal = self.DeclareVectorInputPort("base.goal", 3)
         self._wheels = self.DeclareVectorInputPort("base.wheel_velocity_commanded", 2)
         self._pitch_rate = self.DeclareVectorInputPort("base.pitch_rate_commanded", 1)
-        # state: last goal seen (3), pitch (1), set-points sent (1)
-        self._state = self.DeclareDiscreteState(np.array([np.nan, np.nan, np.nan, float(initial_pitch), 0.0]))
+        # state: last goal seen (3), pitch (1), set-points decided (1), and the set-point the last
+        # update decided: 1 if it decided one (1), advance_ref (1), pitch_ref (1), its time (1)
+        self._state = self.DeclareDiscreteState(
+            np.array([np.nan, np.nan, np.nan, float(initial_pitch), 0.0, 0.0, 0.0, 0.0, 0.0]))
         self.DeclarePeriodicUnrestrictedUpdateEvent(self._period, 0.0, self._update)
+        self.DeclarePeriodicPublishEvent(self._period, 0.0, self._publish)
         ticket = {self.xd_ticket()}
         self.DeclareVectorOutputPort("base.wheel_velocity_measured", 2,
                                      lambda c, o: o.SetFromVector(finite_or_zero(self._wheels.Eval(c))))
@@ -139,24 +148,31 @@ class SetpointBase(LeafSystem):
         return context.get_discrete_state(self._state).value()
 
     def sent(self, context):
-        """How many set-points this context has published."""
+        """How many set-points this context has decided (each is published at the next tick)."""
         return int(self._x(context)[4])
 
     def _update(self, context, state):
         x = self._x(context).copy()
         x[3] += self._period * float(finite_or_zero(self._pitch_rate.Eval(context))[0])
+        x[5] = 0.0
         goal = np.asarray(self._goal.Eval(context), dtype=float)
         if np.all(np.isfinite(goal)) and not np.array_equal(goal, x[:3]):
             if np.all(np.isfinite(x[:3])):
-                message = lcmt_agriq_base_setpoint()
-                message.utime = utime_from_seconds(context.get_time(), 0.0)
-                message.advance_ref = self._forward * float(goal[1] - x[1])
-                message.pitch_ref = float(goal[2])
-                message.roll_ref = 0.0
-                self._lcm.Publish(AGRIQ_BASE_SETPOINT, message.encode())
+                x[5:9] = 1.0, self._forward * float(goal[1] - x[1]), float(goal[2]), context.get_time()
                 x[4] += 1.0
             x[:3] = goal
         state.get_mutable_discrete_state().set_value(x)
+
+    def _publish(self, context):
+        x = self._x(context)
+        if x[5] != 1.0:
+            return
+        message = lcmt_agriq_base_setpoint()
+        message.utime = utime_from_seconds(float(x[8]), 0.0)
+        message.advance_ref = float(x[6])
+        message.pitch_ref = float(x[7])
+        message.roll_ref = 0.0
+        self._lcm.Publish(AGRIQ_BASE_SETPOINT, message.encode())
 
 
 def _export_validity(builder, receiver, name):
