@@ -266,7 +266,7 @@ def MakeSimulation(scenario, target_poses, *, with_geometry=False, meshcat=None,
     (``Simulation.fault_injector``), which treats each channel's values at each
     control tick as one message of a faulty link. ``planning`` goes to :func:`MakeController`.
     """
-    from agriq_drake.stations.port_fault_injector import PortFaultInjector
+    from agriq_drake.testing.port_fault_injector import PortFaultInjector
 
     builder = DiagramBuilder()
     injector = None
@@ -384,7 +384,7 @@ def MakeLcmSimulation(scenario, target_poses, *, lcm=None, faults=None):
     from pydrake.systems.lcm import LcmInterfaceSystem
 
     from agriq_drake.stations.hardware_station import MakeHardwareStation
-    from agriq_drake.stations.lcm.fault_injector import LcmFaultInjector
+    from agriq_drake.testing.lcm_fault_injector import LcmFaultInjector
 
     lcm = lcm if lcm is not None else DrakeLcm("memq://")
     robot_lcm = lcm if faults is None else DrakeLcm("memq://")

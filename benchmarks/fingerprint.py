@@ -64,7 +64,7 @@ def lcm_part(faults=None):
 
     from agriq_drake.builders import MakeLcmSimulation
     from agriq_drake.scenario import load_scenario
-    from agriq_drake.stations.lcm.fault_injector import LinkFaults
+    from agriq_drake.testing.link_faults import LinkFaults
 
     scenario = load_scenario(scenario_name="Kinematic", scenario_text="{targets: [grape_0]}")
     _, poses = _grasp_poses(["grape_0"])

@@ -27,7 +27,7 @@ from agriq_drake.builders import MakeLcmSimulation
 from agriq_drake.kinematics import jaco2
 from agriq_drake.planning.trajectories import wrap_to_pi
 from agriq_drake.scenario import load_scenario
-from agriq_drake.stations.lcm.fault_injector import LinkFaults
+from agriq_drake.testing.link_faults import LinkFaults
 from agriq_drake.stations.perception import vineyard_grasp_poses
 from agriq_drake.systems.pick_supervisor import ARM_MOVES, Phase
 

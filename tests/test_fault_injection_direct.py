@@ -20,9 +20,9 @@ from test_fault_injection import FIELD_FAULTS, TARGETS, path_error
 from agriq_drake.builders import MakeSimulation
 from agriq_drake.kinematics import jaco2
 from agriq_drake.scenario import load_scenario
-from agriq_drake.stations import port_fault_injector as mut
+from agriq_drake.testing import port_fault_injector as mut
 from agriq_drake.stations.contract import DRIVES, READS, STATION_INPUTS, STATION_OUTPUTS
-from agriq_drake.stations.lcm.fault_injector import LinkFaults
+from agriq_drake.testing.link_faults import LinkFaults
 from agriq_drake.stations.perception import NO_TARGET, vineyard_grasp_poses
 from agriq_drake.systems.pick_supervisor import ARM_MOVES, Phase
 

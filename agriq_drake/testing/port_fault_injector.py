@@ -5,9 +5,9 @@ Diagram is wired to a simulated station's ports (``MakeSimulation(...,
 faults=LinkFaults(...))``): the controller's commands (``DRIVES``) go through it
 to the station's inputs, the station's measurements (``READS``) through it to
 the controller's inputs. It does to them what
-:class:`~agriq_drake.stations.lcm.fault_injector.LcmFaultInjector` does to the
+:class:`~agriq_drake.testing.lcm_fault_injector.LcmFaultInjector` does to the
 datagrams of the LCM link, with the same :class:`LinkFaults` and the same draw
-(:func:`~agriq_drake.stations.lcm.fault_injector.draw_fate`, one seeded generator):
+(:func:`~agriq_drake.testing.link_faults.draw_fate`, one seeded generator):
 
 - a **message** is the values of one channel's ports sampled at a control tick
   (every ``period``, offset 0: what a publisher at that tick would send). The
@@ -66,9 +66,9 @@ from agriq_drake.checks import check_time
 from agriq_drake.lcmtypes import (AGRIQ_BASE_COMMAND, AGRIQ_BASE_SETPOINT, AGRIQ_BASE_STATUS, AGRIQ_ESTOP,
                                   AGRIQ_PERCEPTION_REQUEST, AGRIQ_TARGET, KINOVA_JACO_COMMAND, KINOVA_JACO_STATUS)
 from agriq_drake.stations.contract import STATION_INPUTS, STATION_OUTPUTS
-from agriq_drake.stations.lcm.fault_injector import ChannelCounts, LinkFaults, draw_fate
 from agriq_drake.stations.perception import NO_TARGET
 from agriq_drake.systems.faults import SharedState
+from agriq_drake.testing.link_faults import ChannelCounts, LinkFaults, draw_fate
 from agriq_drake.timing import TIMING, expired
 
 __all__ = ["CHANNELS", "COMMAND_CHANNELS", "EXPIRY", "PortFaultInjector", "STATUS_CHANNELS", "TIME_TOLERANCE"]
