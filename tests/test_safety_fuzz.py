@@ -1,18 +1,16 @@
 """The malformed-input campaign (docs/safety.md rule 5) at CI size, and property tests of
 the decoders and checks of every subscribed channel.
 
-The campaign is benchmarks/safety_fuzz.py (the full size is ``python benchmarks/safety_fuzz.py``,
+The campaign is agriq_drake.testing.fuzz (the full size is ``python benchmarks/safety_fuzz.py``,
 recorded in benchmarks/SAFETY_RESULTS.md). Its known findings are pinned below by tests marked
 xfail(strict=True): each fails today for the reason given, and turns into an error the day the
 package is fixed, so the mark is then removed.
 """
 
-import importlib.util
 import math
 import random
 import struct
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,25 +20,10 @@ pytest.importorskip("pydrake")
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-_PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "safety_fuzz.py"
+from agriq_drake.testing.fuzz import campaign as fuzz_campaign  # noqa: E402
+from agriq_drake.testing.fuzz import channels, part_a, part_b, wire  # noqa: E402
 
-
-def _load_campaign():
-    # benchmarks/ is not a package: load the file itself (it imports _common.py beside it), and leave
-    # sys.path as it was (benchmarks/lcm.py would shadow the LCM package for later imports).
-    saved = sys.path[:]
-    try:
-        spec = importlib.util.spec_from_file_location("safety_fuzz", _PATH)
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-    finally:
-        sys.path[:] = saved
-        sys.modules.pop("_common", None)
-    return module
-
-
-sf = _load_campaign()
-CHANNELS = sf.make_channels()
+CHANNELS = channels.make_channels()
 BY_KEY = {ch.key: ch for ch in CHANNELS}
 RECEIVED = [ch for ch in CHANNELS if ch.side != "bridge"]
 
@@ -58,7 +41,7 @@ def _known(key, category, signature):
 
 @pytest.fixture(scope="module")
 def campaign():
-    return sf.run(quick=True, progress=lambda *_: None)
+    return fuzz_campaign.run(quick=True, progress=lambda *_: None)
 
 
 # --- the campaign at CI size ---------------------------------------------------------------
@@ -70,9 +53,9 @@ def test_every_subscribed_channel_is_fuzzed_with_every_kind_of_payload(campaign)
     keys = {t.key for t in campaign["part_a"]}
     assert {"KINOVA_JACO_STATUS", "AGRIQ_BASE_STATUS", "AGRIQ_TARGET", "KINOVA_JACO_COMMAND", "AGRIQ_BASE_COMMAND",
             "AGRIQ_PERCEPTION_REQUEST", "AGRIQ_BASE_SETPOINT"} <= keys
-    assert all(t.payloads == sf.QUICK_N for t in campaign["part_a"])
+    assert all(t.payloads == fuzz_campaign.QUICK_N for t in campaign["part_a"])
     kinds = set().union(*(t.kinds for t in campaign["part_a"]))
-    assert {k for k, _ in sf.GENERIC_KINDS} <= kinds
+    assert {k for k, _ in part_a.GENERIC_KINDS} <= kinds
     assert {"count_raw", "count_consistent", "frame_name", "frame_wire", "quaternion", "target_id", "request",
             "range"} <= kinds
     for t in campaign["part_a"]:  # each channel saw undecodable, rejected and accepted messages
@@ -116,8 +99,8 @@ def test_the_base_bridge_refuses_malformed_set_points_and_logs_them_at_a_bounded
 def test_part_b_the_loop_survives_the_injection_and_publishes_only_finite_commands(campaign):
     b = campaign["part_b"]
     assert b["problems"] == [], b["problems"]
-    assert b["injected"] >= 0.9 * sf.QUICK_M
-    for name in sf.COMMAND_CHANNELS:
+    assert b["injected"] >= 0.9 * fuzz_campaign.QUICK_M
+    for name in part_b.COMMAND_CHANNELS:
         commands = b["commands"][name]
         assert commands["published"] >= 0.99 * b["end_time_s"] / 0.01
         assert commands["nonfinite"] == commands["undecodable"] == commands["malformed"] == 0
@@ -155,7 +138,7 @@ def test_rejections_are_logged_at_most_once_a_second_per_receiver(campaign):
 # --- the known findings, pinned -----------------------------------------------------------------
 def _target_datagram(**overrides):
     ch = BY_KEY["AGRIQ_TARGET"]
-    fields = {"utime": 2_000_000, "target_id": 1, "frame_name": sf.FRAME, "position": [0.4, -0.1, 0.3],
+    fields = {"utime": 2_000_000, "target_id": 1, "frame_name": wire.FRAME, "position": [0.4, -0.1, 0.3],
               "quaternion": [1.0, 0.0, 0.0, 0.0]}
     fields.update(overrides)
     return ch.encode(fields)
@@ -167,7 +150,7 @@ def test_a_target_whose_frame_name_lost_its_terminator_is_rejected():
     from agriq_drake.stations.lcm import MessageRejected, TargetReceiver, decode_message
 
     data = bytearray(_target_datagram())
-    data[8 + 12 + 4 + len(sf.FRAME) - 1] = ord("X")  # b"arm_baseX": the terminator replaced
+    data[8 + 12 + 4 + len(wire.FRAME) - 1] = ord("X")  # b"arm_baseX": the terminator replaced
     with pytest.raises(MessageRejected, match=r"^frame_name: expected a NUL terminator at byte 32 .*, "
                        r"received 0x58$"):
         decode_message(BY_KEY["AGRIQ_TARGET"].lcm_type, bytes(data))
@@ -220,7 +203,7 @@ def test_a_zero_length_frame_name_is_rejected_naming_the_frame():
 
 
 @pytest.mark.parametrize("wire, received", [
-    (b"\xff" + sf.FRAME, r"byte 0 of the string = 0xff \(invalid start byte\)"),
+    (b"\xff" + wire.FRAME, r"byte 0 of the string = 0xff \(invalid start byte\)"),
     (b"arm_\xc3base\0", r"byte 4 of the string = 0xc3 \(invalid continuation byte\)"),
     (b"arm_base\xed\xa0\x80\0", r"byte 8 of the string = 0xed \(invalid continuation byte\)"),
 ])
@@ -291,13 +274,13 @@ def _pure_verdict(ch, data):
     try:
         message = decode_message(ch.lcm_type, data)
     except MessageRejected as error:
-        assert str(error).startswith(f"{error.field}: expected ") and sf.REASON.match(str(error)), str(error)
+        assert str(error).startswith(f"{error.field}: expected ") and wire.REASON.match(str(error)), str(error)
         return "decode_failure", str(error)
     try:
         with np.errstate(all="ignore"):
             ch.check(message)
     except MessageRejected as error:
-        assert str(error).startswith(f"{error.field}: expected ") and sf.REASON.match(str(error)), str(error)
+        assert str(error).startswith(f"{error.field}: expected ") and wire.REASON.match(str(error)), str(error)
         return "reject", str(error)
     return "accept", ""
 
@@ -336,7 +319,7 @@ def test_any_body_behind_the_right_fingerprint_is_decoded_or_rejected_by_name(ke
     _agree(ch, ch.fingerprint + body)
 
 
-_ANY_FLOAT = st.floats(allow_nan=True, allow_infinity=True) | st.sampled_from(sf.NONFINITE + sf.EXTREME)
+_ANY_FLOAT = st.floats(allow_nan=True, allow_infinity=True) | st.sampled_from(wire.NONFINITE + wire.EXTREME)
 
 
 @st.composite
@@ -345,7 +328,7 @@ def _messages(draw, ch):
     fields = {}
     for f in ch.schema:
         if f.kind == "string":
-            fields[f.name] = draw(st.sampled_from([sf.FRAME, b"\0", b"arm_bas\0", b"ARM_BASE\0"])
+            fields[f.name] = draw(st.sampled_from([wire.FRAME, b"\0", b"arm_bas\0", b"ARM_BASE\0"])
                                   | st.binary(max_size=12).map(lambda b: b + b"\0"))
         elif f.kind in ("int8", "int32", "int64"):
             bits = {"int8": 8, "int32": 32, "int64": 64}[f.kind]
@@ -377,7 +360,7 @@ def test_a_message_is_accepted_exactly_when_the_contract_says_so(key, data):
 @given(rng=st.randoms(use_true_random=False), length=st.integers(1, 40))
 def test_a_receiver_fed_any_stream_never_raises_and_its_outputs_follow_the_contract(key, rng, length):
     ch = BY_KEY[key]
-    tally = sf.run_channel(ch, length, rng.randrange(2**32), CHANNELS)
+    tally = part_a.run_channel(ch, length, rng.randrange(2**32), CHANNELS)
     unknown = [(c, s) for (c, s), _ in tally.signatures.items() if not _known(key, c, s)]
     assert unknown == [], tally.examples
 
@@ -399,12 +382,12 @@ def _limits():
 def test_the_base_bridge_refuses_or_forwards_any_datagram_without_raising(data):
     from agriq_drake.base_bridge import BaseBridge
 
-    port = sf._Port()
-    bridge = BaseBridge(port, limits=_limits(), lcm=sf._NoBus(), log=lambda _: None)
+    port = part_a._Port()
+    bridge = BaseBridge(port, limits=_limits(), lcm=part_a._NoBus(), log=lambda _: None)
     outcome = bridge.handle_datagram(data)
     expected, parsed = _oracle_accepts(BY_KEY["AGRIQ_BASE_SETPOINT"], data)
     assert outcome.action == ("forwarded" if expected else "refused"), (outcome, parsed)
     if outcome.action == "refused":
-        assert sf.REASON.match(outcome.reason) and outcome.reason.startswith(f"{outcome.field}: expected ")
+        assert wire.REASON.match(outcome.reason) and outcome.reason.startswith(f"{outcome.field}: expected ")
     else:
-        assert sf._LINE.match(port.lines[-1])
+        assert part_a._LINE.match(port.lines[-1])
