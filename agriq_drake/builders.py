@@ -280,13 +280,13 @@ def MakeSimulation(scenario, target_poses=None, *, with_geometry=False, meshcat=
 
     With a ``meshcat``, a MeshcatVisualizer of the station's geometry is added
     (``Simulation.visualizer``), publishing every REPLAY_PERIOD seconds. With
-    ``faults`` (a :class:`~agriq_drake.stations.lcm.fault_injector.LinkFaults`)
+    ``faults`` (a :class:`~agriq_drake.testing.link_faults.LinkFaults`)
     every port of READS and DRIVES passes a
-    :class:`~agriq_drake.stations.port_fault_injector.PortFaultInjector`
+    :class:`~agriq_drake.testing.port_fault_injector.PortFaultInjector`
     (``Simulation.fault_injector``), which treats each channel's values at each
     control tick as one message of a faulty link. ``planning`` goes to :func:`MakeController`.
     """
-    from agriq_drake.stations.port_fault_injector import PortFaultInjector
+    from agriq_drake.testing.port_fault_injector import PortFaultInjector
 
     builder = DiagramBuilder()
     injector = None
@@ -400,7 +400,7 @@ def MakeLcmSimulation(scenario, target_poses=None, *, lcm=None, faults=None, fil
 
     ``lcm`` defaults to an in-process ``DrakeLcm("memq://")``; one
     ``LcmInterfaceSystem`` pumps it. With ``faults`` (a
-    :class:`~agriq_drake.stations.lcm.fault_injector.LinkFaults`) the station and
+    :class:`~agriq_drake.testing.link_faults.LinkFaults`) the station and
     the emulator are on two buses joined by an ``LcmFaultInjector``
     (``LcmSimulation.fault_injector``). The diagram exports ``report``, ``phase``,
     ``target``, the safety outputs and the emulator's ground truth ``state.q``, as
@@ -410,7 +410,7 @@ def MakeLcmSimulation(scenario, target_poses=None, *, lcm=None, faults=None, fil
     from pydrake.systems.lcm import LcmInterfaceSystem
 
     from agriq_drake.stations.hardware_station import MakeHardwareStation
-    from agriq_drake.stations.lcm.fault_injector import LcmFaultInjector
+    from agriq_drake.testing.lcm_fault_injector import LcmFaultInjector
 
     lcm = lcm if lcm is not None else DrakeLcm("memq://")
     robot_lcm = lcm if faults is None else DrakeLcm("memq://")
