@@ -22,11 +22,11 @@ import typing
 
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
-from agriq_drake.stations.contract import ESTOP_REQUEST, SIM_ONLY_OUTPUTS, connect_controller
+from agriq_drake.stations.contract import DRIVES, ESTOP_REQUEST, READS, SIM_ONLY_OUTPUTS, connect_controller
 
 __all__ = ["MakeStation", "MakeController", "MakeSimulation", "MakeEmulator", "MakeLcmSimulation", "SIMULATED",
            "MakeHardwareControl", "Controller", "Simulation", "LcmSimulation", "HardwareControl",
-           "REPLAY_PERIOD", "ARM_POSITION_GAIN"]
+           "REPLAY_PERIOD", "ARM_POSITION_GAIN", "CONTROLLER_SIGNALS", "CONTROLLER_OUTPUTS"]
 
 # s between two frames of a Meshcat recording (the replay).
 REPLAY_PERIOD = 0.1
@@ -34,6 +34,18 @@ REPLAY_PERIOD = 0.1
 ARM_POSITION_GAIN = 5.0
 # The stations MakeStation builds in simulation.
 SIMULATED = ("dynamic", "kinematic")
+# The signals between the controller's systems, each the name of one output and of the inputs it feeds.
+CONTROLLER_SIGNALS = (
+    "q_P_estimated", "X_OR_estimated",  # BaseOdometry
+    "target.X_OT", "base.goal", "target.X_RT", "arm.goal", "arm.goal_valid",  # PickSupervisor
+    "placement", "placement.ready",  # BasePlacementPlanner
+    "base.arrived", "base.wheel_velocity_requested", "base.pitch_rate_requested",  # BaseMotionController
+    "grasp.q_goal", "grasp.q_approach", "grasp.feasible", "grasp.c_mod", "grasp.ready",  # SwivelIkSystem
+    "arm.arrived", "arm.position_requested", "arm.velocity_requested",  # ArmTrajectory
+    "safety.stopped_last_tick",  # SafetyLimiter
+)
+# The controller's outputs besides the station contract's DRIVES.
+CONTROLLER_OUTPUTS = ("safety.stopped", "safety.reasons", "report", "phase", "target")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -189,64 +201,27 @@ def MakeController(scenario, target_count, kinematics=None, *, planning=None):
         target_count, period=scenario.control_period, arm=kinematics.arm, q_place=q_place,
         samples=scenario.perception_samples))
 
-    def connect(source, output, sink, input_):
-        builder.Connect(source.GetOutputPort(output), sink.GetInputPort(input_))
-
-    connect(odometry, "q_P_estimated", planner, "q_P")
-    connect(odometry, "q_P_estimated", motion, "q_P_estimated")
-    connect(odometry, "q_P_estimated", supervisor, "q_P_estimated")
-    connect(odometry, "q_P_estimated", ik, "q_P")
-    connect(odometry, "X_OR_estimated", supervisor, "X_OR_estimated")
-    connect(supervisor, "planner.X_OT", planner, "X_OT")
-    connect(planner, "placement", supervisor, "placement")
-    connect(supervisor, "base.goal", motion, "base.goal")
-    connect(motion, "done", supervisor, "base.done")
-    connect(planner, "ready", supervisor, "planner.ready")
-    connect(ik, "ready", supervisor, "ik.ready")
-    connect(supervisor, "ik.X_RT", ik, "X_RT")
-    for name in ("q_goal", "q_approach", "feasible", "c_mod"):
-        connect(ik, name, supervisor, f"ik.{name}")
-    connect(supervisor, "arm.goal", arm, "arm.goal")
-    connect(supervisor, "arm.go", arm, "go")
-    connect(arm, "done", supervisor, "arm.done")
     # The last stage: every command to the station passes the SafetyLimiter.
     faults = FaultLog()
     limiter = builder.AddNamedSystem("safety", SafetyLimiter(period=scenario.control_period, fault_log=faults))
-    connect(motion, "base.wheel_velocity_commanded", limiter, "base.wheel_velocity_requested")
-    connect(motion, "base.pitch_rate_commanded", limiter, "base.pitch_rate_requested")
-    connect(arm, "arm.position_commanded", limiter, "arm.position_requested")
-    connect(arm, "arm.velocity_commanded", limiter, "arm.velocity_requested")
-    # Station outputs in: one exported input may feed several systems.
-    for name in ("base.wheel_velocity_measured", "base.articulation_measured"):
-        builder.ExportInput(odometry.GetInputPort(name), name)
-    pitch = builder.ExportInput(odometry.GetInputPort("base.pitch_measured"), "base.pitch_measured")
-    builder.ConnectInput(pitch, limiter.GetInputPort("base.pitch_measured"))
-    measured = builder.ExportInput(arm.GetInputPort("arm.position_measured"), "arm.position_measured")
-    builder.ConnectInput(measured, supervisor.GetInputPort("arm.position_measured"))
-    builder.ConnectInput(measured, ik.GetInputPort("arm.position_measured"))
-    builder.ConnectInput(measured, limiter.GetInputPort("arm.position_measured"))
-    builder.ExportInput(limiter.GetInputPort("safety.estop"), "safety.estop")
-    builder.ExportInput(supervisor.GetInputPort("perception.X_RT"), "perception.X_RT")
-    builder.ExportInput(supervisor.GetInputPort("perception.target_id"), "perception.target_id")
-    arm_valid = builder.ExportInput(arm.GetInputPort("arm.status_valid"), "arm.status_valid")
-    builder.ConnectInput(arm_valid, supervisor.GetInputPort("arm.status_valid"))
-    builder.ConnectInput(arm_valid, limiter.GetInputPort("arm.status_valid"))
-    base_valid = builder.ExportInput(supervisor.GetInputPort("base.status_valid"), "base.status_valid")
-    builder.ConnectInput(base_valid, limiter.GetInputPort("base.status_valid"))
-    # Station inputs out, through the limiter.
-    for name in ("base.wheel_velocity_commanded", "base.pitch_rate_commanded", "arm.position_commanded",
-                 "arm.velocity_commanded"):
-        builder.ExportOutput(limiter.GetOutputPort(name), name)
-    # The arm's move reads whether the command handed over last tick was a stop (the limiter's state, not a
-    # second decision per tick).
-    connect(limiter, "safety.stopped_last_tick", arm, "safety.stopped")
-    builder.ExportOutput(limiter.GetOutputPort("safety.stopped"), "safety.stopped")
-    builder.ExportOutput(limiter.GetOutputPort("safety.reasons"), "safety.reasons")
-    builder.ExportOutput(supervisor.GetOutputPort("perception.request"), "perception.request")
-    builder.ExportOutput(supervisor.GetOutputPort("base.goal"), "base.goal")
-    builder.ExportOutput(supervisor.GetOutputPort("report"), "report")
-    builder.ExportOutput(supervisor.GetOutputPort("phase"), "phase")
-    builder.ExportOutput(supervisor.GetOutputPort("target"), "target")
+    leaves = (odometry, planner, motion, ik, arm, supervisor, limiter)
+    # Inside, a connection joins two ports of one name: the system with that output feeds every system
+    # with that input.
+    for name in CONTROLLER_SIGNALS:
+        (source,) = (system for system in leaves if system.HasOutputPort(name))
+        for sink in leaves:
+            if sink.HasInputPort(name):
+                builder.Connect(source.GetOutputPort(name), sink.GetInputPort(name))
+    # The station's outputs come in under their own names: one exported input may feed several systems.
+    for name in READS:
+        sinks = [system.GetInputPort(name) for system in leaves if system.HasInputPort(name)]
+        exported = builder.ExportInput(sinks[0], name)
+        for sink in sinks[1:]:
+            builder.ConnectInput(exported, sink)
+    # Every command to the station comes from the limiter (base.goal and perception.request from the supervisor).
+    for name in DRIVES + CONTROLLER_OUTPUTS:
+        (source,) = (system for system in leaves if system.HasOutputPort(name))
+        builder.ExportOutput(source.GetOutputPort(name), name)
     for system in (odometry, planner, motion, ik, arm, supervisor):
         assert isinstance(system, GuardedLeafSystem)
         system.set_fault_log(faults)

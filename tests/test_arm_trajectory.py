@@ -17,24 +17,24 @@ def make(go=0.0, goal=Q_GOAL, **kwargs):
     context = dut.CreateDefaultContext()
     dut.GetInputPort("arm.position_measured").FixValue(context, Q_MEASURED)
     dut.GetInputPort("arm.goal").FixValue(context, goal)
-    dut.GetInputPort("go").FixValue(context, [go])
+    dut.GetInputPort("arm.goal_valid").FixValue(context, [go])
     simulator = Simulator(dut, context)
     simulator.Initialize()
     return dut, context, simulator
 
 
 def outputs(dut, context):
-    return (dut.GetOutputPort("arm.position_commanded").Eval(context),
-            dut.GetOutputPort("arm.velocity_commanded").Eval(context),
-            dut.GetOutputPort("done").Eval(context)[0])
+    return (dut.GetOutputPort("arm.position_requested").Eval(context),
+            dut.GetOutputPort("arm.velocity_requested").Eval(context),
+            dut.GetOutputPort("arm.arrived").Eval(context)[0])
 
 
 def test_ports_and_defaults():
     dut = mut.ArmTrajectory()
     assert [dut.get_input_port(i).get_name() for i in range(dut.num_input_ports())] == [
-        "arm.position_measured", "arm.goal", "go", "arm.status_valid", "safety.stopped"]
+        "arm.position_measured", "arm.goal", "arm.goal_valid", "arm.status_valid", "safety.stopped_last_tick"]
     assert [dut.get_output_port(i).get_name() for i in range(dut.num_output_ports())] == [
-        "arm.position_commanded", "arm.velocity_commanded", "done"]
+        "arm.position_requested", "arm.velocity_requested", "arm.arrived"]
     assert all(dut.get_output_port(i).size() == n for i, n in enumerate((7, 7, 1)))
     np.testing.assert_allclose(dut.speed_limits, [36 * DEG] * 4 + [48 * DEG] * 3)
     np.testing.assert_array_equal(dut.acceleration_limits, np.full(7, mut.DEFAULT_ACCELERATION_LIMIT))
@@ -62,7 +62,7 @@ def test_nothing_is_latched_or_moved_before_the_status_is_valid():
     context = dut.CreateDefaultContext()
     dut.GetInputPort("arm.position_measured").FixValue(context, np.zeros(7))  # a placeholder, not a reading
     dut.GetInputPort("arm.goal").FixValue(context, Q_GOAL)
-    dut.GetInputPort("go").FixValue(context, [1.0])
+    dut.GetInputPort("arm.goal_valid").FixValue(context, [1.0])
     dut.GetInputPort("arm.status_valid").FixValue(context, [0.0])
     simulator = Simulator(dut, context)
     simulator.Initialize()
@@ -160,22 +160,22 @@ def test_a_position_gain_closes_the_velocity_command_on_the_path():
     held = Q_GOAL.copy()
     dut.GetInputPort("arm.position_measured").FixValue(context, held)
     dut.GetInputPort("arm.goal").FixValue(context, Q_GOAL)
-    dut.GetInputPort("go").FixValue(context, [0.0])
+    dut.GetInputPort("arm.goal_valid").FixValue(context, [0.0])
     simulator = Simulator(dut, context)
     simulator.Initialize()
     lagging = held - 0.01  # the arm slipped 0.01 rad behind on every joint
     dut.GetInputPort("arm.position_measured").FixValue(context, lagging)
     simulator.AdvanceTo(PERIOD)
-    velocity = dut.GetOutputPort("arm.velocity_commanded").Eval(context)
+    velocity = dut.GetOutputPort("arm.velocity_requested").Eval(context)
     np.testing.assert_allclose(velocity, 5.0 * 0.01)
     # The correction reads the measurement of the instant the command is read, not the last update's.
     dut.GetInputPort("arm.position_measured").FixValue(context, held + 0.02)
-    np.testing.assert_allclose(dut.GetOutputPort("arm.velocity_commanded").Eval(context), -5.0 * 0.02)
+    np.testing.assert_allclose(dut.GetOutputPort("arm.velocity_requested").Eval(context), -5.0 * 0.02)
     dut.GetInputPort("arm.position_measured").FixValue(context, held - 1.0)  # far behind: speed limits bind
     simulator.AdvanceTo(2 * PERIOD)
-    np.testing.assert_allclose(dut.GetOutputPort("arm.velocity_commanded").Eval(context), dut.speed_limits)
+    np.testing.assert_allclose(dut.GetOutputPort("arm.velocity_requested").Eval(context), dut.speed_limits)
     dut.GetInputPort("arm.position_measured").FixValue(context, np.full(7, np.nan))  # no usable measurement
-    np.testing.assert_array_equal(dut.GetOutputPort("arm.velocity_commanded").Eval(context), 0.0)
+    np.testing.assert_array_equal(dut.GetOutputPort("arm.velocity_requested").Eval(context), 0.0)
     with pytest.raises(ValueError, match=r"position_gain: expected a finite gain >= 0 \(1/s\), received -1.0"):
         mut.ArmTrajectory(position_gain=-1.0)
 
@@ -193,19 +193,19 @@ def test_with_a_position_gain_done_waits_for_the_measured_arm_to_arrive():
 
 def test_a_safety_stop_interrupts_the_move_and_it_restarts_from_rest_where_the_arm_is():
     dut, context, simulator = make(go=1.0)
-    dut.GetInputPort("safety.stopped").FixValue(context, [0.0])
+    dut.GetInputPort("safety.stopped_last_tick").FixValue(context, [0.0])
     simulator.AdvanceTo(0.5)
     first = dut.move(context)
     held = np.array(outputs(dut, context)[0])
     assert np.max(np.abs(outputs(dut, context)[1])) > 0.1  # moving when the stop comes
-    dut.GetInputPort("safety.stopped").FixValue(context, [1.0])
+    dut.GetInputPort("safety.stopped_last_tick").FixValue(context, [1.0])
     simulator.AdvanceTo(1.5)
     q, v, done = outputs(dut, context)
     np.testing.assert_allclose(q, held, atol=1e-12)  # the reference did not run on
     assert not np.any(v) and done == 0.0
     # The arm stood where it was held; the stop ends.
     dut.GetInputPort("arm.position_measured").FixValue(context, held)
-    dut.GetInputPort("safety.stopped").FixValue(context, [0.0])
+    dut.GetInputPort("safety.stopped_last_tick").FixValue(context, [0.0])
     simulator.AdvanceTo(1.6)
     q, v, _ = outputs(dut, context)
     again = dut.move(context)

@@ -24,10 +24,10 @@ def drive(q_P, goal, seconds, **kwargs):
     history = []
     for k in range(int(round(seconds / 0.01))):
         dut.GetInputPort("q_P_estimated").FixValue(context, q_P)
-        wheels = dut.GetOutputPort("base.wheel_velocity_commanded").Eval(context).copy()
-        pitch_rate = dut.GetOutputPort("base.pitch_rate_commanded").Eval(context)[0]
+        wheels = dut.GetOutputPort("base.wheel_velocity_requested").Eval(context).copy()
+        pitch_rate = dut.GetOutputPort("base.pitch_rate_requested").Eval(context)[0]
         simulator.AdvanceTo((k + 1) * 0.01)
-        done = dut.GetOutputPort("done").Eval(context)[0]
+        done = dut.GetOutputPort("base.arrived").Eval(context)[0]
         history.append((q_P.copy(), wheels, pitch_rate, done))
         q_P = BASE.step(q_P, [wheels[0], wheels[1], pitch_rate], 0.01).q_P
     return q_P, history
@@ -69,8 +69,8 @@ def test_non_finite_input_commands_no_motion_and_bad_arguments_are_named():
     dut.GetInputPort("q_P_estimated").FixValue(context, [0.0, 0.0, np.nan, 0.0, 0.0])
     dut.GetInputPort("base.goal").FixValue(context, [0.0, 1.0, 0.0])
     Simulator(dut, context).AdvanceTo(0.05)
-    np.testing.assert_array_equal(dut.GetOutputPort("base.wheel_velocity_commanded").Eval(context), [0.0, 0.0])
-    assert dut.GetOutputPort("base.pitch_rate_commanded").Eval(context)[0] == 0.0
+    np.testing.assert_array_equal(dut.GetOutputPort("base.wheel_velocity_requested").Eval(context), [0.0, 0.0])
+    assert dut.GetOutputPort("base.pitch_rate_requested").Eval(context)[0] == 0.0
     with pytest.raises(ValueError, match=r"speed: expected a finite number > 0, received 0"):
         BaseMotionController(speed=0)
 
@@ -80,13 +80,13 @@ def test_the_command_answers_the_pose_it_is_read_with_and_the_update_keeps_it():
     context = dut.CreateDefaultContext()
     dut.GetInputPort("base.goal").FixValue(context, [0.0, 1.0, 0.3])
     dut.GetInputPort("q_P_estimated").FixValue(context, [0.0, 0.0, math.pi / 2, 0.0, 0.1])
-    rate = dut.GetOutputPort("base.pitch_rate_commanded").Eval(context)[0]
+    rate = dut.GetOutputPort("base.pitch_rate_requested").Eval(context)[0]
     # The same instant, a new measured pitch (a status taken in): the command follows it at once.
     dut.GetInputPort("q_P_estimated").FixValue(context, [0.0, 0.0, math.pi / 2, 0.0, 0.25])
-    closer = dut.GetOutputPort("base.pitch_rate_commanded").Eval(context)[0]
+    closer = dut.GetOutputPort("base.pitch_rate_requested").Eval(context)[0]
     assert 0.0 < closer < rate
     assert closer == pytest.approx(min(2.0 * (0.3 - 0.25), BASE.pitch_rate_limit))
-    wheels = dut.GetOutputPort("base.wheel_velocity_commanded").Eval(context).copy()
+    wheels = dut.GetOutputPort("base.wheel_velocity_requested").Eval(context).copy()
     assert np.all(wheels > 0.0)  # one acceleration step from rest, straight ahead
     # The tick's update stores what was read: the next tick ramps from that speed.
     Simulator(dut, context).AdvanceTo(0.01)

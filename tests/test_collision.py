@@ -82,8 +82,8 @@ def test_bad_arguments_are_named():
 
 def ik_context(dut, X_RT, q_P):
     context = dut.CreateDefaultContext()
-    dut.GetInputPort("X_RT").FixValue(context, RigidTransform(X_RT))
-    dut.GetInputPort("q_P").FixValue(context, q_P)
+    dut.GetInputPort("target.X_RT").FixValue(context, RigidTransform(X_RT))
+    dut.GetInputPort("q_P_estimated").FixValue(context, q_P)
     dut.GetInputPort("arm.position_measured").FixValue(context, START[5:])
     simulator = Simulator(dut, context)
     simulator.Initialize()
@@ -96,9 +96,9 @@ def test_swivel_ik_system_refuses_a_target_it_cannot_reach_without_collision_and
     X_RT = np.linalg.inv(KIN.X_OR(START[:5])) @ KIN.X_OE(with_arm(np.radians([0, 60, 0, 180, 0, 180, 0])))
     assert KIN.arm.best_swivel_ik(X_RT).success  # reachable, were it not for the rover
     context = ik_context(dut, X_RT, START[:5])
-    assert dut.GetOutputPort("feasible").Eval(context)[0] == 0.0
+    assert dut.GetOutputPort("grasp.feasible").Eval(context)[0] == 0.0
     assert dut.reason(context).startswith("blocked: all")
-    np.testing.assert_array_equal(dut.GetOutputPort("q_goal").Eval(context), np.zeros(7))
+    np.testing.assert_array_equal(dut.GetOutputPort("grasp.q_goal").Eval(context), np.zeros(7))
 
 
 def test_swivel_ik_system_with_the_checker_picks_a_collision_free_solution_in_the_open():
@@ -106,8 +106,8 @@ def test_swivel_ik_system_with_the_checker_picks_a_collision_free_solution_in_th
     target = swung(45, 0.0)
     X_RT = np.linalg.inv(KIN.X_OR(START[:5])) @ KIN.X_OE(target)
     context = ik_context(dut, X_RT, START[:5])
-    assert dut.GetOutputPort("feasible").Eval(context)[0] == 1.0
-    q = np.concatenate([START[:5], dut.GetOutputPort("q_goal").Eval(context)])
+    assert dut.GetOutputPort("grasp.feasible").Eval(context)[0] == 1.0
+    q = np.concatenate([START[:5], dut.GetOutputPort("grasp.q_goal").Eval(context)])
     assert CHECKER.is_free(q)
     np.testing.assert_allclose(KIN.X_OE(q), KIN.X_OE(target), atol=1e-9)
     assert dut.solution(context).candidates >= 1

@@ -66,7 +66,7 @@ def run(faults, targets, seconds):
         simulator.AdvanceTo(context.get_time() + 0.05)
         phase = Phase(int(diagram.GetOutputPort("phase").Eval(context)[0]))
         q = np.array(diagram.GetOutputPort("state.q").Eval(context))
-        reference = arm.GetOutputPort("arm.position_commanded").Eval(arm_context)
+        reference = arm.GetOutputPort("arm.position_requested").Eval(arm_context)
         tip = jaco2.forward_kinematics(q[5:])[:3, 3]
         timing = np.linalg.norm(tip - jaco2.forward_kinematics(reference)[:3, 3])
         path = path_error(arm.move(arm_context), q[5:], tip)

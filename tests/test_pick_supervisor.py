@@ -62,7 +62,7 @@ class World:
     """PickSupervisor in a Simulator, its inputs re-fixed after every tick.
 
     placements, ik_feasible: per target index. base_stuck: target indices for
-    which base.done stays 0. arm_stuck_in: phases in which the arm stays busy.
+    which base.arrived stays 0. arm_stuck_in: phases in which the arm stays busy.
     grasp_offset: added to the measured arm angles once at the grasp.
     """
 
@@ -89,12 +89,12 @@ class World:
         self.fix("q_P_estimated", self.q_P)
         self.fix("arm.position_measured", self.q_arm)
         self.fix("placement", AbstractValue.Make(None))
-        self.fix("base.done", [self.base_done])
-        self.fix("ik.q_goal", Q_GRASP)
-        self.fix("ik.q_approach", Q_APPROACH)
-        self.fix("ik.feasible", [0.0])
-        self.fix("ik.c_mod", [0.0])
-        self.fix("arm.done", [self.arm_done])
+        self.fix("base.arrived", [self.base_done])
+        self.fix("grasp.q_goal", Q_GRASP)
+        self.fix("grasp.q_approach", Q_APPROACH)
+        self.fix("grasp.feasible", [0.0])
+        self.fix("grasp.c_mod", [0.0])
+        self.fix("arm.arrived", [self.arm_done])
         self.fix("arm.status_valid", [status_valid[0]])
         self.fix("base.status_valid", [status_valid[1]])
         self.simulator = Simulator(self.dut, self.context)
@@ -113,9 +113,9 @@ class World:
     def record(self):
         return dict(time=self.context.get_time(), phase=Phase(int(self.out("phase")[0])),
                     target=int(self.out("target")[0]), request=float(self.out("perception.request")[0]),
-                    base_goal=self.out("base.goal"), arm_go=float(self.out("arm.go")[0]),
-                    arm_goal=self.out("arm.goal"), X_OT=self.out("planner.X_OT").GetAsMatrix4(),
-                    ik_X_RT=self.out("ik.X_RT").GetAsMatrix4())
+                    base_goal=self.out("base.goal"), arm_go=float(self.out("arm.goal_valid")[0]),
+                    arm_goal=self.out("arm.goal"), X_OT=self.out("target.X_OT").GetAsMatrix4(),
+                    ik_X_RT=self.out("target.X_RT").GetAsMatrix4())
 
     def step(self):
         """One supervisor tick, then the other systems answer its outputs."""
@@ -152,8 +152,8 @@ class World:
         if target < self.count:
             self.fix("placement", AbstractValue.Make(self.placements[target]))
             feasible = self.ik_feasible[target]
-            self.fix("ik.feasible", [1.0 if feasible else 0.0])
-            self.fix("ik.c_mod", [C_MOD if feasible else 0.0])
+            self.fix("grasp.feasible", [1.0 if feasible else 0.0])
+            self.fix("grasp.c_mod", [C_MOD if feasible else 0.0])
         # the base: busy for a few ticks after its goal changes, then there
         goal = entry["base_goal"]
         if self.base_goal is None or not np.array_equal(goal, self.base_goal):
@@ -165,7 +165,7 @@ class World:
                 self.q_P = np.array([goal[0], goal[1], self.q_P[2], self.q_P[3], goal[2]])
                 self.moved.add(target)
                 self.fix("q_P_estimated", self.q_P)
-        self.fix("base.done", [self.base_done])
+        self.fix("base.arrived", [self.base_done])
         # the arm: moves only with go; busy for a few ticks after its goal changes, then there
         goal = entry["arm_goal"]
         if entry["arm_go"] > 0.5:
@@ -179,7 +179,7 @@ class World:
                     if self.grasp_offset is not None and phase == Phase.APPROACH:
                         self.q_arm += self.grasp_offset
                     self.fix("arm.position_measured", self.q_arm)
-        self.fix("arm.done", [self.arm_done])
+        self.fix("arm.arrived", [self.arm_done])
 
     def phases(self, target=None):
         """The phases in order (consecutive repeats dropped), of one target or all."""
@@ -215,7 +215,7 @@ def test_one_feasible_target_goes_through_every_phase_with_the_outputs_of_each()
         # base.goal: the current position until the placement, then y + s and gamma
         before = phase in (Phase.PERCEIVE, Phase.PLAN_BASE)
         np.testing.assert_allclose(entry["base_goal"], base_before if before else base_after, err_msg=phase.name)
-        # arm.go: 0 until the first arm goal
+        # arm.goal_valid: 0 until the first arm goal
         assert entry["arm_go"] == (1.0 if phase in arm_phases else 0.0), phase
     for entry in world.entries():
         np.testing.assert_allclose(entry["arm_goal"], {
@@ -359,7 +359,7 @@ def test_without_q_place_the_arm_goes_home_after_the_retreat():
 
 
 def test_a_base_motion_with_nothing_to_do_finishes_after_the_settle_time():
-    # s = 0 and the current pitch: base.goal does not change, base.done stays 1
+    # s = 0 and the current pitch: base.goal does not change, base.arrived stays 1
     world = World(1, placements=[placement(s=0.0, gamma=Q_P0[4])])
     world.run()
     assert world.phases() == FULL_SEQUENCE

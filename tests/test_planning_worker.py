@@ -161,8 +161,8 @@ def test_the_background_worker_refuses_and_fails_as_inline_does(worker):
 def planner_with(planning):
     dut = BasePlacementPlanner(mode="exact", c_mod_min=0.3, planning=planning)
     context = dut.CreateDefaultContext()
-    dut.GetInputPort("X_OT").FixValue(context, RigidTransform(side_target([0.5, 0.3, 0.7])))
-    dut.GetInputPort("q_P").FixValue(context, Q_P)
+    dut.GetInputPort("target.X_OT").FixValue(context, RigidTransform(side_target([0.5, 0.3, 0.7])))
+    dut.GetInputPort("q_P_estimated").FixValue(context, Q_P)
     return dut, context
 
 
@@ -175,23 +175,23 @@ def test_the_planner_holds_its_last_result_and_is_not_ready_while_a_solve_is_in_
     dut, context = planner_with(planning)
     simulator = Simulator(dut, context)
     simulator.Initialize()
-    assert len(planning.handles) == 1 and out(dut, context, "ready") == 0.0
+    assert len(planning.handles) == 1 and out(dut, context, "placement.ready") == 0.0
     assert dut.GetOutputPort("placement").Eval(context) is None  # nothing solved yet
     simulator.AdvanceTo(0.35)  # three more updates: the solve is still in flight, none is started again
-    assert len(planning.handles) == 1 and out(dut, context, "ready") == 0.0
+    assert len(planning.handles) == 1 and out(dut, context, "placement.ready") == 0.0
     planning.finish()
     simulator.AdvanceTo(0.45)
     expected = plan_placement(side_target([0.5, 0.3, 0.7]), Q_P, mode="exact", c_mod_min=0.3)
-    assert out(dut, context, "ready") == 1.0 and out(dut, context, "feasible") == 1.0
-    assert out(dut, context, "s") == expected.s and out(dut, context, "gamma") == expected.gamma
+    assert out(dut, context, "placement.ready") == 1.0 and out(dut, context, "placement.feasible") == 1.0
+    assert out(dut, context, "placement.s") == expected.s and out(dut, context, "placement.gamma") == expected.gamma
     # a new target: not ready at once (the input changed), then a new solve; the first result holds
-    dut.GetInputPort("X_OT").FixValue(context, RigidTransform(side_target([0.5, 5.0, 0.7])))
-    assert out(dut, context, "ready") == 0.0
+    dut.GetInputPort("target.X_OT").FixValue(context, RigidTransform(side_target([0.5, 5.0, 0.7])))
+    assert out(dut, context, "placement.ready") == 0.0
     simulator.AdvanceTo(0.55)
-    assert len(planning.handles) == 2 and out(dut, context, "s") == expected.s
+    assert len(planning.handles) == 2 and out(dut, context, "placement.s") == expected.s
     planning.finish()
     simulator.AdvanceTo(0.65)
-    assert out(dut, context, "ready") == 1.0 and out(dut, context, "feasible") == 0.0
+    assert out(dut, context, "placement.ready") == 1.0 and out(dut, context, "placement.feasible") == 0.0
 
 
 def test_a_target_changed_during_a_solve_is_solved_for_after_it():
@@ -199,20 +199,20 @@ def test_a_target_changed_during_a_solve_is_solved_for_after_it():
     dut, context = planner_with(planning)
     simulator = Simulator(dut, context)
     simulator.Initialize()
-    dut.GetInputPort("X_OT").FixValue(context, RigidTransform(side_target([0.5, 0.2, 0.7])))
+    dut.GetInputPort("target.X_OT").FixValue(context, RigidTransform(side_target([0.5, 0.2, 0.7])))
     planning.finish()
     simulator.AdvanceTo(0.05)  # the first solve is taken in, and the changed target is submitted at once
-    assert len(planning.handles) == 2 and out(dut, context, "ready") == 0.0
+    assert len(planning.handles) == 2 and out(dut, context, "placement.ready") == 0.0
     planning.finish()
     simulator.AdvanceTo(0.15)
     expected = plan_placement(side_target([0.5, 0.2, 0.7]), Q_P, mode="exact", c_mod_min=0.3)
-    assert out(dut, context, "ready") == 1.0 and out(dut, context, "s") == expected.s
+    assert out(dut, context, "placement.ready") == 1.0 and out(dut, context, "placement.s") == expected.s
 
 
 def test_inline_the_planner_is_ready_at_the_update_that_solved():
     dut, context = planner_with(None)
     Simulator(dut, context).Initialize()
-    assert out(dut, context, "ready") == 1.0 and out(dut, context, "feasible") == 1.0
+    assert out(dut, context, "placement.ready") == 1.0 and out(dut, context, "placement.feasible") == 1.0
 
 
 def test_a_failing_solve_is_a_fault_of_the_planner_in_either_mode():
@@ -229,7 +229,7 @@ def test_a_failing_solve_is_a_fault_of_the_planner_in_either_mode():
             planning.finish()
         simulator.AdvanceTo(0.15)
         assert [f.message for f in log.faults()] == ["RuntimeError: solver broke"]
-        assert out(dut, context, "ready") == 0.0
+        assert out(dut, context, "placement.ready") == 0.0
 
 
 def test_the_ik_system_holds_its_last_goal_and_is_not_ready_while_a_solve_is_in_flight():
@@ -237,29 +237,29 @@ def test_the_ik_system_holds_its_last_goal_and_is_not_ready_while_a_solve_is_in_
     dut = SwivelIkSystem(period=0.1, planning=planning)
     context = dut.CreateDefaultContext()
     X = jaco2.forward_kinematics(np.radians([10, 150, 20, 100, 30, 120, 40]))
-    dut.GetInputPort("X_RT").FixValue(context, RigidTransform(X))
-    dut.GetInputPort("q_P").FixValue(context, np.zeros(5))
+    dut.GetInputPort("target.X_RT").FixValue(context, RigidTransform(X))
+    dut.GetInputPort("q_P_estimated").FixValue(context, np.zeros(5))
     dut.GetInputPort("arm.position_measured").FixValue(context, Q_STOW)
     simulator = Simulator(dut, context)
     simulator.Initialize()
-    assert out(dut, context, "ready") == 0.0 and out(dut, context, "feasible") == 0.0
-    np.testing.assert_array_equal(dut.GetOutputPort("q_goal").Eval(context), np.zeros(7))  # no goal yet
+    assert out(dut, context, "grasp.ready") == 0.0 and out(dut, context, "grasp.feasible") == 0.0
+    np.testing.assert_array_equal(dut.GetOutputPort("grasp.q_goal").Eval(context), np.zeros(7))  # no goal yet
     planning.finish()
     simulator.AdvanceTo(0.15)
-    assert out(dut, context, "ready") == 1.0 and out(dut, context, "feasible") == 1.0
-    goal = np.array(dut.GetOutputPort("q_goal").Eval(context))
+    assert out(dut, context, "grasp.ready") == 1.0 and out(dut, context, "grasp.feasible") == 1.0
+    goal = np.array(dut.GetOutputPort("grasp.q_goal").Eval(context))
     np.testing.assert_allclose(jaco2.forward_kinematics(goal), X, atol=1e-9)
     far = X.copy()
     far[:3, 3] += [2.0, 0.0, 0.0]
-    dut.GetInputPort("X_RT").FixValue(context, RigidTransform(far))
+    dut.GetInputPort("target.X_RT").FixValue(context, RigidTransform(far))
     simulator.AdvanceTo(0.25)
-    assert out(dut, context, "ready") == 0.0 and dut.reason(context) == "solving"
-    np.testing.assert_array_equal(dut.GetOutputPort("q_goal").Eval(context), goal)  # the last goal holds
+    assert out(dut, context, "grasp.ready") == 0.0 and dut.reason(context) == "solving"
+    np.testing.assert_array_equal(dut.GetOutputPort("grasp.q_goal").Eval(context), goal)  # the last goal holds
     planning.finish()
     simulator.AdvanceTo(0.35)
-    assert out(dut, context, "ready") == 1.0 and out(dut, context, "feasible") == 0.0
+    assert out(dut, context, "grasp.ready") == 1.0 and out(dut, context, "grasp.feasible") == 0.0
     assert "too far" in dut.reason(context)
-    np.testing.assert_array_equal(dut.GetOutputPort("q_goal").Eval(context), goal)
+    np.testing.assert_array_equal(dut.GetOutputPort("grasp.q_goal").Eval(context), goal)
 
 
 class _Patient:
@@ -351,7 +351,7 @@ def test_a_dead_worker_is_a_fault_of_the_planner_that_waits_for_it():
         simulator.Initialize()
         simulator.AdvanceTo(0.1)
         assert [f.message.split(":")[0] for f in log.faults()] == ["BrokenProcessPool"]
-        assert out(dut, context, "ready") == 0.0
+        assert out(dut, context, "placement.ready") == 0.0
         with pytest.raises(concurrent.futures.process.BrokenProcessPool):
             planning.submit(PlacementJob("exact"), side_target([0.5, 0.3, 0.7]), Q_P).result(timeout=10)
     finally:

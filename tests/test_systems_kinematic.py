@@ -67,29 +67,29 @@ def test_swivel_ik_system_gives_the_best_goal_and_holds_it_on_an_infeasible_targ
     context = dut.CreateDefaultContext()
     q = np.radians([10, 150, 20, 100, 30, 120, 40])
     X = jaco2.forward_kinematics(q)
-    dut.GetInputPort("X_RT").FixValue(context, RigidTransform(X))
-    dut.GetInputPort("q_P").FixValue(context, np.zeros(5))  # not read without a collision checker
+    dut.GetInputPort("target.X_RT").FixValue(context, RigidTransform(X))
+    dut.GetInputPort("q_P_estimated").FixValue(context, np.zeros(5))  # not read without a collision checker
     dut.GetInputPort("arm.position_measured").FixValue(context, np.radians([0, 180, 0, 90, 0, 180, 0]))
     simulator = Simulator(dut, context)
     simulator.Initialize()
-    goal = dut.GetOutputPort("q_goal").Eval(context)
-    assert dut.GetOutputPort("feasible").Eval(context)[0] == 1.0
+    goal = dut.GetOutputPort("grasp.q_goal").Eval(context)
+    assert dut.GetOutputPort("grasp.feasible").Eval(context)[0] == 1.0
     best = jaco2.best_swivel_ik(X)
     # The same solution; continuous joints possibly unwrapped by 2 pi for the short way round.
     np.testing.assert_allclose(wrap_to_pi(goal - best.q), 0.0, atol=1e-12)
-    assert dut.GetOutputPort("c_mod").Eval(context)[0] == pytest.approx(best.c_mod)
-    assert dut.GetOutputPort("branch").Eval(context)[0] == best.branch
+    assert dut.GetOutputPort("grasp.c_mod").Eval(context)[0] == pytest.approx(best.c_mod)
+    assert dut.GetOutputPort("grasp.branch").Eval(context)[0] == best.branch
     np.testing.assert_allclose(jaco2.forward_kinematics(goal), X, atol=1e-9)
-    q_approach = np.array(dut.GetOutputPort("q_approach").Eval(context))
+    q_approach = np.array(dut.GetOutputPort("grasp.q_approach").Eval(context))
     approach = jaco2.forward_kinematics(q_approach)
     np.testing.assert_allclose(approach[:3, 3], X[:3, 3] - DEFAULT_APPROACH_DISTANCE * X[:3, 2], atol=1e-9)
     far = X.copy()
     far[:3, 3] += [2.0, 0.0, 0.0]
-    dut.GetInputPort("X_RT").FixValue(context, RigidTransform(far))
+    dut.GetInputPort("target.X_RT").FixValue(context, RigidTransform(far))
     simulator.AdvanceTo(0.25)
-    assert dut.GetOutputPort("feasible").Eval(context)[0] == 0.0
-    np.testing.assert_allclose(dut.GetOutputPort("q_goal").Eval(context), goal)  # the last goal holds
-    np.testing.assert_allclose(dut.GetOutputPort("q_approach").Eval(context), q_approach)
+    assert dut.GetOutputPort("grasp.feasible").Eval(context)[0] == 0.0
+    np.testing.assert_allclose(dut.GetOutputPort("grasp.q_goal").Eval(context), goal)  # the last goal holds
+    np.testing.assert_allclose(dut.GetOutputPort("grasp.q_approach").Eval(context), q_approach)
     assert "too far" in dut.reason(context)
 
 
@@ -113,26 +113,26 @@ def test_base_placement_planner_plans_when_the_target_changes():
     context = dut.CreateDefaultContext()
     q_P = np.array([0.0, 0.0, np.pi / 2, 0.0, 0.1])
     X = side_target([0.5, 0.3, 0.7])
-    dut.GetInputPort("X_OT").FixValue(context, RigidTransform(X))
-    dut.GetInputPort("q_P").FixValue(context, q_P)
+    dut.GetInputPort("target.X_OT").FixValue(context, RigidTransform(X))
+    dut.GetInputPort("q_P_estimated").FixValue(context, q_P)
     simulator = Simulator(dut, context)
     simulator.Initialize()
     expected = plan_placement(X, q_P, mode="exact", c_mod_min=0.3)
     placement = dut.GetOutputPort("placement").Eval(context)
     assert placement.feasible and expected.feasible
-    assert dut.GetOutputPort("s").Eval(context)[0] == pytest.approx(expected.s)
-    assert dut.GetOutputPort("gamma").Eval(context)[0] == pytest.approx(expected.gamma)
-    assert dut.GetOutputPort("feasible").Eval(context)[0] == 1.0
+    assert dut.GetOutputPort("placement.s").Eval(context)[0] == pytest.approx(expected.s)
+    assert dut.GetOutputPort("placement.gamma").Eval(context)[0] == pytest.approx(expected.gamma)
+    assert dut.GetOutputPort("placement.feasible").Eval(context)[0] == 1.0
     # an unreachable target: reported, no motion, no exception
-    dut.GetInputPort("X_OT").FixValue(context, RigidTransform(side_target([0.5, 5.0, 0.7])))
+    dut.GetInputPort("target.X_OT").FixValue(context, RigidTransform(side_target([0.5, 5.0, 0.7])))
     simulator.AdvanceTo(0.15)
-    assert dut.GetOutputPort("feasible").Eval(context)[0] == 0.0
-    assert dut.GetOutputPort("s").Eval(context)[0] == 0.0
-    assert dut.GetOutputPort("gamma").Eval(context)[0] == pytest.approx(0.1)
+    assert dut.GetOutputPort("placement.feasible").Eval(context)[0] == 0.0
+    assert dut.GetOutputPort("placement.s").Eval(context)[0] == 0.0
+    assert dut.GetOutputPort("placement.gamma").Eval(context)[0] == pytest.approx(0.1)
     assert dut.GetOutputPort("placement").Eval(context).reason
     # a malformed base state (gamma out of range): refused with the message
-    dut.GetInputPort("q_P").FixValue(context, [0.0, 0.0, np.pi / 2, 0.0, 2.0])
-    dut.GetInputPort("X_OT").FixValue(context, RigidTransform(side_target([0.5, 0.2, 0.7])))
+    dut.GetInputPort("q_P_estimated").FixValue(context, [0.0, 0.0, np.pi / 2, 0.0, 2.0])
+    dut.GetInputPort("target.X_OT").FixValue(context, RigidTransform(side_target([0.5, 0.2, 0.7])))
     simulator.AdvanceTo(0.25)
     assert "gamma" in dut.GetOutputPort("placement").Eval(context).reason
     with pytest.raises(ValueError, match=r"mode: expected one of \('barycenter', 'exact'\), received 'fast'"):

@@ -51,40 +51,40 @@ class ArmTrajectory(GuardedLeafSystem):
         input_ports:
         - arm.position_measured
         - arm.goal
-        - go
+        - arm.goal_valid
         - arm.status_valid (optional)
-        - safety.stopped (optional)
+        - safety.stopped_last_tick (optional)
         output_ports:
-        - arm.position_commanded
-        - arm.velocity_commanded
-        - done
+        - arm.position_requested
+        - arm.velocity_requested
+        - arm.arrived
 
     ``arm.position_measured`` (7) and ``arm.goal`` (7) are raw Kinova joint angles,
-    rad; ``go`` (1) says whether ``arm.goal`` is valid (> 0.5), so that
-    ``SwivelIkSystem``'s ``q_goal`` and ``feasible`` outputs connect directly. All
+    rad; ``arm.goal_valid`` (1) says whether ``arm.goal`` is a goal (> 0.5). All
     inputs are vector ports, so they can be fixed, logged and exported like any
-    other signal.
+    other signal. The outputs are the reference the SafetyLimiter takes in
+    (``*_requested``) and, as ``arm.arrived``, whether the last move is over.
 
-    Every ``period`` seconds (an unrestricted update; ``arm.position_commanded``
-    and ``done`` copy state):
+    Every ``period`` seconds (an unrestricted update; ``arm.position_requested``
+    and ``arm.arrived`` copy state):
 
-    - when ``go`` is set and ``arm.goal`` differs from the last accepted goal, a
+    - when ``arm.goal_valid`` is set and ``arm.goal`` differs from the last accepted goal, a
       :class:`JointMove` starts from the measured position of that instant to the
       goal (continuous joints the short way round) and the goal is accepted;
     - during a move the state is the move's position and velocity at the current
-      time and ``done`` is 0;
+      time and ``arm.arrived`` is 0;
     - when it is over, the state holds the move's end (the goal, or for a continuous
-      joint its equivalent nearest the start) with zero velocity and ``done`` = 1,
+      joint its equivalent nearest the start) with zero velocity and ``arm.arrived`` = 1,
       with a ``position_gain`` only once the measured arm is within
       ARRIVAL_TOLERANCE of it.
 
     Before any goal the system holds the measured position latched once, in the
     initialization event or, if ``arm.status_valid`` (1) was not yet 1 there, in
     the first update where it is: never from a placeholder of zeros. Until then
-    it commands zero velocity, ignores goals and reports ``done`` = 1. An
+    it commands zero velocity, ignores goals and reports ``arm.arrived`` = 1. An
     unconnected ``arm.status_valid`` counts as valid (a simulated arm).
 
-    While ``safety.stopped`` (1) is 1 (the SafetyLimiter holds the robot), a move
+    While ``safety.stopped_last_tick`` (1) is 1 (the SafetyLimiter holds the robot), a move
     in progress is interrupted: the position stays where the move was and the
     velocity is zero. When the stop ends the move restarts from rest, from the
     measured position, to the same end (a new JointMove). The arm then picks up
@@ -112,7 +112,7 @@ class ArmTrajectory(GuardedLeafSystem):
         within the speed limits, during a move and while holding: an arm driven by
         velocity (the Kinova's mode) then closes on the commanded path instead of
         keeping whatever it lost. 0 (the default) streams the profile as it is.
-        The correction is the one part of ``arm.velocity_commanded`` with direct
+        The correction is the one part of ``arm.velocity_requested`` with direct
         feedthrough: it reads ``arm.position_measured`` when the output is
         evaluated, so a command sent right after a status is taken in closes on
         that status (``agriq deploy``'s loop publishes at that moment).
@@ -146,9 +146,9 @@ class ArmTrajectory(GuardedLeafSystem):
 
         self._position_measured = self.DeclareVectorInputPort("arm.position_measured", ARM_JOINT_COUNT)
         self._goal = self.DeclareVectorInputPort("arm.goal", ARM_JOINT_COUNT)
-        self._go = self.DeclareVectorInputPort("go", 1)
+        self._go = self.DeclareVectorInputPort("arm.goal_valid", 1)
         self._status_valid = self.DeclareVectorInputPort("arm.status_valid", 1)
-        self._stopped = self.DeclareVectorInputPort("safety.stopped", 1)
+        self._stopped = self.DeclareVectorInputPort("safety.stopped_last_tick", 1)
 
         self._position = self.DeclareDiscreteState(ARM_JOINT_COUNT)
         self._velocity = self.DeclareDiscreteState(ARM_JOINT_COUNT)
@@ -159,11 +159,11 @@ class ArmTrajectory(GuardedLeafSystem):
         self.DeclareInitializationUnrestrictedUpdateEvent(self._latch)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
 
-        self.DeclareStateOutputPort("arm.position_commanded", self._position)
+        self.DeclareStateOutputPort("arm.position_requested", self._position)
         self.DeclareVectorOutputPort(
-            "arm.velocity_commanded", ARM_JOINT_COUNT, self._output_velocity,
+            "arm.velocity_requested", ARM_JOINT_COUNT, self._output_velocity,
             prerequisites_of_calc={self.xd_ticket(), self._position_measured.ticket()})
-        self.DeclareStateOutputPort("done", self._done)
+        self.DeclareStateOutputPort("arm.arrived", self._done)
 
     @property
     def acceleration_limits(self):

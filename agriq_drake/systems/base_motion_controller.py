@@ -36,9 +36,9 @@ class BaseMotionController(GuardedLeafSystem):
         - q_P_estimated
         - base.goal
         output_ports:
-        - base.wheel_velocity_commanded
-        - base.pitch_rate_commanded
-        - done
+        - base.wheel_velocity_requested
+        - base.pitch_rate_requested
+        - base.arrived
 
     ``base.goal`` is (x_row, y1_goal, gamma_goal): the row line x = x_row that the
     front module keeps to, heading along +j_O or -j_O (whichever it faces), the
@@ -48,17 +48,18 @@ class BaseMotionController(GuardedLeafSystem):
     omega = -k_h e_heading - k_l v e_lateral; both become wheel speeds within the
     wheel-speed and yaw-rate limits (scaled together, keeping the curvature), and
     the pitch rate is k (gamma_goal - gamma) within its limit. Within tolerance
-    of y1_goal the speed asked for is zero. ``done`` is 1 once y1, the row line
+    of y1_goal the speed asked for is zero. ``base.arrived`` is 1 once y1, the row line
     and gamma have been within tolerance with the base commanded to rest for
     SETTLE_TICKS ticks in a row. A non-finite input commands zero motion for
     that tick.
 
-    The wheel speeds and the pitch rate are the law evaluated on the inputs as
+    The wheel speeds and the pitch rate (``*_requested``: the SafetyLimiter
+    turns them into the station's commands) are the law evaluated on the inputs as
     they are when the outputs are read (direct feedthrough of ``q_P_estimated``
     and ``base.goal``; the speed ramp starts from the state's last speed), so a
     command sent right after a status is taken in answers that status. The
     periodic update stores what the law gave at the tick (the speed, the
-    settled count and ``done``, which is state).
+    settled count and ``base.arrived``, which is state).
     """
 
     def __init__(self, *, speed=DEFAULT_SPEED, acceleration=DEFAULT_ACCELERATION, period=None, kinematics=None):
@@ -81,11 +82,11 @@ class BaseMotionController(GuardedLeafSystem):
             "the law at this instant", ValueProducer(allocate=lambda: AbstractValue.Make(np.zeros(6)),
                                                      calc=lambda c, v: v.set_value(self._law(c))),
             prerequisites_of_calc=law)
-        self.DeclareVectorOutputPort("base.wheel_velocity_commanded", 2,
+        self.DeclareVectorOutputPort("base.wheel_velocity_requested", 2,
                                      lambda c, o: o.SetFromVector(self._law_now(c)[:2]), prerequisites_of_calc=law)
-        self.DeclareVectorOutputPort("base.pitch_rate_commanded", 1,
+        self.DeclareVectorOutputPort("base.pitch_rate_requested", 1,
                                      lambda c, o: o.SetFromVector(self._law_now(c)[2:3]), prerequisites_of_calc=law)
-        self.DeclareVectorOutputPort("done", 1, lambda c, o: o.SetFromVector(self._x(c)[3:4]),
+        self.DeclareVectorOutputPort("base.arrived", 1, lambda c, o: o.SetFromVector(self._x(c)[3:4]),
                                      prerequisites_of_calc={self.xd_ticket()})
 
     def _x(self, context):

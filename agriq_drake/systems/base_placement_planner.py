@@ -36,16 +36,16 @@ class BasePlacementPlanner(GuardedLeafSystem):
 
         name: BasePlacementPlanner
         input_ports:
-        - X_OT
-        - q_P
+        - target.X_OT
+        - q_P_estimated
         output_ports:
         - placement
-        - s
-        - gamma
-        - feasible
-        - ready
+        - placement.s
+        - placement.gamma
+        - placement.feasible
+        - placement.ready
 
-    ``X_OT`` (a RigidTransform) is the target in {O}; ``q_P`` the base state
+    ``target.X_OT`` (a RigidTransform) is the target in {O}; ``q_P_estimated`` the base state
     (x1, y1, phi1, delta, gamma). When the target changes (checked at
     initialization and every ``period`` seconds) the planner runs in an
     unrestricted update with the base state of that moment, and the outputs copy
@@ -58,8 +58,8 @@ class BasePlacementPlanner(GuardedLeafSystem):
     ``planning`` (:mod:`~agriq_drake.systems.planning_worker`; default inline)
     is where the solve runs. Inline, the result is in the outputs from the
     update that saw the new target on; in the background, the outputs hold the
-    last result until the worker's arrives (checked at each update). ``ready``
-    is 1 when the outputs answer the current ``X_OT``: no solve in flight and
+    last result until the worker's arrives (checked at each update). ``placement.ready``
+    is 1 when the outputs answer the current ``target.X_OT``: no solve in flight and
     the target solved for is that one.
     """
 
@@ -76,8 +76,8 @@ class BasePlacementPlanner(GuardedLeafSystem):
         planning = planning if planning is not None else InlinePlanning()
         planning.warm(self._job)
         self._in_flight = InFlight(planning)
-        self._target = self.DeclareAbstractInputPort("X_OT", AbstractValue.Make(RigidTransform()))
-        self._q_P = self.DeclareVectorInputPort("q_P", PLATFORM_COUNT)
+        self._target = self.DeclareAbstractInputPort("target.X_OT", AbstractValue.Make(RigidTransform()))
+        self._q_P = self.DeclareVectorInputPort("q_P_estimated", PLATFORM_COUNT)
         # (target solved or being solved for, Placement of the last finished solve, key of the one in flight)
         self._plan = self.DeclareAbstractState(AbstractValue.Make((None, None, None)))
         self.DeclareInitializationUnrestrictedUpdateEvent(self._update)
@@ -86,8 +86,8 @@ class BasePlacementPlanner(GuardedLeafSystem):
         self.DeclareAbstractOutputPort("placement", lambda: AbstractValue.Make(None),
                                        lambda c, o: o.set_value(self._placement(c)), prerequisites_of_calc=state)
         for name in ("s", "gamma", "feasible"):
-            self.DeclareVectorOutputPort(name, 1, self._scalar_output(name), prerequisites_of_calc=state)
-        self.DeclareVectorOutputPort("ready", 1, lambda c, o: o.SetAtIndex(0, float(self._ready(c))),
+            self.DeclareVectorOutputPort(f"placement.{name}", 1, self._scalar_output(name), prerequisites_of_calc=state)
+        self.DeclareVectorOutputPort("placement.ready", 1, lambda c, o: o.SetAtIndex(0, float(self._ready(c))),
                                      prerequisites_of_calc=state | {self.input_port_ticket(self._target.get_index())})
 
     def _placement(self, context):

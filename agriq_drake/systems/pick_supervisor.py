@@ -61,7 +61,7 @@ class Phase(enum.IntEnum):
     DONE = 14
 
 
-# Phases in which the arm carries out a move (the supervisor waits for arm.done).
+# Phases in which the arm carries out a move (the supervisor waits for arm.arrived).
 ARM_MOVES = (Phase.MOVE_ARM, Phase.APPROACH, Phase.RETREAT, Phase.PLACE, Phase.STOW)
 
 
@@ -111,47 +111,48 @@ class PickSupervisor(GuardedLeafSystem):
         - q_P_estimated
         - arm.position_measured
         - placement
-        - base.done
-        - ik.q_goal
-        - ik.q_approach
-        - ik.feasible
-        - ik.c_mod
-        - arm.done
-        - planner.ready (optional)
-        - ik.ready (optional)
+        - base.arrived
+        - grasp.q_goal
+        - grasp.q_approach
+        - grasp.feasible
+        - grasp.c_mod
+        - arm.arrived
+        - placement.ready (optional)
+        - grasp.ready (optional)
         - arm.status_valid (optional)
         - base.status_valid (optional)
         output_ports:
         - perception.request
-        - planner.X_OT
+        - target.X_OT
         - base.goal
-        - ik.X_RT
+        - target.X_RT
         - arm.goal
-        - arm.go
+        - arm.goal_valid
         - phase
         - target
         - report
 
-    Wiring: ``perception.*`` from the station; ``X_OR_estimated`` and
-    ``q_P_estimated`` from BaseOdometry; ``placement`` from BasePlacementPlanner
-    (whose ``X_OT`` input is ``planner.X_OT``); ``base.done`` from and ``base.goal``
-    to BaseMotionController; ``ik.*`` with SwivelIkSystem; ``arm.*`` with
-    ArmTrajectory. With ``q_place`` (7, the release configuration over the
-    container) the sample is placed after the retreat; without, the arm goes
-    home from the pre-grasp. Perception requests follow the station's contract:
-    k asks for target k - 1; to look again, 0 for one period and then k. After
-    the base motion the target is observed ``samples`` times and the arm aims at
-    the :func:`mean_pose` of those observations (independent errors shrink by
+    Wiring (each port meets the port of the same name): ``perception.*`` from
+    the station; ``X_OR_estimated`` and ``q_P_estimated`` from BaseOdometry;
+    ``target.X_OT`` to and ``placement*`` from BasePlacementPlanner;
+    ``base.goal`` to and ``base.arrived`` from BaseMotionController;
+    ``target.X_RT`` to and ``grasp.*`` from SwivelIkSystem; ``arm.goal`` and
+    ``arm.goal_valid`` to and ``arm.arrived`` from ArmTrajectory. With
+    ``q_place`` (7, the release configuration over the container) the sample is
+    placed after the retreat; without, the arm goes home from the pre-grasp.
+    Perception requests follow the station's contract: k asks for target k - 1;
+    to look again, 0 for one period and then k. After the base motion the
+    target is observed ``samples`` times and the arm aims at the
+    :func:`mean_pose` of those observations (independent errors shrink by
     sqrt(samples); an error the camera repeats does not). A target abandoned
-    during the base motion stops the base where it is. Results of the
-    planner and the IK system are read once they answer the request (their
-    ``ready`` outputs, on ``planner.ready`` and ``ik.ready``; unconnected: always
-    ready) and no sooner than SETTLE_TIME after it. Until
-    both ``*.status_valid`` inputs are 1 (unconnected: valid) the supervisor
-    stays in START and latches nothing: ``base.goal`` is NaN (no goal) and
-    ``arm.go`` 0. Until the base has a goal, ``base.goal`` holds the current
-    position (no motion);
-    until the arm has one, ``arm.go`` is 0. ``report`` is the list of
+    during the base motion stops the base where it is. Results of the planner
+    and the IK system are read once they answer the request
+    (``placement.ready`` and ``grasp.ready``; unconnected: always ready) and no
+    sooner than SETTLE_TIME after it. Until both ``*.status_valid`` inputs are 1
+    (unconnected: valid) the supervisor stays in START and latches nothing:
+    ``base.goal`` is NaN (no goal) and ``arm.goal_valid`` 0. Until the base has
+    a goal, ``base.goal`` holds the current position (no motion); until the arm
+    has one, ``arm.goal_valid`` is 0. ``report`` is the list of
     :class:`TargetOutcome` (a copy: editing it does not touch the state);
     ``phase`` the current :class:`Phase`; ``target`` the index of the target
     being worked on.
@@ -179,14 +180,14 @@ class PickSupervisor(GuardedLeafSystem):
         self._q_P = self.DeclareVectorInputPort("q_P_estimated", PLATFORM_COUNT)
         self._q_arm = self.DeclareVectorInputPort("arm.position_measured", ARM_JOINT_COUNT)
         self._placement = self.DeclareAbstractInputPort("placement", AbstractValue.Make(None))
-        self._base_done = self.DeclareVectorInputPort("base.done", 1)
-        self._q_goal = self.DeclareVectorInputPort("ik.q_goal", ARM_JOINT_COUNT)
-        self._q_approach = self.DeclareVectorInputPort("ik.q_approach", ARM_JOINT_COUNT)
-        self._ik_feasible = self.DeclareVectorInputPort("ik.feasible", 1)
-        self._ik_c_mod = self.DeclareVectorInputPort("ik.c_mod", 1)
-        self._arm_done = self.DeclareVectorInputPort("arm.done", 1)
-        self._planner_ready = self.DeclareVectorInputPort("planner.ready", 1)
-        self._ik_ready = self.DeclareVectorInputPort("ik.ready", 1)
+        self._base_done = self.DeclareVectorInputPort("base.arrived", 1)
+        self._q_goal = self.DeclareVectorInputPort("grasp.q_goal", ARM_JOINT_COUNT)
+        self._q_approach = self.DeclareVectorInputPort("grasp.q_approach", ARM_JOINT_COUNT)
+        self._ik_feasible = self.DeclareVectorInputPort("grasp.feasible", 1)
+        self._ik_c_mod = self.DeclareVectorInputPort("grasp.c_mod", 1)
+        self._arm_done = self.DeclareVectorInputPort("arm.arrived", 1)
+        self._planner_ready = self.DeclareVectorInputPort("placement.ready", 1)
+        self._ik_ready = self.DeclareVectorInputPort("grasp.ready", 1)
         self._arm_valid = self.DeclareVectorInputPort("arm.status_valid", 1)
         self._base_valid = self.DeclareVectorInputPort("base.status_valid", 1)
         self._memory = self.DeclareAbstractState(AbstractValue.Make(_Memory()))
@@ -204,13 +205,13 @@ class PickSupervisor(GuardedLeafSystem):
                                            prerequisites_of_calc=state)
 
         vector("perception.request", 1, lambda m: [self._request(m)])
-        abstract("planner.X_OT", RigidTransform(), lambda m: RigidTransform(m.X_OT if m.X_OT is not None
+        abstract("target.X_OT", RigidTransform(), lambda m: RigidTransform(m.X_OT if m.X_OT is not None
                                                                              else np.eye(4)))
         vector("base.goal", 3, lambda m: m.base_goal)
-        abstract("ik.X_RT", RigidTransform(), lambda m: RigidTransform(m.X_RT if m.X_RT is not None else np.eye(4)))
+        abstract("target.X_RT", RigidTransform(), lambda m: RigidTransform(m.X_RT if m.X_RT is not None else np.eye(4)))
         vector("arm.goal", ARM_JOINT_COUNT, lambda m: m.arm_goal if m.arm_goal is not None
-               else m.stow if m.stow is not None else np.zeros(ARM_JOINT_COUNT))  # with arm.go = 0: not a goal
-        vector("arm.go", 1, lambda m: [1.0 if m.arm_goal is not None else 0.0])
+               else m.stow if m.stow is not None else np.zeros(ARM_JOINT_COUNT))  # with arm.goal_valid = 0: not a goal
+        vector("arm.goal_valid", 1, lambda m: [1.0 if m.arm_goal is not None else 0.0])
         vector("phase", 1, lambda m: [float(m.phase)])
         vector("target", 1, lambda m: [float(m.target)])
         abstract("report", [], lambda m: copy.deepcopy(m.outcomes))

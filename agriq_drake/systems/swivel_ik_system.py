@@ -62,20 +62,20 @@ class SwivelIkSystem(GuardedLeafSystem):
 
         name: SwivelIkSystem
         input_ports:
-        - X_RT
-        - q_P
+        - target.X_RT
+        - q_P_estimated
         - arm.position_measured
         output_ports:
-        - q_goal
-        - q_approach
-        - feasible
-        - c_mod
-        - branch
-        - swivel
-        - ready
+        - grasp.q_goal
+        - grasp.q_approach
+        - grasp.feasible
+        - grasp.c_mod
+        - grasp.branch
+        - grasp.swivel
+        - grasp.ready
 
-    ``X_RT`` (a RigidTransform) is the target pose of the end effector (DH frame
-    7) in the arm base {R}; ``q_P`` (5) the estimated base state and
+    ``target.X_RT`` (a RigidTransform) is the target pose of the end effector (DH frame
+    7) in the arm base {R}; ``q_P_estimated`` (5) the estimated base state and
     ``arm.position_measured`` (7) where the arm is, which is where its pick
     starts and ends. At initialization and every ``period`` seconds, if the
     target changed, :func:`agriq_drake.planning.pick.plan_pick` is solved in an
@@ -83,19 +83,19 @@ class SwivelIkSystem(GuardedLeafSystem):
     which copy state): the grasp of best c_mod whose configurations and moves
     (out to the pre-grasp ``approach_distance`` behind the target, in, back, to
     ``q_place`` and home) are collision-free on ``checker``'s plant with the base
-    at ``q_P``. Without a ``checker`` nothing is collision-checked and ``q_P`` is
-    not read.
+    at ``q_P_estimated``. Without a ``checker`` nothing is collision-checked and
+    ``q_P_estimated`` is not read.
 
-    ``feasible`` is 1 when a pick was found; ``q_goal`` (the grasp) and
-    ``q_approach`` (the pre-grasp) are then raw Kinova angles, rad, continuous
+    ``grasp.feasible`` is 1 when a pick was found; ``grasp.q_goal`` (the grasp) and
+    ``grasp.q_approach`` (the pre-grasp) are then raw Kinova angles, rad, continuous
     joints unwrapped so that each move goes the short way round. When the target
     is infeasible or blocked, both keep the last feasible goal (zeros before
     any), so a consumer never sees NaN; :meth:`reason` says why.
 
     ``planning`` (:mod:`~agriq_drake.systems.planning_worker`; default inline)
     is where the solve runs; in the background the outputs hold the last result
-    until the worker's arrives (checked at each update). ``ready`` is 1 when the
-    outputs answer the current ``X_RT``: no solve in flight and the target
+    until the worker's arrives (checked at each update). ``grasp.ready`` is 1 when the
+    outputs answer the current ``target.X_RT``: no solve in flight and the target
     solved for is that one.
 
     Parameters
@@ -125,20 +125,20 @@ class SwivelIkSystem(GuardedLeafSystem):
         planning = planning if planning is not None else InlinePlanning()
         planning.warm(self._job)
         self._in_flight = InFlight(planning)
-        self._target = self.DeclareAbstractInputPort("X_RT", AbstractValue.Make(RigidTransform()))
-        self._q_P = self.DeclareVectorInputPort("q_P", PLATFORM_COUNT)
+        self._target = self.DeclareAbstractInputPort("target.X_RT", AbstractValue.Make(RigidTransform()))
+        self._q_P = self.DeclareVectorInputPort("q_P_estimated", PLATFORM_COUNT)
         self._start = self.DeclareVectorInputPort("arm.position_measured", 7)
         self._solution = self.DeclareAbstractState(AbstractValue.Make(_Solution()))
         self.DeclareInitializationUnrestrictedUpdateEvent(self._solve)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._solve)
         state = {self.abstract_state_ticket(self._solution)}
-        self.DeclareVectorOutputPort("q_goal", 7, lambda c, o: o.SetFromVector(self._get(c).q),
+        self.DeclareVectorOutputPort("grasp.q_goal", 7, lambda c, o: o.SetFromVector(self._get(c).q),
                                      prerequisites_of_calc=state)
-        self.DeclareVectorOutputPort("q_approach", 7, lambda c, o: o.SetFromVector(self._get(c).q_approach),
+        self.DeclareVectorOutputPort("grasp.q_approach", 7, lambda c, o: o.SetFromVector(self._get(c).q_approach),
                                      prerequisites_of_calc=state)
         for name in ("feasible", "c_mod", "branch", "swivel"):
-            self.DeclareVectorOutputPort(name, 1, self._scalar_output(name), prerequisites_of_calc=state)
-        self.DeclareVectorOutputPort("ready", 1, lambda c, o: o.SetAtIndex(0, float(self._ready(c))),
+            self.DeclareVectorOutputPort(f"grasp.{name}", 1, self._scalar_output(name), prerequisites_of_calc=state)
+        self.DeclareVectorOutputPort("grasp.ready", 1, lambda c, o: o.SetAtIndex(0, float(self._ready(c))),
                                      prerequisites_of_calc=state | {self.input_port_ticket(self._target.get_index())})
 
     def _get(self, context):
