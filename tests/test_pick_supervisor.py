@@ -18,8 +18,9 @@ from pydrake.systems.analysis import Simulator
 
 from agriq_drake.kinematics import jaco2
 from agriq_drake.planning.base_placement import Placement
-from agriq_drake.systems import pick_supervisor
-from agriq_drake.systems.pick_supervisor import (GRASP_DWELL, RELEASE_DWELL, SETTLE_TIME, Phase, PickSupervisor)
+from agriq_drake.planning import pick_sequence
+from agriq_drake.planning.pick_sequence import GRASP_DWELL, RELEASE_DWELL, SETTLE_TIME, Phase
+from agriq_drake.systems.pick_supervisor import PickSupervisor
 
 PERIOD = 0.01  # s, the supervisor's (its default)
 BUSY_TICKS = 3  # ticks a fake motion reports busy before done
@@ -369,7 +370,7 @@ def test_a_base_motion_with_nothing_to_do_finishes_after_the_settle_time():
 
 
 def test_a_timeout_in_the_base_motion_is_reported_and_the_next_target_follows(monkeypatch):
-    monkeypatch.setattr(pick_supervisor, "PHASE_TIMEOUT", 1.0)
+    monkeypatch.setattr(pick_sequence, "PHASE_TIMEOUT", 1.0)
     world = World(2, base_stuck={0})
     world.run()
     assert world.phases(target=0) == FULL_SEQUENCE[:FULL_SEQUENCE.index(Phase.MOVE_BASE) + 1]
@@ -387,7 +388,7 @@ def test_a_timeout_in_the_base_motion_is_reported_and_the_next_target_follows(mo
 
 
 def test_a_timeout_after_the_grasp_keeps_the_target_reached_and_not_placed(monkeypatch):
-    monkeypatch.setattr(pick_supervisor, "PHASE_TIMEOUT", 1.0)
+    monkeypatch.setattr(pick_sequence, "PHASE_TIMEOUT", 1.0)
     world = World(1, arm_stuck_in={Phase.PLACE})
     world.run()
     assert world.phases() == [phase for phase in FULL_SEQUENCE if phase != Phase.RELEASE]
@@ -399,7 +400,7 @@ def test_a_timeout_after_the_grasp_keeps_the_target_reached_and_not_placed(monke
 
 
 def test_a_timeout_while_stowing_is_added_to_the_reason(monkeypatch):
-    monkeypatch.setattr(pick_supervisor, "PHASE_TIMEOUT", 1.0)
+    monkeypatch.setattr(pick_sequence, "PHASE_TIMEOUT", 1.0)
     world = World(2, arm_stuck_in={Phase.STOW})
     world.run(max_ticks=3000)
     first, second = world.report()
@@ -457,7 +458,7 @@ def test_the_arm_aims_at_the_mean_of_several_observations_after_the_base_motion(
 
 
 def test_mean_pose_averages_positions_and_projects_the_mean_rotation_onto_so3():
-    from agriq_drake.systems.pick_supervisor import mean_pose
+    from agriq_drake.planning.pick_sequence import mean_pose
 
     Rz = RotationMatrix.MakeZRotation
     poses = [RigidTransform(Rz(0.1), [1.0, 0.0, 0.0]).GetAsMatrix4(),
