@@ -1,21 +1,20 @@
 """ArmTrajectory: stream a limited, synchronized joint move to the arm at 100 Hz (paper sec. 3, arm move).
 
-A thin LeafSystem over :class:`agriq_drake.planning.trajectories.JointMove`.
+A thin LeafSystem over :mod:`agriq_drake.planning.arm_moves`, whose moves are
+:class:`agriq_drake.planning.trajectories.JointMove`.
 """
-
-import dataclasses
-import math
 
 import numpy as np
 from pydrake.common.value import AbstractValue
 
 from agriq_drake.checks import check_time
 from agriq_drake.params import ARM_JOINT_COUNT, load_robot_parameters
-from agriq_drake.planning.trajectories import JointMove, wrap_to_pi
-from agriq_drake.systems.faults import GuardedLeafSystem, SharedState
+from agriq_drake.planning import arm_moves
+from agriq_drake.planning.arm_moves import ARRIVAL_TOLERANCE, ArmInputs, ArmLimits, Reference
+from agriq_drake.systems.faults import GuardedLeafSystem
 from agriq_drake.timing import TIMING
 
-__all__ = ["ArmTrajectory", "DEFAULT_ACCELERATION_LIMIT", "DEFAULT_PERIOD"]
+__all__ = ["ArmTrajectory", "ARRIVAL_TOLERANCE", "DEFAULT_ACCELERATION_LIMIT", "DEFAULT_PERIOD"]
 
 # rad/s^2 for every joint. The parameter file has no acceleration limit for the
 # Jaco2: this is our choice, gentle enough for a sampling task (full speed, 0.63-0.84
@@ -23,23 +22,6 @@ __all__ = ["ArmTrajectory", "DEFAULT_ACCELERATION_LIMIT", "DEFAULT_PERIOD"]
 DEFAULT_ACCELERATION_LIMIT = 1.0
 # s; the Jaco2 expects joint commands streamed at 100 Hz.
 DEFAULT_PERIOD = TIMING.control_period
-# rad per joint: with a position gain, a move is done only once the measured arm
-# is this close to its end (0.3 deg: about 2 mm at the gripper). The profile's
-# clock alone is not enough when the measurements lag (over LCM, under load).
-ARRIVAL_TOLERANCE = math.radians(0.3)
-
-
-@dataclasses.dataclass(frozen=True)
-class _Activity(SharedState):
-    """Abstract state: the last accepted goal, and the move towards it (None when holding)."""
-
-    goal: np.ndarray | None = None
-    move: JointMove | None = None
-    start_time: float = 0.0
-    refused: np.ndarray | None = None  # the last goal refused, not retried until it changes
-    refusal: str = ""
-    latched: bool = False  # the hold position was taken from a valid measurement
-    interrupted: bool = False  # a safety stop came during the move: restart it from rest when the stop ends
 
 
 class ArmTrajectory(GuardedLeafSystem):
@@ -65,8 +47,14 @@ class ArmTrajectory(GuardedLeafSystem):
     other signal. The outputs are the reference the SafetyLimiter takes in
     (``*_requested``) and, as ``arm.arrived``, whether the last move is over.
 
-    Every ``period`` seconds (an unrestricted update; ``arm.position_requested``
-    and ``arm.arrived`` copy state):
+    The discrete state is the :class:`~agriq_drake.planning.arm_moves.Reference`
+    (position, velocity, arrived, closing), the abstract state the
+    :class:`~agriq_drake.planning.arm_moves.Activity`; the initialization event
+    is :func:`~agriq_drake.planning.arm_moves.latch`, the periodic update
+    :func:`~agriq_drake.planning.arm_moves.update` and ``arm.velocity_requested``
+    :func:`~agriq_drake.planning.arm_moves.velocity_command`. Every ``period``
+    seconds (an unrestricted update; ``arm.position_requested`` and
+    ``arm.arrived`` copy state):
 
     - when ``arm.goal_valid`` is set and ``arm.goal`` differs from the last accepted goal, a
       :class:`JointMove` starts from the measured position of that instant to the
@@ -142,28 +130,31 @@ class ArmTrajectory(GuardedLeafSystem):
         position_gain = float(position_gain)
         if not (np.isfinite(position_gain) and position_gain >= 0.0):
             raise ValueError(f"position_gain: expected a finite gain >= 0 (1/s), received {position_gain!r}")
-        self._position_gain = position_gain
+        self._limits = ArmLimits(self._speed_limits, self._acceleration_limits, lower, upper, ~np.isfinite(lower),
+                                 position_gain)
 
         self._position_measured = self.DeclareVectorInputPort("arm.position_measured", ARM_JOINT_COUNT)
         self._goal = self.DeclareVectorInputPort("arm.goal", ARM_JOINT_COUNT)
-        self._go = self.DeclareVectorInputPort("arm.goal_valid", 1)
+        self._goal_valid = self.DeclareVectorInputPort("arm.goal_valid", 1)
         self._status_valid = self.DeclareVectorInputPort("arm.status_valid", 1)
         self._stopped = self.DeclareVectorInputPort("safety.stopped_last_tick", 1)
 
         self._position = self.DeclareDiscreteState(ARM_JOINT_COUNT)
         self._velocity = self.DeclareDiscreteState(ARM_JOINT_COUNT)
-        self._done = self.DeclareDiscreteState(np.ones(1))
+        self._arrived = self.DeclareDiscreteState(np.ones(1))
         # 1 while the velocity command closes on the reference (position_gain), 0 for a bare profile
         self._closing = self.DeclareDiscreteState(np.zeros(1))
-        self._activity = self.DeclareAbstractState(AbstractValue.Make(_Activity()))
+        self._activity = self.DeclareAbstractState(AbstractValue.Make(arm_moves.Activity()))
         self.DeclareInitializationUnrestrictedUpdateEvent(self._latch)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
 
         self.DeclareStateOutputPort("arm.position_requested", self._position)
         self.DeclareVectorOutputPort(
-            "arm.velocity_requested", ARM_JOINT_COUNT, self._output_velocity,
+            "arm.velocity_requested", ARM_JOINT_COUNT,
+            lambda c, o: o.SetFromVector(arm_moves.velocity_command(self._limits, self._reference(c),
+                                                                    self._position_measured.Eval(c))),
             prerequisites_of_calc={self.xd_ticket(), self._position_measured.ticket()})
-        self.DeclareStateOutputPort("arm.arrived", self._done)
+        self.DeclareStateOutputPort("arm.arrived", self._arrived)
 
     @property
     def acceleration_limits(self):
@@ -177,117 +168,39 @@ class ArmTrajectory(GuardedLeafSystem):
 
     def refusal(self, context):
         """Why the last refused goal was refused ("" if none was)."""
-        return context.get_abstract_state(self._activity).get_value().refusal
+        return self._get_activity(context).refusal
 
     def move(self, context):
         """The JointMove in progress or last finished (None before any goal)."""
-        return context.get_abstract_state(self._activity).get_value().move
+        return self._get_activity(context).move
 
-    def _arrived(self, goal, measured):
-        """The measured arm is within ARRIVAL_TOLERANCE of ``goal`` on every joint (or, without
-        a position gain, the arm is not being closed on: the profile's end is the answer)."""
-        if self._position_gain == 0.0:
-            return True
-        if measured is None or not np.all(np.isfinite(measured)):
-            return False
-        error = measured - goal
-        error = np.where(self._continuous, wrap_to_pi(error), error)
-        return bool(np.all(np.abs(error) <= ARRIVAL_TOLERANCE))
+    def _get_activity(self, context):
+        return context.get_abstract_state(self._activity).get_value()
 
-    def _reference(self, state, position, velocity, closing):
-        """The state's reference: position and profile velocity, and whether the command closes on it."""
-        state.get_mutable_discrete_state(self._position).SetFromVector(position)
-        state.get_mutable_discrete_state(self._velocity).SetFromVector(velocity)
-        state.get_mutable_discrete_state(self._closing).SetAtIndex(0, 1.0 if closing else 0.0)
+    def _reference(self, context):
+        x = context.get_discrete_state
+        return Reference(x(self._position).value().copy(), x(self._velocity).value().copy(),
+                         x(self._arrived).value()[0] > 0.5, x(self._closing).value()[0] >= 0.5)
 
-    def _hold(self, state, position, done=True, closing=False):
-        self._reference(state, position, np.zeros(ARM_JOINT_COUNT), closing)
-        state.get_mutable_discrete_state(self._done).SetAtIndex(0, 1.0 if done else 0.0)
+    def _inputs(self, context):
+        valid, stopped = self._status_valid, self._stopped
+        return ArmInputs(measured=np.array(self._position_measured.Eval(context)),
+                         goal=np.array(self._goal.Eval(context)),
+                         goal_valid=self._goal_valid.Eval(context)[0] > 0.5,
+                         status_valid=not valid.HasValue(context) or valid.Eval(context)[0] > 0.5,  # unconnected: valid
+                         stopped=stopped.HasValue(context) and stopped.Eval(context)[0] > 0.5)  # unconnected: never
 
-    def _output_velocity(self, context, output):
-        """The profile's velocity + position_gain (position - measured now), within the speed limits."""
-        velocity = context.get_discrete_state(self._velocity).value()
-        if self._position_gain == 0.0 or context.get_discrete_state(self._closing).value()[0] < 0.5:
-            output.SetFromVector(velocity)
-            return
-        measured = self._position_measured.Eval(context)
-        if not np.all(np.isfinite(measured)):
-            output.SetFromVector(velocity)
-            return
-        position = context.get_discrete_state(self._position).value()
-        output.SetFromVector(np.clip(velocity + self._position_gain * (position - measured),
-                                     -self._speed_limits, self._speed_limits))
-
-    def _valid(self, context):
-        return not self._status_valid.HasValue(context) or self._status_valid.Eval(context)[0] > 0.5
+    def _store(self, state, reference, activity):
+        state.get_mutable_discrete_state(self._position).SetFromVector(reference.position)
+        state.get_mutable_discrete_state(self._velocity).SetFromVector(reference.velocity)
+        state.get_mutable_discrete_state(self._arrived).SetAtIndex(0, 1.0 if reference.done else 0.0)
+        state.get_mutable_discrete_state(self._closing).SetAtIndex(0, 1.0 if reference.closing else 0.0)
+        state.get_mutable_abstract_state(self._activity).set_value(activity)
 
     def _latch(self, context, state):
-        measured = np.asarray(self._position_measured.Eval(context))
-        if self._valid(context) and np.all(np.isfinite(measured)):
-            self._hold(state, measured)
-            state.get_mutable_abstract_state(self._activity).set_value(_Activity(latched=True))
-        else:  # nothing to hold yet: stand still
-            self._hold(state, context.get_discrete_state(self._position).value())
-
-    def _restart(self, context, activity, time):
-        """The interrupted move again, from rest at the measured position to its end, from ``time``."""
-        measured = np.array(self._position_measured.Eval(context))
-        try:
-            move = JointMove(measured, activity.move.q_end, self._speed_limits, self._acceleration_limits,
-                             self._continuous)
-        except ValueError:  # no usable measurement: go on from where the reference was held
-            held = context.get_discrete_state(self._position).value().copy()
-            move = JointMove(held, activity.move.q_end, self._speed_limits, self._acceleration_limits,
-                             self._continuous)
-        return dataclasses.replace(activity, move=move, start_time=time, interrupted=False)
-
-    def _check_goal(self, goal):
-        if not np.all(np.isfinite(goal)):
-            raise ValueError(f"arm.goal: expected finite joint angles, received {goal.tolist()}")
-        outside = (goal < self._lower) | (goal > self._upper)
-        if np.any(outside):
-            k = int(np.argmax(outside))
-            raise ValueError(f"arm.goal: joint {k + 1} at {goal[k]:.6g} rad is outside its limits "
-                             f"[{self._lower[k]:.6g}, {self._upper[k]:.6g}] rad")
+        self._store(state, *arm_moves.latch(self._reference(context), self._get_activity(context),
+                                            self._inputs(context)))
 
     def _update(self, context, state):
-        activity = context.get_abstract_state(self._activity).get_value()
-        if not activity.latched:
-            self._latch(context, state)
-            return
-        time = context.get_time()
-        if self._stopped.HasValue(context) and self._stopped.Eval(context)[0] > 0.5:
-            if (activity.move is not None and not activity.interrupted
-                    and time - activity.start_time < activity.move.duration):
-                state.get_mutable_abstract_state(self._activity).set_value(
-                    dataclasses.replace(activity, interrupted=True))
-            self._reference(state, context.get_discrete_state(self._position).value(), np.zeros(ARM_JOINT_COUNT),
-                            closing=False)
-            return
-        if activity.interrupted:
-            activity = self._restart(context, activity, time)
-            state.get_mutable_abstract_state(self._activity).set_value(activity)
-        if self._go.Eval(context)[0] > 0.5:
-            goal = np.array(self._goal.Eval(context))
-            new = activity.goal is None or not np.array_equal(goal, activity.goal)
-            if new and not (activity.refused is not None and np.array_equal(goal, activity.refused)):
-                try:
-                    self._check_goal(goal)
-                    move = JointMove(self._position_measured.Eval(context), goal, self._speed_limits,
-                                     self._acceleration_limits, self._continuous)
-                except ValueError as error:
-                    activity = dataclasses.replace(activity, refused=goal, refusal=str(error))
-                else:
-                    activity = _Activity(goal=goal, move=move, start_time=time, latched=True)
-                state.get_mutable_abstract_state(self._activity).set_value(activity)
-        if activity.move is None:  # holding the latched measurement
-            self._reference(state, context.get_discrete_state(self._position).value(), np.zeros(ARM_JOINT_COUNT),
-                            closing=True)
-            return
-        elapsed = time - activity.start_time
-        if elapsed >= activity.move.duration:
-            measured = np.asarray(self._position_measured.Eval(context))
-            self._hold(state, activity.move.q_end, done=self._arrived(activity.move.q_end, measured), closing=True)
-            return
-        self._reference(state, activity.move.position(elapsed), activity.move.velocity(elapsed), closing=True)
-        state.get_mutable_discrete_state(self._done).SetAtIndex(0, 0.0)
+        self._store(state, *arm_moves.update(self._limits, self._reference(context), self._get_activity(context),
+                                             self._inputs(context), context.get_time()))
