@@ -18,8 +18,9 @@ from pydrake.systems.analysis import Simulator
 
 from agriq_drake.kinematics import jaco2
 from agriq_drake.planning.base_placement import Placement
-from agriq_drake.systems import pick_supervisor
-from agriq_drake.systems.pick_supervisor import (GRASP_DWELL, RELEASE_DWELL, SETTLE_TIME, Phase, PickSupervisor)
+from agriq_drake.planning import pick_sequence
+from agriq_drake.planning.pick_sequence import GRASP_DWELL, RELEASE_DWELL, SETTLE_TIME, Phase
+from agriq_drake.systems.pick_supervisor import PickSupervisor
 
 PERIOD = 0.01  # s, the supervisor's (its default)
 BUSY_TICKS = 3  # ticks a fake motion reports busy before done
@@ -62,7 +63,7 @@ class World:
     """PickSupervisor in a Simulator, its inputs re-fixed after every tick.
 
     placements, ik_feasible: per target index. base_stuck: target indices for
-    which base.done stays 0. arm_stuck_in: phases in which the arm stays busy.
+    which base.arrived stays 0. arm_stuck_in: phases in which the arm stays busy.
     grasp_offset: added to the measured arm angles once at the grasp.
     """
 
@@ -89,12 +90,12 @@ class World:
         self.fix("q_P_estimated", self.q_P)
         self.fix("arm.position_measured", self.q_arm)
         self.fix("placement", AbstractValue.Make(None))
-        self.fix("base.done", [self.base_done])
-        self.fix("ik.q_goal", Q_GRASP)
-        self.fix("ik.q_approach", Q_APPROACH)
-        self.fix("ik.feasible", [0.0])
-        self.fix("ik.c_mod", [0.0])
-        self.fix("arm.done", [self.arm_done])
+        self.fix("base.arrived", [self.base_done])
+        self.fix("grasp.q_goal", Q_GRASP)
+        self.fix("grasp.q_approach", Q_APPROACH)
+        self.fix("grasp.feasible", [0.0])
+        self.fix("grasp.c_mod", [0.0])
+        self.fix("arm.arrived", [self.arm_done])
         self.fix("arm.status_valid", [status_valid[0]])
         self.fix("base.status_valid", [status_valid[1]])
         self.simulator = Simulator(self.dut, self.context)
@@ -113,9 +114,9 @@ class World:
     def record(self):
         return dict(time=self.context.get_time(), phase=Phase(int(self.out("phase")[0])),
                     target=int(self.out("target")[0]), request=float(self.out("perception.request")[0]),
-                    base_goal=self.out("base.goal"), arm_go=float(self.out("arm.go")[0]),
-                    arm_goal=self.out("arm.goal"), X_OT=self.out("planner.X_OT").GetAsMatrix4(),
-                    ik_X_RT=self.out("ik.X_RT").GetAsMatrix4())
+                    base_goal=self.out("base.goal"), arm_go=float(self.out("arm.goal_valid")[0]),
+                    arm_goal=self.out("arm.goal"), X_OT=self.out("target.X_OT").GetAsMatrix4(),
+                    ik_X_RT=self.out("target.X_RT").GetAsMatrix4())
 
     def step(self):
         """One supervisor tick, then the other systems answer its outputs."""
@@ -152,8 +153,8 @@ class World:
         if target < self.count:
             self.fix("placement", AbstractValue.Make(self.placements[target]))
             feasible = self.ik_feasible[target]
-            self.fix("ik.feasible", [1.0 if feasible else 0.0])
-            self.fix("ik.c_mod", [C_MOD if feasible else 0.0])
+            self.fix("grasp.feasible", [1.0 if feasible else 0.0])
+            self.fix("grasp.c_mod", [C_MOD if feasible else 0.0])
         # the base: busy for a few ticks after its goal changes, then there
         goal = entry["base_goal"]
         if self.base_goal is None or not np.array_equal(goal, self.base_goal):
@@ -165,7 +166,7 @@ class World:
                 self.q_P = np.array([goal[0], goal[1], self.q_P[2], self.q_P[3], goal[2]])
                 self.moved.add(target)
                 self.fix("q_P_estimated", self.q_P)
-        self.fix("base.done", [self.base_done])
+        self.fix("base.arrived", [self.base_done])
         # the arm: moves only with go; busy for a few ticks after its goal changes, then there
         goal = entry["arm_goal"]
         if entry["arm_go"] > 0.5:
@@ -179,7 +180,7 @@ class World:
                     if self.grasp_offset is not None and phase == Phase.APPROACH:
                         self.q_arm += self.grasp_offset
                     self.fix("arm.position_measured", self.q_arm)
-        self.fix("arm.done", [self.arm_done])
+        self.fix("arm.arrived", [self.arm_done])
 
     def phases(self, target=None):
         """The phases in order (consecutive repeats dropped), of one target or all."""
@@ -215,7 +216,7 @@ def test_one_feasible_target_goes_through_every_phase_with_the_outputs_of_each()
         # base.goal: the current position until the placement, then y + s and gamma
         before = phase in (Phase.PERCEIVE, Phase.PLAN_BASE)
         np.testing.assert_allclose(entry["base_goal"], base_before if before else base_after, err_msg=phase.name)
-        # arm.go: 0 until the first arm goal
+        # arm.goal_valid: 0 until the first arm goal
         assert entry["arm_go"] == (1.0 if phase in arm_phases else 0.0), phase
     for entry in world.entries():
         np.testing.assert_allclose(entry["arm_goal"], {
@@ -359,7 +360,7 @@ def test_without_q_place_the_arm_goes_home_after_the_retreat():
 
 
 def test_a_base_motion_with_nothing_to_do_finishes_after_the_settle_time():
-    # s = 0 and the current pitch: base.goal does not change, base.done stays 1
+    # s = 0 and the current pitch: base.goal does not change, base.arrived stays 1
     world = World(1, placements=[placement(s=0.0, gamma=Q_P0[4])])
     world.run()
     assert world.phases() == FULL_SEQUENCE
@@ -369,7 +370,7 @@ def test_a_base_motion_with_nothing_to_do_finishes_after_the_settle_time():
 
 
 def test_a_timeout_in_the_base_motion_is_reported_and_the_next_target_follows(monkeypatch):
-    monkeypatch.setattr(pick_supervisor, "PHASE_TIMEOUT", 1.0)
+    monkeypatch.setattr(pick_sequence, "PHASE_TIMEOUT", 1.0)
     world = World(2, base_stuck={0})
     world.run()
     assert world.phases(target=0) == FULL_SEQUENCE[:FULL_SEQUENCE.index(Phase.MOVE_BASE) + 1]
@@ -387,7 +388,7 @@ def test_a_timeout_in_the_base_motion_is_reported_and_the_next_target_follows(mo
 
 
 def test_a_timeout_after_the_grasp_keeps_the_target_reached_and_not_placed(monkeypatch):
-    monkeypatch.setattr(pick_supervisor, "PHASE_TIMEOUT", 1.0)
+    monkeypatch.setattr(pick_sequence, "PHASE_TIMEOUT", 1.0)
     world = World(1, arm_stuck_in={Phase.PLACE})
     world.run()
     assert world.phases() == [phase for phase in FULL_SEQUENCE if phase != Phase.RELEASE]
@@ -399,7 +400,7 @@ def test_a_timeout_after_the_grasp_keeps_the_target_reached_and_not_placed(monke
 
 
 def test_a_timeout_while_stowing_is_added_to_the_reason(monkeypatch):
-    monkeypatch.setattr(pick_supervisor, "PHASE_TIMEOUT", 1.0)
+    monkeypatch.setattr(pick_sequence, "PHASE_TIMEOUT", 1.0)
     world = World(2, arm_stuck_in={Phase.STOW})
     world.run(max_ticks=3000)
     first, second = world.report()
@@ -457,7 +458,7 @@ def test_the_arm_aims_at_the_mean_of_several_observations_after_the_base_motion(
 
 
 def test_mean_pose_averages_positions_and_projects_the_mean_rotation_onto_so3():
-    from agriq_drake.systems.pick_supervisor import mean_pose
+    from agriq_drake.planning.pick_sequence import mean_pose
 
     Rz = RotationMatrix.MakeZRotation
     poses = [RigidTransform(Rz(0.1), [1.0, 0.0, 0.0]).GetAsMatrix4(),
