@@ -20,13 +20,13 @@ measured:
    AGRIQ_SAFETY_TRIALS=1000 randomized trials of each watchdog (the limiter's base
    and arm watchdogs, the LCM station's arm and base status watchdogs), of bad
    targets refused before any motion and of malformed target messages
-   (tests/test_safety_limiter.py, tests/test_safety_controller.py);
+   (tests/systems/test_safety_limiter.py, tests/builders/test_safety_controller.py);
    AGRIQ_SAFETY_FULL=1: the whole default row through the faulty link, the LCM
-   one and the direct wiring (tests/test_fault_injection.py,
-   tests/test_fault_injection_direct.py);
+   one and the direct wiring (tests/builders/test_fault_injection.py,
+   tests/testing/test_fault_injection_direct.py);
 3. AGRIQ_SAFETY_EXAMPLES=100000 hypothesis examples of adversarial requests for
    the limits on the published commands
-   (tests/test_safety_limiter.py::test_every_published_command_is_within_the_limits),
+   (tests/systems/test_safety_limiter.py::test_every_published_command_is_within_the_limits),
    in ``--shards`` processes of 100,000 / shards examples each, shard k with
    ``--hypothesis-seed=k`` (reproducible; and hypothesis keeps every example's
    choices, about 0.1 MB each, so one process of 100,000 would grow to ~11 GB).
@@ -54,9 +54,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 FULL_SIZES = {"AGRIQ_SAFETY_EXAMPLES": "100000", "AGRIQ_SAFETY_TRIALS": "1000", "AGRIQ_SAFETY_FULL": "1"}
-TESTS = ["tests/test_safety_limiter.py", "tests/test_safety_controller.py", "tests/test_fault_injection.py",
-         "tests/test_fault_injection_direct.py"]
-PROPERTY = "tests/test_safety_limiter.py::test_every_published_command_is_within_the_limits"
+TESTS = ["tests/systems/test_safety_limiter.py", "tests/builders/test_safety_controller.py", "tests/builders/test_fault_injection.py",
+         "tests/testing/test_fault_injection_direct.py"]
+PROPERTY = "tests/systems/test_safety_limiter.py::test_every_published_command_is_within_the_limits"
 OUT = ROOT / "out" / "safety_campaign"
 PYTEST = ["-m", "pytest", "-q", "-p", "no:cacheprovider", "-s", "--durations=5"]
 

@@ -45,7 +45,7 @@ copy of the message held); the task completes as in the reference; the published
 streams of both sides are byte-identical to the reference's; log lines emitted.
 
     python benchmarks/safety_fuzz.py           # full size: N = 100,000 per channel, M = 10,000
-    python benchmarks/safety_fuzz.py --quick   # CI size (tests/test_safety_fuzz.py)
+    python benchmarks/safety_fuzz.py --quick   # CI size (tests/testing/test_safety_fuzz.py)
     python benchmarks/safety_fuzz.py --part A --channel AGRIQ_TARGET --n 5000 --seed 3
 
 Exit code 0 when every check holds, 1 otherwise. Known findings are listed in

@@ -9,8 +9,8 @@ the Debian tools some tests need.
   so its module-scoped fixtures are built once). The long modules start at once and
   the short ones fill in behind them, so the workers finish together.
 - Debian tools: if the collected tests include a module that needs them and any of
-  ``tests/_debian.TOOLS`` is missing, one background process installs them once the
-  tests are collected (``tests/_debian.py``), so that no worker waits
+  ``tests/helpers/debian.TOOLS`` is missing, one background process installs them once the
+  tests are collected (``tests/helpers/debian.py``), so that no worker waits
   idle for apt while there are tests to run; a test that needs a tool waits for that
   install's lock, then finds the tool (or installs it itself and reports apt's error).
 """
@@ -21,7 +21,7 @@ import tempfile
 from pathlib import Path
 
 import pytest
-from _debian import LOCKED, missing_tools
+from helpers.debian import LOCKED, missing_tools
 from hypothesis import HealthCheck, settings
 
 settings.register_profile("ci", deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -39,7 +39,7 @@ def _start_install(config, items):
     if not needed or not missing_tools():
         return
     log = tempfile.TemporaryFile(mode="w+")
-    process = subprocess.Popen([sys.executable, str(Path(__file__).with_name("_debian.py"))], stdout=subprocess.PIPE,
+    process = subprocess.Popen([sys.executable, str(Path(__file__).parent / "helpers" / "debian.py")], stdout=subprocess.PIPE,
                                stderr=log, text=True)
     # The tests start once it holds the lock, or once it says another process does (a process
     # that failed to start says nothing: then each test installs what it needs itself).

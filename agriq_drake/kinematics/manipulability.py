@@ -21,7 +21,7 @@ best c of a pose stays near 0.1, because linear (m) and angular (rad) rows diffe
 in scale, so the paper's own thresholds (c_mod > 0.5, 0.6 in Fig. 6,
 c_mod_min = 0.4 in sec. 3.3) can only have come from the 3-row reading, whose best
 c_mod reaches well above 0.4 (measured over random poses by
-``tests/test_manipulability.py::test_why_the_default_is_the_authors_code``).
+``tests/kinematics/test_manipulability.py::test_why_the_default_is_the_authors_code``).
 The paper reading stays available by name.
 Only joints with finite limits are penalised; at or beyond a limit p_j = 0.
 """

@@ -3,7 +3,7 @@
 The ``.lcm`` sources in this folder (LCM package ``agriq``) are the definition; the
 Python classes in :mod:`agriq_drake.lcmtypes.agriq` are generated from them by
 ``lcm-gen -p --ppath agriq_drake/lcmtypes agriq_drake/lcmtypes/*.lcm`` and committed
-(tests/test_lcmtypes.py checks that regenerating yields the same bytes). The arm
+(tests/stations/test_lcmtypes.py checks that regenerating yields the same bytes). The arm
 uses Drake's own ``lcmt_jaco_command`` and ``lcmt_jaco_status`` (Python module
 ``drake``).
 

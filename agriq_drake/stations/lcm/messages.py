@@ -3,7 +3,7 @@
 Drake's ``LcmSubscriberSystem`` decodes each datagram inside a Simulator event
 through its serializer; with pydrake's ``PySerializer`` one undecodable datagram
 (wrong fingerprint, truncation, a negative or huge array count) raises out of
-``Simulator.AdvanceTo`` (``tests/test_lcm_systems.py::test_drakes_own_subscriber_throws_on_one_garbage_datagram``). :class:`TolerantSerializer`
+``Simulator.AdvanceTo`` (``tests/stations/test_lcm_systems.py::test_drakes_own_subscriber_throws_on_one_garbage_datagram``). :class:`TolerantSerializer`
 is a drop-in ``PySerializer`` whose ``Deserialize`` never raises: it keeps the
 subscriber's last good message and counts the datagram as rejected, with a reason
 that names the field (docs/safety.md rule 5). The same decoding, :func:`decode_message`, is

@@ -7,5 +7,5 @@
 - :mod:`~agriq_drake.testing.fuzz.part_b`: malformed datagrams in the running loop;
 - :mod:`~agriq_drake.testing.fuzz.campaign`: both parts (:func:`~agriq_drake.testing.fuzz.campaign.run`).
 
-``benchmarks/safety_fuzz.py`` is the command line; ``tests/test_safety_fuzz.py`` runs it at CI size.
+``benchmarks/safety_fuzz.py`` is the command line; ``tests/testing/test_safety_fuzz.py`` runs it at CI size.
 """

@@ -33,9 +33,9 @@ from agriq_drake.params import load_robot_parameters
 from agriq_drake.runtime.status_loop import StatusDrivenLoop
 from agriq_drake.scenario import load_scenario
 from agriq_drake.stations.hardware_station import MakeHardwareStation
-from test_lcm_systems import base_status, jaco_status
+from helpers.messages import base_status, jaco_status
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 # The hardware scenario on an in-process bus, planning in the control tick.
 MEMQ_INLINE = '{lcm_buses: {default: {lcm_url: "memq://"}}, controller: {planning: !Inline {}}}'
 

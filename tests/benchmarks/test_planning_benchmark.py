@@ -3,9 +3,9 @@
 import sys
 from pathlib import Path
 
-from _commands import run_command
+from helpers.commands import run_command
 
-_ROOT = Path(__file__).resolve().parents[1]
+_ROOT = Path(__file__).resolve().parents[2]
 _SCRIPT = _ROOT / "benchmarks" / "planning.py"
 
 

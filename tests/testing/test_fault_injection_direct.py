@@ -5,7 +5,7 @@ jitter, duplicates, reordering, outages) against what was configured, and what
 each receiving side does when messages stop (the arm's command expires after
 50 ms, the base's after 100 ms, a status is not valid 50 ms after the last one).
 Then the task on the kinematic station through it, with FIELD_FAULTS (the
-same figures and the same path error as tests/test_fault_injection.py over LCM),
+same figures and the same path error as tests/builders/test_fault_injection.py over LCM),
 and with the link down beyond the watchdogs.
 """
 
@@ -15,7 +15,6 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
-from test_fault_injection import FIELD_FAULTS, TARGETS, path_error
 
 from agriq_drake.builders import MakeSimulation
 from agriq_drake.kinematics import jaco2
@@ -25,6 +24,7 @@ from agriq_drake.stations.contract import DRIVES, READS, STATION_INPUTS, STATION
 from agriq_drake.testing.link_faults import LinkFaults
 from agriq_drake.stations.perception import NO_TARGET, vineyard_grasp_poses
 from agriq_drake.systems.pick_supervisor import ARM_MOVES, Phase
+from helpers.field_faults import FIELD_FAULTS, TARGETS, path_error
 
 PERIOD = 0.01
 PORTS = [name for ports in mut.CHANNELS.values() for name in ports]

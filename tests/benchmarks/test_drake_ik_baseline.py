@@ -11,7 +11,7 @@ from agriq_drake.kinematics import jaco2
 
 pytest.importorskip("pydrake")
 
-_PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "drake_ik_baseline.py"
+_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "drake_ik_baseline.py"
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from _commands import run_agriq
+from helpers.commands import run_agriq
 
 from agriq_drake import cli as mut
 from agriq_drake.kinematics import jaco2
@@ -61,5 +61,5 @@ def test_console_script_is_declared():
     import tomllib
     from pathlib import Path
 
-    project = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())
+    project = tomllib.loads((Path(__file__).parents[2] / "pyproject.toml").read_text())
     assert project["project"]["scripts"]["agriq"] == "agriq_drake.cli:main"

@@ -16,11 +16,11 @@ import time
 from pathlib import Path
 
 import pytest
-from _commands import HANG_GUARD, run_command
+from helpers.commands import HANG_GUARD, run_command
 
 pytest.importorskip("pydrake")
 
-_ROOT = Path(__file__).resolve().parents[1]
+_ROOT = Path(__file__).resolve().parents[2]
 _SCRIPT = _ROOT / "benchmarks" / "run.py"
 
 

@@ -23,10 +23,13 @@ def test_anything_else_is_refused_with_the_argument_named(value):
 
 
 def test_the_systems_take_their_period_check_from_it():
+    import functools
+
+    from agriq_drake.params import load_robot_parameters
     from agriq_drake.stations.lcm.drivers import BaseStatusSender
     from agriq_drake.systems.safety_limiter import SafetyLimiter
 
-    for system in (SafetyLimiter, BaseStatusSender):
+    for system in (functools.partial(SafetyLimiter, parameters=load_robot_parameters()), BaseStatusSender):
         with pytest.raises(ValueError, match=r"^period: expected a finite time > 0 s, received True$"):
             system(period=True)
 

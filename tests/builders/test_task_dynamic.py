@@ -21,7 +21,7 @@ The noisy simulation runs in a worker process while this one runs the noise-free
 row: on two otherwise idle cores (CI's) the module takes about as long as the row
 alone. The worker is a fresh interpreter ("spawn": no fork of a process holding
 Drake's threads) that imports this module by name: pytest's default "prepend" import
-mode puts tests/ on sys.path, which the worker inherits.
+mode puts its folder on sys.path, which the worker inherits.
 
 On the kinematic station over 12 seeds, NOISY_TARGETS' true grasp error was 2.3 mm
 on average and 4.0 mm at most (none above 1 cm), the mean of the two above 1 mm for

@@ -4,9 +4,9 @@ import re
 import shlex
 from pathlib import Path
 
-from _commands import run_agriq
+from helpers.commands import run_agriq
 
-ROOT = Path(__file__).parents[1]
+ROOT = Path(__file__).parents[2]
 
 
 def readme_command(heading):

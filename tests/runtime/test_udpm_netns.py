@@ -31,7 +31,7 @@ from pathlib import Path
 import lcm
 import numpy as np
 import pytest
-from _debian import debian_tool
+from helpers.debian import debian_tool
 from drake import lcmt_jaco_command, lcmt_jaco_status
 
 from agriq_drake.deploy_command import hardware_scenario_file

@@ -26,7 +26,7 @@ from agriq_drake.stations.perception import grasp_pose
 from agriq_drake.systems import base_motion_controller
 from agriq_drake.systems.pick_supervisor import Phase
 from agriq_drake.systems.safety_limiter import ESTOP_RESET, ESTOP_STOP
-from _safety_report import report
+from helpers.safety_report import report
 
 KIN = default_kinematics()
 SCENARIO = load_scenario(scenario_name="Kinematic", scenario_text="{controller: {placement: {c_mod_min: 0.3}}}")

@@ -9,7 +9,7 @@ import pytest
 
 pytest.importorskip("pydrake")
 
-_PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "whole_body.py"
+_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "whole_body.py"
 
 
 def test_quick_run_prints_every_figure_and_agreement(capsys, monkeypatch):

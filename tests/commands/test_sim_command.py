@@ -15,8 +15,8 @@ import time
 
 import pytest
 
-from _commands import run_agriq
-from _debian import debian_tool
+from helpers.commands import run_agriq
+from helpers.debian import debian_tool
 
 # s: a hang guard, far above the work (a screenshot takes 2-5 s).
 CHROMIUM_GUARD = 300.0

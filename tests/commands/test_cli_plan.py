@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from _commands import run_agriq
+from helpers.commands import run_agriq
 
 from agriq_drake import cli as mut
 from agriq_drake.kinematics import jaco2

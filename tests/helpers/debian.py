@@ -11,7 +11,7 @@ the downloads overlap the first tests; a test that asks for a tool meanwhile wai
 for the lock and then finds it installed (or, if that install failed, tries itself
 and fails with apt's own message).
 
-``python tests/_debian.py`` runs that background install.
+``python tests/helpers/debian.py`` runs that background install.
 """
 
 import fcntl

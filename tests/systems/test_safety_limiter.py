@@ -16,7 +16,7 @@ from pydrake.systems.analysis import Simulator
 from agriq_drake.params import load_robot_parameters
 from agriq_drake.systems import safety_limiter as mut
 from agriq_drake.systems.faults import FaultLog
-from _safety_report import report
+from helpers.safety_report import report
 
 PARAMS = load_robot_parameters()
 PERIOD = 0.01
