@@ -25,7 +25,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from agriq_drake.stations.contract import ESTOP_REQUEST, SIM_ONLY_OUTPUTS, connect_controller
 
 __all__ = ["MakeStation", "MakeController", "MakeSimulation", "MakeEmulator", "MakeLcmSimulation",
-           "MakeHardwareControl", "Controller", "Simulation", "LcmSimulation", "HardwareControl",
+           "MakeHardwareControl", "Controller", "Simulation", "Emulator", "LcmSimulation", "HardwareControl",
            "REPLAY_PERIOD", "ARM_POSITION_GAIN"]
 
 # s between two frames of a Meshcat recording (the replay).
@@ -76,6 +76,19 @@ class Simulation:
 
 
 @dataclasses.dataclass(frozen=True)
+class Emulator:
+    """What :func:`MakeEmulator` builds."""
+
+    # The drivers around the simulated station; exports the station's sim-only outputs (state.q, ...).
+    diagram: Diagram
+    # channel -> the driver's ValidatingReceiver of every message the emulator takes in (the commands,
+    # the perception request): its accepted and rejected counts, its memory of the last message.
+    receivers: dict
+    # channel -> the TolerantSerializer of that channel's subscriber (its decode-failure counts).
+    serializers: dict
+
+
+@dataclasses.dataclass(frozen=True)
 class LcmSimulation:
     """What :func:`MakeLcmSimulation` builds."""
 
@@ -84,8 +97,8 @@ class LcmSimulation:
     # The hardware station (agriq_drake.stations.hardware_station.HardwareStation).
     station: typing.Any
     controller: Controller
-    # The emulator's Diagram (MakeEmulator).
-    emulator: Diagram
+    # The emulator (an Emulator: its Diagram, receivers and serializers).
+    emulator: Emulator
     # The LcmFaultInjector between the two buses, or None without faults.
     fault_injector: typing.Any = None
 
@@ -320,7 +333,8 @@ def MakeSimulation(scenario, target_poses=None, *, with_geometry=False, meshcat=
 
 
 def MakeEmulator(scenario, lcm=None, *, target_poses=None, with_geometry=False, files=None):
-    """The hardware emulator's Diagram: the scenario's simulated station behind the robot's LCM drivers.
+    """The hardware emulator: the scenario's simulated station behind the robot's LCM drivers
+    (an :class:`Emulator`: its Diagram and the receivers of what it takes in).
 
     The station :func:`MakeStation` names (dynamic or kinematic) is wrapped in systems
     that behave on LCM like the real drivers (docs/lcm_contract.md,
@@ -365,7 +379,11 @@ def MakeEmulator(scenario, lcm=None, *, target_poses=None, with_geometry=False, 
                                                             with_geometry=with_geometry, files=files))
     period = scenario.controller.control_period
 
-    def to_station(subscription, *ports):
+    receivers, serializers = {}, {}
+
+    def to_station(channel, lcm_type, receiver, name, *ports):
+        subscription = subscribe(builder, lcm, channel, lcm_type, receiver, name=name)
+        receivers[channel], serializers[channel] = subscription.receiver, subscription.serializer
         for port in ports:
             builder.Connect(subscription.receiver.GetOutputPort(port), station.GetInputPort(port))
 
@@ -373,12 +391,12 @@ def MakeEmulator(scenario, lcm=None, *, target_poses=None, with_geometry=False, 
         for port in ports:
             builder.Connect(station.GetOutputPort(port), publication.sender.GetInputPort(port))
 
-    to_station(subscribe(builder, lcm, KINOVA_JACO_COMMAND, lcmt_jaco_command, JacoCommandReceiver(),
-                         name="jaco_command"), "arm.position_commanded", "arm.velocity_commanded")
-    to_station(subscribe(builder, lcm, AGRIQ_BASE_COMMAND, lcmt_agriq_base_command, BaseCommandReceiver(),
-                         name="base_command"), "base.wheel_velocity_commanded", "base.pitch_rate_commanded")
-    to_station(subscribe(builder, lcm, AGRIQ_PERCEPTION_REQUEST, lcmt_agriq_perception_request,
-                         PerceptionRequestReceiver(), name="perception_request"), "perception.request")
+    to_station(KINOVA_JACO_COMMAND, lcmt_jaco_command, JacoCommandReceiver(), "jaco_command",
+               "arm.position_commanded", "arm.velocity_commanded")
+    to_station(AGRIQ_BASE_COMMAND, lcmt_agriq_base_command, BaseCommandReceiver(), "base_command",
+               "base.wheel_velocity_commanded", "base.pitch_rate_commanded")
+    to_station(AGRIQ_PERCEPTION_REQUEST, lcmt_agriq_perception_request, PerceptionRequestReceiver(),
+               "perception_request", "perception.request")
     from_station(publish(builder, lcm, KINOVA_JACO_STATUS, lcmt_jaco_status, JacoStatusSender(),
                          name="jaco_status", period=period), "arm.position_measured", "arm.velocity_measured")
     from_station(publish(builder, lcm, AGRIQ_BASE_STATUS, lcmt_agriq_base_status, BaseStatusSender(period=period),
@@ -391,7 +409,7 @@ def MakeEmulator(scenario, lcm=None, *, target_poses=None, with_geometry=False, 
             builder.ExportOutput(station.GetOutputPort(name), name)
     diagram = builder.Build()
     diagram.set_name("emulator")
-    return diagram
+    return Emulator(diagram, receivers, serializers)
 
 
 def MakeLcmSimulation(scenario, target_poses=None, *, lcm=None, faults=None, files=None):
@@ -426,12 +444,12 @@ def MakeLcmSimulation(scenario, target_poses=None, *, lcm=None, faults=None, fil
     builder.AddNamedSystem("station", station.diagram)
     controller = MakeController(scenario, len(target_poses), files=files)
     builder.AddNamedSystem("controller", controller.diagram)
-    emulator = builder.AddNamedSystem("emulator", MakeEmulator(scenario, robot_lcm, target_poses=target_poses,
-                                                               files=files))
+    emulator = MakeEmulator(scenario, robot_lcm, target_poses=target_poses, files=files)
+    builder.AddNamedSystem("emulator", emulator.diagram)
     connect_controller(builder, station.diagram, controller.diagram)
     for name in ("report", "phase", "target", "safety.stopped", "safety.reasons"):
         builder.ExportOutput(controller.diagram.GetOutputPort(name), name)
-    builder.ExportOutput(emulator.GetOutputPort("state.q"), "state.q")
+    builder.ExportOutput(emulator.diagram.GetOutputPort("state.q"), "state.q")
     return LcmSimulation(builder.Build(), station, controller, emulator, injector)
 
 

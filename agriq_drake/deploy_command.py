@@ -112,7 +112,7 @@ def run_emulate(args):
     if setup is None:
         return 2
     scenario, files = setup
-    simulator = make_simulator(scenario, MakeEmulator(scenario, files=files))  # on a bus of its own, pumped inside
+    simulator = make_simulator(scenario, MakeEmulator(scenario, files=files).diagram)  # on a bus of its own, pumped inside
     simulator.set_target_realtime_rate(args.realtime_rate)
     context = simulator.get_mutable_context()
     kind = type(scenario.station).__name__.lower()

@@ -701,7 +701,7 @@ def _relayed_run(scenario, poses, until, perturb=None):
     robot_side = DiagramBuilder()
     robot_side.AddNamedSystem("robot_lcm", LcmInterfaceSystem(robot))
     robot_side.AddNamedSystem("emulator", MakeEmulator(hardware_scenario("KinematicEmulator"), robot,
-                                                       target_poses=poses))
+                                                       target_poses=poses).diagram)
     emulator = Simulator(robot_side.Build())
     control = MakeHardwareControl(scenario, controller_bus, target_count=len(poses), publish_commands="forced", pump=False)
     station = control.station
@@ -893,7 +893,7 @@ def bench_emulator(station, by_tick, seconds):
     lcm = DrakeLcm("memq://")
     builder = DiagramBuilder()
     builder.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
-    builder.AddNamedSystem("emulator", MakeEmulator(scenario, lcm, target_poses=task_poses()))
+    builder.AddNamedSystem("emulator", MakeEmulator(scenario, lcm, target_poses=task_poses()).diagram)
     builder.AddNamedSystem("replayer", _replayer(lcm, by_tick, scenario.controller.control_period))
     return _timed(builder.Build(), seconds)
 

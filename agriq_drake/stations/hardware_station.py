@@ -194,6 +194,11 @@ class HardwareStation:
     command_publishers: tuple
     # (channel, LcmSubscriberSystem) of every message the station takes in: a loop takes them in each tick.
     subscribers: tuple
+    # channel -> the ValidatingReceiver of every message the station takes in (its accepted and
+    # rejected counts, its memory of the last message).
+    receivers: dict
+    # channel -> the TolerantSerializer of that channel's subscriber (its decode-failure counts).
+    serializers: dict
 
 
 def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic"):
@@ -258,11 +263,12 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic"):
                       PerceptionRequestSender(), name="perception_request", period=period).sender
     builder.ExportInput(request.GetInputPort("perception.request"), "perception.request")
 
-    subscribers = []
+    subscribers, receivers, serializers = [], {}, {}
 
     def take_in(channel, lcm_type, receiver, name):
         subscription = subscribe(builder, lcm, channel, lcm_type, receiver, name=name)
         subscribers.append((channel, subscription.subscriber))
+        receivers[channel], serializers[channel] = subscription.receiver, subscription.serializer
         return subscription.receiver
 
     arm = take_in(KINOVA_JACO_STATUS, lcmt_jaco_status, JacoStatusReceiver(), "jaco_status")
@@ -285,4 +291,5 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic"):
     builder.ExportOutput(target.GetOutputPort("perception.target_id"), "perception.target_id")
     diagram = builder.Build()
     diagram.set_name("hardware_station")
-    return HardwareStation(diagram, publish_commands, tuple(command_publishers), tuple(subscribers))
+    return HardwareStation(diagram, publish_commands, tuple(command_publishers), tuple(subscribers), receivers,
+                           serializers)

@@ -11,10 +11,13 @@ __all__ = ["publish", "subscribe", "Subscription", "Publication"]
 
 
 class Subscription(typing.NamedTuple):
-    """One channel taken in: the receiver (its ports are the signals) and the subscriber feeding it."""
+    """One channel taken in: the receiver (its ports are the signals), the subscriber feeding it,
+    and the subscriber's :class:`~agriq_drake.stations.lcm.messages.TolerantSerializer` (its
+    decode-failure and duplicate counts)."""
 
     receiver: LeafSystem
     subscriber: LeafSystem
+    serializer: typing.Any
 
 
 class Publication(typing.NamedTuple):
@@ -26,12 +29,12 @@ class Publication(typing.NamedTuple):
 
 def subscribe(builder, lcm, channel, lcm_type, receiver, *, name):
     """Add a tolerant subscriber of ``channel`` feeding ``receiver`` (a ValidatingReceiver);
-    returns both as added to ``builder`` (a :class:`Subscription`)."""
-    subscriber, _ = MakeTolerantLcmSubscriber(channel, lcm_type, lcm)
+    returns both as added to ``builder``, with the subscriber's serializer (a :class:`Subscription`)."""
+    subscriber, serializer = MakeTolerantLcmSubscriber(channel, lcm_type, lcm)
     subscriber = builder.AddNamedSystem(f"{name}_subscriber", subscriber)
     receiver = builder.AddNamedSystem(f"{name}_receiver", receiver)
     builder.Connect(subscriber.get_output_port(), receiver.get_input_port(0))
-    return Subscription(receiver, subscriber)
+    return Subscription(receiver, subscriber, serializer)
 
 
 def publish(builder, lcm, channel, lcm_type, sender, *, name, period, forced_only=False):

@@ -27,8 +27,7 @@ class Channel:
     expiring: dict = dataclasses.field(default_factory=dict)  # output port -> expiry s (command receivers)
     unusual: object = None    # (rng, fields) -> fields: valid but unusual
     specials: tuple = ()      # (kind, weight, make(gen, utime) -> payload): type-specific malformations
-    receiver_name: str = ""   # the receiver's name inside its Diagram in the running loop
-    in_loop: bool = True
+    in_loop: bool = True      # part B injects it into the running loop (to the receiver of its side)
 
     @property
     def fingerprint(self):
@@ -412,8 +411,7 @@ def make_channels():
         Channel("KINOVA_JACO_STATUS", "KINOVA_JACO_STATUS", "controller", lcmt_jaco_status, JACO_STATUS,
                 _jaco_status_valid, _counts_and_finite(JACO_STATUS), check=check_jaco_status,
                 make_receiver=JacoStatusReceiver, expected=_jaco_status_expected(1.0),
-                unusual=_doubles_unusual(JACO_STATUS), specials=_count_specials(JACO_STATUS, None),
-                receiver_name="station/jaco_status_receiver"),
+                unusual=_doubles_unusual(JACO_STATUS), specials=_count_specials(JACO_STATUS, None)),
         Channel("KINOVA_JACO_STATUS", "KINOVA_JACO_STATUS (joint_velocity_scale=2)", "controller", lcmt_jaco_status,
                 JACO_STATUS, _jaco_status_valid, _counts_and_finite(JACO_STATUS, velocity_scale=2.0),
                 check=lambda m: check_jaco_status(m, joint_velocity_scale=2.0),
@@ -423,10 +421,10 @@ def make_channels():
         Channel("AGRIQ_BASE_STATUS", "AGRIQ_BASE_STATUS", "controller", lcmtypes.lcmt_agriq_base_status, BASE_STATUS,
                 _base_status_valid, _all_finite(BASE_STATUS), check=check_base_status,
                 make_receiver=BaseStatusReceiver, expected=_base_status_expected,
-                unusual=_doubles_unusual(BASE_STATUS), receiver_name="station/base_status_receiver"),
+                unusual=_doubles_unusual(BASE_STATUS)),
         Channel("AGRIQ_TARGET", "AGRIQ_TARGET", "controller", lcmtypes.lcmt_agriq_target, TARGET, _target_valid,
                 _target_violations, check=check_target, make_receiver=TargetReceiver, expected=_target_expected,
-                unusual=_target_unusual, specials=_target_specials(), receiver_name="station/target_receiver"),
+                unusual=_target_unusual, specials=_target_specials()),
     ]
     if hasattr(lcmtypes, "lcmt_agriq_estop"):
         try:
@@ -437,26 +435,23 @@ def make_channels():
             channels.append(Channel(
                 getattr(lcmtypes, "AGRIQ_ESTOP", "AGRIQ_ESTOP"), "AGRIQ_ESTOP", "controller", lcmtypes.lcmt_agriq_estop,
                 ESTOP, _estop_valid, _estop_violations, check=check_estop, make_receiver=EstopReceiver,
-                expected=_estop_expected, unusual=lambda rng, f: f, specials=_estop_specials(),
-                receiver_name="station/estop_receiver"))
+                expected=_estop_expected, unusual=lambda rng, f: f, specials=_estop_specials()))
     channels += [
         Channel("KINOVA_JACO_COMMAND", "KINOVA_JACO_COMMAND", "emulator", lcmt_jaco_command, JACO_COMMAND,
                 _jaco_command_valid, _counts_and_finite(JACO_COMMAND), check=drivers.check_jaco_command,
                 make_receiver=drivers.JacoCommandReceiver, expected=_jaco_command_expected,
                 expiring={"arm.velocity_commanded": drivers.ARM_COMMAND_EXPIRY},
-                unusual=_doubles_unusual(JACO_COMMAND), specials=_count_specials(JACO_COMMAND, None),
-                receiver_name="emulator/jaco_command_receiver"),
+                unusual=_doubles_unusual(JACO_COMMAND), specials=_count_specials(JACO_COMMAND, None)),
         Channel("AGRIQ_BASE_COMMAND", "AGRIQ_BASE_COMMAND", "emulator", lcmtypes.lcmt_agriq_base_command,
                 BASE_COMMAND, _base_command_valid, _all_finite(BASE_COMMAND), check=drivers.check_base_command,
                 make_receiver=drivers.BaseCommandReceiver, expected=_base_command_expected,
                 expiring={"base.wheel_velocity_commanded": drivers.BASE_COMMAND_EXPIRY,
                           "base.pitch_rate_commanded": drivers.BASE_COMMAND_EXPIRY},
-                unusual=_doubles_unusual(BASE_COMMAND), receiver_name="emulator/base_command_receiver"),
+                unusual=_doubles_unusual(BASE_COMMAND)),
         Channel("AGRIQ_PERCEPTION_REQUEST", "AGRIQ_PERCEPTION_REQUEST", "emulator",
                 lcmtypes.lcmt_agriq_perception_request, REQUEST, _request_valid, _request_violations,
                 check=drivers.check_perception_request, make_receiver=drivers.PerceptionRequestReceiver,
-                expected=_request_expected, unusual=_request_unusual, specials=_request_specials(),
-                receiver_name="emulator/perception_request_receiver"),
+                expected=_request_expected, unusual=_request_unusual, specials=_request_specials()),
     ]
     valid, violations, unusual, specials = _setpoint_parts(SetpointLimits.from_parameters())
     channels.append(Channel("AGRIQ_BASE_SETPOINT", "AGRIQ_BASE_SETPOINT", "bridge", lcmtypes.lcmt_agriq_base_setpoint,

@@ -18,27 +18,6 @@ from agriq_drake.testing.fuzz.part_a import Generator
 KNOWN_UNDECODABLE_BUT_DECODED = {"string without NUL terminator", "string not UTF-8"}
 
 
-@contextlib.contextmanager
-def capture_serializers():
-    """While building, record the TolerantSerializer of every subscriber that
-    agriq_drake.stations.lcm.wiring.subscribe makes, by channel (instrumentation of this
-    process only; nothing is changed on disk)."""
-    import agriq_drake.stations.lcm.wiring as wiring
-
-    original = wiring.MakeTolerantLcmSubscriber
-    captured = {}
-
-    def make(channel, lcm_type, lcm, **kwargs):
-        subscriber, serializer = original(channel, lcm_type, lcm, **kwargs)
-        captured[channel] = serializer
-        return subscriber, serializer
-    wiring.MakeTolerantLcmSubscriber = make
-    try:
-        yield captured
-    finally:
-        wiring.MakeTolerantLcmSubscriber = original
-
-
 COMMAND_CHANNELS = ("KINOVA_JACO_COMMAND", "AGRIQ_BASE_COMMAND", "AGRIQ_PERCEPTION_REQUEST")
 
 
@@ -63,13 +42,17 @@ class Monitor:
         self.pending[channel][data] += 1
 
 
-def _find_receiver(diagram, path):
-    system = diagram
-    for name in path.split("/"):
-        if not system.HasSubsystemNamed(name):
-            return None
-        system = system.GetSubsystemByName(name)
-    return system
+def _loop_receivers(simulation, channels):
+    """(channel, receiver, serializer) of every channel of ``channels`` that a receiver of
+    ``simulation`` (a :class:`~agriq_drake.builders.LcmSimulation`) takes in: the hardware
+    station's for the controller's side, the emulator's for the emulator's."""
+    sides = {"controller": simulation.station, "emulator": simulation.emulator}
+    loop = []
+    for ch in channels:
+        holder = sides.get(ch.side)
+        if ch.in_loop and holder is not None and ch.name in holder.receivers:
+            loop.append((ch, holder.receivers[ch.name], holder.serializers[ch.name]))
+    return loop
 
 
 @dataclasses.dataclass
@@ -85,6 +68,7 @@ class LoopRun:
     expected: dict = dataclasses.field(default_factory=dict)  # channel -> Counter(decode_failure, reject, unchanged)
     skipped_known: int = 0
     counts: dict = dataclasses.field(default_factory=dict)    # channel -> serializer and receiver counts
+    receiver_names: dict = dataclasses.field(default_factory=dict)  # channel -> its receiver's system name
     last_rejection: dict = dataclasses.field(default_factory=dict)
     log_records: list = dataclasses.field(default_factory=list)
     printed: str = ""
@@ -109,30 +93,25 @@ def run_loop(channels, *, m, seed, duration=None, end_time=None, expected_ticks=
     _, poses = vineyard_grasp_poses()
     poses = list(poses)[:1]
     lcm = DrakeLcm("memq://")
-    with capture_serializers() as serializers:
-        diagram = MakeLcmSimulation(scenario, poses, lcm=lcm).diagram
-    loop = []
-    for ch in channels:
-        if ch.in_loop and ch.receiver_name:
-            receiver = _find_receiver(diagram, ch.receiver_name)
-            if receiver is not None:
-                loop.append((ch, receiver))
-    names = sorted({ch.name for ch, _ in loop} | set(COMMAND_CHANNELS))
+    simulation = MakeLcmSimulation(scenario, poses, lcm=lcm)
+    diagram = simulation.diagram
+    loop = _loop_receivers(simulation, channels)
+    names = sorted({ch.name for ch, _, _ in loop} | set(COMMAND_CHANNELS))
     monitor = Monitor(lcm, names)
     simulator = Simulator(diagram)
     root = simulator.get_mutable_context()
-    contexts = {ch.name: receiver.GetMyContextFromRoot(root) for ch, receiver in loop}
+    contexts = {ch.name: receiver.GetMyContextFromRoot(root) for ch, receiver, _ in loop}
     rng = random.Random(f"{seed}:loop")
     generators = {ch.name: Generator(ch, random.Random(f"{seed}:loop:{ch.key}"), channels, malformed_only=True)
-                  for ch, _ in loop}
+                  for ch, _, _ in loop}
     period = scenario.controller.control_period
     duration = scenario.simulation_duration if duration is None else duration
     if duration < scenario.simulation_duration:
         expected_ticks = min(expected_ticks, int(duration / period))
     # 20 % more than an even spread, so that all m are in before the end; injection stops at m.
     probability = min(1.0, 1.2 * m / max(1, len(loop) * expected_ticks)) if m else 0.0
-    run = LoopRun(injected_kinds={ch.name: collections.Counter() for ch, _ in loop},
-                  expected={ch.name: collections.Counter() for ch, _ in loop})
+    run = LoopRun(injected_kinds={ch.name: collections.Counter() for ch, _, _ in loop},
+                  expected={ch.name: collections.Counter() for ch, _, _ in loop})
     has_stopped = diagram.HasOutputPort("safety.stopped")
     handler = _LogCount(clock=root.get_time)
     root_logger = logging.getLogger()
@@ -156,7 +135,7 @@ def run_loop(channels, *, m, seed, duration=None, end_time=None, expected_ticks=
                 done = phase == Phase.DONE
                 if total < m:
                     p = 1.0 if done else probability
-                    for ch, receiver in loop:
+                    for ch, receiver, _ in loop:
                         if total >= m or rng.random() >= p:
                             continue
                         total += _inject(ch, receiver, contexts[ch.name], generators[ch.name], monitor, lcm, run)
@@ -190,12 +169,11 @@ def run_loop(channels, *, m, seed, duration=None, end_time=None, expected_ticks=
     except Exception:  # noqa: BLE001
         run.phase = "?"
     run.real = monitor.real
-    for ch, receiver in loop:
+    for ch, receiver, serializer in loop:
         context = contexts[ch.name]
-        serializer = serializers.get(ch.name)
+        run.receiver_names[ch.name] = receiver.get_name()
         run.counts[ch.name] = {"accepted": receiver.accepted(context), "rejections": receiver.rejections(context),
-                               "decode_failures": serializer.failures() if serializer else None,
-                               "duplicates": serializer.duplicates() if serializer else None}
+                               "decode_failures": serializer.failures(), "duplicates": serializer.duplicates()}
         run.last_rejection[ch.name] = receiver.last_rejection(context)
     return run
 
@@ -331,7 +309,7 @@ def part_b(channels, m, seed, *, duration=None, progress=print):
     log = {}
     for row in rows:
         name = row["channel"]
-        receiver = by_name[name].receiver_name.split("/")[-1]
+        receiver = fuzzed.receiver_names[name]
         mine = lines.get(receiver, [])
         times = [t for t, _, _ in mine]
         log[name] = {"receiver": receiver, "lines": len(mine), "reported": sum(c for _, c, _ in mine),
