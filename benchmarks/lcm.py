@@ -10,10 +10,11 @@ the row) against the hardware emulator:
 (1) in real time over ``udpm://``, inside a network namespace the suite makes
     (``unshare -n``, ``ip link set lo up``, ``ip route add 224.0.0.0/4 dev lo``: root
     only; without it this part is skipped and said so), three processes on one bus:
-    the real ``agriq emulate --scenario_name KinematicEmulator``, the real ``agriq
-    deploy`` (run through ``agriq_drake.cli.main`` with timers added: a Simulator
-    monitor, a subscription that stamps when the controller takes each status in, and
-    the sim suite's CallbackTimer), and an echo process (the baseline), plus a
+    the real ``agriq emulate --scenario_name KinematicEmulator``, ``agriq deploy``'s
+    run (agriq_drake.runtime.deploy.run_on_robot on deploy's arguments, timed through
+    its arguments: a Simulator monitor, an observer of the status loop, a subscription
+    that stamps when the controller takes each status in; and the sim suite's
+    CallbackTimer), and an echo process (the baseline), plus a
     listener in a fourth that stamps the arrival of every message with the kernel's
     receive time of its datagram (SO_TIMESTAMPNS on a plain multicast socket:
     KernelStampedListener), moved to time.perf_counter's clock (CLOCK_MONOTONIC: one
@@ -37,10 +38,10 @@ the row) against the hardware emulator:
       measured in (1b) with deploy's own loop (0: the one published right after).
     - the controller process's work: the status -> command path, wall and CPU time
       of deploy's main thread from the loop's wake-up (its poll returning) to the
-      end of its publish (StatusDrivenLoop.wait and .publish, timed); the CPU of
-      the whole tick (path and updates, time.thread_time at each Simulator step,
-      from the monitor); of it, the controller's own callbacks (CallbackTimer,
-      planning events apart, as in the sim suite); and the publish lateness, the
+      end of its publish (told by StatusDrivenLoop.wait and .publish to the loop's
+      observer); the CPU of the whole tick (path and updates, time.thread_time at
+      each Simulator step, from the monitor); of it, the controller's own callbacks
+      (CallbackTimer, planning events apart, as in the sim suite); and the publish lateness, the
       wall time from the tick's scheduled instant (the schedule's origin plus t;
       the origin is the median over the run of each tick's wake-up minus its t) to
       the publish: how far the loop drifts from a steady 100 Hz.
@@ -88,6 +89,7 @@ runs every part at smoke sizes and judges no target.
 
 import functools
 import gc
+import importlib
 import json
 import math
 import os
@@ -115,7 +117,7 @@ def _import_lcm_package():
     saved = sys.path[:]
     sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != HERE]
     try:
-        import lcm  # noqa: F401  (the package, for sys.modules)
+        importlib.import_module("lcm")  # the package, for sys.modules
     except ImportError:
         pass
     finally:
@@ -366,9 +368,12 @@ def _netns_main(config_json):
 
 
 def _deploy_main(out, *argv):
-    """``agriq deploy`` itself (agriq_drake.cli.main), with its Simulator, bus and controller timed."""
-    import pydrake.lcm
-    import pydrake.systems.analysis as analysis
+    """``agriq deploy``'s run on its own arguments (agriq_drake.runtime.deploy.run_on_robot, on a bus
+    this function makes), timed through run_on_robot's seams: a Simulator monitor and the controller's
+    handles (``on_built``), the status loop's wake-ups and publishes (``loop_observer``), and a
+    subscription on the bus that stamps when the controller takes each status in."""
+    import argparse
+
     from pydrake.systems.framework import EventStatus
 
     import sim  # benchmarks/sim.py: CallbackTimer, PLANNING_SYSTEMS
@@ -378,64 +383,59 @@ def _deploy_main(out, *argv):
     # timer wraps them (a module that keeps a reference to one would escape it). CALLBACK_TIMER_ENV=0
     # leaves the timer out.
     timer = sim.CallbackTimer().__enter__() if os.environ.get(CALLBACK_TIMER_ENV, "1") != "0" else None
-    import agriq_drake.builders as builders_module
-    import agriq_drake.runtime.status_loop as status_loop_module
-    from agriq_drake import cli
-    from agriq_drake.lcmtypes import AGRIQ_BASE_STATUS, KINOVA_JACO_STATUS
+    from pydrake.lcm import DrakeLcm
 
-    steps, controllers, publishes, woke = [], [], [], [None, None]
+    from agriq_drake import deploy_command
+    from agriq_drake.lcmtypes import AGRIQ_BASE_STATUS, KINOVA_JACO_STATUS
+    from agriq_drake.runtime.deploy import run_on_robot
+    from agriq_drake.runtime.status_loop import LoopObserver
+    from agriq_drake.scenario import load_scenario, load_scenario_files
+
+    parser = argparse.ArgumentParser(prog="agriq")
+    deploy_command.add_parser(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    if args.command != "deploy":
+        raise ValueError(f"expected the arguments of agriq deploy, received {argv}")
+    scenario = load_scenario(args.scenario_file or deploy_command.hardware_scenario_file(),
+                             scenario_name=args.scenario_name, scenario_text=args.scenario_text)
+    steps, controls, publishes, woke = [], [], [], [None, None]
     takein = {KINOVA_JACO_STATUS: [], AGRIQ_BASE_STATUS: []}
-    make_simulator, make_lcm = analysis.Simulator, pydrake.lcm.DrakeLcm
-    make_controller = builders_module.MakeController
+    lcm = DrakeLcm(scenario.lcm_url())
+    for channel, log in takein.items():  # first on the bus: called from the poll before the station's subscribers
+        lcm.Subscribe(channel, functools.partial(_stamp, log))
 
     def monitor(context):  # called at the end of every step, right after its publishes
         steps.append((context.get_time(), time.perf_counter(), time.thread_time()))
         return EventStatus.DidNothing()
 
-    def Simulator(*args, **kwargs):  # noqa: N802 - stands in for pydrake's
-        simulator = make_simulator(*args, **kwargs)
+    def built(control, simulator):
+        controls.append(control)
         simulator.set_monitor(monitor)
-        return simulator
 
-    def DrakeLcm(*args, **kwargs):  # noqa: N802
-        lcm = make_lcm(*args, **kwargs)
-        for channel, log in takein.items():  # called from the same poll as the station's subscribers
-            lcm.Subscribe(channel, functools.partial(_stamp, log))
-        return lcm
+    class Observer(LoopObserver):
+        def woke(self, arrived):  # the loop's wake-up: when its poll returned
+            woke[:] = time.perf_counter(), time.thread_time()
 
-    def MakeController(*args, **kwargs):  # noqa: N802
-        controllers.append(make_controller(*args, **kwargs))
-        return controllers[-1]
+        def published(self, time_):  # (context time, wake-up wall and CPU, after-publish wall and CPU)
+            publishes.append((time_, woke[0], woke[1], time.perf_counter(), time.thread_time()))
 
-    loop_class = status_loop_module.StatusDrivenLoop
-    wait, publish = loop_class.wait, loop_class.publish
-
-    def timed_wait(self):  # the loop's wake-up: when its poll returned
-        arrived = wait(self)
-        woke[:] = time.perf_counter(), time.thread_time()
-        return arrived
-
-    def timed_publish(self):  # (context time, wake-up wall and CPU, after-publish wall and CPU)
-        publish(self)
-        publishes.append((self._simulator.get_context().get_time(), woke[0], woke[1], time.perf_counter(),
-                          time.thread_time()))
-
-    loop_class.wait, loop_class.publish = timed_wait, timed_publish
-    analysis.Simulator, pydrake.lcm.DrakeLcm, builders_module.MakeController = Simulator, DrakeLcm, MakeController
     try:
-        code = cli.main(argv)
+        code = run_on_robot(scenario, lcm, files=load_scenario_files(scenario), loop=args.loop,
+                            duration=args.duration, realtime_rate=args.realtime_rate, on_built=built,
+                            loop_observer=Observer())
     finally:
         if timer is not None:
             timer.__exit__(None, None, None)
     record = {"returncode": code, "steps": steps, "takein": takein, "publishes": publishes}
-    if controllers and timer is not None:
-        period = hardware_scenario().controller.control_period
-        systems = controllers[0].systems
+    if controls and timer is not None:
+        period = scenario.controller.control_period
+        controller = controls[0].controller
+        systems = controller.systems
         record["callbacks"] = timer.summary(systems, period)
         record["callbacks"]["systems_timed"] = len(record["callbacks"]["by_system"])
         record["callbacks"]["systems"] = len(systems)
         # diagrams/hardware.yaml's Default plans in a worker process: no planning event in the loop
-        record["callbacks"]["planning_background"] = bool(controllers[0].planning.background)
+        record["callbacks"]["planning_background"] = bool(controller.planning.background)
         mine = {id(s) for s in systems}
         record["planning_ticks"] = sorted({round(c.time / period) for c in timer.calls
                                            if id(c.system) in mine and c.solves

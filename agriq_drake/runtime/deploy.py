@@ -10,6 +10,11 @@ Two ways to keep time: ``loop="status"`` (the default) lets the robot's statuses
 (:class:`agriq_drake.runtime.status_loop.StatusDrivenLoop`); ``loop="clock"`` is Drake's
 real-time pacing instead: ticks on a free-running clock, commands published at the end of
 each tick, a status waits up to one tick.
+
+What a caller may watch (a benchmark timing the run) it is handed through arguments:
+``on_built`` receives the built control Diagram's handles and its Simulator (to set a
+monitor, to keep the controller's systems), ``loop_observer`` the status loop's wake-ups
+and publishes; the bus is the caller's own ``lcm``, on which it may subscribe too.
 """
 
 import gc
@@ -25,10 +30,16 @@ __all__ = ["run_on_robot", "LOOPS"]
 LOOPS = ("status", "clock")
 
 
-def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, realtime_rate=1.0, prog="agriq deploy"):
+def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, realtime_rate=1.0, prog="agriq deploy",
+                 on_built=None, loop_observer=None):
     """Run the scenario's task on the robot on ``lcm``; returns the exit code.
 
     ``files``: the scenario's :class:`~agriq_drake.scenario.ScenarioFiles`, read here when not given.
+    ``on_built(control, simulator)``, if given, is called once the
+    :class:`~agriq_drake.builders.HardwareControl` and its Simulator are built, before the
+    Simulator is initialized (e.g. ``simulator.set_monitor``). ``loop_observer`` (a
+    :class:`~agriq_drake.runtime.status_loop.LoopObserver`) goes to the status loop; the
+    clock loop has no wait or publish of its own and ignores it.
 
     0: done, and every target the planner called feasible was reached and placed; 1: not, or
     an error; 130: Ctrl-C. Progress goes to stderr, the table to stdout.
@@ -52,7 +63,9 @@ def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, rea
     simulator = Simulator(control.diagram)
     if loop == "clock":
         simulator.set_target_realtime_rate(realtime_rate)
-    status_loop = StatusDrivenLoop(simulator, lcm, control.station, period) \
+    if on_built is not None:
+        on_built(control, simulator)
+    status_loop = StatusDrivenLoop(simulator, lcm, control.station, period, observer=loop_observer) \
         if loop == "status" else None
     context = simulator.get_mutable_context()
     controller, station = control.controller.diagram, control.station.diagram

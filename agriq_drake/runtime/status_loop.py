@@ -16,11 +16,22 @@ import time
 
 from agriq_drake.timing import TIMING
 
-__all__ = ["StatusDrivenLoop", "next_tick", "LEAD_LIMIT", "PAIR_WAIT", "DRAIN_LIMIT"]
+__all__ = ["StatusDrivenLoop", "LoopObserver", "next_tick", "LEAD_LIMIT", "PAIR_WAIT", "DRAIN_LIMIT"]
 
 LEAD_LIMIT = TIMING.lead_limit
 PAIR_WAIT = TIMING.pair_wait
 DRAIN_LIMIT = TIMING.drain_limit
+
+
+class LoopObserver:
+    """What a :class:`StatusDrivenLoop` tells an ``observer`` (e.g. a benchmark's clock readings):
+    each method is called at one point of a tick, in the loop's thread; these do nothing."""
+
+    def woke(self, arrived):
+        """:meth:`StatusDrivenLoop.wait` is returning ``arrived`` (True: a status came; False: the deadline)."""
+
+    def published(self, time):
+        """:meth:`StatusDrivenLoop.publish` has just published the commands of the context's ``time`` (s)."""
 
 
 class StatusDrivenLoop:
@@ -52,9 +63,12 @@ class StatusDrivenLoop:
 
     The status-to-command path is thus steps 1 and 2 only: the receivers, the
     limiter's decision, the two senders and their encoding, not the whole tick.
+
+    ``observer`` (a :class:`LoopObserver`, optional) is told when each wait ends and
+    each publish is done; without one the loop calls nothing more.
     """
 
-    def __init__(self, simulator, lcm, station, period):
+    def __init__(self, simulator, lcm, station, period, *, observer=None):
         from agriq_drake.lcmtypes import AGRIQ_BASE_STATUS, KINOVA_JACO_STATUS
 
         if getattr(station, "publish_commands", None) != "forced":
@@ -62,6 +76,7 @@ class StatusDrivenLoop:
                              f"loop publishes the commands itself), received publish_commands="
                              f"{getattr(station, 'publish_commands', None)!r}")
         self._simulator, self._lcm, self._period = simulator, lcm, float(period)
+        self._observer = observer
         context = simulator.get_mutable_context()
         self._subscribers = [(system, system.GetMyContextFromRoot(context)) for _, system in station.subscribers]
         self._publishers = [(system, system.GetMyContextFromRoot(context)) for system in station.command_publishers]
@@ -79,6 +94,12 @@ class StatusDrivenLoop:
         message of every process, this loop's own commands included) are taken by
         their subscribers' buffers but do not end the wait: only a status or the
         deadline starts a tick."""
+        arrived = self._wait()
+        if self._observer is not None:
+            self._observer.woke(arrived)
+        return arrived
+
+    def _wait(self):
         self._arrived.clear()
         deadline = time.monotonic() + 2.0 * self._period
         while not self._arrived:
@@ -103,6 +124,8 @@ class StatusDrivenLoop:
         """Publish the commands of the context's instant (step 2)."""
         for publisher, context in self._publishers:
             publisher.ForcedPublish(context)
+        if self._observer is not None:
+            self._observer.published(self._simulator.get_context().get_time())
 
     def tick(self, until):
         """Steps 1-3 above: take the messages in, publish the commands of now, advance to ``until``."""
