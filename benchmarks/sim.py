@@ -162,7 +162,7 @@ def run_task(scenario):
     wall = time.perf_counter() - start
     report = diagram.GetOutputPort("report").Eval(context)
     simulated = context.get_time()
-    return {"station": scenario.station, "build_s": build, "wall_s": wall, "simulated_s": simulated,
+    return {"station": type(scenario.station).__name__.lower(), "build_s": build, "wall_s": wall, "simulated_s": simulated,
             "real_time_factor": simulated / wall, "wall_per_simulated_s": wall / simulated,
             "finished": bool(finished), "targets": len(report),
             "reached": sum(bool(o.reached) for o in report)}, controller
