@@ -99,7 +99,7 @@ def test_each_tick_publishes_once_right_after_the_take_in_and_the_limiter_keeps_
         lcm.HandleSubscriptions(0)
         assert len(sent[KINOVA_JACO_COMMAND]) == before + 1  # one command per tick, from the loop only
         measured.append(q)
-        committed.append(limiter_context.get_abstract_state(0).get_value().arm_velocity.copy())
+        committed.append(limiter.committed(limiter_context).arm_velocity.copy())
     commands = [lcmt_jaco_command.decode(data) for data in sent[KINOVA_JACO_COMMAND]]
     assert [c.utime for c in commands] == [k * 10_000 for k in range(40)]  # stamped with the take-in's tick
     assert len(sent[AGRIQ_BASE_COMMAND]) == 40
