@@ -15,6 +15,7 @@ import numpy as np
 
 from agriq_drake.params import ARM_JOINT_COUNT
 from agriq_drake.planning.trajectories import JointMove, wrap_to_pi
+from agriq_drake.values import FrozenValue
 
 __all__ = ["ARRIVAL_TOLERANCE", "ArmLimits", "ArmInputs", "Reference", "Activity", "arrived", "check_goal",
            "latch", "update", "velocity_command"]
@@ -59,12 +60,10 @@ class Reference(typing.NamedTuple):
 
 
 @dataclasses.dataclass(frozen=True)
-class Activity:
-    """The last accepted goal, and the move towards it (None when holding).
-
-    Frozen, and nothing here changes its arrays: a copy of an Activity (Drake copies
-    abstract state at every update) is the Activity itself.
-    """
+class Activity(FrozenValue):
+    """The last accepted goal, and the move towards it (None when holding): a
+    :class:`~agriq_drake.values.FrozenValue` (its arrays are read-only; nothing changes a
+    JointMove once made), held as ArmTrajectory's abstract state."""
 
     goal: np.ndarray | None = None
     move: JointMove | None = None
@@ -73,12 +72,6 @@ class Activity:
     refusal: str = ""
     latched: bool = False  # the hold position was taken from a valid measurement
     interrupted: bool = False  # a safety stop came during the move: restart it from rest when the stop ends
-
-    def __copy__(self):
-        return self
-
-    def __deepcopy__(self, memo):
-        return self
 
 
 def arrived(limits, goal, measured):

@@ -17,11 +17,13 @@ LeafSystem that reads its ports into an :class:`Inputs` and calls these.
 import copy
 import dataclasses
 import enum
+import types
 import typing
 
 import numpy as np
 
 from agriq_drake.params import ARM_JOINT_COUNT
+from agriq_drake.values import FrozenValue
 
 __all__ = ["SETTLE_TIME", "GRASP_DWELL", "RELEASE_DWELL", "PHASE_TIMEOUT", "Phase", "ARM_MOVES", "LOOKING",
            "TargetOutcome", "Task", "Inputs", "State", "Outputs", "mean_pose", "initial", "step", "outputs",
@@ -123,14 +125,11 @@ class Inputs(typing.NamedTuple):
     status_valid: bool  # both stations' measurements are a valid status
 
 
-@dataclasses.dataclass
-class State:
-    """Where the task is.
-
-    A value: :func:`step` builds a new State and never changes one it is given or
-    has returned. So a copy of a State (Drake copies abstract state at every
-    update, and a deep copy of this one is a large part of a tick) is the State
-    itself.
+@dataclasses.dataclass(frozen=True)
+class State(FrozenValue):
+    """Where the task is: a :class:`~agriq_drake.values.FrozenValue` (PickSupervisor's
+    abstract state). :func:`step` works on a draft of its own and returns a new State;
+    ``outcomes`` is a tuple whose TargetOutcomes a step copies before it changes one.
     """
 
     phase: Phase = Phase.START
@@ -145,13 +144,19 @@ class State:
     X_RT: np.ndarray = None
     observations: tuple = ()  # X_RT of the second perception so far
     seen_busy: bool = False
-    outcomes: list = dataclasses.field(default_factory=list)
+    outcomes: tuple = ()
 
-    def __copy__(self):
-        return self
 
-    def __deepcopy__(self, memo):
-        return self
+def _draft(state):
+    """A mutable copy of ``state``'s fields for one step (its outcomes copied too)."""
+    draft = types.SimpleNamespace(**{field.name: getattr(state, field.name) for field in dataclasses.fields(State)})
+    draft.outcomes = [dataclasses.replace(o, phase_times=dict(o.phase_times)) for o in state.outcomes]
+    return draft
+
+
+def _made(draft):
+    """The State a finished draft describes."""
+    return State(**vars(draft))
 
 
 class Outputs(typing.NamedTuple):
@@ -169,9 +174,7 @@ class Outputs(typing.NamedTuple):
 
 def initial(task, now):
     """The state before the first tick: START, with an empty outcome per target."""
-    state = State(outcomes=[TargetOutcome(index=k) for k in range(task.count)])
-    state.entered = now
-    return state
+    return State(entered=now, outcomes=tuple(TargetOutcome(index=k) for k in range(task.count)))
 
 
 def outputs(state):
@@ -185,8 +188,8 @@ def outputs(state):
 
 
 def report(state):
-    """The outcome of each target so far (a copy: editing it does not touch ``state``)."""
-    return copy.deepcopy(state.outcomes)
+    """The outcome of each target so far (a list of copies: editing it does not touch ``state``)."""
+    return list(copy.deepcopy(state.outcomes))
 
 
 def step(task, state, inputs, now):
@@ -196,22 +199,20 @@ def step(task, state, inputs, now):
         return state
     if phase == Phase.START:  # waiting for the first valid status
         return _start(task, inputs, now)
-    state = dataclasses.replace(state)
-    state.outcomes = [dataclasses.replace(o, phase_times=dict(o.phase_times)) for o in state.outcomes]
-    _tick(task, state, inputs, now)
-    return state
+    draft = _draft(state)
+    _tick(task, draft, inputs, now)
+    return _made(draft)
 
 
 def _start(task, inputs, now):
     """Latch the stowed pose and the base's position, once the status is valid."""
-    state = State(outcomes=[TargetOutcome(index=k) for k in range(task.count)])
+    state = _draft(initial(task, now))
     if inputs.status_valid:
         q_P = inputs.q_P
         state.stow = np.array(inputs.q_arm)
         state.base_goal = np.array([q_P[0], q_P[1], q_P[4]])
         state.phase = Phase.PERCEIVE if task.count > 0 else Phase.DONE
-    state.entered = now
-    return state
+    return _made(state)
 
 
 def _finished(state, arrived, waited):

@@ -22,24 +22,7 @@ import threading
 
 from pydrake.systems.framework import LeafSystem
 
-__all__ = ["Fault", "FaultLog", "GuardedLeafSystem", "SharedState"]
-
-class SharedState:
-    """Base of abstract-state values that are never changed in place.
-
-    Drake deep-copies a Python abstract state value whenever it clones state (every
-    unrestricted update, every step): for a value that callbacks only ever
-    replace, never mutate, the copy can be the object itself. That cost was a
-    third of the controller's time per tick. A subclass promises: no callback
-    mutates an instance it read from a Context (it builds a new one, e.g. with
-    ``dataclasses.replace``, and copies any mutable member it changes).
-    """
-
-    def __copy__(self):
-        return self
-
-    def __deepcopy__(self, memo):
-        return self
+__all__ = ["Fault", "FaultLog", "GuardedLeafSystem"]
 
 
 @dataclasses.dataclass(frozen=True)

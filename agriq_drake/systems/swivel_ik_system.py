@@ -9,9 +9,11 @@ from pydrake.math import RigidTransform
 from agriq_drake.checks import check_time
 from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.kinematics.jaco2 import default_model
+from agriq_drake.params import ARM_JOINT_COUNT
 from agriq_drake.planning.pick import DEFAULT_APPROACH_DISTANCE, plan_pick
-from agriq_drake.systems.faults import GuardedLeafSystem, SharedState
+from agriq_drake.systems.faults import GuardedLeafSystem
 from agriq_drake.systems.planning_worker import InFlight, InlinePlanning
+from agriq_drake.values import FrozenValue
 from agriq_drake.timing import TIMING
 
 
@@ -42,17 +44,29 @@ class PickJob:
         """Nothing to do: unpickling the job built the checker (collision.shared_checker)."""
 
 
-class _Solution(SharedState):
-    """What the last solve found (held in abstract state)."""
+@dataclasses.dataclass(frozen=True)
+class _Solution(FrozenValue):
+    """What the last solve found (held in abstract state); ``q`` defaults to zeros and
+    ``q_approach`` to ``q``."""
 
-    def __init__(self, pose=None, q=None, q_approach=None, feasible=False, c_mod=0.0, branch=-1, swivel=0.0,
-                 reason="", candidates=0, collisions=0, key=None):
-        self.pose = pose  # the target solved (or, with a key, being solved) for
-        self.key = key  # of the solve in flight (its handle is in the system's InFlight), or None
-        self.q = np.zeros(7) if q is None else q
-        self.q_approach = self.q if q_approach is None else q_approach
-        self.feasible, self.c_mod, self.branch, self.swivel, self.reason = feasible, c_mod, branch, swivel, reason
-        self.candidates, self.collisions = candidates, collisions
+    pose: object = None  # the target solved (or, with a key, being solved) for
+    q: np.ndarray = None
+    q_approach: np.ndarray = None
+    feasible: bool = False
+    c_mod: float = 0.0
+    branch: int = -1
+    swivel: float = 0.0
+    reason: str = ""
+    candidates: int = 0
+    collisions: int = 0
+    key: object = None  # of the solve in flight (its handle is in the system's InFlight), or None
+
+    def __post_init__(self):
+        if self.q is None:
+            object.__setattr__(self, "q", np.zeros(ARM_JOINT_COUNT))
+        if self.q_approach is None:
+            object.__setattr__(self, "q_approach", self.q)
+        super().__post_init__()
 
 
 class SwivelIkSystem(GuardedLeafSystem):

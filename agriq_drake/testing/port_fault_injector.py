@@ -67,9 +67,9 @@ from agriq_drake.lcmtypes import (AGRIQ_BASE_COMMAND, AGRIQ_BASE_SETPOINT, AGRIQ
                                   AGRIQ_PERCEPTION_REQUEST, AGRIQ_TARGET, KINOVA_JACO_COMMAND, KINOVA_JACO_STATUS)
 from agriq_drake.stations.contract import STATION_INPUTS, STATION_OUTPUTS
 from agriq_drake.stations.perception import NO_TARGET
-from agriq_drake.systems.faults import SharedState
 from agriq_drake.testing.link_faults import ChannelCounts, LinkFaults, draw_fate
 from agriq_drake.timing import TIMING, expired
+from agriq_drake.values import FrozenValue
 
 __all__ = ["CHANNELS", "COMMAND_CHANNELS", "EXPIRY", "PortFaultInjector", "STATUS_CHANNELS", "TIME_TOLERANCE"]
 
@@ -116,10 +116,15 @@ class _Channel(typing.NamedTuple):
 
 
 @dataclasses.dataclass(frozen=True)
-class _Link(SharedState):
+class _Link(FrozenValue):
     channels: tuple  # _Channel, in CHANNELS order
-    rng_state: dict  # the generator's bit_generator.state (never mutated: the setter copies it)
+    rng_state: typing.Mapping  # the generator's bit_generator.state, read-only (rng_state_dict gives it back)
     pushed: int = 0  # copies pushed so far (the next _Message.order)
+
+    def rng_state_dict(self):
+        """The generator's state as the dict ``bit_generator.state`` takes."""
+        return {key: dict(value) if isinstance(value, typing.Mapping) else value
+                for key, value in self.rng_state.items()}
 
 
 def _receive(held, in_flight, now):
@@ -251,7 +256,7 @@ class PortFaultInjector(LeafSystem):
     def _tick(self, context, state):
         link = context.get_abstract_state(self._link).get_value()
         now = context.get_time()
-        self._rng.bit_generator.state = link.rng_state
+        self._rng.bit_generator.state = link.rng_state_dict()
         pushed = link.pushed
         channels = []
         for channel, ports in zip(link.channels, self._inputs):

@@ -14,20 +14,21 @@ import logging
 import math
 import numbers
 
-import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from agriq_drake.stations.lcm.messages import LOG_PERIOD, MessageRejected, decode_message, message_key, reject
 from agriq_drake.stations.lcm.shared import SharedMessage
+from agriq_drake.values import FrozenValue
 
 __all__ = ["ReceiverMemory", "ValidatingReceiver"]
 
 
 
 @dataclasses.dataclass(frozen=True)
-class ReceiverMemory:
-    """Abstract state of a receiver (and the cached result of examining its input)."""
+class ReceiverMemory(FrozenValue):
+    """Abstract state of a receiver (and the cached result of examining its input): a
+    :class:`~agriq_drake.values.FrozenValue`, so ``values`` is held read-only."""
 
     values: object = None            # what the subclass extracted from the last accepted message; None before any
     utime: int | None = None         # utime of the last accepted message, us
@@ -38,28 +39,6 @@ class ReceiverMemory:
     accepted: int = 0                # messages accepted
     rejections: int = 0              # messages rejected
     last_rejection: str = ""         # why the last rejected message was rejected
-
-    # Immutable (frozen, and the arrays in ``values`` are made read-only), so the
-    # copies Drake makes of abstract state (a Python value is deep-copied on every
-    # clone) can share it: this keeps a receiver's per-step cost small.
-    def __copy__(self):
-        return self
-
-    def __deepcopy__(self, memo):
-        return self
-
-
-def _read_only(values):
-    """``values`` with every numpy array in it (at the top, or in a dict, list or tuple) made read-only."""
-    if isinstance(values, np.ndarray):
-        values.setflags(write=False)
-    elif isinstance(values, dict):
-        for item in values.values():
-            _read_only(item)
-    elif isinstance(values, (list, tuple)):
-        for item in values:
-            _read_only(item)
-    return values
 
 
 class ValidatingReceiver(LeafSystem):
@@ -172,7 +151,7 @@ class ValidatingReceiver(LeafSystem):
             if not isinstance(utime, numbers.Integral) or isinstance(utime, bool):
                 reject("utime", "an integer (us)", repr(utime))
             utime = int(utime)
-            values = _read_only(self._check(message))
+            values = self._check(message)
             if memory.utime is not None and utime <= memory.utime:
                 if utime < memory.utime:
                     kind = "an older message"

@@ -1,0 +1,61 @@
+"""FrozenValue: a value Drake may share between state copies, because nothing can change it."""
+
+import copy
+import dataclasses
+
+import numpy as np
+import pytest
+
+from agriq_drake.values import FrozenValue, freeze
+
+
+@dataclasses.dataclass(frozen=True)
+class Memory(FrozenValue):
+    q: np.ndarray = None
+    history: tuple = ()
+    table: dict = dataclasses.field(default_factory=dict)
+    name: str = ""
+
+
+def test_its_arrays_lists_and_dicts_become_read_only_copies_and_the_callers_stay_as_they_were():
+    q = np.arange(3.0)
+    memory = Memory(q=q, history=[np.ones(2), (np.zeros(1),)], table={"a": np.ones(2), "b": [1, 2]})
+    q[0] = 7.0  # the caller's array is its own
+    assert memory.q[0] == 0.0 and q.flags.writeable
+    with pytest.raises(ValueError, match="read-only"):
+        memory.q[1] = 1.0
+    assert isinstance(memory.history, tuple) and not memory.history[0].flags.writeable
+    assert not memory.history[1][0].flags.writeable
+    with pytest.raises(TypeError):
+        memory.table["c"] = 1
+    assert memory.table["b"] == (1, 2) and not memory.table["a"].flags.writeable
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        memory.name = "changed"
+
+
+def test_a_copy_is_the_value_itself_and_an_array_already_read_only_is_not_copied_again():
+    memory = Memory(q=np.arange(3.0))
+    assert copy.copy(memory) is memory and copy.deepcopy(memory) is memory
+    again = dataclasses.replace(memory, name="next")
+    assert again.q is memory.q and again.name == "next"
+    assert freeze(memory.q) is memory.q
+
+
+def test_a_subclass_that_is_not_frozen_is_refused():
+    @dataclasses.dataclass
+    class Loose(FrozenValue):
+        x: int = 0
+
+    with pytest.raises(TypeError, match=r"Loose: expected a @dataclasses.dataclass\(frozen=True\) subclass"):
+        Loose()
+
+
+def test_the_controllers_memories_are_frozen_values():
+    from agriq_drake.planning.arm_moves import Activity
+    from agriq_drake.planning.pick_sequence import State
+    from agriq_drake.stations.lcm.receiver import ReceiverMemory
+
+    for value in (State(stow=np.zeros(7)), Activity(goal=np.zeros(7)), ReceiverMemory(values={"q": np.zeros(7)})):
+        assert isinstance(value, FrozenValue) and copy.deepcopy(value) is value
+    with pytest.raises(ValueError, match="read-only"):
+        State(stow=np.zeros(7)).stow[0] = 1.0
