@@ -29,33 +29,49 @@ __all__ = ["FrozenValue", "freeze"]
 
 def freeze(value):
     """``value`` as an immutable one: a read-only array, a tuple, a read-only mapping
-    (their items frozen too), or ``value`` itself."""
-    if isinstance(value, np.ndarray):
+    (their items frozen too), or ``value`` itself (already immutable: returned as it is)."""
+    kind = type(value)
+    if kind in _ATOMS:
+        return value
+    if kind is np.ndarray:
         if not value.flags.writeable:
             return value
         frozen = value.copy()
         frozen.setflags(write=False)
         return frozen
-    if isinstance(value, (list, tuple)) and not hasattr(value, "_fields"):  # a NamedTuple keeps its type
-        return tuple(freeze(item) for item in value)
-    if isinstance(value, dict):
+    if kind is tuple or kind is list:
+        items = tuple(freeze(item) for item in value)
+        return value if kind is tuple and all(a is b for a, b in zip(items, value)) else items
+    if kind is dict:
         return types.MappingProxyType({key: freeze(item) for key, item in value.items()})
     return value
+
+
+# Types whose values cannot change: freeze returns them at once.
+_ATOMS = frozenset({int, float, bool, str, bytes, type(None), complex, types.MappingProxyType})
+# Each FrozenValue subclass's field names, checked once.
+_FIELDS = {}
 
 
 class FrozenValue:
     """Base of the frozen dataclasses held as abstract state (module docstring)."""
 
     def __post_init__(self):
-        params = getattr(type(self), "__dataclass_params__", None)
-        if params is None or not params.frozen:
-            raise TypeError(f"{type(self).__name__}: expected a @dataclasses.dataclass(frozen=True) subclass of "
-                            f"FrozenValue, received a class that is not frozen")
-        for field in dataclasses.fields(self):
-            value = getattr(self, field.name)
-            frozen = freeze(value)
-            if frozen is not value:
-                object.__setattr__(self, field.name, frozen)
+        cls = type(self)
+        names = _FIELDS.get(cls)
+        if names is None:
+            params = getattr(cls, "__dataclass_params__", None)
+            if params is None or not params.frozen:
+                raise TypeError(f"{cls.__name__}: expected a @dataclasses.dataclass(frozen=True) subclass of "
+                                f"FrozenValue, received a class that is not frozen")
+            names = _FIELDS[cls] = tuple(field.name for field in dataclasses.fields(cls))
+        fields = self.__dict__
+        for name in names:
+            value = fields[name]
+            if type(value) not in _ATOMS:
+                frozen = freeze(value)
+                if frozen is not value:
+                    object.__setattr__(self, name, frozen)
 
     def __copy__(self):
         return self

@@ -149,7 +149,7 @@ class State(FrozenValue):
 
 def _draft(state):
     """A mutable copy of ``state``'s fields for one step (its outcomes copied too)."""
-    draft = types.SimpleNamespace(**{field.name: getattr(state, field.name) for field in dataclasses.fields(State)})
+    draft = types.SimpleNamespace(**vars(state))
     draft.outcomes = [dataclasses.replace(o, phase_times=dict(o.phase_times)) for o in state.outcomes]
     return draft
 

@@ -7,8 +7,9 @@ Wiring (the station's job), for each channel of docs/lcm_contract.md::
     status:   MakeTolerantLcmSubscriber(channel, type, lcm)
               -> JacoStatusReceiver / BaseStatusReceiver / TargetReceiver -> controller
 
-The senders and receivers take and give the decoded message objects, like Drake's
-C++ Jaco systems; the receivers also accept raw datagrams (``bytes``).
+The senders give decoded message objects, like Drake's C++ Jaco systems. The tolerant
+subscriber outputs the last good datagram itself (``bytes``), which the receivers take, as
+they take decoded message objects.
 """
 
 from agriq_drake.stations.lcm.base import BaseCommandSender, BaseStatusReceiver, check_base_status

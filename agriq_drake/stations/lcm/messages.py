@@ -20,8 +20,6 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.lcm import LcmSubscriberSystem, PySerializer
 
-from agriq_drake.stations.lcm.shared import shared_message
-
 __all__ = ["MakeTolerantLcmSubscriber", "MessageRejected", "TolerantSerializer", "decode_message", "message_key",
            "reject", "utime_from_seconds"]
 
@@ -274,6 +272,12 @@ def _bounded_repr(value):
 class TolerantSerializer(PySerializer):
     """A ``PySerializer`` for ``LcmSubscriberSystem`` whose ``Deserialize`` never raises.
 
+    The subscriber's value (its abstract state and its output) is the last good
+    datagram itself, ``bytes``: immutable, so Drake's copies of the state share it and
+    a cloned Context cannot change it under its source. The receivers
+    (:class:`~agriq_drake.stations.lcm.receiver.ValidatingReceiver`) decode each new
+    one; before any, the value is the encoding of a default-constructed message.
+
     A datagram that :func:`decode_message` rejects leaves the subscriber's message
     as it was (the last good one, or the default message before any) and is
     counted: :meth:`failures` and :meth:`last_failure` (the reason, naming the
@@ -300,7 +304,7 @@ class TolerantSerializer(PySerializer):
         self._last_good = None
 
     def CreateDefaultValue(self):
-        return AbstractValue.Make(shared_message(self._lcm_type()))
+        return AbstractValue.Make(self._lcm_type().encode())
 
     def __repr__(self):
         return f"TolerantSerializer({self._lcm_type.__name__})"
@@ -327,12 +331,12 @@ class TolerantSerializer(PySerializer):
     def Deserialize(self, buffer, abstract_value):
         try:
             data = bytes(buffer)
-            message = decode_message(self._lcm_type, data)
+            decode_message(self._lcm_type, data)  # only a datagram that decodes is kept
             with self._lock:
                 if data == self._last_good:
                     self._duplicates += 1
                 self._last_good = data
-            abstract_value.set_value(shared_message(message, data))  # data is canonical: decode_message checked
+            abstract_value.set_value(data)
         except MessageRejected as error:
             self._count_failure(str(error))
         except Exception as error:  # noqa: BLE001 - nothing may escape into the Simulator

@@ -1,7 +1,7 @@
 """The common machinery of the status and target receivers: validate, keep the last valid, age it.
 
-A receiver takes the message an ``LcmSubscriberSystem`` outputs (or a raw
-datagram, decoded here) and applies the contract of docs/safety.md rules 4 and 5: a message
+A receiver takes the datagram a tolerant ``LcmSubscriberSystem`` outputs (``bytes``,
+decoded here when it is new) or a decoded message, and applies the contract of docs/safety.md rules 4 and 5: a message
 is accepted only if it passes its type's check and its ``utime`` is newer than the
 last accepted one; anything else is rejected, counted once, with a reason naming
 the field, and leaves the outputs on the last accepted message. Before the first
@@ -18,7 +18,6 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from agriq_drake.stations.lcm.messages import LOG_PERIOD, MessageRejected, decode_message, message_key, reject
-from agriq_drake.stations.lcm.shared import SharedMessage
 from agriq_drake.values import FrozenValue
 
 __all__ = ["ReceiverMemory", "ValidatingReceiver"]
@@ -138,8 +137,7 @@ class ValidatingReceiver(LeafSystem):
 
     # --- machinery -----------------------------------------------------------------------
     def _examine(self, memory, message):
-        # A subscriber's message carries its datagram (SharedMessage): no encoding per examination.
-        key = message.wire if isinstance(message, SharedMessage) else message_key(message)
+        key = message_key(message)  # a subscriber gives the datagram itself: its own key
         if key == memory.examined_key or key == b"":  # the same message again, or an empty (default) datagram
             return memory
         try:
