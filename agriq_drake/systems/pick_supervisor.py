@@ -17,6 +17,23 @@ from agriq_drake.timing import TIMING
 __all__ = ["PickSupervisor", "Phase", "ARM_MOVES", "TargetOutcome"]
 
 
+class _PortInputs:
+    """Inputs of one tick whose fields are read from the supervisor's ports on first use
+    (``readers``: field name -> function of the Context) and kept for the rest of the tick."""
+
+    def __init__(self, readers, context):
+        self._readers, self._context = readers, context
+
+    def __getattr__(self, name):
+        try:
+            read = self._readers[name]
+        except KeyError:
+            raise AttributeError(name) from None
+        value = read(self._context)
+        setattr(self, name, value)
+        return value
+
+
 class PickSupervisor(GuardedLeafSystem):
     """The crop-sampling task over ``target_count`` targets.
 
@@ -104,6 +121,7 @@ class PickSupervisor(GuardedLeafSystem):
         self._grasp_ready = self.DeclareVectorInputPort("grasp.ready", 1)
         self._arm_valid = self.DeclareVectorInputPort("arm.status_valid", 1)
         self._base_valid = self.DeclareVectorInputPort("base.status_valid", 1)
+        self._readers = self._make_readers()
         self._state = self.DeclareAbstractState(AbstractValue.Make(pick_sequence.State()))
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._tick)
@@ -145,23 +163,31 @@ class PickSupervisor(GuardedLeafSystem):
         return not port.HasValue(context) or port.Eval(context)[0] > 0.5
 
     def _inputs(self, context):
+        """The tick's :class:`~agriq_drake.planning.pick_sequence.Inputs`, each port read when the
+        sequence first asks for it: a phase reads only what it needs (the pose estimate's
+        transform, the IK's answer), as a tick on the robot should."""
+        return _PortInputs(self._readers, context)
+
+    def _make_readers(self):
         flag, optional = self._flag, self._optional_flag
-        return Inputs(
-            perceived_X_RT=self._perceived.Eval(context).GetAsMatrix4(),
-            perceived_id=self._perceived_id.Eval(context)[0],
-            X_OR=self._X_OR.Eval(context).GetAsMatrix4(),
-            q_P=np.array(self._q_P.Eval(context)),
-            q_arm=np.array(self._q_arm.Eval(context)),
-            placement=self._placement.Eval(context),
-            placement_ready=optional(self._placement_ready, context),
-            base_arrived=flag(self._base_arrived, context),
-            q_goal=np.array(self._q_goal.Eval(context)),
-            q_approach=np.array(self._q_approach.Eval(context)),
-            grasp_feasible=flag(self._grasp_feasible, context),
-            c_mod=self._c_mod.Eval(context)[0],
-            grasp_ready=optional(self._grasp_ready, context),
-            arm_arrived=flag(self._arm_arrived, context),
-            status_valid=optional(self._arm_valid, context) and optional(self._base_valid, context))
+        readers = dict(
+            perceived_X_RT=lambda c: self._perceived.Eval(c).GetAsMatrix4(),
+            perceived_id=lambda c: self._perceived_id.Eval(c)[0],
+            X_OR=lambda c: self._X_OR.Eval(c).GetAsMatrix4(),
+            q_P=lambda c: np.array(self._q_P.Eval(c)),
+            q_arm=lambda c: np.array(self._q_arm.Eval(c)),
+            placement=lambda c: self._placement.Eval(c),
+            placement_ready=lambda c: optional(self._placement_ready, c),
+            base_arrived=lambda c: flag(self._base_arrived, c),
+            q_goal=lambda c: np.array(self._q_goal.Eval(c)),
+            q_approach=lambda c: np.array(self._q_approach.Eval(c)),
+            grasp_feasible=lambda c: flag(self._grasp_feasible, c),
+            c_mod=lambda c: self._c_mod.Eval(c)[0],
+            grasp_ready=lambda c: optional(self._grasp_ready, c),
+            arm_arrived=lambda c: flag(self._arm_arrived, c),
+            status_valid=lambda c: optional(self._arm_valid, c) and optional(self._base_valid, c))
+        assert tuple(readers) == Inputs._fields
+        return readers
 
     def _initialize(self, context, state):
         """Wait in START: the latch happens at the first tick (the odometry's own
