@@ -34,8 +34,9 @@ def _add_common(parser, default_name):
     parser.add_argument("--scenario_file", default=None,
                         help="scenario file (default: the installed diagrams/hardware.yaml)")
     parser.add_argument("--scenario_name", default=default_name, help="scenario in the file (default %(default)s)")
-    parser.add_argument("--scenario_text", default="{}", help="YAML applied over the scenario, e.g. "
-                                                              "\"{lcm_buses: {default: {lcm_url: 'udpm://239.255.76.67:7667?ttl=1'}}}\"")
+    parser.add_argument("--scenario_text", default="{}",
+                        help="YAML applied over the scenario, e.g. "
+                             "\"{lcm_buses: {default: {lcm_url: 'udpm://239.255.76.67:7667?ttl=1'}}}\"")
     parser.add_argument("--duration", type=float, default=None,
                         help="stop after this many seconds (default: the scenario's simulation_duration for "
                              "deploy, until Ctrl-C for emulate)")
@@ -62,7 +63,8 @@ def add_parser(subparsers):
                                               "velocity to zero within one tick, until a reset.")
     estop.add_argument("--reset", action="store_true", help="send the reset instead of the stop")
     estop.add_argument("--lcm_url", default=None,
-                       help="the bus (default: the hardware station's bus of diagrams/hardware.yaml's Default scenario)")
+                       help="the bus (default: the hardware station's bus of diagrams/hardware.yaml's Default "
+                            "scenario)")
     estop.add_argument("--repeats", type=int, default=3, help="copies sent, 10 ms apart (default %(default)s)")
     estop.set_defaults(run=run_estop)
 
@@ -81,7 +83,7 @@ def _setup(args, prog, kinds, what):
         scenario = load_scenario(args.scenario_file or hardware_scenario_file(), scenario_name=args.scenario_name,
                                  scenario_text=args.scenario_text)
         if not isinstance(scenario.station, kinds):
-            raise ScenarioError(f"scenario.station: expected {what}, received {scenario.station!r}")
+            raise ScenarioError(f"scenario.station: expected {what}, received !{type(scenario.station).__name__}")
         return scenario, load_scenario_files(scenario)
     except (ScenarioError, OSError) as error:
         print(f"{prog}: {error}", file=sys.stderr)
@@ -112,7 +114,8 @@ def run_emulate(args):
     if setup is None:
         return 2
     scenario, files = setup
-    simulator = make_simulator(scenario, MakeEmulator(scenario, files=files).diagram)  # on a bus of its own, pumped inside
+    # The emulator on a bus of its own, pumped inside.
+    simulator = make_simulator(scenario, MakeEmulator(scenario, files=files).diagram)
     simulator.set_target_realtime_rate(args.realtime_rate)
     context = simulator.get_mutable_context()
     kind = type(scenario.station).__name__.lower()

@@ -44,7 +44,7 @@ def run(args):
                                  scenario_text=args.scenario_text)
         if not isinstance(scenario.station, SIMULATED_STATIONS):
             raise ScenarioError(f"scenario.station: expected a simulated station (!Dynamic or !Kinematic), "
-                                f"received {scenario.station!r} (the robot runs with agriq deploy)")
+                                f"received !{type(scenario.station).__name__} (the robot runs with agriq deploy)")
         files = load_scenario_files(scenario)
     except (ScenarioError, OSError) as error:
         print(f"agriq sim: {error}", file=sys.stderr)

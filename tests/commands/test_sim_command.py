@@ -63,7 +63,8 @@ def test_sim_refuses_bad_scenarios_clearly():
     assert done.returncode == 2 and "scenario.task.targets: expected names among" in done.stderr
     done = run("--scenario_text", "{station: !Hardware {}}")
     assert done.returncode == 2
-    assert "scenario.station: expected a simulated station (!Dynamic or !Kinematic), received Hardware(" in done.stderr
+    assert ("scenario.station: expected a simulated station (!Dynamic or !Kinematic), received !Hardware (the "
+            "robot runs with agriq deploy)") in done.stderr
 
 
 @pytest.mark.slow

@@ -10,7 +10,10 @@ import struct
 
 import numpy as np
 
-from agriq_drake.testing.fuzz.wire import BASE_COMMAND, BASE_STATUS, COUNTS, DBL_MAX, ESTOP, EXTREME, FINGER_SDK_TO_URDF, FRAME, INT32_MAX, INT32_MIN, JACO_COMMAND, JACO_STATUS, QUATERNION_TOLERANCE, REQUEST, SETPOINT, TARGET, _doubles, _nonfinite, ref_encode, ref_parse
+from agriq_drake.testing.fuzz.wire import (
+    BASE_COMMAND, BASE_STATUS, COUNTS, DBL_MAX, ESTOP, EXTREME, FINGER_SDK_TO_URDF, FRAME, INT32_MAX, INT32_MIN,
+    JACO_COMMAND, JACO_STATUS, QUATERNION_TOLERANCE, REQUEST, SETPOINT, TARGET, _doubles, _nonfinite,
+    ref_encode, ref_parse)
 
 @dataclasses.dataclass
 class Channel:
