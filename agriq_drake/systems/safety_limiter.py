@@ -22,18 +22,6 @@ station (and so published on LCM by the hardware station):
 The outputs are direct feedthrough of the requests, so a stop reaches the
 station in the same tick; the periodic update (every ``period``) remembers what
 was handed over, which the next tick's step and acceleration limits start from.
-
-State. The memory (:class:`_Memory`: what was handed over, the last valid
-requests and their times, the latch, the pose held, the count of stops) is
-numbers only, kept as the limiter's one discrete state vector (``_LAYOUT``: an
-optional array is its values and a presence flag). Drake copies a vector in C++,
-so the copies it makes of the state at every unrestricted update and every
-Context clone are cheap, and a cloned Context owns its memory outright. The
-update that writes it is an unrestricted one (the limiter's tick must read the
-same inputs as every other system's update of that instant, which a discrete
-update, run after the unrestricted ones, would not). A tick's decision (the
-commands, the reasons and the memory they leave) is a plain value in a cache
-entry, computed from the inputs and that vector.
 """
 
 import dataclasses
@@ -48,6 +36,7 @@ from agriq_drake.params import ARM_JOINT_COUNT
 from agriq_drake.planning.base_placement import PITCH_MARGIN as PLANNER_PITCH_MARGIN
 from agriq_drake.planning.pick import LIMIT_MARGIN
 from agriq_drake.timing import TIMING
+from agriq_drake.values import FrozenValue
 
 __all__ = ["SafetyLimiter", "ESTOP_NONE", "ESTOP_STOP", "ESTOP_RESET", "ARM_ACCELERATION_LIMIT",
            "WHEEL_ACCELERATION_LIMIT", "ARM_WATCHDOG", "BASE_WATCHDOG", "JOINT_MARGIN", "PITCH_MARGIN"]
@@ -73,10 +62,8 @@ _STEP_SLACK = 1e-12
 
 
 @dataclasses.dataclass(frozen=True)
-class _Memory:
-    """What was handed to the station at the last tick, and the watchdogs' clocks.
-
-    Its arrays are read-only; the state vector holds it (:func:`_pack`, :func:`_unpack`)."""
+class _Memory(FrozenValue):
+    """What was handed to the station at the last tick, and the watchdogs' clocks."""
 
     wheels: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(2))
     pitch_rate: float = 0.0
@@ -90,82 +77,18 @@ class _Memory:
     stopped: bool = True  # the last tick was a safe stop (the start is one)
     hold: np.ndarray | None = None  # the arm pose held while stopped
     last_measured: np.ndarray | None = None  # the last arm pose measured with a valid status
+    reasons: tuple = ("waiting for the first valid status",)
     stops: int = 0  # safe stops entered
 
 
-# The discrete state vector: (field, size, kind) in order. "optional" is a presence flag
-# (1 or 0) followed by the values (zeros when absent).
-_LAYOUT = (("wheels", 2, "array"), ("pitch_rate", 1, "float"), ("arm_velocity", ARM_JOINT_COUNT, "array"),
-           ("arm_position", ARM_JOINT_COUNT, "optional"), ("base_request", 3, "optional"),
-           ("base_request_time", 1, "float"), ("arm_request", 2 * ARM_JOINT_COUNT, "optional"),
-           ("arm_request_time", 1, "float"), ("estop_latched", 1, "bool"), ("stopped", 1, "bool"),
-           ("hold", ARM_JOINT_COUNT, "optional"), ("last_measured", ARM_JOINT_COUNT, "optional"),
-           ("stops", 1, "int"))
-
-
-def _slots():
-    start, slots = 0, []
-    for name, size, kind in _LAYOUT:
-        width = size + (kind == "optional")
-        slots.append((name, kind, start, start + width))
-        start += width
-    return tuple(slots), start
-
-
-_SLOTS, _SIZE = _slots()
-_STOPPED = next(start for name, _, start, _ in _SLOTS if name == "stopped")
-
-
-def _pack(memory):
-    """``memory`` as the state vector."""
-    x = np.zeros(_SIZE)
-    for name, kind, start, end in _SLOTS:
-        value = getattr(memory, name)
-        if kind == "optional":
-            if value is not None:
-                x[start] = 1.0
-                x[start + 1:end] = np.concatenate([np.ravel(part) for part in value]) if isinstance(
-                    value, tuple) else value
-        elif kind == "array":
-            x[start:end] = value
-        else:
-            x[start] = float(value)
-    return x
-
-
-def _unpack(vector):
-    """The :class:`_Memory` a state vector holds (its arrays share one read-only copy)."""
-    x = np.array(vector, dtype=float)
-    x.setflags(write=False)
-    fields = {}
-    for name, kind, start, end in _SLOTS:
-        if kind == "optional":
-            value = x[start + 1:end] if x[start] else None
-            if value is not None and name == "base_request":
-                value = (value[:2], float(value[2]))
-            elif value is not None and name == "arm_request":
-                value = (value[:ARM_JOINT_COUNT], value[ARM_JOINT_COUNT:])
-        elif kind == "array":
-            value = x[start:end]
-        elif kind == "float":
-            value = float(x[start])
-        elif kind == "bool":
-            value = bool(x[start])
-        else:
-            value = int(x[start])
-        fields[name] = value
-    return _Memory(**fields)
-
-
 @dataclasses.dataclass(frozen=True)
-class _Decision:
-    """One tick's outputs, why it stops (empty when it does not), and the memory they leave."""
+class _Decision(FrozenValue):
+    """One tick's outputs and the memory they leave."""
 
     wheels: np.ndarray
     pitch_rate: float
     arm_position: np.ndarray
     arm_velocity: np.ndarray
-    reasons: tuple
     memory: _Memory
 
 
@@ -242,10 +165,9 @@ class SafetyLimiter(LeafSystem):
             ("arm.position_requested", ARM_JOINT_COUNT), ("arm.velocity_requested", ARM_JOINT_COUNT),
             ("arm.position_measured", ARM_JOINT_COUNT),
             ("base.pitch_measured", 1), ("arm.status_valid", 1), ("base.status_valid", 1), ("safety.estop", 1))}
-        self._memory_index = self.DeclareDiscreteState(_pack(_Memory()))
-        tickets = {self.all_input_ports_ticket(), self.discrete_state_ticket(self._memory_index), self.time_ticket()}
-        blank = _Decision(np.zeros(2), 0.0, np.zeros(ARM_JOINT_COUNT), np.zeros(ARM_JOINT_COUNT),
-                          ("waiting for the first valid status",), _Memory())
+        self._memory_index = self.DeclareAbstractState(AbstractValue.Make(_Memory()))
+        tickets = {self.all_input_ports_ticket(), self.abstract_state_ticket(self._memory_index), self.time_ticket()}
+        blank = _Decision(np.zeros(2), 0.0, np.zeros(ARM_JOINT_COUNT), np.zeros(ARM_JOINT_COUNT), _Memory())
         self._decision = self.DeclareCacheEntry(
             "this tick's commands", ValueProducer(allocate=AbstractValue.Make(blank).Clone, calc=self._calc_decision),
             prerequisites_of_calc=tickets)
@@ -267,12 +189,12 @@ class SafetyLimiter(LeafSystem):
                                      lambda c, o: o.SetAtIndex(0, 1.0 if self._decided(c).memory.stopped else 0.0),
                                      prerequisites_of_calc=decided)
         self.DeclareAbstractOutputPort("safety.reasons", lambda: AbstractValue.Make(()),
-                                       lambda c, o: o.set_value(self._decided(c).reasons),
+                                       lambda c, o: o.set_value(self._decided(c).memory.reasons),
                                        prerequisites_of_calc=decided)
         self.DeclareVectorOutputPort(
             "safety.stopped_last_tick", 1,
-            lambda c, o: o.SetAtIndex(0, c.get_discrete_state(self._memory_index).GetAtIndex(_STOPPED)),
-            prerequisites_of_calc={self.discrete_state_ticket(self._memory_index)})
+            lambda c, o: o.SetAtIndex(0, 1.0 if c.get_abstract_state(self._memory_index).get_value().stopped else 0.0),
+            prerequisites_of_calc={self.abstract_state_ticket(self._memory_index)})
 
     # --- queries ---------------------------------------------------------------------------
     def _decided(self, context):
@@ -284,10 +206,7 @@ class SafetyLimiter(LeafSystem):
 
     def committed(self, context):
         """The memory as the last tick committed it (a :class:`_Memory`: what was handed over then)."""
-        return self._committed(context)
-
-    def _committed(self, context):
-        return _unpack(context.get_discrete_state(self._memory_index).value())
+        return context.get_abstract_state(self._memory_index).get_value()
 
     # --- the rules -------------------------------------------------------------------------
     def _value(self, context, name, default=None):
@@ -300,16 +219,15 @@ class SafetyLimiter(LeafSystem):
         try:
             decision = self._decide(context)
         except Exception as error:  # noqa: BLE001 - the limiter itself must fail safe
-            memory = self._committed(context)
+            memory = context.get_abstract_state(self._memory_index).get_value()
             hold = memory.hold if memory.hold is not None else memory.arm_position
             hold = hold if hold is not None else np.zeros(ARM_JOINT_COUNT)
-            decision = _Decision(np.zeros(2), 0.0, hold, np.zeros(ARM_JOINT_COUNT),
-                                 (f"safety limiter: {type(error).__name__}: {error}",),
-                                 dataclasses.replace(memory, stopped=True))
+            decision = _Decision(np.zeros(2), 0.0, hold, np.zeros(ARM_JOINT_COUNT), dataclasses.replace(
+                memory, stopped=True, reasons=(f"safety limiter: {type(error).__name__}: {error}",)))
         value.set_value(decision)
 
     def _decide(self, context):
-        memory = self._committed(context)
+        memory = context.get_abstract_state(self._memory_index).get_value()
         now = context.get_time()
         # A measurement counts only when the arm's status is valid: before the first
         # status the receivers' placeholders are zeros, which must never be held.
@@ -360,16 +278,15 @@ class SafetyLimiter(LeafSystem):
             reasons.append("no valid command yet")
         updated = dataclasses.replace(memory, base_request=base_request, base_request_time=base_time,
                                       arm_request=arm_request, arm_request_time=arm_time, estop_latched=latched,
-                                      last_measured=last_measured)
-        reasons = tuple(reasons)
+                                      reasons=tuple(reasons), last_measured=last_measured)
         if stopped:
             hold = memory.hold if memory.stopped and memory.hold is not None else last_measured
             # With no pose to hold yet, the reference is a placeholder (velocity 0 is the command).
             reference = hold if hold is not None else (
                 memory.arm_position if memory.arm_position is not None else np.zeros(ARM_JOINT_COUNT))
-            stopped_memory = dataclasses.replace(updated, stopped=True, hold=None if hold is None else np.array(hold),
-                                                 stops=memory.stops + (0 if memory.stopped else 1))
-            return _Decision(np.zeros(2), 0.0, np.array(reference), np.zeros(ARM_JOINT_COUNT), reasons, stopped_memory)
+            return _Decision(np.zeros(2), 0.0, np.array(reference), np.zeros(ARM_JOINT_COUNT), dataclasses.replace(
+                updated, stopped=True, hold=None if hold is None else np.array(hold),
+                stops=memory.stops + (0 if memory.stopped else 1)))
 
         dt = self._period
         # Base: speed, acceleration (from what was handed over last tick), pitch rate and range.
@@ -398,11 +315,11 @@ class SafetyLimiter(LeafSystem):
             previous_position = position
         reach = self._arm_speed * dt + _STEP_SLACK
         position = np.clip(position, previous_position - reach, previous_position + reach)
-        return _Decision(wheels, pitch_rate, position, velocity, reasons,
+        return _Decision(wheels, pitch_rate, position, velocity,
                          dataclasses.replace(updated, stopped=False, hold=None))
 
     def _commit(self, context, state):
         decision = self._decided(context)
         memory = dataclasses.replace(decision.memory, wheels=decision.wheels, pitch_rate=decision.pitch_rate,
                                      arm_velocity=decision.arm_velocity, arm_position=decision.arm_position)
-        state.get_mutable_discrete_state(self._memory_index).SetFromVector(_pack(memory))
+        state.get_mutable_abstract_state(self._memory_index).set_value(memory)

@@ -127,7 +127,12 @@ def test_close_stops_the_worker_without_waiting_for_its_job():
     process = planning._pool._processes[pid]
     running = planning.submit(time.sleep, 3600.0)
     planning.close()
-    process.join(timeout=WORKER_GUARD)
+    # The pool's own thread may reap the worker first; then join returns at once and the exit
+    # code appears when that thread has stored it: wait for the code, under the hang guard.
+    deadline = time.monotonic() + WORKER_GUARD
+    while process.exitcode is None and time.monotonic() < deadline:
+        process.join(timeout=0.1)
+        time.sleep(0.01)
     assert process.exitcode == -signal.SIGTERM, f"worker {pid} still running {WORKER_GUARD} s after close()"
     assert running.cancelled() or not running.done() or running.exception() is not None  # never returned
 
