@@ -79,3 +79,14 @@ def test_agriq_deploy_refuses_an_unknown_target_before_opening_anything(capsys):
     assert main(["deploy", "--scenario_text",
                  "{task: {targets: [grape_9]}, lcm_buses: {default: {lcm_url: 'memq://'}}}"]) == 2
     assert "scenario.task.targets: expected names among" in capsys.readouterr().err
+
+
+def test_deploy_and_emulate_refuse_a_station_of_the_other_kind_by_its_tag(capsys):
+    from agriq_drake.cli import main
+
+    assert main(["deploy", "--scenario_text", "{station: !Kinematic {}}"]) == 2
+    assert capsys.readouterr().err.strip() == ("agriq deploy: scenario.station: expected a Hardware station "
+                                              "(!Hardware), received !Kinematic")
+    assert main(["emulate", "--scenario_text", "{station: !Hardware {}}"]) == 2
+    assert capsys.readouterr().err.strip() == ("agriq emulate: scenario.station: expected a simulated station to "
+                                              "emulate (!Dynamic or !Kinematic), received !Hardware")
