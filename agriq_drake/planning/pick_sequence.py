@@ -148,9 +148,14 @@ class State(FrozenValue):
 
 
 def _draft(state):
-    """A mutable copy of ``state``'s fields for one step (its outcomes copied too)."""
+    """A mutable copy of ``state``'s fields for one step."""
     draft = types.SimpleNamespace(**vars(state))
-    draft.outcomes = [dataclasses.replace(o, phase_times=dict(o.phase_times)) for o in state.outcomes]
+    # A tick changes only the outcome of the target it started on: that one is copied, the
+    # others are shared with ``state``.
+    draft.outcomes = list(state.outcomes)
+    if state.target < len(draft.outcomes):
+        current = draft.outcomes[state.target]
+        draft.outcomes[state.target] = dataclasses.replace(current, phase_times=dict(current.phase_times))
     return draft
 
 
