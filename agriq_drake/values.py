@@ -24,7 +24,7 @@ import types
 
 import numpy as np
 
-__all__ = ["FrozenValue", "freeze"]
+__all__ = ["FrozenValue", "freeze", "sealed"]
 
 
 def freeze(value):
@@ -37,14 +37,30 @@ def freeze(value):
         if not value.flags.writeable:
             return value
         frozen = value.copy()
-        frozen.setflags(write=False)
+        frozen.flags.writeable = False
         return frozen
-    if kind is tuple or kind is list:
-        items = tuple(freeze(item) for item in value)
-        return value if kind is tuple and all(a is b for a, b in zip(items, value)) else items
+    if kind is tuple:
+        # A tuple whose items are all frozen already is returned itself, without a new one.
+        items = None
+        for index, item in enumerate(value):
+            frozen = item if type(item) in _ATOMS else freeze(item)
+            if items is None and frozen is not item:
+                items = list(value[:index])
+            if items is not None:
+                items.append(frozen)
+        return value if items is None else tuple(items)
+    if kind is list:
+        return tuple(freeze(item) for item in value)
     if kind is dict:
         return types.MappingProxyType({key: freeze(item) for key, item in value.items()})
     return value
+
+
+def sealed(array):
+    """``array`` itself, made read-only in place (no copy): for an array just made by the
+    caller and held by nobody else, so that :func:`freeze` keeps it as it is."""
+    array.flags.writeable = False
+    return array
 
 
 # Types whose values cannot change: freeze returns them at once.

@@ -36,7 +36,7 @@ from agriq_drake.params import ARM_JOINT_COUNT
 from agriq_drake.planning.base_placement import PITCH_MARGIN as PLANNER_PITCH_MARGIN
 from agriq_drake.planning.pick import LIMIT_MARGIN
 from agriq_drake.timing import TIMING
-from agriq_drake.values import FrozenValue
+from agriq_drake.values import FrozenValue, sealed
 
 __all__ = ["SafetyLimiter", "ESTOP_NONE", "ESTOP_STOP", "ESTOP_RESET", "ARM_ACCELERATION_LIMIT",
            "WHEEL_ACCELERATION_LIMIT", "ARM_WATCHDOG", "BASE_WATCHDOG", "JOINT_MARGIN", "PITCH_MARGIN"]
@@ -92,8 +92,23 @@ class _Decision(FrozenValue):
     memory: _Memory
 
 
+def _decision(memory, wheels, pitch_rate, arm_position, arm_velocity, **changes):
+    """The _Decision of these commands, whose memory is ``memory`` with ``changes`` and the
+    commands themselves (what the tick hands over is what the next one starts from)."""
+    memory = dataclasses.replace(memory, wheels=wheels, pitch_rate=pitch_rate, arm_position=arm_position,
+                                 arm_velocity=arm_velocity, **changes)
+    # The memory's fields are the frozen commands: the decision shares them.
+    return _Decision(memory.wheels, memory.pitch_rate, memory.arm_position, memory.arm_velocity, memory)
+
+
 def _finite(x):
-    return np.all(np.isfinite(x))
+    return np.isfinite(x).all()
+
+
+def _clip(x, lower, upper):
+    """``np.clip(x, lower, upper)``, the same numbers (NaN and signed zeros included), in two
+    ufunc calls instead of numpy's Python wrapper: several µs less on the arrays of one tick."""
+    return np.minimum(np.maximum(x, lower), upper)
 
 
 class SafetyLimiter(LeafSystem):
@@ -215,6 +230,11 @@ class SafetyLimiter(LeafSystem):
             return default
         return np.array(port.Eval(context), dtype=float)
 
+    def _kept(self, context, name):
+        """:meth:`_value` of an input the memory may keep: a fresh array, frozen without a copy."""
+        value = self._value(context, name)
+        return None if value is None else sealed(value)
+
     def _calc_decision(self, context, value):
         try:
             decision = self._decide(context)
@@ -222,8 +242,8 @@ class SafetyLimiter(LeafSystem):
             memory = context.get_abstract_state(self._memory_index).get_value()
             hold = memory.hold if memory.hold is not None else memory.arm_position
             hold = hold if hold is not None else np.zeros(ARM_JOINT_COUNT)
-            decision = _Decision(np.zeros(2), 0.0, hold, np.zeros(ARM_JOINT_COUNT), dataclasses.replace(
-                memory, stopped=True, reasons=(f"safety limiter: {type(error).__name__}: {error}",)))
+            decision = _decision(memory, np.zeros(2), 0.0, hold, np.zeros(ARM_JOINT_COUNT), stopped=True,
+                                 reasons=(f"safety limiter: {type(error).__name__}: {error}",))
         value.set_value(decision)
 
     def _decide(self, context):
@@ -231,7 +251,7 @@ class SafetyLimiter(LeafSystem):
         now = context.get_time()
         # A measurement counts only when the arm's status is valid: before the first
         # status the receivers' placeholders are zeros, which must never be held.
-        measured = self._value(context, "arm.position_measured")
+        measured = self._kept(context, "arm.position_measured")
         arm_valid = self._value(context, "arm.status_valid", np.ones(1))[0] > 0.5
         measured = measured if arm_valid and measured is not None and _finite(measured) else None
         last_measured = measured if measured is not None else memory.last_measured
@@ -253,10 +273,10 @@ class SafetyLimiter(LeafSystem):
 
         # Requests and their watchdogs. They are read before the fault log: a request computed
         # now (direct feedthrough) whose computation raised is a fault of this very tick.
-        wheels = self._value(context, "base.wheel_velocity_requested")
+        wheels = self._kept(context, "base.wheel_velocity_requested")
         pitch_rate = self._value(context, "base.pitch_rate_requested")
-        arm_position = self._value(context, "arm.position_requested")
-        arm_velocity = self._value(context, "arm.velocity_requested")
+        arm_position = self._kept(context, "arm.position_requested")
+        arm_velocity = self._kept(context, "arm.velocity_requested")
         if self._fault_log is not None and len(self._fault_log):
             reasons += [f"controller fault: {line}" for line in self._fault_log.describe()]
         base_request, base_time = memory.base_request, memory.base_request_time
@@ -276,37 +296,37 @@ class SafetyLimiter(LeafSystem):
         stopped = bool(reasons) or not (base_live and arm_live)
         if not reasons and stopped:
             reasons.append("no valid command yet")
-        updated = dataclasses.replace(memory, base_request=base_request, base_request_time=base_time,
-                                      arm_request=arm_request, arm_request_time=arm_time, estop_latched=latched,
-                                      reasons=tuple(reasons), last_measured=last_measured)
+        # What every outcome of this tick remembers besides its commands.
+        kept = dict(base_request=base_request, base_request_time=base_time, arm_request=arm_request,
+                    arm_request_time=arm_time, estop_latched=latched, reasons=tuple(reasons),
+                    last_measured=last_measured)
         if stopped:
             hold = memory.hold if memory.stopped and memory.hold is not None else last_measured
             # With no pose to hold yet, the reference is a placeholder (velocity 0 is the command).
             reference = hold if hold is not None else (
                 memory.arm_position if memory.arm_position is not None else np.zeros(ARM_JOINT_COUNT))
-            return _Decision(np.zeros(2), 0.0, np.array(reference), np.zeros(ARM_JOINT_COUNT), dataclasses.replace(
-                updated, stopped=True, hold=None if hold is None else np.array(hold),
-                stops=memory.stops + (0 if memory.stopped else 1)))
+            return _decision(memory, np.zeros(2), 0.0, reference, np.zeros(ARM_JOINT_COUNT), stopped=True,
+                             hold=hold, stops=memory.stops + (0 if memory.stopped else 1), **kept)
 
         dt = self._period
         # Base: speed, acceleration (from what was handed over last tick), pitch rate and range.
-        wheels = np.clip(base_request[0], -self._wheel_speed, self._wheel_speed)
+        wheels = _clip(base_request[0], -self._wheel_speed, self._wheel_speed)
         step = WHEEL_ACCELERATION_LIMIT * dt
-        wheels = np.clip(wheels, memory.wheels - step, memory.wheels + step)
-        pitch_rate = float(np.clip(base_request[1], -self._pitch_rate_limit, self._pitch_rate_limit))
+        wheels = _clip(wheels, memory.wheels - step, memory.wheels + step)
+        pitch_rate = float(_clip(base_request[1], -self._pitch_rate_limit, self._pitch_rate_limit))
         pitch = self._value(context, "base.pitch_measured", np.full(1, np.nan))[0]
         if math.isfinite(pitch) and ((pitch >= self._pitch_upper and pitch_rate > 0.0)
                                      or (pitch <= self._pitch_lower and pitch_rate < 0.0)):
             pitch_rate = 0.0
         # Arm: speed, acceleration, no push past a limit, the reference in limits and one tick away.
-        velocity = np.clip(arm_request[1], -self._arm_speed, self._arm_speed)
+        velocity = _clip(arm_request[1], -self._arm_speed, self._arm_speed)
         step = ARM_ACCELERATION_LIMIT * dt
         previous_velocity = np.zeros(ARM_JOINT_COUNT) if memory.stopped else memory.arm_velocity
-        velocity = np.clip(velocity, previous_velocity - step, previous_velocity + step)
+        velocity = _clip(velocity, previous_velocity - step, previous_velocity + step)
         if measured is not None:
             velocity = np.where(((measured >= self._upper) & (velocity > 0.0))
                                 | ((measured <= self._lower) & (velocity < 0.0)), 0.0, velocity)
-        position = np.clip(arm_request[0], self._lower, self._upper)
+        position = _clip(arm_request[0], self._lower, self._upper)
         if memory.stopped:  # resuming: from the pose held, or the first valid measurement
             previous_position = memory.hold if memory.hold is not None else measured
         else:
@@ -314,12 +334,9 @@ class SafetyLimiter(LeafSystem):
         if previous_position is None:
             previous_position = position
         reach = self._arm_speed * dt + _STEP_SLACK
-        position = np.clip(position, previous_position - reach, previous_position + reach)
-        return _Decision(wheels, pitch_rate, position, velocity,
-                         dataclasses.replace(updated, stopped=False, hold=None))
+        position = _clip(position, previous_position - reach, previous_position + reach)
+        return _decision(memory, sealed(wheels), pitch_rate, sealed(position), sealed(velocity), stopped=False,
+                         hold=None, **kept)
 
     def _commit(self, context, state):
-        decision = self._decided(context)
-        memory = dataclasses.replace(decision.memory, wheels=decision.wheels, pitch_rate=decision.pitch_rate,
-                                     arm_velocity=decision.arm_velocity, arm_position=decision.arm_position)
-        state.get_mutable_abstract_state(self._memory_index).set_value(memory)
+        state.get_mutable_abstract_state(self._memory_index).set_value(self._decided(context).memory)

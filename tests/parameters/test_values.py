@@ -6,7 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from agriq_drake.values import FrozenValue, freeze
+from agriq_drake.values import FrozenValue, freeze, sealed
 
 
 @dataclasses.dataclass(frozen=True)
@@ -39,6 +39,24 @@ def test_a_copy_is_the_value_itself_and_an_array_already_read_only_is_not_copied
     again = dataclasses.replace(memory, name="next")
     assert again.q is memory.q and again.name == "next"
     assert freeze(memory.q) is memory.q
+
+
+def test_a_tuple_of_frozen_items_is_kept_and_one_mutable_item_makes_a_new_tuple():
+    frozen = freeze(np.ones(2))
+    kept = (1.0, "a", frozen, (frozen, None))
+    assert freeze(kept) is kept
+    mixed = (frozen, np.zeros(2), 3)
+    again = freeze(mixed)
+    assert again is not mixed and again[0] is frozen and again[2] == 3
+    assert not again[1].flags.writeable and mixed[1].flags.writeable  # the caller's array is its own
+
+
+def test_a_sealed_array_is_the_same_array_made_read_only_and_freeze_keeps_it():
+    q = np.arange(3.0)
+    assert sealed(q) is q and not q.flags.writeable
+    assert Memory(q=q).q is q
+    with pytest.raises(ValueError, match="read-only"):
+        q[0] = 1.0
 
 
 def test_a_subclass_that_is_not_frozen_is_refused():

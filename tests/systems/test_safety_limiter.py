@@ -364,3 +364,14 @@ def test_watchdog_randomized_trials_zero_misses(part, watchdog):
            misses=len(misses), ticks=WATCHDOG_TRIALS * (ticks + 3), max_held_age_ms=1e3 * max(held_ages),
            min_stop_age_ms=1e3 * min(stop_ages), max_stop_age_ms=1e3 * max(stop_ages))
     assert misses == [], misses[:5]
+
+
+def test_the_limiters_clip_is_numpys_bit_for_bit():
+    from agriq_drake.systems.safety_limiter import _clip
+
+    rng = np.random.default_rng(3)
+    values = np.array([-0.0, 0.0, np.nan, np.inf, -np.inf, 1.0, -1.0, 0.5, -0.5, 1e308, -1e308])
+    for _ in range(3000):
+        x, lower, upper = (rng.choice(values, 7) for _ in range(3))
+        assert _clip(x, lower, upper).tobytes() == np.clip(x, lower, upper).tobytes()
+    assert float(_clip(0.3, -0.1, 0.1)) == 0.1
