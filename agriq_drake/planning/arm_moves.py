@@ -18,7 +18,7 @@ from agriq_drake.planning.trajectories import JointMove, wrap_to_pi
 from agriq_drake.values import FrozenValue
 
 __all__ = ["ARRIVAL_TOLERANCE", "ArmLimits", "ArmInputs", "Reference", "Activity", "arrived", "check_goal",
-           "latch", "update", "velocity_command"]
+           "latch", "update", "velocity_command", "closing_velocity"]
 
 # rad per joint: with a position gain, a move is done only once the measured arm
 # is this close to its end (0.3 deg: about 2 mm at the gripper). The profile's
@@ -156,7 +156,12 @@ def velocity_command(limits, reference, measured):
     bare profile without a gain, while not closing, or with a non-finite measurement."""
     if limits.position_gain == 0.0 or not reference.closing:
         return reference.velocity
+    return closing_velocity(limits, reference.velocity, reference.position, measured)
+
+
+def closing_velocity(limits, velocity, position, measured):
+    """``velocity`` + position_gain (``position`` - ``measured``) within the speed limits, for a
+    reference that closes on the measurement; ``velocity`` itself when ``measured`` is not finite."""
     if not np.all(np.isfinite(measured)):
-        return reference.velocity
-    return np.clip(reference.velocity + limits.position_gain * (reference.position - measured),
-                   -limits.speed, limits.speed)
+        return velocity
+    return np.clip(velocity + limits.position_gain * (position - measured), -limits.speed, limits.speed)

@@ -155,14 +155,38 @@ class JointMove:
         s = np.where(t >= T, 1.0, s)
         return s, sdot, sddot
 
+    def _scaling_at(self, t):
+        """:meth:`_scaling` of one time ``t`` (a float), as floats: the same operations in the
+        same order, so the same numbers, without numpy's cost on 0-d arrays (the controller
+        asks for one instant per tick)."""
+        if math.isnan(t):
+            raise ValueError(f"t: expected times (seconds), received NaN in {t!r}")
+        if self.duration == 0.0:
+            return 1.0, 0.0, 0.0
+        a, v, ta, T = self._s_acceleration, self._s_speed, self._t_accelerate, self.duration
+        t = min(max(t, 0.0), T)
+        if t < ta:
+            s, sdot, sddot = 0.5 * a * t**2, a * t, a
+        elif t > T - ta:
+            to_go = T - t
+            s, sdot, sddot = 1.0 - 0.5 * a * to_go**2, a * to_go, -a
+        else:
+            s, sdot, sddot = 0.5 * a * ta**2 + v * (t - ta), v, 0.0
+        return (1.0 if t >= T else s), sdot, sddot
+
     def position(self, t):
         """Joint positions at times ``t`` (scalar or array), shape t.shape + (n,), rad."""
+        if isinstance(t, float):
+            s = self._scaling_at(t)[0]
+            return self.q_end.copy() if s >= 1.0 else self.q_start + s * self.delta
         s, _, _ = self._scaling(self._times(t))
         q = self.q_start + s[..., None] * self.delta
         return np.where(s[..., None] >= 1.0, self.q_end, q)
 
     def velocity(self, t):
         """Joint velocities at times ``t``, shape t.shape + (n,), rad/s."""
+        if isinstance(t, float):
+            return self._scaling_at(t)[1] * self.delta
         _, sdot, _ = self._scaling(self._times(t))
         return sdot[..., None] * self.delta
 

@@ -12,6 +12,7 @@ from agriq_drake.params import ARM_JOINT_COUNT
 from agriq_drake.planning import arm_moves
 from agriq_drake.planning.arm_moves import ARRIVAL_TOLERANCE, ArmInputs, ArmLimits, Reference
 from agriq_drake.systems.faults import GuardedLeafSystem
+from agriq_drake.systems.port_reads import PortReads
 from agriq_drake.timing import TIMING
 
 __all__ = ["ArmTrajectory", "ARRIVAL_TOLERANCE", "DEFAULT_ACCELERATION_LIMIT", "DEFAULT_PERIOD"]
@@ -145,15 +146,13 @@ class ArmTrajectory(GuardedLeafSystem):
         # 1 while the velocity command closes on the reference (position_gain), 0 for a bare profile
         self._closing = self.DeclareDiscreteState(np.zeros(1))
         self._activity = self.DeclareAbstractState(AbstractValue.Make(arm_moves.Activity()))
+        self._readers = self._make_readers()
         self.DeclareInitializationUnrestrictedUpdateEvent(self._latch)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
 
         self.DeclareStateOutputPort("arm.position_requested", self._position)
-        self.DeclareVectorOutputPort(
-            "arm.velocity_requested", ARM_JOINT_COUNT,
-            lambda c, o: o.SetFromVector(arm_moves.velocity_command(self._limits, self._reference(c),
-                                                                    self._position_measured.Eval(c))),
-            prerequisites_of_calc={self.xd_ticket(), self._position_measured.ticket()})
+        self.DeclareVectorOutputPort("arm.velocity_requested", ARM_JOINT_COUNT, self._velocity_requested,
+                                     prerequisites_of_calc={self.xd_ticket(), self._position_measured.ticket()})
         self.DeclareStateOutputPort("arm.arrived", self._arrived)
 
     @property
@@ -178,29 +177,51 @@ class ArmTrajectory(GuardedLeafSystem):
         return context.get_abstract_state(self._activity).get_value()
 
     def _reference(self, context):
+        """The reference held in ``context`` (its arrays are views of the state: read, never write)."""
         x = context.get_discrete_state
-        return Reference(x(self._position).value().copy(), x(self._velocity).value().copy(),
+        return Reference(x(self._position).value(), x(self._velocity).value(),
                          x(self._arrived).value()[0] > 0.5, x(self._closing).value()[0] >= 0.5)
 
-    def _inputs(self, context):
-        valid, stopped = self._status_valid, self._stopped
-        return ArmInputs(measured=np.array(self._position_measured.Eval(context)),
-                         goal=np.array(self._goal.Eval(context)),
-                         goal_valid=self._goal_valid.Eval(context)[0] > 0.5,
-                         status_valid=not valid.HasValue(context) or valid.Eval(context)[0] > 0.5,  # unconnected: valid
-                         stopped=stopped.HasValue(context) and stopped.Eval(context)[0] > 0.5)  # unconnected: never
+    def _velocity_requested(self, context, output):
+        x = context.get_discrete_state
+        velocity = x(self._velocity).value()
+        if self._limits.position_gain == 0.0 or x(self._closing).value()[0] < 0.5:  # the bare profile
+            output.SetFromVector(velocity)
+        else:
+            output.SetFromVector(arm_moves.closing_velocity(self._limits, velocity, x(self._position).value(),
+                                                            self._position_measured.Eval(context)))
 
-    def _store(self, state, reference, activity):
-        state.get_mutable_discrete_state(self._position).SetFromVector(reference.position)
-        state.get_mutable_discrete_state(self._velocity).SetFromVector(reference.velocity)
-        state.get_mutable_discrete_state(self._arrived).SetAtIndex(0, 1.0 if reference.done else 0.0)
-        state.get_mutable_discrete_state(self._closing).SetAtIndex(0, 1.0 if reference.closing else 0.0)
-        state.get_mutable_abstract_state(self._activity).set_value(activity)
+    def _make_readers(self):
+        valid, stopped = self._status_valid, self._stopped
+        readers = dict(measured=lambda c: np.array(self._position_measured.Eval(c)),
+                       goal=lambda c: np.array(self._goal.Eval(c)),
+                       goal_valid=lambda c: self._goal_valid.Eval(c)[0] > 0.5,
+                       status_valid=lambda c: not valid.HasValue(c) or valid.Eval(c)[0] > 0.5,  # unconnected: valid
+                       stopped=lambda c: stopped.HasValue(c) and stopped.Eval(c)[0] > 0.5)  # unconnected: never
+        assert tuple(readers) == ArmInputs._fields
+        return readers
+
+    def _store(self, state, old, old_activity, reference, activity):
+        """Write what changed from (``old``, ``old_activity``): ``state`` starts as a copy of the context's."""
+        discrete = state.get_mutable_discrete_state
+        if reference.position is not old.position:
+            discrete(self._position).SetFromVector(reference.position)
+        if reference.velocity is not old.velocity:
+            discrete(self._velocity).SetFromVector(reference.velocity)
+        if reference.done != old.done:
+            discrete(self._arrived).SetAtIndex(0, 1.0 if reference.done else 0.0)
+        if reference.closing != old.closing:
+            discrete(self._closing).SetAtIndex(0, 1.0 if reference.closing else 0.0)
+        if activity is not old_activity:
+            state.get_mutable_abstract_state(self._activity).set_value(activity)
 
     def _latch(self, context, state):
-        self._store(state, *arm_moves.latch(self._reference(context), self._get_activity(context),
-                                            self._inputs(context)))
+        reference, activity = self._reference(context), self._get_activity(context)
+        self._store(state, reference, activity,
+                    *arm_moves.latch(reference, activity, PortReads(self._readers, context)))
 
     def _update(self, context, state):
-        self._store(state, *arm_moves.update(self._limits, self._reference(context), self._get_activity(context),
-                                             self._inputs(context), context.get_time()))
+        reference, activity = self._reference(context), self._get_activity(context)
+        self._store(state, reference, activity,
+                    *arm_moves.update(self._limits, reference, activity, PortReads(self._readers, context),
+                                      context.get_time()))

@@ -3,6 +3,7 @@
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
+from pydrake.systems.framework import ValueProducer
 
 from agriq_drake.checks import check_time
 from agriq_drake.kinematics.base import PLATFORM_COUNT
@@ -11,27 +12,11 @@ from agriq_drake.params import ARM_JOINT_COUNT
 from agriq_drake.planning import pick_sequence
 from agriq_drake.planning.pick_sequence import ARM_MOVES, Inputs, Phase, TargetOutcome, Task
 from agriq_drake.systems.faults import GuardedLeafSystem
+from agriq_drake.systems.port_reads import PortReads
 from agriq_drake.timing import TIMING
 
 # Phase, ARM_MOVES and TargetOutcome are what the phase and report outputs carry.
 __all__ = ["PickSupervisor", "Phase", "ARM_MOVES", "TargetOutcome"]
-
-
-class _PortInputs:
-    """Inputs of one tick whose fields are read from the supervisor's ports on first use
-    (``readers``: field name -> function of the Context) and kept for the rest of the tick."""
-
-    def __init__(self, readers, context):
-        self._readers, self._context = readers, context
-
-    def __getattr__(self, name):
-        try:
-            read = self._readers[name]
-        except KeyError:
-            raise AttributeError(name) from None
-        value = read(self._context)
-        setattr(self, name, value)
-        return value
 
 
 class PickSupervisor(GuardedLeafSystem):
@@ -125,16 +110,21 @@ class PickSupervisor(GuardedLeafSystem):
         self._state = self.DeclareAbstractState(AbstractValue.Make(pick_sequence.State()))
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._tick)
-        state = {self.abstract_state_ticket(self._state)}
+        # The commands of the state, computed once per state for every output port.
+        self._commands = self.DeclareCacheEntry(
+            "commands", ValueProducer(allocate=AbstractValue.Make(pick_sequence.outputs(pick_sequence.State())).Clone,
+                                      calc=lambda c, v: v.set_value(pick_sequence.outputs(self._get(c)))),
+            prerequisites_of_calc={self.abstract_state_ticket(self._state)})
+        commanded = {self._commands.ticket()}
 
         def vector(name, size, calc):
             self.DeclareVectorOutputPort(name, size, lambda c, o: o.SetFromVector(calc(self._outputs(c))),
-                                         prerequisites_of_calc=state)
+                                         prerequisites_of_calc=commanded)
 
         def pose(name, calc):
             self.DeclareAbstractOutputPort(name, lambda: AbstractValue.Make(RigidTransform()),
                                            lambda c, o: o.set_value(RigidTransform(calc(self._outputs(c)))),
-                                           prerequisites_of_calc=state)
+                                           prerequisites_of_calc=commanded)
 
         vector("perception.request", 1, lambda out: [out.perception_request])
         pose("target.X_OT", lambda out: out.X_OT)
@@ -146,13 +136,13 @@ class PickSupervisor(GuardedLeafSystem):
         vector("target", 1, lambda out: [out.target])
         self.DeclareAbstractOutputPort("report", lambda: AbstractValue.Make([]),
                                        lambda c, o: o.set_value(pick_sequence.report(self._get(c))),
-                                       prerequisites_of_calc=state)
+                                       prerequisites_of_calc={self.abstract_state_ticket(self._state)})
 
     def _get(self, context):
         return context.get_abstract_state(self._state).get_value()
 
     def _outputs(self, context):
-        return pick_sequence.outputs(self._get(context))
+        return self._commands.Eval(context)
 
     @staticmethod
     def _flag(port, context):
@@ -166,7 +156,7 @@ class PickSupervisor(GuardedLeafSystem):
         """The tick's :class:`~agriq_drake.planning.pick_sequence.Inputs`, each port read when the
         sequence first asks for it: a phase reads only what it needs (the pose estimate's
         transform, the IK's answer), as a tick on the robot should."""
-        return _PortInputs(self._readers, context)
+        return PortReads(self._readers, context)
 
     def _make_readers(self):
         flag, optional = self._flag, self._optional_flag
@@ -200,4 +190,5 @@ class PickSupervisor(GuardedLeafSystem):
         if current.phase == Phase.DONE:  # nothing left to read or to change
             return
         new = pick_sequence.step(self._task, current, self._inputs(context), context.get_time())
-        state.get_mutable_abstract_state(self._state).set_value(new)
+        if new is not current:  # ``state`` starts as a copy of the context's
+            state.get_mutable_abstract_state(self._state).set_value(new)

@@ -147,3 +147,20 @@ def test_sample_and_time_validation():
             move.sample(period)
     with pytest.raises(ValueError, match="t: expected times"):
         move.position(np.nan)
+
+
+def test_one_instant_gives_the_same_bits_as_the_array_path():
+    """position(t) and velocity(t) of a float t take a path of their own: it must agree with
+    the array path bit for bit, in every piece of the profile and at its switching instants."""
+    rng = np.random.default_rng(7)
+    for k in range(200):
+        q0 = rng.uniform(-3.0, 3.0, 7)
+        q1 = q0 if k % 50 == 0 else q0 + rng.uniform(-2.0, 2.0, 7) * (rng.random(7) < 0.8)
+        move = mut.JointMove(q0, q1, rng.uniform(0.3, 1.0, 7), rng.uniform(0.5, 2.0, 7), rng.random(7) < 0.3)
+        ramp = move._t_accelerate
+        times = [*rng.uniform(-0.5, move.duration + 0.5, 30), 0.0, -0.0, ramp, move.duration - ramp, move.duration]
+        for t in map(float, times):
+            assert move.position(t).tobytes() == move.position(np.array(t)).tobytes()
+            assert move.velocity(t).tobytes() == move.velocity(np.array(t)).tobytes()
+    with pytest.raises(ValueError, match="NaN"):
+        move.position(float("nan"))
