@@ -170,13 +170,13 @@ def MakeStation(scenario, hardware=False, *, target_poses=None, with_geometry=Fa
 
         return MakeKinematicStation(q0, perception_noise=config.perception_noise, seed=scenario.random_seed,
                                     period=period, with_geometry=with_geometry, target_poses=target_poses,
-                                    kinematics=files.kinematics)
+                                    kinematics=files.kinematics, parameters=files.parameters)
     if isinstance(config, Dynamic):
         from agriq_drake.stations.dynamic_station import MakeDynamicStation
 
         return MakeDynamicStation(q0, plant_config=config.plant_config, perception_noise=config.perception_noise,
                                   seed=scenario.random_seed, period=period, target_poses=target_poses,
-                                  kinematics=files.kinematics)
+                                  kinematics=files.kinematics, parameters=files.parameters)
     raise ValueError(f"scenario.station: expected Dynamic, Kinematic or Hardware, received {config!r}")
 
 
@@ -367,13 +367,14 @@ def MakeEmulator(scenario, lcm=None, *, target_poses=None, with_geometry=False, 
             builder.Connect(station.GetOutputPort(port), publication.sender.GetInputPort(port))
 
     to_station(KINOVA_JACO_COMMAND, lcmt_jaco_command, JacoCommandReceiver(), "jaco_command",
-               "arm.position_commanded", "arm.velocity_commanded")
+               "arm.position_commanded", "arm.velocity_commanded", "hand.finger_velocity_commanded")
     to_station(AGRIQ_BASE_COMMAND, lcmt_agriq_base_command, BaseCommandReceiver(), "base_command",
                "base.wheel_velocity_commanded", "base.pitch_rate_commanded")
     to_station(AGRIQ_PERCEPTION_REQUEST, lcmt_agriq_perception_request, PerceptionRequestReceiver(),
                "perception_request", "perception.request")
     from_station(publish(builder, lcm, KINOVA_JACO_STATUS, lcmt_jaco_status, JacoStatusSender(),
-                         name="jaco_status", period=period), "arm.position_measured", "arm.velocity_measured")
+                         name="jaco_status", period=period), "arm.position_measured", "arm.velocity_measured",
+                 "hand.finger_position_measured")
     from_station(publish(builder, lcm, AGRIQ_BASE_STATUS, lcmt_agriq_base_status, BaseStatusSender(period=period),
                          name="base_status", period=period),
                  "base.wheel_velocity_measured", "base.articulation_measured", "base.pitch_measured")

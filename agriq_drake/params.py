@@ -15,11 +15,14 @@ from pathlib import Path
 
 from agriq_drake._yaml import ParameterError, load_checked
 
-__all__ = ["ParameterError", "load_robot_parameters", "RobotParameters", "ARM_JOINT_COUNT"]
+__all__ = ["ParameterError", "load_robot_parameters", "RobotParameters", "ARM_JOINT_COUNT", "HAND_FINGER_COUNT"]
 
 # The Jaco2 j2s7s300: 7 joints (and 3 fingers). The one definition; agriq_drake.description.names
 # gives it with the models' names.
 ARM_JOINT_COUNT = 7
+# The fingers of the Kinova KG-3 hand (Drake's kJacoDefaultArmNumFingers,
+# manipulation/kinova_jaco/jaco_constants.h).
+HAND_FINGER_COUNT = 3
 
 
 
@@ -138,10 +141,21 @@ class ContainerParameters:
 
 
 @dataclasses.dataclass
+class HandParameters:
+    """The KG-3 hand's fingers, each one joint in Drake's finger convention (0 open)."""
+
+    # Angle of a finger closed on nothing (rad).
+    closed_rad: float = math.nan
+    # |finger velocity| (rad/s).
+    speed_limit: float = math.nan
+
+
+@dataclasses.dataclass
 class RobotParameters:
     """Everything in ``models/agriq_parameters.yaml``."""
 
     arm: Jaco2Parameters = dataclasses.field(default_factory=Jaco2Parameters)
+    hand: HandParameters = dataclasses.field(default_factory=HandParameters)
     base: BaseParameters = dataclasses.field(default_factory=BaseParameters)
     pitch: PitchParameters = dataclasses.field(default_factory=PitchParameters)
     mount: MountParameters = dataclasses.field(default_factory=MountParameters)
@@ -215,6 +229,11 @@ def _check_container(container: ContainerParameters) -> None:
     _check_positive("container.release_height", container.release_height)
 
 
+def _check_hand(hand: HandParameters) -> None:
+    _check_positive("hand.closed_rad", hand.closed_rad)
+    _check_positive("hand.speed_limit", hand.speed_limit)
+
+
 def load_robot_parameters(filename: str | Path | None = None, *, data: str | None = None) -> RobotParameters:
     """Load and check the robot parameters.
 
@@ -238,4 +257,5 @@ def load_robot_parameters(filename: str | Path | None = None, *, data: str | Non
     _check_base(params.base, params.pitch, params.mount)
     _check_body(params.body)
     _check_container(params.container)
+    _check_hand(params.hand)
     return params

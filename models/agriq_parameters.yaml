@@ -57,6 +57,17 @@ arm:
       upper_deg: null
       speed_limit_deg_per_s: 48.0
 
+# The Kinova KG-3 hand of the j2s7s300 (its "s300"): three fingers, each one joint
+# whose angle follows Drake's finger convention (0 open; the closing direction
+# positive), the same numbers as the LCM driver's finger units times
+# kFingerSdkToUrdf.
+hand:
+  # rad, a finger closed on nothing [Drake, manipulation/kinova_jaco/jaco_constants.h:
+  # kFingerSdkToUrdf = 1.34 / 118.68 maps the SDK's whole 0-6800 range, 118.68 as
+  # the driver sends it, onto 0-1.34 rad]
+  closed_rad: 1.34
+  speed_limit: 1.0   # rad/s, |finger velocity| [estimated: open to closed in 1.34 s]
+
 # The articulated base (paper sec. 2.2). Sources:
 #   [firmware]   the Agri.Q robot's low-level firmware;
 #   [estimated]  not published; a plausible value, to be replaced by a measurement.

@@ -12,7 +12,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, PassThrough
 
-from agriq_drake.params import ARM_JOINT_COUNT
+from agriq_drake.params import ARM_JOINT_COUNT, HAND_FINGER_COUNT
 
 __all__ = ["STATION_INPUTS", "STATION_OUTPUTS", "STATUS_VALID", "ESTOP_REQUEST", "SIM_ONLY_OUTPUTS",
            "SIM_ONLY_INPUTS", "READS", "DRIVES", "OptionalSignal", "export_station_ports", "connect_controller"]
@@ -23,6 +23,9 @@ STATION_INPUTS = {
     "base.pitch_rate_commanded": 1,
     "arm.position_commanded": ARM_JOINT_COUNT,
     "arm.velocity_commanded": ARM_JOINT_COUNT,
+    # The fingers' velocities (rad/s, Drake's finger convention: positive closes; the
+    # Kinova driver executes finger velocities, docs/lcm_contract.md).
+    "hand.finger_velocity_commanded": HAND_FINGER_COUNT,
     "perception.request": 1,
     # The base's placement goal (x_row, y1, gamma) of the supervisor: read only by a
     # base on the set-point interface (the hardware station's "setpoint" mode);
@@ -35,6 +38,8 @@ STATION_OUTPUTS = {
     "base.pitch_measured": 1,
     "arm.position_measured": ARM_JOINT_COUNT,
     "arm.velocity_measured": ARM_JOINT_COUNT,
+    # The fingers' angles (rad, 0 open, hand.closed_rad of the parameter file closed on nothing).
+    "hand.finger_position_measured": HAND_FINGER_COUNT,
     "perception.X_RT": 0,
     "perception.target_id": 1,
     # 1 once the arm's (the base's) measurements are a valid status, 0 before the
@@ -74,17 +79,21 @@ class OptionalSignal(LeafSystem):
         output.SetFromVector(self._u.Eval(context) if self._u.HasValue(context) else self._default)
 
 
-def export_station_ports(builder, perception, *, commands, measurements):
+def export_station_ports(builder, perception, *, commands, measurements, hand):
     """Export the station contract from ``builder``: the perception ports from
-    ``perception``, the other inputs from ``commands``, the other outputs from
-    ``measurements`` (each a system holding ports of those names). A simulated
+    ``perception``, the ``hand.*`` ports from ``hand``, the other inputs from
+    ``commands``, the other outputs from ``measurements`` (each a system holding
+    ports of those names). A simulated
     station's measurements are always valid: ``STATUS_VALID`` outputs not on
     ``measurements`` come from a constant 1; a ``base.goal`` that ``commands``
     does not take goes to a PassThrough whose output nothing reads; the
     ``safety.estop`` output is the sim-only input ``safety.estop_request`` (0,
     none, while it is not connected or fixed)."""
+    def owner_of(name, other):
+        return perception if name.startswith("perception.") else hand if name.startswith("hand.") else other
+
     for name in STATION_INPUTS:
-        owner = perception if name.startswith("perception.") else commands
+        owner = owner_of(name, commands)
         if name == "base.goal" and not owner.HasInputPort(name):
             owner = builder.AddNamedSystem("base_goal_unused", PassThrough(STATION_INPUTS[name]))
             builder.ExportInput(owner.get_input_port(), name)
@@ -92,7 +101,7 @@ def export_station_ports(builder, perception, *, commands, measurements):
         builder.ExportInput(owner.GetInputPort(name), name)
     always = None
     for name in STATION_OUTPUTS:
-        owner = perception if name.startswith("perception.") else measurements
+        owner = owner_of(name, measurements)
         if name == "safety.estop" and not owner.HasOutputPort(name):
             estop = builder.AddNamedSystem("estop", OptionalSignal(1, 0.0))
             builder.ExportInput(estop.get_input_port(), ESTOP_REQUEST)
@@ -110,10 +119,10 @@ SIM_ONLY_INPUTS = (ESTOP_REQUEST,)
 
 # Station outputs the controller reads, and station inputs it drives.
 READS = ("base.wheel_velocity_measured", "base.articulation_measured", "base.pitch_measured",
-         "arm.position_measured", "perception.X_RT", "perception.target_id", "arm.status_valid",
-         "base.status_valid", "safety.estop")
+         "arm.position_measured", "hand.finger_position_measured", "perception.X_RT", "perception.target_id",
+         "arm.status_valid", "base.status_valid", "safety.estop")
 DRIVES = ("base.wheel_velocity_commanded", "base.pitch_rate_commanded", "arm.position_commanded",
-          "arm.velocity_commanded", "perception.request", "base.goal")
+          "arm.velocity_commanded", "hand.finger_velocity_commanded", "perception.request", "base.goal")
 
 
 def connect_controller(builder, station, controller):

@@ -20,6 +20,9 @@ honours):
   ``arm.velocity_commanded`` every ``period`` (100 Hz; speed-limited, clipped to
   the joint limits), with the command as desired velocity: a zero command holds.
 
+The hand of the plant is rigid: its fingers are :class:`KinematicFingers`, as the
+kinematic station's, which meet nothing.
+
 Measured outputs come from the plant's state: ``base.wheel_velocity_measured`` is
 the mean of each side's two front wheel speeds. Perception sees the TRUE arm base
 pose X_OR (body pose of the arm's base link, on which frame ``arm_base`` sits).
@@ -37,6 +40,7 @@ from agriq_drake.description import (ARM_BASE_FRAME, ARM_JOINT_COUNT, ARM_JOINT_
                                      FRONT_MODULE, PITCH_JOINT, add_robot, wheel_joint_name, wheel_names)
 from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.stations.contract import export_station_ports
+from agriq_drake.stations.fingers import KinematicFingers
 from agriq_drake.stations.kinematic_station import COORDINATE_COUNT
 from agriq_drake.stations.perception import SimulatedPerception, vineyard_grasp_poses
 from agriq_drake.timing import TIMING
@@ -193,7 +197,7 @@ class StationMeasurements(LeafSystem):
         output.set_value(self._poses.Eval(context)[self._R_body] @ self._X_BR)
 
 
-def MakeDynamicStation(initial_q, *, kinematics, plant_config=None, perception_noise=0.0, seed=0,
+def MakeDynamicStation(initial_q, *, kinematics, parameters, plant_config=None, perception_noise=0.0, seed=0,
                        period=TIMING.control_period, target_poses=None):
     """The dynamic station Diagram (see the module docstring).
 
@@ -204,6 +208,8 @@ def MakeDynamicStation(initial_q, *, kinematics, plant_config=None, perception_n
         the ground plane (z = 0 at the articulation, wheels touching the ground).
     kinematics : AgriQKinematics
         The robot's model (agriq_drake.kinematics.whole_body): the drive's integration.
+    parameters : RobotParameters
+        The robot's parameters (agriq_drake.params), for the hand.
     plant_config : MultibodyPlantConfig, optional
         Drake's config of the plant; a discrete one is required. By default the
         scenario's: a 2 ms step, SAP contact (agriq_drake.scenario.Dynamic).
@@ -283,7 +289,8 @@ def MakeDynamicStation(initial_q, *, kinematics, plant_config=None, perception_n
     builder.Connect(plant.get_state_output_port(), measure.GetInputPort("state"))
     builder.Connect(plant.get_body_poses_output_port(), measure.GetInputPort("body_poses"))
     builder.Connect(measure.GetOutputPort("state.X_OR"), perception.GetInputPort("state.X_OR"))
-    export_station_ports(builder, perception, commands=drive, measurements=measure)
+    hand = builder.AddNamedSystem("hand", KinematicFingers(parameters=parameters, period=period))
+    export_station_ports(builder, perception, commands=drive, measurements=measure, hand=hand)
     builder.ExportOutput(measure.GetOutputPort("state.q"), "state.q")
     builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
     diagram = builder.Build()

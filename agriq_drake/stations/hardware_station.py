@@ -9,9 +9,11 @@ is one channel of docs/lcm_contract.md:
 station port                    channel                    systems
 ==============================  =========================  ============================
 arm.position/velocity_commanded KINOVA_JACO_COMMAND        JacoCommandSender, publisher
+hand.finger_velocity_commanded  KINOVA_JACO_COMMAND        (the same message's fingers)
 base.*_commanded                AGRIQ_BASE_COMMAND         BaseCommandSender, publisher
 perception.request              AGRIQ_PERCEPTION_REQUEST   PerceptionRequestSender, publisher
 arm.*_measured, arm.status_valid KINOVA_JACO_STATUS        tolerant subscriber, JacoStatusReceiver
+hand.finger_position_measured   KINOVA_JACO_STATUS         (the same message's fingers)
 base.*_measured, base.status_valid AGRIQ_BASE_STATUS       tolerant subscriber, BaseStatusReceiver
 perception.X_RT, .target_id     AGRIQ_TARGET               tolerant subscriber, TargetReceiver
 safety.estop                    AGRIQ_ESTOP                tolerant subscriber, EstopReceiver
@@ -245,6 +247,7 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic"):
     command_publishers = [jaco_publisher]
     builder.ExportInput(jaco.GetInputPort("position"), "arm.position_commanded")
     builder.ExportInput(jaco.GetInputPort("velocity"), "arm.velocity_commanded")
+    builder.ExportInput(jaco.GetInputPort("finger_velocity"), "hand.finger_velocity_commanded")
     if setpoint:
         initial = base_state_from_degrees(scenario.task.initial_base)
         base = builder.AddNamedSystem("setpoint_base", SetpointBase(
@@ -274,6 +277,9 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic"):
     arm = take_in(KINOVA_JACO_STATUS, lcmt_jaco_status, JacoStatusReceiver(), "jaco_status")
     builder.ExportOutput(arm.GetOutputPort("position_measured"), "arm.position_measured")
     builder.ExportOutput(arm.GetOutputPort("velocity_measured"), "arm.velocity_measured")
+    builder.ExportOutput(arm.GetOutputPort("finger_position_measured"), "hand.finger_position_measured")
+    # The fingers' position reference is where they are: a driver that servoes positions holds them.
+    builder.Connect(arm.GetOutputPort("finger_position_measured"), jaco.GetInputPort("finger_position"))
     _export_validity(builder, arm, "arm")
     if setpoint:
         for port in ("base.wheel_velocity_measured", "base.articulation_measured", "base.pitch_measured",

@@ -24,6 +24,7 @@ from agriq_drake.checks import check_time
 from agriq_drake.description import ARM_JOINT_COUNT, add_robot, coordinate_indices
 from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.stations.contract import export_station_ports
+from agriq_drake.stations.fingers import KinematicFingers
 from agriq_drake.stations.perception import SimulatedPerception, vineyard_grasp_poses
 from agriq_drake.world import add_vineyard
 
@@ -145,8 +146,8 @@ class KinematicStation(LeafSystem):
         output.set_value(RigidTransform(self._kinematics.X_OR(q_P)))
 
 
-def MakeKinematicStation(initial_q, *, kinematics, perception_noise=0.0, seed=0, period=None, with_geometry=True,
-                         target_poses=None):
+def MakeKinematicStation(initial_q, *, kinematics, parameters, perception_noise=0.0, seed=0, period=None,
+                         with_geometry=True, target_poses=None):
     """The kinematic station Diagram: a KinematicStation, its SimulatedPerception and
     (``with_geometry``) a SceneGraph showing the robot and the vineyard row.
 
@@ -156,6 +157,8 @@ def MakeKinematicStation(initial_q, *, kinematics, perception_noise=0.0, seed=0,
         (x1, y1, phi1, delta, gamma, q1..q7) at t = 0.
     kinematics : AgriQKinematics
         The robot's model (agriq_drake.kinematics.whole_body).
+    parameters : RobotParameters
+        The robot's parameters (agriq_drake.params), for the hand.
     perception_noise : float
         Standard deviation of the perceived target position, per axis, m.
     seed : int
@@ -191,7 +194,8 @@ def MakeKinematicStation(initial_q, *, kinematics, perception_noise=0.0, seed=0,
     perception = builder.AddNamedSystem(
         "perception", SimulatedPerception(target_poses, noise=perception_noise, seed=seed, period=station.period))
     builder.Connect(station.GetOutputPort("state.X_OR"), perception.GetInputPort("state.X_OR"))
-    export_station_ports(builder, perception, commands=station, measurements=station)
+    hand = builder.AddNamedSystem("hand", KinematicFingers(parameters=parameters, period=station.period))
+    export_station_ports(builder, perception, commands=station, measurements=station, hand=hand)
     builder.ExportOutput(station.GetOutputPort("state.q"), "state.q")
     if with_geometry:
         scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())

@@ -7,7 +7,9 @@ station (and so published on LCM by the hardware station):
   arm joint speeds, per-tick velocity steps (acceleration), the arm's position
   reference inside its limits minus a margin and moving at most one tick of the
   speed limit, and no velocity that pushes a joint (or the panel) past its
-  limit minus the margin;
+  limit minus the margin; finger speeds, and no finger velocity that closes a
+  finger already closed or opens one already open (the fingers are part of the
+  arm: the same request, watchdog and stops);
 - a request that is not finite is not a command: the last valid one is held
   until the watchdog (100 ms for the base and pitch, 50 ms for the arm), then
   that part stops;
@@ -32,7 +34,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from agriq_drake.checks import check_time
-from agriq_drake.params import ARM_JOINT_COUNT
+from agriq_drake.params import ARM_JOINT_COUNT, HAND_FINGER_COUNT
 from agriq_drake.planning.base_placement import PITCH_MARGIN as PLANNER_PITCH_MARGIN
 from agriq_drake.planning.pick import LIMIT_MARGIN
 from agriq_drake.timing import TIMING
@@ -69,9 +71,10 @@ class _Memory(FrozenValue):
     pitch_rate: float = 0.0
     arm_velocity: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(ARM_JOINT_COUNT))
     arm_position: np.ndarray | None = None  # None until a valid status gave a pose
+    finger_velocity: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(HAND_FINGER_COUNT))
     base_request: tuple | None = None  # (wheels, pitch_rate) of the last valid request
     base_request_time: float = -math.inf
-    arm_request: tuple | None = None  # (position, velocity) of the last valid request
+    arm_request: tuple | None = None  # (position, velocity, finger velocity) of the last valid request
     arm_request_time: float = -math.inf
     estop_latched: bool = False
     stopped: bool = True  # the last tick was a safe stop (the start is one)
@@ -89,16 +92,21 @@ class _Decision(FrozenValue):
     pitch_rate: float
     arm_position: np.ndarray
     arm_velocity: np.ndarray
+    finger_velocity: np.ndarray
     memory: _Memory
 
 
-def _decision(memory, wheels, pitch_rate, arm_position, arm_velocity, **changes):
+_NO_FINGER_MOTION = sealed(np.zeros(HAND_FINGER_COUNT))
+
+
+def _decision(memory, wheels, pitch_rate, arm_position, arm_velocity, finger_velocity, **changes):
     """The _Decision of these commands, whose memory is ``memory`` with ``changes`` and the
     commands themselves (what the tick hands over is what the next one starts from)."""
     memory = dataclasses.replace(memory, wheels=wheels, pitch_rate=pitch_rate, arm_position=arm_position,
-                                 arm_velocity=arm_velocity, **changes)
+                                 arm_velocity=arm_velocity, finger_velocity=finger_velocity, **changes)
     # The memory's fields are the frozen commands: the decision shares them.
-    return _Decision(memory.wheels, memory.pitch_rate, memory.arm_position, memory.arm_velocity, memory)
+    return _Decision(memory.wheels, memory.pitch_rate, memory.arm_position, memory.arm_velocity,
+                     memory.finger_velocity, memory)
 
 
 def _finite(x):
@@ -122,7 +130,9 @@ class SafetyLimiter(LeafSystem):
         - base.pitch_rate_requested
         - arm.position_requested
         - arm.velocity_requested
+        - hand.finger_velocity_requested (optional)
         - arm.position_measured
+        - hand.finger_position_measured
         - base.pitch_measured
         - arm.status_valid
         - base.status_valid
@@ -132,6 +142,7 @@ class SafetyLimiter(LeafSystem):
         - base.pitch_rate_commanded
         - arm.position_commanded
         - arm.velocity_commanded
+        - hand.finger_velocity_commanded
         - safety.stopped
         - safety.reasons
         - safety.stopped_last_tick
@@ -139,7 +150,8 @@ class SafetyLimiter(LeafSystem):
     See the module docstring for the rules. ``safety.stopped`` is 1 during a safe
     stop; ``safety.reasons`` (abstract, a tuple of str) says why ("" parts
     omitted): the e-stop, a status, a watchdog, or each controller fault of
-    ``fault_log``. A ``safety.estop`` left unconnected never stops.
+    ``fault_log``. A ``safety.estop`` left unconnected never stops; a
+    ``hand.finger_velocity_requested`` left unconnected requests no finger motion.
     ``safety.stopped_last_tick`` is ``safety.stopped`` as last committed (the
     command handed over at the last tick): state only, so a system that reads it
     in its own update (ArmTrajectory) does not make the limiter decide again.
@@ -174,15 +186,19 @@ class SafetyLimiter(LeafSystem):
         self._pitch_rate_limit = float(params.pitch.rate_limit)
         self._pitch_lower = math.radians(params.pitch.lower_deg) + PITCH_MARGIN
         self._pitch_upper = math.radians(params.pitch.upper_deg) - PITCH_MARGIN
+        self._finger_speed = float(params.hand.speed_limit)
+        self._finger_closed = float(params.hand.closed_rad)
 
         self._in = {name: self.DeclareVectorInputPort(name, size) for name, size in (
             ("base.wheel_velocity_requested", 2), ("base.pitch_rate_requested", 1),
             ("arm.position_requested", ARM_JOINT_COUNT), ("arm.velocity_requested", ARM_JOINT_COUNT),
-            ("arm.position_measured", ARM_JOINT_COUNT),
+            ("hand.finger_velocity_requested", HAND_FINGER_COUNT), ("arm.position_measured", ARM_JOINT_COUNT),
+            ("hand.finger_position_measured", HAND_FINGER_COUNT),
             ("base.pitch_measured", 1), ("arm.status_valid", 1), ("base.status_valid", 1), ("safety.estop", 1))}
         self._memory_index = self.DeclareAbstractState(AbstractValue.Make(_Memory()))
         tickets = {self.all_input_ports_ticket(), self.abstract_state_ticket(self._memory_index), self.time_ticket()}
-        blank = _Decision(np.zeros(2), 0.0, np.zeros(ARM_JOINT_COUNT), np.zeros(ARM_JOINT_COUNT), _Memory())
+        blank = _Decision(np.zeros(2), 0.0, np.zeros(ARM_JOINT_COUNT), np.zeros(ARM_JOINT_COUNT),
+                          np.zeros(HAND_FINGER_COUNT), _Memory())
         self._decision = self.DeclareCacheEntry(
             "this tick's commands", ValueProducer(allocate=AbstractValue.Make(blank).Clone, calc=self._calc_decision),
             prerequisites_of_calc=tickets)
@@ -199,6 +215,9 @@ class SafetyLimiter(LeafSystem):
                                      prerequisites_of_calc=decided)
         self.DeclareVectorOutputPort("arm.velocity_commanded", ARM_JOINT_COUNT,
                                      lambda c, o: o.SetFromVector(self._decided(c).arm_velocity),
+                                     prerequisites_of_calc=decided)
+        self.DeclareVectorOutputPort("hand.finger_velocity_commanded", HAND_FINGER_COUNT,
+                                     lambda c, o: o.SetFromVector(self._decided(c).finger_velocity),
                                      prerequisites_of_calc=decided)
         self.DeclareVectorOutputPort("safety.stopped", 1,
                                      lambda c, o: o.SetAtIndex(0, 1.0 if self._decided(c).memory.stopped else 0.0),
@@ -242,8 +261,8 @@ class SafetyLimiter(LeafSystem):
             memory = context.get_abstract_state(self._memory_index).get_value()
             hold = memory.hold if memory.hold is not None else memory.arm_position
             hold = hold if hold is not None else np.zeros(ARM_JOINT_COUNT)
-            decision = _decision(memory, np.zeros(2), 0.0, hold, np.zeros(ARM_JOINT_COUNT), stopped=True,
-                                 reasons=(f"safety limiter: {type(error).__name__}: {error}",))
+            decision = _decision(memory, np.zeros(2), 0.0, hold, np.zeros(ARM_JOINT_COUNT), _NO_FINGER_MOTION,
+                                 stopped=True, reasons=(f"safety limiter: {type(error).__name__}: {error}",))
         value.set_value(decision)
 
     def _decide(self, context):
@@ -277,14 +296,16 @@ class SafetyLimiter(LeafSystem):
         pitch_rate = self._value(context, "base.pitch_rate_requested")
         arm_position = self._kept(context, "arm.position_requested")
         arm_velocity = self._kept(context, "arm.velocity_requested")
+        fingers = self._kept(context, "hand.finger_velocity_requested")
+        fingers = _NO_FINGER_MOTION if fingers is None else fingers
         if self._fault_log is not None and len(self._fault_log):
             reasons += [f"controller fault: {line}" for line in self._fault_log.describe()]
         base_request, base_time = memory.base_request, memory.base_request_time
         if _finite(wheels) and _finite(pitch_rate):
             base_request, base_time = (wheels, float(pitch_rate[0])), now
         arm_request, arm_time = memory.arm_request, memory.arm_request_time
-        if _finite(arm_position) and _finite(arm_velocity):
-            arm_request, arm_time = (arm_position, arm_velocity), now
+        if _finite(arm_position) and _finite(arm_velocity) and _finite(fingers):
+            arm_request, arm_time = (arm_position, arm_velocity, fingers), now
         # (a nanosecond of slack: ticks are sums of floats, and 0.1 s must read as 0.1 s)
         base_live = base_request is not None and now - base_time <= BASE_WATCHDOG + 1e-9
         arm_live = arm_request is not None and now - arm_time <= ARM_WATCHDOG + 1e-9
@@ -305,8 +326,8 @@ class SafetyLimiter(LeafSystem):
             # With no pose to hold yet, the reference is a placeholder (velocity 0 is the command).
             reference = hold if hold is not None else (
                 memory.arm_position if memory.arm_position is not None else np.zeros(ARM_JOINT_COUNT))
-            return _decision(memory, np.zeros(2), 0.0, reference, np.zeros(ARM_JOINT_COUNT), stopped=True,
-                             hold=hold, stops=memory.stops + (0 if memory.stopped else 1), **kept)
+            return _decision(memory, np.zeros(2), 0.0, reference, np.zeros(ARM_JOINT_COUNT), _NO_FINGER_MOTION,
+                             stopped=True, hold=hold, stops=memory.stops + (0 if memory.stopped else 1), **kept)
 
         dt = self._period
         # Base: speed, acceleration (from what was handed over last tick), pitch rate and range.
@@ -335,8 +356,14 @@ class SafetyLimiter(LeafSystem):
             previous_position = position
         reach = self._arm_speed * dt + _STEP_SLACK
         position = _clip(position, previous_position - reach, previous_position + reach)
-        return _decision(memory, sealed(wheels), pitch_rate, sealed(position), sealed(velocity), stopped=False,
-                         hold=None, **kept)
+        # Fingers: speed, and none pushed past closed or open.
+        finger_velocity = _clip(arm_request[2], -self._finger_speed, self._finger_speed)
+        fingers_measured = self._value(context, "hand.finger_position_measured")
+        if fingers_measured is not None and arm_valid:
+            finger_velocity = np.where(((fingers_measured >= self._finger_closed) & (finger_velocity > 0.0))
+                                       | ((fingers_measured <= 0.0) & (finger_velocity < 0.0)), 0.0, finger_velocity)
+        return _decision(memory, sealed(wheels), pitch_rate, sealed(position), sealed(velocity),
+                         sealed(finger_velocity), stopped=False, hold=None, **kept)
 
     def _commit(self, context, state):
         state.get_mutable_abstract_state(self._memory_index).set_value(self._decided(context).memory)

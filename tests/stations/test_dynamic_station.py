@@ -5,18 +5,20 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from agriq_drake.kinematics.whole_body import default_kinematics
+from agriq_drake.params import load_robot_parameters
 from agriq_drake.scenario import Dynamic, Scenario
 from agriq_drake.stations.contract import SIM_ONLY_INPUTS, SIM_ONLY_OUTPUTS, STATION_INPUTS, STATION_OUTPUTS
 from agriq_drake.stations.dynamic_station import MakeDynamicStation
 from agriq_drake.stations.perception import grasp_pose
 
 KIN = default_kinematics()
+PARAMS = load_robot_parameters()
 R_WHEEL = KIN.base.wheel_radius
 Q0 = np.concatenate([[0.0, 0.0, np.pi / 2, 0.0, 0.1], np.radians(Scenario().task.initial_arm)])
 
 
 def simulate(seconds, *, wheels=(0.0, 0.0), pitch_rate=0.0, arm_rate=None, q0=Q0):
-    station = MakeDynamicStation(q0, kinematics=KIN)
+    station = MakeDynamicStation(q0, kinematics=KIN, parameters=PARAMS)
     simulator = Simulator(station)
     context = simulator.get_mutable_context()
     station.GetInputPort("base.wheel_velocity_commanded").FixValue(context, np.array(wheels, dtype=float))
@@ -24,6 +26,7 @@ def simulate(seconds, *, wheels=(0.0, 0.0), pitch_rate=0.0, arm_rate=None, q0=Q0
     station.GetInputPort("arm.position_commanded").FixValue(context, q0[5:])
     station.GetInputPort("arm.velocity_commanded").FixValue(
         context, np.zeros(7) if arm_rate is None else np.asarray(arm_rate, dtype=float))
+    station.GetInputPort("hand.finger_velocity_commanded").FixValue(context, np.zeros(3))
     station.GetInputPort("perception.request").FixValue(context, [0.0])
     q_start = station.GetOutputPort("state.q").Eval(context).copy()
     simulator.AdvanceTo(seconds)
@@ -31,7 +34,7 @@ def simulate(seconds, *, wheels=(0.0, 0.0), pitch_rate=0.0, arm_rate=None, q0=Q0
 
 
 def test_the_station_exports_exactly_the_contract_ports():
-    station = MakeDynamicStation(Q0, kinematics=KIN)
+    station = MakeDynamicStation(Q0, kinematics=KIN, parameters=PARAMS)
     inputs = {station.get_input_port(i).get_name(): station.get_input_port(i).size()
               for i in range(station.num_input_ports())}
     outputs = {station.get_output_port(i).get_name(): station.get_output_port(i).size()
@@ -44,7 +47,7 @@ def test_the_station_exports_exactly_the_contract_ports():
 
 
 def test_the_initial_state_is_initial_q():
-    station = MakeDynamicStation(Q0, kinematics=KIN)
+    station = MakeDynamicStation(Q0, kinematics=KIN, parameters=PARAMS)
     context = station.CreateDefaultContext()
     np.testing.assert_allclose(station.GetOutputPort("state.q").Eval(context), Q0, atol=1e-12)
     np.testing.assert_allclose(station.GetOutputPort("arm.position_measured").Eval(context), Q0[5:], atol=1e-12)
@@ -91,7 +94,7 @@ def test_an_arm_velocity_command_moves_the_arm_joints_accordingly():
 
 def test_perception_sees_the_target_from_the_true_arm_base():
     X_OT = grasp_pose([0.5, 0.2, 0.8])
-    station = MakeDynamicStation(Q0, kinematics=KIN, target_poses=[X_OT])
+    station = MakeDynamicStation(Q0, kinematics=KIN, parameters=PARAMS, target_poses=[X_OT])
     simulator = Simulator(station)
     context = simulator.get_mutable_context()
     for name, size in STATION_INPUTS.items():

@@ -9,11 +9,13 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.analysis import Simulator
 
 from agriq_drake.kinematics.whole_body import default_kinematics
+from agriq_drake.params import load_robot_parameters
 from agriq_drake.stations import contract
 from agriq_drake.stations import kinematic_station as mut
 from agriq_drake.stations.perception import SimulatedPerception, grasp_pose, vineyard_grasp_poses
 
 KIN = default_kinematics()
+PARAMS = load_robot_parameters()
 CANDLE = np.radians([0.0, 180.0, 0.0, 180.0, 0.0, 180.0, 0.0])
 Q0 = np.concatenate([[1.0, 2.0, 0.3, 0.1, 0.2], CANDLE])
 
@@ -167,7 +169,7 @@ def port_names(system, kind):
 
 
 def test_diagram_exports_exactly_the_station_ports():
-    diagram = mut.MakeKinematicStation(Q0, kinematics=KIN, with_geometry=False)
+    diagram = mut.MakeKinematicStation(Q0, kinematics=KIN, parameters=PARAMS, with_geometry=False)
     assert port_names(diagram, "input") == set(contract.STATION_INPUTS) | set(contract.SIM_ONLY_INPUTS)
     assert port_names(diagram, "output") == set(contract.STATION_OUTPUTS) | {"state.q"}
     for name, size in {**contract.STATION_INPUTS, **contract.STATION_OUTPUTS}.items():
@@ -176,7 +178,7 @@ def test_diagram_exports_exactly_the_station_ports():
 
 
 def test_diagram_with_geometry_moves_the_robot_and_answers_queries():
-    diagram = mut.MakeKinematicStation(Q0, kinematics=KIN)
+    diagram = mut.MakeKinematicStation(Q0, kinematics=KIN, parameters=PARAMS)
     assert port_names(diagram, "output") == set(contract.STATION_OUTPUTS) | set(contract.SIM_ONLY_OUTPUTS)
     assert all(diagram.HasSubsystemNamed(n) for n in ("kinematic_station", "perception", "scene_graph",
                                                       "q_to_plant_positions", "plant_positions_to_geometry_pose"))
@@ -185,6 +187,7 @@ def test_diagram_with_geometry_moves_the_robot_and_answers_queries():
     diagram.GetInputPort("base.pitch_rate_commanded").FixValue(context, [0.0])
     diagram.GetInputPort("arm.position_commanded").FixValue(context, CANDLE)
     diagram.GetInputPort("arm.velocity_commanded").FixValue(context, np.zeros(7))
+    diagram.GetInputPort("hand.finger_velocity_commanded").FixValue(context, np.zeros(3))
     diagram.GetInputPort("perception.request").FixValue(context, [1])
     Simulator(diagram, context).AdvanceTo(1.0)
     q = diagram.GetOutputPort("state.q").Eval(context)

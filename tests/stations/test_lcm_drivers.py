@@ -87,13 +87,18 @@ def test_the_base_driver_stops_wheels_and_pitch_after_100_ms():
 
 
 def test_jaco_status_round_trip():
+    fingers = np.array([0.0, 0.7, 1.34])  # rad: open, half closed, closed
     message = evaluated(JacoStatusSender(), "lcmt_jaco_status",
-                        **{"arm.position_measured": Q, "arm.velocity_measured": V})
+                        **{"arm.position_measured": Q, "arm.velocity_measured": V,
+                           "hand.finger_position_measured": fingers})
+    # On the wire in the driver's units: Drake's kFingerUrdfToSdk = 118.68 / 1.34.
+    np.testing.assert_allclose(message.finger_position, fingers * 118.68 / 1.34)
     dut = JacoStatusReceiver()
     context = dut.CreateDefaultContext()
     dut.get_input_port(0).FixValue(context, message)
     np.testing.assert_allclose(dut.GetOutputPort("position_measured").Eval(context), Q)
     np.testing.assert_allclose(dut.GetOutputPort("velocity_measured").Eval(context), V)
+    np.testing.assert_allclose(dut.GetOutputPort("finger_position_measured").Eval(context), fingers)
     assert dut.GetOutputPort("valid").Eval(context)[0] == 1.0
 
 

@@ -30,7 +30,8 @@ from pydrake.systems.framework import LeafSystem
 from agriq_drake.checks import check_time
 from agriq_drake.lcmtypes import (lcmt_agriq_base_command, lcmt_agriq_base_status, lcmt_agriq_perception_request,
                                   lcmt_agriq_target)
-from agriq_drake.stations.lcm.jaco import FINGER_URDF_TO_SDK, JACO_FINGER_COUNT, JACO_JOINT_COUNT, check_count
+from agriq_drake.stations.lcm.jaco import (FINGER_SDK_TO_URDF, FINGER_URDF_TO_SDK, JACO_FINGER_COUNT, JACO_JOINT_COUNT,
+                                           check_count)
 from agriq_drake.stations.lcm.messages import (finite_array, finite_number, finite_or_zero, reject,
                                                utime_from_seconds)
 from agriq_drake.stations.lcm.receiver import ValidatingReceiver
@@ -49,14 +50,17 @@ BASE_COMMAND_EXPIRY = TIMING.base_command_expiry
 
 
 def check_jaco_command(message, *, num_joints=JACO_JOINT_COUNT, num_fingers=JACO_FINGER_COUNT):
-    """``{"position", "velocity"}`` (rad, rad/s) of an ``lcmt_jaco_command``, or MessageRejected."""
+    """``{"position", "velocity"}`` (rad, rad/s) of the joints and ``{"finger_position",
+    "finger_velocity"}`` of the fingers (rad, rad/s, from the wire's units times
+    ``FINGER_SDK_TO_URDF``) of an ``lcmt_jaco_command``, or MessageRejected."""
     check_count(message, "num_joints", num_joints)
     check_count(message, "num_fingers", num_fingers)
-    values = {"position": finite_array(message.joint_position, "joint_position", num_joints),
-              "velocity": finite_array(message.joint_velocity, "joint_velocity", num_joints)}
-    finite_array(message.finger_position, "finger_position", num_fingers)
-    finite_array(message.finger_velocity, "finger_velocity", num_fingers)
-    return values
+    return {"position": finite_array(message.joint_position, "joint_position", num_joints),
+            "velocity": finite_array(message.joint_velocity, "joint_velocity", num_joints),
+            "finger_position": finite_array(message.finger_position, "finger_position", num_fingers)
+            * FINGER_SDK_TO_URDF,
+            "finger_velocity": finite_array(message.finger_velocity, "finger_velocity", num_fingers)
+            * FINGER_SDK_TO_URDF}
 
 
 def check_base_command(message):
@@ -112,6 +116,7 @@ class JacoCommandReceiver(_ExpiringCommandReceiver):
         output_ports:
         - arm.position_commanded
         - arm.velocity_commanded
+        - hand.finger_velocity_commanded
         - time_measured
         - valid
         - status_age
@@ -120,6 +125,8 @@ class JacoCommandReceiver(_ExpiringCommandReceiver):
     velocity, or zero ``expiry`` s after it (and before any): the arm stops on its
     own. ``arm.position_commanded`` (7, rad) is the last valid command's position
     reference (zeros before any; velocity mode does not act on it).
+    ``hand.finger_velocity_commanded`` (3, rad/s) is its finger velocity, with the
+    same expiry.
     """
 
     def __init__(self, *, expiry=ARM_COMMAND_EXPIRY):
@@ -127,6 +134,7 @@ class JacoCommandReceiver(_ExpiringCommandReceiver):
         self.DeclareVectorOutputPort("arm.position_commanded", JACO_JOINT_COUNT, self._vector_copier("position"),
                                      prerequisites_of_calc={self._memory_ticket})
         self._declare_expiring("arm.velocity_commanded", "velocity", JACO_JOINT_COUNT)
+        self._declare_expiring("hand.finger_velocity_commanded", "finger_velocity", JACO_FINGER_COUNT)
         self._declare_status_outputs()
 
     def _check(self, message):
@@ -198,18 +206,21 @@ class JacoStatusSender(LeafSystem):
         input_ports:
         - arm.position_measured
         - arm.velocity_measured
+        - hand.finger_position_measured
         output_ports:
         - lcmt_jaco_status
 
     Joint positions (rad) and velocities (rad/s, the true rate: docs/lcm_contract.md),
-    3 fingers at rest, torques and currents 0 (not simulated); ``utime`` is the
-    context time. Stateless, direct feedthrough.
+    the 3 finger positions (rad, sent times ``FINGER_URDF_TO_SDK``: the driver's
+    units), finger velocities, torques and currents 0 (not simulated); ``utime`` is
+    the context time. Stateless, direct feedthrough.
     """
 
     def __init__(self):
         super().__init__()
         self._position = self.DeclareVectorInputPort("arm.position_measured", JACO_JOINT_COUNT)
         self._velocity = self.DeclareVectorInputPort("arm.velocity_measured", JACO_JOINT_COUNT)
+        self._fingers = self.DeclareVectorInputPort("hand.finger_position_measured", JACO_FINGER_COUNT)
         self.DeclareAbstractOutputPort("lcmt_jaco_status", lambda: AbstractValue.Make(lcmt_jaco_status()),
                                        self._calc)
 
@@ -222,8 +233,8 @@ class JacoStatusSender(LeafSystem):
         zeros = [0.0] * JACO_JOINT_COUNT
         message.joint_torque = message.joint_torque_external = message.joint_current = zeros
         message.num_fingers = JACO_FINGER_COUNT
+        message.finger_position = (finite_or_zero(self._fingers.Eval(context)) * FINGER_URDF_TO_SDK).tolist()
         fingers = [0.0] * JACO_FINGER_COUNT
-        message.finger_position = [x * FINGER_URDF_TO_SDK for x in fingers]
         message.finger_velocity = message.finger_torque = fingers
         message.finger_torque_external = message.finger_current = fingers
         output.set_value(message)
