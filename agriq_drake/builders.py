@@ -40,6 +40,8 @@ CONTROLLER_SIGNALS = (
     "base.arrived", "base.wheel_velocity_requested", "base.pitch_rate_requested",  # BaseMotionController
     "grasp.q_goal", "grasp.q_approach", "grasp.feasible", "grasp.c_mod", "grasp.ready",  # SwivelIkSystem
     "arm.arrived", "arm.position_requested", "arm.velocity_requested",  # ArmTrajectory
+    "hand.command",  # PickSupervisor
+    "hand.finger_velocity_requested", "hand.verdict",  # HandController
     "safety.stopped_last_tick",  # SafetyLimiter
 )
 # The controller's outputs besides the station contract's DRIVES.
@@ -63,20 +65,21 @@ class Controller:
     swivel_ik: typing.Any
     arm_trajectory: typing.Any
     supervisor: typing.Any
+    hand: typing.Any
     safety: typing.Any
 
     @property
     def systems(self):
         """Every leaf system of the controller, in the order they were added."""
         return (self.odometry, self.planner, self.base_motion, self.swivel_ik, self.arm_trajectory,
-                self.supervisor, self.safety)
+                self.supervisor, self.hand, self.safety)
 
 
 @dataclasses.dataclass(frozen=True)
 class Simulation:
     """What :func:`MakeSimulation` builds."""
 
-    # Exports report, phase, target, safety.stopped, safety.reasons, state.q; takes safety.estop_request.
+    # Exports report, phase, target, safety.stopped, safety.reasons, state.q, samples.position; takes safety.estop_request.
     diagram: Diagram
     # The simulated station's Diagram.
     station: Diagram
@@ -104,7 +107,7 @@ class Emulator:
 class LcmSimulation:
     """What :func:`MakeLcmSimulation` builds."""
 
-    # Exports report, phase, target, safety.stopped, safety.reasons and the emulator's state.q.
+    # Exports report, phase, target, safety.stopped, safety.reasons and the emulator's state.q and samples.position.
     diagram: Diagram
     # The hardware station (agriq_drake.stations.hardware_station.HardwareStation).
     station: typing.Any
@@ -170,13 +173,15 @@ def MakeStation(scenario, hardware=False, *, target_poses=None, with_geometry=Fa
 
         return MakeKinematicStation(q0, perception_noise=config.perception_noise, seed=scenario.random_seed,
                                     period=period, with_geometry=with_geometry, target_poses=target_poses,
-                                    kinematics=files.kinematics, parameters=files.parameters)
+                                    kinematics=files.kinematics, parameters=files.parameters,
+                                    sample_radius=files.vineyard.grapes.radius)
     if isinstance(config, Dynamic):
         from agriq_drake.stations.dynamic_station import MakeDynamicStation
 
         return MakeDynamicStation(q0, plant_config=config.plant_config, perception_noise=config.perception_noise,
                                   seed=scenario.random_seed, period=period, target_poses=target_poses,
-                                  kinematics=files.kinematics, parameters=files.parameters)
+                                  kinematics=files.kinematics, parameters=files.parameters,
+                                  sample_radius=files.vineyard.grapes.radius)
     raise ValueError(f"scenario.station: expected Dynamic, Kinematic or Hardware, received {config!r}")
 
 
@@ -200,6 +205,7 @@ def MakeController(scenario, target_count=None, *, planning=None, files=None):
     from agriq_drake.systems.base_odometry import BaseOdometry
     from agriq_drake.systems.base_placement_planner import BasePlacementPlanner
     from agriq_drake.systems.faults import FaultLog, GuardedLeafSystem
+    from agriq_drake.systems.hand import HandController
     from agriq_drake.systems.pick_supervisor import PickSupervisor
     from agriq_drake.systems.planning_worker import make_planning
     from agriq_drake.systems.safety_limiter import SafetyLimiter
@@ -227,12 +233,13 @@ def MakeController(scenario, target_count=None, *, planning=None, files=None):
                                                                   parameters=files.parameters))
     supervisor = builder.AddNamedSystem("supervisor", PickSupervisor(
         target_count, period=period, arm=kinematics.arm, q_place=q_place, samples=config.perception_samples))
+    hand = builder.AddNamedSystem("hand", HandController(parameters=files.parameters, period=period))
 
     # The last stage: every command to the station passes the SafetyLimiter.
     faults = FaultLog()
     limiter = builder.AddNamedSystem("safety", SafetyLimiter(period=period, fault_log=faults,
                                                              parameters=files.parameters))
-    leaves = (odometry, planner, motion, ik, arm, supervisor, limiter)
+    leaves = (odometry, planner, motion, ik, arm, supervisor, hand, limiter)
     # Inside, a connection joins two ports of one name: the system with that output feeds every system
     # with that input.
     for name in CONTROLLER_SIGNALS:
@@ -250,12 +257,12 @@ def MakeController(scenario, target_count=None, *, planning=None, files=None):
     for name in DRIVES + CONTROLLER_OUTPUTS:
         (source,) = (system for system in leaves if system.HasOutputPort(name))
         builder.ExportOutput(source.GetOutputPort(name), name)
-    for system in (odometry, planner, motion, ik, arm, supervisor):
+    for system in (odometry, planner, motion, ik, arm, supervisor, hand):
         assert isinstance(system, GuardedLeafSystem)
         system.set_fault_log(faults)
     diagram = builder.Build()
     diagram.set_name("controller")
-    return Controller(diagram, faults, planning, odometry, planner, motion, ik, arm, supervisor, limiter)
+    return Controller(diagram, faults, planning, odometry, planner, motion, ik, arm, supervisor, hand, limiter)
 
 
 def MakeSimulation(scenario, target_poses=None, *, with_geometry=False, meshcat=None, faults=None, planning=None,
@@ -296,7 +303,8 @@ def MakeSimulation(scenario, target_poses=None, *, with_geometry=False, meshcat=
     builder.ExportInput(station.GetInputPort(ESTOP_REQUEST), ESTOP_REQUEST)
     for name in ("safety.stopped", "safety.reasons", "report", "phase", "target"):
         builder.ExportOutput(controller.diagram.GetOutputPort(name), name)
-    builder.ExportOutput(station.GetOutputPort("state.q"), "state.q")
+    for name in ("state.q", "samples.position"):
+        builder.ExportOutput(station.GetOutputPort(name), name)
     visualizer = None
     if meshcat is not None:
         from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
@@ -425,7 +433,8 @@ def MakeLcmSimulation(scenario, target_poses=None, *, lcm=None, faults=None, fil
     connect_controller(builder, station.diagram, controller.diagram)
     for name in ("report", "phase", "target", "safety.stopped", "safety.reasons"):
         builder.ExportOutput(controller.diagram.GetOutputPort(name), name)
-    builder.ExportOutput(emulator.diagram.GetOutputPort("state.q"), "state.q")
+    for name in ("state.q", "samples.position"):
+        builder.ExportOutput(emulator.diagram.GetOutputPort(name), name)
     return LcmSimulation(builder.Build(), station, controller, emulator, injector)
 
 

@@ -1,8 +1,14 @@
 """The task's outcome per target, as ``agriq sim`` and ``agriq deploy`` print and write it.
 
-One row per target of the supervisor's report (TargetOutcome list): reached and placed, the
+One row per target of the supervisor's report (TargetOutcome list): its outcome, the
 grasp's errors (the simulation's ground truth where there is one, else the controller's own
 view), c_mod, the placement (s, gamma) and the time of each phase of paper sec. 3.
+
+The outcome: in simulation, "placed" only when the sample lies in the container at rest by
+the simulation's ground truth (:func:`agriq_drake.runtime.simulate.sample_truth`); else
+"missed" (the fingers closed on nothing), "lost" (it slipped out on the way), "dropped"
+(released, but not in the container), "reached" (the arm got there, nothing was taken) or
+"not" (the arm never went). On the robot, with no ground truth, the hand's verdict decides.
 """
 
 import math
@@ -12,16 +18,34 @@ import numpy as np
 __all__ = ["table_rows", "print_table", "TABLE_PHASES"]
 
 
-def table_rows(names, report, truth):
-    """One dict per target from the supervisor's ``report`` (TargetOutcome list)
-    and the simulation's ``truth`` ({index: (m, deg)}; empty on the robot)."""
-    return [_row(name, outcome, truth.get(k)) for k, (name, outcome) in enumerate(zip(names, report))]
+def table_rows(names, report, truth, samples=None):
+    """One dict per target from the supervisor's ``report`` (TargetOutcome list), the
+    simulation's ``truth`` ({index: (m, deg)}; empty on the robot) and ``samples`` (a
+    SampleTruth per target; None on the robot)."""
+    return [_row(name, outcome, truth.get(k), None if samples is None else samples[k])
+            for k, (name, outcome) in enumerate(zip(names, report))]
 
 
-def _row(name, outcome, truth):
+def outcome_of(outcome, sample):
+    """The word for a target's outcome (module docstring)."""
+    if outcome.hand in ("missed", "lost"):
+        return outcome.hand
+    if sample is None:  # the robot: the hand's verdict
+        return "placed" if outcome.placed else "reached" if outcome.reached else "not"
+    if sample.in_container:
+        return "placed"
+    if outcome.placed:
+        return "dropped"
+    return "reached" if outcome.reached else "not"
+
+
+def _row(name, outcome, truth, sample):
     def finite(x):
         return None if x is None or not math.isfinite(x) else float(x)
-    return {"target": name, "reached": bool(outcome.reached), "placed": bool(outcome.placed),
+    return {"target": name, "outcome": outcome_of(outcome, sample), "reached": bool(outcome.reached),
+            "placed": outcome_of(outcome, sample) == "placed", "hand": outcome.hand,
+            "sample_in_container": None if sample is None else sample.in_container,
+            "sample_final_position_m": None if sample is None else list(sample.position),
             "reason": outcome.reason,
             "true_position_error_m": truth[0] if truth else None,
             "true_orientation_error_deg": truth[1] if truth else None,
@@ -40,10 +64,11 @@ TABLE_PHASES = {"perceive": ("perceive",), "base": ("plan_base", "move_base"),
 
 
 def print_table(rows):
-    """One row per target. The errors at the grasp are the simulation's ground
-    truth; without one (the robot) the controller's own view is shown."""
+    """One row per target. The errors at the grasp and "in box" (the sample lies in the
+    container) are the simulation's ground truth; without one (the robot) the
+    controller's own view is shown, and "in box" is "-"."""
     times = "".join(f" {name + ' s':>12}" for name in TABLE_PHASES)
-    print(f"{'target':8} {'outcome':9} {'pos err mm':>10} {'ori err deg':>11} {'c_mod':>6} {'s m':>7} "
+    print(f"{'target':8} {'outcome':9} {'in box':6} {'pos err mm':>10} {'ori err deg':>11} {'c_mod':>6} {'s m':>7} "
           f"{'gamma deg':>9}{times}  reason")
     for r in rows:
         position = r["true_position_error_m"] if r["true_position_error_m"] is not None else r["position_error_m"]
@@ -53,6 +78,7 @@ def print_table(rows):
         ori = f"{orientation:.4f}" if orientation is not None else "-"
         spent = r["phase_times_s"]
         times = "".join(f" {sum(spent.get(p, 0.0) for p in parts):12.2f}" for parts in TABLE_PHASES.values())
-        outcome = "placed" if r["placed"] else "reached" if r["reached"] else "not"
-        print(f"{r['target']:8} {outcome:9} {pos:>10} {ori:>11} {r['c_mod']:6.3f} "
+        outcome = r["outcome"]
+        in_box = "-" if r["sample_in_container"] is None else "yes" if r["sample_in_container"] else "no"
+        print(f"{r['target']:8} {outcome:9} {in_box:6} {pos:>10} {ori:>11} {r['c_mod']:6.3f} "
               f"{r['s_m']:7.3f} {r['gamma_deg']:9.2f}{times}  {r['reason']}")

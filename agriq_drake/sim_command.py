@@ -34,7 +34,7 @@ def add_parser(subparsers):
 
 def run(args):
     from agriq_drake.builders import MakeSimulation
-    from agriq_drake.runtime.simulate import make_simulator, simulate_task
+    from agriq_drake.runtime.simulate import make_simulator, sample_truth, simulate_task
     from agriq_drake.scenario import (SIMULATED_STATIONS, ScenarioError, load_scenario, load_scenario_files,
                                       scenario_as_dict)
     from agriq_drake.systems.pick_supervisor import Phase
@@ -72,16 +72,18 @@ def run(args):
         where = names[current] if current < len(names) else "-"
         print(f"[{now:7.2f} s] {where}: {phase.name.lower()}", file=sys.stderr)
 
+    simulator = make_simulator(scenario, diagram)
     report, truth, phase, simulated = simulate_task(diagram, poses, scenario.simulation_duration, progress,
-                                                    simulator=make_simulator(scenario, diagram),
-                                                    kinematics=files.kinematics)
+                                                    simulator=simulator, kinematics=files.kinematics)
+    samples = sample_truth(diagram, simulator.get_context(), kinematics=files.kinematics,
+                           parameters=files.parameters)
     wall = time.perf_counter() - started
     if visualizer is not None:
         visualizer.StopRecording()
         visualizer.PublishRecording()
         if not args.no_replay:
             (output / "replay.html").write_text(meshcat.StaticHtml())
-    rows = table_rows(names, report, truth)
+    rows = table_rows(names, report, truth, samples)
     print_table(rows)
     summary = {"scenario": scenario_as_dict(scenario), "simulated_time_s": simulated,
                "wall_time_s": wall, "finished": phase == Phase.DONE, "targets": rows}
@@ -89,10 +91,9 @@ def run(args):
     replay = "" if args.no_replay else f"; replay: {output / 'replay.html'}"
     print(f"simulated {simulated:.1f} s in {wall:.1f} s of wall time; report: {output / 'report.json'}"
           f"{replay}")
-    failed = [r["target"] for r in rows
-              if not (r["reached"] and r["placed"]) and not r["reason"].startswith("infeasible")]
+    failed = [r["target"] for r in rows if r["outcome"] != "placed" and not r["reason"].startswith("infeasible")]
     if failed or phase != Phase.DONE:
-        print(f"agriq sim: not reached and placed although feasible: {failed or 'the task did not finish'}",
+        print(f"agriq sim: not in the container although feasible: {failed or 'the task did not finish'}",
               file=sys.stderr)
         return 1
     return 0

@@ -1,12 +1,15 @@
 """The crop-sampling task of paper sec. 3 as a transition function over plain values.
 
 For each target: first perception, base placement planning, base motion, second
-perception, arm planning (IK and collision checks), the arm out to the pre-grasp,
-in to the grasp, a dwell for the grasp, back to the pre-grasp, over the container
-on the rover, a dwell for the release, and home to the stowed pose; then the next
-target. An infeasible target is reported and skipped with no arm motion; a phase
-that outlasts PHASE_TIMEOUT is reported as failed and the task moves on after
-stowing the arm.
+perception, arm planning (IK and collision checks), the arm out to the pre-grasp with
+the hand open, in to the grasp, the hand closed on the sample, back to the pre-grasp,
+over the container on the rover, the hand opened, and home to the stowed pose; then the
+next target. The hand's verdict (:mod:`agriq_drake.planning.hand`) decides: a grasp the
+fingers missed is reported, the hand opens and the arm goes home without visiting the
+container (no grasp is retried); a sample lost on the way (the fingers close on past it)
+ends the transport, reported with its phase. An infeasible target is reported and
+skipped with no arm motion; a phase that outlasts PHASE_TIMEOUT is reported as failed
+and the task moves on after stowing the arm.
 
 :func:`initial` is the state before the first tick, :func:`step` one tick
 (``State``, ``Inputs``, time -> ``State``) and :func:`outputs` what a state
@@ -23,17 +26,20 @@ import typing
 import numpy as np
 
 from agriq_drake.params import ARM_JOINT_COUNT
+from agriq_drake.planning.hand import HandCommand, Verdict
 from agriq_drake.values import FrozenValue
 
-__all__ = ["SETTLE_TIME", "GRASP_DWELL", "RELEASE_DWELL", "PHASE_TIMEOUT", "Phase", "ARM_MOVES", "LOOKING",
+__all__ = ["SETTLE_TIME", "GRASP_DWELL", "RELEASE_DWELL", "HAND_SETTLE", "PHASE_TIMEOUT", "Phase", "ARM_MOVES", "LOOKING",
            "TargetOutcome", "Task", "Inputs", "State", "Outputs", "mean_pose", "initial", "step", "outputs",
            "report"]
 
 # The planner and the IK system look at their requests in periodic updates (0.1 s by
 # default): a result is read no sooner than this after its request (and once they are ready).
 SETTLE_TIME = 0.25  # s
-GRASP_DWELL = 0.5  # s
-RELEASE_DWELL = 0.5  # s
+GRASP_DWELL = 0.5  # s, at the grasp before the hand closes
+RELEASE_DWELL = 0.5  # s, at least, over the container with the hand opening
+# s the hand is given to take a new command in before its verdict counts.
+HAND_SETTLE = 0.05
 PHASE_TIMEOUT = 60.0  # s
 
 
@@ -79,7 +85,8 @@ class TargetOutcome:
 
     index: int
     reached: bool = False
-    placed: bool = False  # the sample was released over the container
+    placed: bool = False  # the sample was held to the container and released over it
+    hand: str = ""  # the hand's last verdict on this target: "grasped", "missed", "lost", "released"
     reason: str = ""
     s: float = 0.0
     gamma: float = 0.0
@@ -122,6 +129,7 @@ class Inputs(typing.NamedTuple):
     c_mod: float
     grasp_ready: bool  # the IK's outputs answer the current target.X_RT
     arm_arrived: bool
+    hand_verdict: float  # the hand's Verdict
     status_valid: bool  # both stations' measurements are a valid status
 
 
@@ -144,6 +152,9 @@ class State(FrozenValue):
     X_RT: np.ndarray = None
     observations: tuple = ()  # X_RT of the second perception so far
     seen_busy: bool = False
+    hand: HandCommand = HandCommand.OPEN  # what the hand is asked to do
+    hand_since: float = 0.0  # time it was last asked something new
+    carrying: bool = False  # the hand holds the current target's sample
     outcomes: tuple = ()
 
 
@@ -173,6 +184,7 @@ class Outputs(typing.NamedTuple):
     X_RT: np.ndarray  # 4 x 4, the target in {R} for the IK (identity before one)
     arm_goal: np.ndarray  # (7,) meaningful only with arm_goal_valid
     arm_goal_valid: float  # 1 once the arm has a goal
+    hand_command: float  # a HandCommand
     phase: float
     target: float
 
@@ -189,7 +201,8 @@ def outputs(state):
     arm_goal = (state.arm_goal if state.arm_goal is not None
                 else state.stow if state.stow is not None else np.zeros(ARM_JOINT_COUNT))
     return Outputs(float(state.target + 1) if state.phase in LOOKING else 0.0, X_OT, state.base_goal, X_RT,
-                   arm_goal, 1.0 if state.arm_goal is not None else 0.0, float(state.phase), float(state.target))
+                   arm_goal, 1.0 if state.arm_goal is not None else 0.0, float(state.hand), float(state.phase),
+                   float(state.target))
 
 
 def report(state):
@@ -227,6 +240,10 @@ def _finished(state, arrived, waited):
     return arrived and (state.seen_busy or waited >= SETTLE_TIME)
 
 
+def _verdict(inputs):
+    return Verdict(int(round(inputs.hand_verdict)))
+
+
 def _answered(ready, waited):
     """A planner's result is there for this phase's request: SETTLE_TIME has passed (it has
     seen the request) and it says it is ready."""
@@ -245,6 +262,12 @@ def _finish_target(task, state, now, reached, reason):
     outcome = state.outcomes[state.target]
     outcome.reached, outcome.reason = reached, reason
     _stow(task, state, now)
+
+
+def _let_go(state, outcome, verdict, reason, now):
+    """The sample is not carried on: record why, open the hand."""
+    outcome.hand, outcome.reason = verdict, reason
+    state.carrying, state.hand, state.hand_since = False, HandCommand.OPEN, now
 
 
 def _stow(task, state, now):
@@ -279,6 +302,7 @@ def _tick(task, state, inputs, now):
         _next(task, state, now)
     elif waited > PHASE_TIMEOUT and outcome.reached:  # after the grasp: the sample is not placed
         outcome.reason = f"reached; timeout in phase {phase.name.lower()}"
+        state.carrying, state.hand, state.hand_since = False, HandCommand.OPEN, now
         _stow(task, state, now)
     elif waited > PHASE_TIMEOUT:
         if phase == Phase.MOVE_BASE:  # abandon the placement: the base holds where it is
@@ -325,19 +349,35 @@ def _tick(task, state, inputs, now):
                 _finish_target(task, state, now, False, "infeasible: no collision-free IK solution "
                                                         "after the placement")
     elif phase in ARM_MOVES:
-        if _finished(state, inputs.arm_arrived, waited):
+        if state.carrying and _verdict(inputs) == Verdict.LOST:
+            _let_go(state, outcome, "lost", f"reached; the sample was lost in phase {phase.name.lower()}", now)
+            _stow(task, state, now)
+        elif _finished(state, inputs.arm_arrived, waited):
             _after_move(task, state, phase, now)
     elif phase == Phase.GRASP:
-        if waited >= GRASP_DWELL:  # the error is read at the end of the dwell, once the arm settled
+        # The hand closes once the arm has settled at the grasp (GRASP_DWELL), and the fingers say what they found.
+        if waited >= GRASP_DWELL and state.hand != HandCommand.CLOSE:
             X_RE = task.arm.forward_kinematics(inputs.q_arm)
             outcome.position_error = float(np.linalg.norm(X_RE[:3, 3] - state.X_RT[:3, 3]))
             R = X_RE[:3, :3].T @ state.X_RT[:3, :3]
             outcome.orientation_error = float(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))
             outcome.reached, outcome.reason = True, "reached"
-            _move_arm(task, state, Phase.RETREAT, state.q_approach, now)
+            state.hand, state.hand_since = HandCommand.CLOSE, now
+        elif state.hand == HandCommand.CLOSE and now - state.hand_since > HAND_SETTLE:
+            verdict = _verdict(inputs)
+            if verdict == Verdict.GRASPED:
+                outcome.hand, state.carrying = "grasped", True
+                _move_arm(task, state, Phase.RETREAT, state.q_approach, now)
+            elif verdict in (Verdict.MISSED, Verdict.LOST):
+                _let_go(state, outcome, "missed", "reached; the fingers closed on nothing (missed)", now)
+                _move_arm(task, state, Phase.RETREAT, state.q_approach, now)
     elif phase == Phase.RELEASE:
-        if waited >= RELEASE_DWELL:
-            outcome.placed, outcome.reason = True, "reached and placed"
+        if state.hand != HandCommand.OPEN:
+            state.hand, state.hand_since = HandCommand.OPEN, now
+        elif (now - state.hand_since > HAND_SETTLE and _verdict(inputs) == Verdict.OPENED
+              and waited >= RELEASE_DWELL):
+            outcome.placed, outcome.hand, outcome.reason = True, "released", "reached and placed"
+            state.carrying = False
             _stow(task, state, now)
 
 
@@ -346,7 +386,7 @@ def _after_move(task, state, phase, now):
         _move_arm(task, state, Phase.APPROACH, state.q_grasp, now)
     elif phase == Phase.APPROACH:
         _enter(task, state, Phase.GRASP, now)
-    elif phase == Phase.RETREAT and task.q_place is not None:
+    elif phase == Phase.RETREAT and task.q_place is not None and state.carrying:
         _move_arm(task, state, Phase.PLACE, task.q_place, now)
     elif phase == Phase.PLACE:
         _enter(task, state, Phase.RELEASE, now)

@@ -3,12 +3,18 @@
 :func:`make_simulator` is Drake's ``Simulator`` with the scenario's ``SimulatorConfig``
 applied (``ApplySimulatorConfig``); :func:`simulate_task` advances a
 :func:`agriq_drake.builders.MakeSimulation` Diagram until the supervisor is done and
-measures, by the simulation's ground truth, where the end effector was at each grasp.
+measures, by the simulation's ground truth, where the end effector was at each grasp;
+:func:`sample_truth` says where each sample ended: in the container, at rest, or not.
 """
+
+import dataclasses
 
 import numpy as np
 
-__all__ = ["make_simulator", "simulate_task", "TASK_STEP"]
+__all__ = ["make_simulator", "simulate_task", "sample_truth", "SampleTruth", "TASK_STEP", "AT_REST_SPEED"]
+
+# m/s: a sample slower than this is at rest.
+AT_REST_SPEED = 0.01
 
 # s between two looks at the task's phase (the progress lines, the grasp's ground truth).
 TASK_STEP = 0.1
@@ -60,3 +66,33 @@ def simulate_task(diagram, poses, duration, progress=None, step=TASK_STEP, *, si
         if phase == Phase.DONE:
             break
     return diagram.GetOutputPort("report").Eval(context), truth, phase, context.get_time()
+
+
+@dataclasses.dataclass(frozen=True)
+class SampleTruth:
+    """Where a sample (a grape bunch) is, by the simulation's ground truth."""
+
+    position: tuple  # (x, y, z) of its centre in {O}, m
+    in_container: bool  # inside the container's walls, floor to rim, and at rest
+    at_rest: bool
+
+
+def sample_truth(diagram, context, *, kinematics, parameters):
+    """A :class:`SampleTruth` per target of a MakeSimulation ``diagram`` in ``context``: its
+    sample's position (``samples.position``), whether it is at rest (``samples.velocity``
+    below AT_REST_SPEED, where the station gives one; a kinematic sample is at rest unless
+    held) and inside the container of the robot at ``state.q``."""
+    from agriq_drake.stations.kinematic_samples import inside_container
+
+    positions = np.asarray(diagram.GetOutputPort("samples.position").Eval(context), dtype=float).reshape(-1, 3)
+    speeds = np.zeros(len(positions))
+    if diagram.HasOutputPort("samples.velocity"):
+        velocities = np.asarray(diagram.GetOutputPort("samples.velocity").Eval(context), dtype=float)
+        speeds = np.linalg.norm(velocities.reshape(-1, 3), axis=1)
+    q = diagram.GetOutputPort("state.q").Eval(context)
+    truths = []
+    for position, speed in zip(positions, speeds):
+        at_rest = bool(speed < AT_REST_SPEED)
+        inside = inside_container(kinematics, parameters, q, position)
+        truths.append(SampleTruth(tuple(float(x) for x in position), inside and at_rest, at_rest))
+    return truths

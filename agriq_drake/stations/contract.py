@@ -114,7 +114,8 @@ def export_station_ports(builder, perception, *, commands, measurements, hand):
 
 
 # Ground truth of the simulation: never wired into the controller.
-SIM_ONLY_OUTPUTS = ("state.q", "query_object")
+# samples.position: the grape bunches' centres in {O} (3 per bunch, in the order of the targets).
+SIM_ONLY_OUTPUTS = ("state.q", "samples.position", "query_object")
 SIM_ONLY_INPUTS = (ESTOP_REQUEST,)
 
 # Station outputs the controller reads, and station inputs it drives.

@@ -20,8 +20,9 @@ honours):
   ``arm.velocity_commanded`` every ``period`` (100 Hz; speed-limited, clipped to
   the joint limits), with the command as desired velocity: a zero command holds.
 
-The hand of the plant is rigid: its fingers are :class:`KinematicFingers`, as the
-kinematic station's, which meet nothing.
+The hand of the plant is rigid and its bunches are visual: the fingers and the samples
+are the kinematic station's (:func:`~agriq_drake.stations.fingers.add_kinematic_hand`),
+moved by the plant's measured state.
 
 Measured outputs come from the plant's state: ``base.wheel_velocity_measured`` is
 the mean of each side's two front wheel speeds. Perception sees the TRUE arm base
@@ -40,7 +41,7 @@ from agriq_drake.description import (ARM_BASE_FRAME, ARM_JOINT_COUNT, ARM_JOINT_
                                      FRONT_MODULE, PITCH_JOINT, add_robot, wheel_joint_name, wheel_names)
 from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.stations.contract import export_station_ports
-from agriq_drake.stations.fingers import KinematicFingers
+from agriq_drake.stations.fingers import add_kinematic_hand
 from agriq_drake.stations.kinematic_station import COORDINATE_COUNT
 from agriq_drake.stations.perception import SimulatedPerception, vineyard_grasp_poses
 from agriq_drake.timing import TIMING
@@ -198,7 +199,7 @@ class StationMeasurements(LeafSystem):
 
 
 def MakeDynamicStation(initial_q, *, kinematics, parameters, plant_config=None, perception_noise=0.0, seed=0,
-                       period=TIMING.control_period, target_poses=None):
+                       period=TIMING.control_period, target_poses=None, sample_radius=None):
     """The dynamic station Diagram (see the module docstring).
 
     Parameters
@@ -213,7 +214,7 @@ def MakeDynamicStation(initial_q, *, kinematics, parameters, plant_config=None, 
     plant_config : MultibodyPlantConfig, optional
         Drake's config of the plant; a discrete one is required. By default the
         scenario's: a 2 ms step, SAP contact (agriq_drake.scenario.Dynamic).
-    perception_noise, seed, target_poses :
+    perception_noise, seed, target_poses, sample_radius :
         As for ``MakeKinematicStation``.
     period : float
         Update period of the drive commands (arm and pitch integration) and of
@@ -289,9 +290,12 @@ def MakeDynamicStation(initial_q, *, kinematics, parameters, plant_config=None, 
     builder.Connect(plant.get_state_output_port(), measure.GetInputPort("state"))
     builder.Connect(plant.get_body_poses_output_port(), measure.GetInputPort("body_poses"))
     builder.Connect(measure.GetOutputPort("state.X_OR"), perception.GetInputPort("state.X_OR"))
-    hand = builder.AddNamedSystem("hand", KinematicFingers(parameters=parameters, period=period))
+    hand, samples = add_kinematic_hand(builder, target_poses, sample_radius, kinematics=kinematics,
+                                       parameters=parameters, period=period)
+    builder.Connect(measure.GetOutputPort("state.q"), samples.GetInputPort("state.q"))
     export_station_ports(builder, perception, commands=drive, measurements=measure, hand=hand)
     builder.ExportOutput(measure.GetOutputPort("state.q"), "state.q")
+    builder.ExportOutput(samples.GetOutputPort("samples.position"), "samples.position")
     builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
     diagram = builder.Build()
     diagram.set_name("dynamic_station_diagram")

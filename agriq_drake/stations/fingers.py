@@ -13,7 +13,7 @@ from agriq_drake.checks import check_time
 from agriq_drake.params import HAND_FINGER_COUNT
 from agriq_drake.timing import TIMING
 
-__all__ = ["KinematicFingers"]
+__all__ = ["KinematicFingers", "add_kinematic_hand"]
 
 
 class KinematicFingers(LeafSystem):
@@ -64,3 +64,24 @@ class KinematicFingers(LeafSystem):
             upper[met] = np.clip(np.maximum(stop[met], q[met]), 0.0, self._closed)
         discrete_state.get_mutable_vector(self._position).SetFromVector(
             np.clip(q + v * self._period, 0.0, upper))
+
+
+def add_kinematic_hand(builder, target_poses, sample_radius, *, kinematics, parameters, period):
+    """Add :class:`KinematicFingers` (``"hand"``) and the bunches at ``target_poses``' origins as
+    :class:`~agriq_drake.stations.kinematic_samples.KinematicSamples` (``"samples"``) to
+    ``builder``, the fingers stopping where the samples say; returns (hand, samples). The
+    samples' ``state.q`` input is left for the station to connect. ``sample_radius`` None:
+    the shipped vineyard's grape radius."""
+    from agriq_drake.stations.kinematic_samples import KinematicSamples
+    from agriq_drake.world import load_vineyard
+
+    if sample_radius is None:
+        sample_radius = load_vineyard().grapes.radius
+    centres = np.asarray(target_poses, dtype=float).reshape(-1, 4, 4)[:, :3, 3]
+    hand = builder.AddNamedSystem("hand", KinematicFingers(parameters=parameters, period=period))
+    samples = builder.AddNamedSystem("samples", KinematicSamples(centres, sample_radius, kinematics=kinematics,
+                                                                 parameters=parameters, period=period))
+    builder.Connect(samples.GetOutputPort("hand.finger_stop"), hand.GetInputPort("hand.finger_stop"))
+    builder.Connect(hand.GetOutputPort("hand.finger_position_measured"),
+                    samples.GetInputPort("hand.finger_position_measured"))
+    return hand, samples

@@ -24,7 +24,8 @@ from agriq_drake.checks import check_time
 from agriq_drake.description import ARM_JOINT_COUNT, add_robot, coordinate_indices
 from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.stations.contract import export_station_ports
-from agriq_drake.stations.fingers import KinematicFingers
+from agriq_drake.stations.fingers import add_kinematic_hand
+from agriq_drake.timing import TIMING
 from agriq_drake.stations.perception import SimulatedPerception, vineyard_grasp_poses
 from agriq_drake.world import add_vineyard
 
@@ -147,7 +148,7 @@ class KinematicStation(LeafSystem):
 
 
 def MakeKinematicStation(initial_q, *, kinematics, parameters, perception_noise=0.0, seed=0, period=None,
-                         with_geometry=True, target_poses=None):
+                         with_geometry=True, target_poses=None, sample_radius=None):
     """The kinematic station Diagram: a KinematicStation, its SimulatedPerception and
     (``with_geometry``) a SceneGraph showing the robot and the vineyard row.
 
@@ -171,7 +172,9 @@ def MakeKinematicStation(initial_q, *, kinematics, parameters, perception_noise=
         geometric queries. Off, the diagram has no geometry at all (faster to build).
     target_poses : array-like (N, 4, 4), optional
         Grasp poses X_OT in {O}; the vineyard's bunches (``vineyard_grasp_poses``) by
-        default.
+        default. Each is a bunch's centre: the bunches are :class:`KinematicSamples`.
+    sample_radius : float, optional
+        m, the bunches' radius; the shipped vineyard's by default.
 
     Returns
     -------
@@ -189,14 +192,17 @@ def MakeKinematicStation(initial_q, *, kinematics, parameters, perception_noise=
     if target_poses is None:
         _, target_poses = vineyard_grasp_poses()
     builder = DiagramBuilder()
+    hand, samples = add_kinematic_hand(builder, target_poses, sample_radius, kinematics=kinematics,
+                                       parameters=parameters, period=period or TIMING.control_period)
     station = builder.AddNamedSystem("kinematic_station", KinematicStation(initial_q, period=period,
                                                                                 kinematics=kinematics))
     perception = builder.AddNamedSystem(
         "perception", SimulatedPerception(target_poses, noise=perception_noise, seed=seed, period=station.period))
     builder.Connect(station.GetOutputPort("state.X_OR"), perception.GetInputPort("state.X_OR"))
-    hand = builder.AddNamedSystem("hand", KinematicFingers(parameters=parameters, period=station.period))
+    builder.Connect(station.GetOutputPort("state.q"), samples.GetInputPort("state.q"))
     export_station_ports(builder, perception, commands=station, measurements=station, hand=hand)
     builder.ExportOutput(station.GetOutputPort("state.q"), "state.q")
+    builder.ExportOutput(samples.GetOutputPort("samples.position"), "samples.position")
     if with_geometry:
         scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
         plant = MultibodyPlant(time_step=0.0)

@@ -38,6 +38,7 @@ class PickSupervisor(GuardedLeafSystem):
         - grasp.feasible
         - grasp.c_mod
         - arm.arrived
+        - hand.verdict
         - placement.ready (optional)
         - grasp.ready (optional)
         - arm.status_valid (optional)
@@ -49,6 +50,7 @@ class PickSupervisor(GuardedLeafSystem):
         - target.X_RT
         - arm.goal
         - arm.goal_valid
+        - hand.command
         - phase
         - target
         - report
@@ -66,7 +68,8 @@ class PickSupervisor(GuardedLeafSystem):
     ``target.X_OT`` to and ``placement*`` from BasePlacementPlanner;
     ``base.goal`` to and ``base.arrived`` from BaseMotionController;
     ``target.X_RT`` to and ``grasp.*`` from SwivelIkSystem; ``arm.goal`` and
-    ``arm.goal_valid`` to and ``arm.arrived`` from ArmTrajectory. Perception
+    ``arm.goal_valid`` to and ``arm.arrived`` from ArmTrajectory; ``hand.command``
+    to and ``hand.verdict`` from HandController. Perception
     requests follow the station's contract: k asks for target k - 1; to look
     again, 0 for one period and then k. An unconnected ``*.ready`` counts as
     ready, an unconnected ``*.status_valid`` as valid. Until both statuses are
@@ -102,6 +105,7 @@ class PickSupervisor(GuardedLeafSystem):
         self._grasp_feasible = self.DeclareVectorInputPort("grasp.feasible", 1)
         self._c_mod = self.DeclareVectorInputPort("grasp.c_mod", 1)
         self._arm_arrived = self.DeclareVectorInputPort("arm.arrived", 1)
+        self._hand_verdict = self.DeclareVectorInputPort("hand.verdict", 1)
         self._placement_ready = self.DeclareVectorInputPort("placement.ready", 1)
         self._grasp_ready = self.DeclareVectorInputPort("grasp.ready", 1)
         self._arm_valid = self.DeclareVectorInputPort("arm.status_valid", 1)
@@ -132,6 +136,7 @@ class PickSupervisor(GuardedLeafSystem):
         pose("target.X_RT", lambda out: out.X_RT)
         vector("arm.goal", ARM_JOINT_COUNT, lambda out: out.arm_goal)  # with arm.goal_valid = 0: not a goal
         vector("arm.goal_valid", 1, lambda out: [out.arm_goal_valid])
+        vector("hand.command", 1, lambda out: [out.hand_command])
         vector("phase", 1, lambda out: [out.phase])
         vector("target", 1, lambda out: [out.target])
         self.DeclareAbstractOutputPort("report", lambda: AbstractValue.Make([]),
@@ -175,6 +180,7 @@ class PickSupervisor(GuardedLeafSystem):
             c_mod=lambda c: self._c_mod.Eval(c)[0],
             grasp_ready=lambda c: optional(self._grasp_ready, c),
             arm_arrived=lambda c: flag(self._arm_arrived, c),
+            hand_verdict=lambda c: self._hand_verdict.Eval(c)[0],
             status_valid=lambda c: optional(self._arm_valid, c) and optional(self._base_valid, c))
         assert tuple(readers) == Inputs._fields
         return readers

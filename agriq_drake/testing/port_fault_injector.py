@@ -24,9 +24,9 @@ datagrams of the LCM link, with the same :class:`LinkFaults` and the same draw
   (a copy sent no later than the one it holds, a duplicate or one overtaken, is
   discarded and refreshes nothing) and
 
-  - ``arm.velocity_commanded`` falls to zero ``TIMING.arm_command_expiry`` (50 ms) after
-    the last accepted Jaco command (the Kinova stops on its own, A4; the emulator's
-    ``JacoCommandReceiver``); ``arm.position_commanded`` holds;
+  - ``arm.velocity_commanded`` and ``hand.finger_velocity_commanded`` fall to zero
+    ``TIMING.arm_command_expiry`` (50 ms) after the last accepted Jaco command (the
+    emulator's ``JacoCommandReceiver``); ``arm.position_commanded`` holds;
   - ``base.wheel_velocity_commanded`` and ``base.pitch_rate_commanded`` fall to
     zero ``TIMING.base_command_expiry`` (100 ms) after the last accepted base command
     (the firmware's stop, B4; ``BaseCommandReceiver``);
@@ -75,14 +75,14 @@ __all__ = ["CHANNELS", "COMMAND_CHANNELS", "EXPIRY", "PortFaultInjector", "STATU
 
 # Controller -> station: the channel each command port would travel on, and the ports it carries.
 COMMAND_CHANNELS = {
-    KINOVA_JACO_COMMAND: ("arm.position_commanded", "arm.velocity_commanded"),
+    KINOVA_JACO_COMMAND: ("arm.position_commanded", "arm.velocity_commanded", "hand.finger_velocity_commanded"),
     AGRIQ_BASE_COMMAND: ("base.wheel_velocity_commanded", "base.pitch_rate_commanded"),
     AGRIQ_PERCEPTION_REQUEST: ("perception.request",),
     AGRIQ_BASE_SETPOINT: ("base.goal",),
 }
 # Station -> controller. A status carries the station's own validity flag.
 STATUS_CHANNELS = {
-    KINOVA_JACO_STATUS: ("arm.position_measured", "arm.status_valid"),
+    KINOVA_JACO_STATUS: ("arm.position_measured", "hand.finger_position_measured", "arm.status_valid"),
     AGRIQ_BASE_STATUS: ("base.wheel_velocity_measured", "base.articulation_measured", "base.pitch_measured",
                         "base.status_valid"),
     AGRIQ_TARGET: ("perception.X_RT", "perception.target_id"),
@@ -93,6 +93,7 @@ CHANNELS = {**COMMAND_CHANNELS, **STATUS_CHANNELS}
 # watchdog of agriq_drake.timing, applied by its rule (agriq_drake.timing.expired).
 EXPIRY = {
     "arm.velocity_commanded": TIMING.arm_command_expiry,
+    "hand.finger_velocity_commanded": TIMING.arm_command_expiry,
     "base.wheel_velocity_commanded": TIMING.base_command_expiry,
     "base.pitch_rate_commanded": TIMING.base_command_expiry,
     "arm.status_valid": TIMING.status_timeout,
@@ -147,11 +148,13 @@ class PortFaultInjector(LeafSystem):
         input_ports:
         - arm.position_commanded
         - arm.velocity_commanded
+        - hand.finger_velocity_commanded
         - base.wheel_velocity_commanded
         - base.pitch_rate_commanded
         - perception.request
         - base.goal
         - arm.position_measured
+        - hand.finger_position_measured
         - arm.status_valid
         - base.wheel_velocity_measured
         - base.articulation_measured
@@ -163,11 +166,13 @@ class PortFaultInjector(LeafSystem):
         output_ports:
         - arm.position_commanded
         - arm.velocity_commanded
+        - hand.finger_velocity_commanded
         - base.wheel_velocity_commanded
         - base.pitch_rate_commanded
         - perception.request
         - base.goal
         - arm.position_measured
+        - hand.finger_position_measured
         - arm.status_valid
         - base.wheel_velocity_measured
         - base.articulation_measured

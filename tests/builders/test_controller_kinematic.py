@@ -26,7 +26,7 @@ def run(targets, scenario_text="{controller: {placement: {c_mod_min: 0.3}}}", se
         report = diagram.GetOutputPort("report").Eval(context)
         if phase == Phase.GRASP:
             current = int(diagram.GetOutputPort("target").Eval(context)[0])
-            assert not report[current].reason  # still in progress
+            assert report[current].reason in ("", "reached")  # still in progress (the hand closing)
             grasps[current] = KIN.X_OE(diagram.GetOutputPort("state.q").Eval(context))
         if phase == Phase.DONE:
             break

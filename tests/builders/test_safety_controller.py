@@ -148,7 +148,8 @@ def bench_controller():
     q0 = initial_coordinates(SCENARIO)
     fixed = {"base.wheel_velocity_measured": np.zeros(2), "base.articulation_measured": [q0[3]],
              "base.pitch_measured": [q0[4]], "arm.position_measured": q0[5:], "perception.target_id": [-1.0],
-             "arm.status_valid": [1.0], "base.status_valid": [1.0], "safety.estop": [0.0]}
+             "hand.finger_position_measured": np.zeros(3), "arm.status_valid": [1.0], "base.status_valid": [1.0],
+             "safety.estop": [0.0]}
     for name, value in fixed.items():
         controller.GetInputPort(name).FixValue(context, value)
     controller.GetInputPort("perception.X_RT").FixValue(context, RigidTransform())

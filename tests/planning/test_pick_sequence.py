@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 
 from agriq_drake.kinematics import jaco2
 from agriq_drake.planning import pick_sequence as mut
+from agriq_drake.planning.hand import HandCommand, Verdict
 from agriq_drake.planning.pick_sequence import Inputs, Phase, Task
 
 PERIOD = 0.01  # s
@@ -38,7 +39,8 @@ def placement(feasible=True, s=0.3, gamma=0.2, reason="placed"):
 def inputs(**changes):
     values = dict(perceived_X_RT=np.eye(4), perceived_id=-1.0, X_OR=X_OR, q_P=Q_P0, q_arm=Q_STOW, placement=None,
                   placement_ready=True, base_arrived=True, q_goal=Q_GRASP, q_approach=Q_APPROACH,
-                  grasp_feasible=False, c_mod=0.0, grasp_ready=True, arm_arrived=True, status_valid=True)
+                  grasp_feasible=False, c_mod=0.0, grasp_ready=True, arm_arrived=True,
+                  hand_verdict=float(Verdict.OPENED), status_valid=True)
     values.update(changes)
     return Inputs(**values)
 
@@ -46,9 +48,13 @@ def inputs(**changes):
 class Robot:
     """The rest of the controller as plain values, answering each state's outputs."""
 
-    def __init__(self, count=1, *, q_place=Q_PLACE, feasible=(True,), ik_feasible=(True,), samples=1):
+    def __init__(self, count=1, *, q_place=Q_PLACE, feasible=(True,), ik_feasible=(True,), samples=1,
+                 grasps=(True,), lose_in=None):
         self.task = Task(count, ARM, q_place, samples)
         self.feasible, self.ik_feasible = feasible, ik_feasible
+        # The hand: whether its fingers find each target's sample, and the phase it slips out in (None: never).
+        self.grasps, self.lose_in = grasps, lose_in
+        self.hand_command, self.hand_busy, self.verdict = HandCommand.OPEN, 0, Verdict.OPENED
         self.now = 0.0
         self.state = mut.initial(self.task, self.now)
         self.q_arm, self.arm_goal, self.arm_busy = Q_STOW.copy(), None, 0
@@ -63,6 +69,15 @@ class Robot:
             self.base_goal, self.base_busy = out.base_goal.copy(), BUSY_TICKS
         if out.arm_goal_valid and not np.array_equal(out.arm_goal, self.arm_goal):
             self.arm_goal, self.arm_busy = out.arm_goal.copy(), BUSY_TICKS
+        if out.hand_command != self.hand_command:
+            self.hand_command, self.hand_busy, self.verdict = HandCommand(int(out.hand_command)), BUSY_TICKS, Verdict.MOVING
+        self.hand_busy = max(self.hand_busy - 1, 0)
+        if not self.hand_busy and self.verdict == Verdict.MOVING:
+            found = self.grasps[min(target, len(self.grasps) - 1)]
+            self.verdict = (Verdict.OPENED if self.hand_command == HandCommand.OPEN
+                            else Verdict.GRASPED if found else Verdict.MISSED)
+        if self.verdict == Verdict.GRASPED and self.state.phase == self.lose_in:
+            self.verdict = Verdict.LOST
         self.base_busy, self.arm_busy = max(self.base_busy - 1, 0), max(self.arm_busy - 1, 0)
         if self.arm_goal is not None and not self.arm_busy:
             self.q_arm = self.arm_goal
@@ -71,7 +86,8 @@ class Robot:
         here = inputs(perceived_id=seen - 1.0, perceived_X_RT=X_RT if seen else np.eye(4), q_arm=self.q_arm,
                       placement=placement(self.feasible[min(target, len(self.feasible) - 1)]),
                       base_arrived=not self.base_busy, arm_arrived=not self.arm_busy,
-                      grasp_feasible=self.ik_feasible[min(target, len(self.ik_feasible) - 1)], c_mod=0.42)
+                      grasp_feasible=self.ik_feasible[min(target, len(self.ik_feasible) - 1)], c_mod=0.42,
+                      hand_verdict=float(self.verdict))
         self.now = round(self.now + PERIOD, 10)
         before = pickle.dumps(self.state)
         new = mut.step(self.task, self.state, here, self.now)
@@ -97,11 +113,44 @@ def test_a_feasible_target_goes_through_every_phase_and_is_placed():
     assert robot.phases == FULL_SEQUENCE
     (outcome,) = state.outcomes
     assert outcome.reached and outcome.placed and outcome.reason == "reached and placed"
+    assert outcome.hand == "released"
     assert (outcome.s, outcome.gamma, outcome.c_mod) == (0.3, 0.2, 0.42)
     assert outcome.position_error < 1e-9 and outcome.orientation_error < 1e-6
     assert outcome.phase_times["grasp"] >= mut.GRASP_DWELL and outcome.phase_times["release"] >= mut.RELEASE_DWELL
     np.testing.assert_array_equal(state.base_goal, [Q_P0[0], Q_P0[1] + 0.3, 0.2])
     np.testing.assert_array_equal(state.arm_goal, Q_STOW)  # home at the end
+
+
+def test_the_hand_is_open_on_the_way_closed_from_the_grasp_to_the_release_and_open_after():
+    robot = Robot()
+    commands = {}
+    while robot.state.phase != Phase.DONE:
+        commands.setdefault(robot.state.phase, set()).add(mut.outputs(robot.state).hand_command)
+        robot.step()
+    for phase in (Phase.PERCEIVE, Phase.MOVE_BASE, Phase.MOVE_ARM, Phase.APPROACH, Phase.STOW):
+        assert commands[phase] == {HandCommand.OPEN}, phase
+    assert commands[Phase.RETREAT] == commands[Phase.PLACE] == {HandCommand.CLOSE}
+    assert HandCommand.CLOSE in commands[Phase.GRASP] and HandCommand.OPEN in commands[Phase.RELEASE]
+
+
+def test_a_missed_grasp_is_reported_the_hand_opens_and_the_next_target_is_still_placed():
+    robot = Robot(2, grasps=(False, True))
+    state = robot.run()
+    first, second = state.outcomes
+    assert first.reached and not first.placed and first.hand == "missed" and "missed" in first.reason
+    assert "place" not in first.phase_times and "release" not in first.phase_times  # straight home
+    assert second.placed and second.hand == "released"
+    assert robot.phases.count(Phase.GRASP) == 2  # no retry of the missed grasp
+
+
+@pytest.mark.parametrize("phase", [Phase.RETREAT, Phase.PLACE])
+def test_a_sample_lost_in_transport_ends_the_transport_and_is_reported_with_its_phase(phase):
+    robot = Robot(lose_in=phase)
+    state = robot.run()
+    (outcome,) = state.outcomes
+    assert outcome.reached and not outcome.placed and outcome.hand == "lost"
+    assert outcome.reason == f"reached; the sample was lost in phase {phase.name.lower()}"
+    assert Phase.RELEASE not in robot.phases and robot.phases[-2:] == [Phase.STOW, Phase.DONE]
 
 
 def test_without_a_release_configuration_the_arm_goes_home_from_the_pre_grasp():

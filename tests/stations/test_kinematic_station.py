@@ -171,7 +171,7 @@ def port_names(system, kind):
 def test_diagram_exports_exactly_the_station_ports():
     diagram = mut.MakeKinematicStation(Q0, kinematics=KIN, parameters=PARAMS, with_geometry=False)
     assert port_names(diagram, "input") == set(contract.STATION_INPUTS) | set(contract.SIM_ONLY_INPUTS)
-    assert port_names(diagram, "output") == set(contract.STATION_OUTPUTS) | {"state.q"}
+    assert port_names(diagram, "output") == set(contract.STATION_OUTPUTS) | {"state.q", "samples.position"}
     for name, size in {**contract.STATION_INPUTS, **contract.STATION_OUTPUTS}.items():
         port = diagram.GetInputPort(name) if name in contract.STATION_INPUTS else diagram.GetOutputPort(name)
         assert port.size() == size, name

@@ -20,6 +20,7 @@ from agriq_drake.kinematics import jaco2
 from agriq_drake.planning.base_placement import Placement
 from agriq_drake.planning import pick_sequence
 from agriq_drake.planning.pick_sequence import GRASP_DWELL, RELEASE_DWELL, SETTLE_TIME, Phase
+from agriq_drake.planning.hand import HandCommand, Verdict
 from agriq_drake.systems.pick_supervisor import PickSupervisor
 
 PERIOD = 0.01  # s, the supervisor's (its default)
@@ -98,6 +99,9 @@ class World:
         self.fix("arm.arrived", [self.arm_done])
         self.fix("arm.status_valid", [status_valid[0]])
         self.fix("base.status_valid", [status_valid[1]])
+        # The hand: it carries out a new command in a few ticks and then grasps whatever it closes on.
+        self.hand_command, self.hand_busy, self.verdict = HandCommand.OPEN, 0, Verdict.OPENED
+        self.fix("hand.verdict", [float(self.verdict)])
         self.simulator = Simulator(self.dut, self.context)
         self.simulator.Initialize()
         self.ticks = 0
@@ -116,7 +120,7 @@ class World:
                     target=int(self.out("target")[0]), request=float(self.out("perception.request")[0]),
                     base_goal=self.out("base.goal"), arm_go=float(self.out("arm.goal_valid")[0]),
                     arm_goal=self.out("arm.goal"), X_OT=self.out("target.X_OT").GetAsMatrix4(),
-                    ik_X_RT=self.out("target.X_RT").GetAsMatrix4())
+                    ik_X_RT=self.out("target.X_RT").GetAsMatrix4(), hand=HandCommand(int(self.out("hand.command")[0])))
 
     def step(self):
         """One supervisor tick, then the other systems answer its outputs."""
@@ -181,6 +185,13 @@ class World:
                         self.q_arm += self.grasp_offset
                     self.fix("arm.position_measured", self.q_arm)
         self.fix("arm.arrived", [self.arm_done])
+        if entry["hand"] != self.hand_command:
+            self.hand_command, self.hand_busy, self.verdict = entry["hand"], BUSY_TICKS, Verdict.MOVING
+        elif self.verdict == Verdict.MOVING:
+            self.hand_busy -= 1
+            if self.hand_busy <= 0:
+                self.verdict = Verdict.OPENED if self.hand_command == HandCommand.OPEN else Verdict.GRASPED
+        self.fix("hand.verdict", [float(self.verdict)])
 
     def phases(self, target=None):
         """The phases in order (consecutive repeats dropped), of one target or all."""
@@ -256,7 +267,9 @@ def test_the_report_of_a_reached_and_placed_target():
     assert all(t > 0.0 for t in outcome.phase_times.values())
     assert outcome.phase_times["plan_base"] == pytest.approx(SETTLE_TIME, abs=PERIOD + 1e-9)
     assert outcome.phase_times["solve_arm"] == pytest.approx(SETTLE_TIME, abs=PERIOD + 1e-9)
-    assert outcome.phase_times["grasp"] == pytest.approx(GRASP_DWELL, abs=PERIOD + 1e-9)
+    # The dwell, then the hand closing: its verdict counts after HAND_SETTLE and comes in a few ticks.
+    hand_time = pick_sequence.HAND_SETTLE + (BUSY_TICKS + 2) * PERIOD
+    assert GRASP_DWELL + pick_sequence.HAND_SETTLE <= outcome.phase_times["grasp"] <= GRASP_DWELL + hand_time
     assert outcome.phase_times["release"] == pytest.approx(RELEASE_DWELL, abs=PERIOD + 1e-9)
     # the phases add up to the time of the last tick (the one that entered DONE)
     assert sum(outcome.phase_times.values()) == pytest.approx(world.log[-1]["time"] - PERIOD, abs=1e-9)

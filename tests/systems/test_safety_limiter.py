@@ -375,3 +375,27 @@ def test_the_limiters_clip_is_numpys_bit_for_bit():
         x, lower, upper = (rng.choice(values, 7) for _ in range(3))
         assert _clip(x, lower, upper).tobytes() == np.clip(x, lower, upper).tobytes()
     assert float(_clip(0.3, -0.1, 0.1)) == 0.1
+
+
+def test_the_fingers_are_limited_in_speed_and_range_and_stop_with_the_arm():
+    closed, limit = PARAMS.hand.closed_rad, PARAMS.hand.speed_limit
+    fingers = {"hand.finger_position_measured": [0.5, closed, 0.0]}
+    bench = Bench(**fingers)
+    ask = {"hand.finger_velocity_requested": [5.0, 0.3, -0.3]}
+    bench.step(**ask)
+    seen = bench.step(**ask)
+    # Speed-limited; the closed finger is not closed further, the open one not opened further.
+    np.testing.assert_allclose(bench.dut.GetOutputPort("hand.finger_velocity_commanded").Eval(bench.context),
+                               [limit, 0.0, 0.0])
+    assert seen["safety.stopped"][0] == 0.0
+    bench.step(**{"safety.estop": [float(mut.ESTOP_STOP)]})
+    assert not np.any(bench.dut.GetOutputPort("hand.finger_velocity_commanded").Eval(bench.context))
+    # A finger request that is not finite is no request: the arm's watchdog then stops the fingers too.
+    bench = Bench(**fingers)
+    bench.step(**ask)
+    bench.step(**{"hand.finger_velocity_requested": [np.nan, 0.0, 0.0]})
+    for _ in range(int(round(mut.ARM_WATCHDOG / PERIOD)) + 1):
+        bench.step()
+    assert bench.out()["safety.stopped"][0] == 1.0
+    assert not np.any(bench.dut.GetOutputPort("hand.finger_velocity_commanded").Eval(bench.context))
+    assert any("arm watchdog" in reason for reason in bench.reasons())
