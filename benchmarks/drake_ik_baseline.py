@@ -83,6 +83,12 @@ class DrakeIkBaseline:
         self.plant.Finalize()
         self.arm_base = self.plant.GetFrameByName(description.ARM_BASE_FRAME, instance)
         self.end_effector = self.plant.GetFrameByName(description.END_EFFECTOR_FRAME, instance)
+        # The plant's positions are the arm's joints and the hand's fingers; the fingers,
+        # which do not move {E}, are held at 0 (open).
+        self.arm_positions = np.array([self.plant.GetJointByName(name, instance).position_start()
+                                       for name in description.ARM_JOINT_NAMES])
+        self.finger_positions = np.array([self.plant.GetJointByName(name, instance).position_start()
+                                          for name in description.FINGER_JOINT_NAMES])
         self.solver = SnoptSolver()
         if not self.solver.available() or not self.solver.enabled():
             raise RuntimeError("SnoptSolver is not available in this pydrake build")
@@ -106,10 +112,14 @@ class DrakeIkBaseline:
         ik.AddOrientationConstraint(frameAbar=self.arm_base, R_AbarA=R_RE,
                                     frameBbar=self.end_effector, R_BbarB=RotationMatrix(),
                                     theta_bound=self.constraint_margin * orientation_tolerance)
+        fingers = ik.q()[self.finger_positions]
+        ik.prog().AddBoundingBoxConstraint(np.zeros(len(fingers)), np.zeros(len(fingers)), fingers)
+        seed = np.zeros(self.plant.num_positions())
+        seed[self.arm_positions] = q_seed
         solve_start = time.perf_counter()
-        result = self.solver.Solve(ik.prog(), q_seed, self.options)
+        result = self.solver.Solve(ik.prog(), seed, self.options)
         end = time.perf_counter()
-        q = np.asarray(result.GetSolution(ik.q()), dtype=float)
+        q = np.asarray(result.GetSolution(ik.q()), dtype=float)[self.arm_positions]
         position_error, orientation_error = pose_errors(q, X_RE)
         solver_success = bool(result.is_success())
         return {

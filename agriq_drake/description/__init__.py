@@ -2,7 +2,7 @@
 
 Two SDFormat files in ``models/``, both written from ``models/agriq_parameters.yaml``:
 
-- :func:`arm_sdf` -> ``jaco2_arm.sdf``, the Kinova Jaco2 (j2s7s300) alone;
+- :func:`arm_sdf` -> ``jaco2_arm.sdf``, the Kinova Jaco2 (j2s7s300) and its KG-3 hand, alone;
 - :func:`robot_sdf` -> ``agriq.sdf``, the whole Agri.Q: both modules, eight wheels,
   the panel on its pitch hinge and the arm on the panel.
 
@@ -39,7 +39,8 @@ from agriq_drake.description.generate import generated_files, main, write_or_che
 from agriq_drake.description.names import (ARM_BASE_FRAME, ARM_BASE_LINK, ARM_JOINT_COUNT, ARM_JOINT_NAMES,
                                            ARM_MODEL_NAME, ARM_MOUNT_JOINT, ARM_SDF_FILENAME, ARM_SDF_URL,
                                            ARTICULATION_JOINT, BACK_MODULE, DH_FRAME_0, END_EFFECTOR_FRAME,
-                                           FRONT_MODULE, MODULES, PACKAGE_NAME, PANEL, PITCH_JOINT,
+                                           FINGER_JOINT_NAMES, FINGER_LINK_NAMES, FRONT_MODULE,
+                                           HAND_COLLISION_GROUP, HAND_FINGER_COUNT, MODULES, PACKAGE_NAME, PANEL, PITCH_JOINT,
                                            PLANAR_JOINT_NAME, ROBOT_MODEL_NAME, ROBOT_SDF_FILENAME, ROBOT_SDF_URL,
                                            ROVER_COLLISION_GROUP, SDF_VERSION, SIDES, WHEEL_NAMES, arm_link_name,
                                            wheel_joint_name, wheel_names)
@@ -60,5 +61,6 @@ __all__ = [
     "ARM_MODEL_NAME", "ROBOT_MODEL_NAME", "ARM_BASE_LINK", "ARM_BASE_FRAME", "DH_FRAME_0", "END_EFFECTOR_FRAME",
     "ARM_JOINT_COUNT", "ARM_JOINT_NAMES", "FRONT_MODULE", "BACK_MODULE", "PANEL", "ARTICULATION_JOINT",
     "PITCH_JOINT", "ARM_MOUNT_JOINT", "ROVER_COLLISION_GROUP", "PLANAR_JOINT_NAME", "MODULES", "SIDES",
-    "WHEEL_NAMES", "wheel_names", "wheel_joint_name", "arm_link_name",
+    "WHEEL_NAMES", "wheel_names", "wheel_joint_name", "arm_link_name", "HAND_FINGER_COUNT", "FINGER_LINK_NAMES",
+    "FINGER_JOINT_NAMES", "HAND_COLLISION_GROUP",
 ]

@@ -13,6 +13,18 @@ The arm model ``jaco2`` (docs/frames.md, "Names in the robot description")
   frame (DH frame i-1), its axis is z, and the child link's pose is ``A_i(0)``
   relative to the parent link.
 - Frame ``end_effector`` = DH frame 7, on ``link_7``.
+- The KG-3 hand: ``link_7`` carries the palm (a cylinder on the tool axis, z of DH
+  frame 7, ending in the palm's face) and three finger links ``finger_1`` ..
+  ``finger_3``, each on a revolute joint ``finger_joint_<k>`` on the palm's face whose
+  angle is Drake's finger convention: 0 open, positive closing the fingertip towards the
+  tool axis, range [0, ``hand.closed_rad``] and velocity limit ``hand.speed_limit`` of
+  the parameter file, no effort limit, and its motor's rotor inertia and gear ratio
+  (reflected onto the joint by Drake). A finger is one rigid body: its two phalanges
+  are capsules bent at the knuckle, so that it curls round what it closes on. Closed
+  on nothing the fingertips meet near the tool axis at the height of ``end_effector``;
+  open they clear a bunch of the world's grape radius centred on ``end_effector``
+  (the grasp pose). Finger 1 (the thumb) is opposite fingers 2 and 3. The collision
+  filter group ``hand`` keeps the hand's bodies from colliding with each other.
 - Continuous joints (no limits in the parameter file) are SDFormat ``continuous``
   joints, which Drake parses as a RevoluteJoint with infinite position limits;
   limited joints are ``revolute`` with their limits in radians. Every joint has a
@@ -35,7 +47,8 @@ import math
 import numpy as np
 
 from agriq_drake.description.names import (ARM_BASE_FRAME, ARM_BASE_LINK, ARM_JOINT_COUNT, ARM_JOINT_NAMES,
-                                           ARM_MODEL_NAME, DH_FRAME_0, END_EFFECTOR_FRAME, SDF_VERSION,
+                                           ARM_MODEL_NAME, DH_FRAME_0, END_EFFECTOR_FRAME, FINGER_JOINT_NAMES,
+                                           FINGER_LINK_NAMES, HAND_COLLISION_GROUP, HAND_FINGER_COUNT, SDF_VERSION,
                                            arm_link_name)
 from agriq_drake.description.sdf import (apply, approx, cylinder_inertia, exact, inertial_xml, inverse,
                                          pose_approx, pose_exact, rot_x, transform)
@@ -60,23 +73,45 @@ from agriq_drake.kinematics.jaco2 import Jaco2Model
 
 @dataclasses.dataclass(frozen=True)
 class ArmBodyShapes:
-    """Primitive geometry and masses of the arm's bodies (not kinematics)."""
+    """Primitive geometry and masses of the arm's bodies (not kinematics).
+
+    The fingers are given closed on nothing (at ``hand.closed_rad``): the root (the
+    joint, on the palm's face) and the tip's centre, in the finger's plane through the
+    tool axis; the knuckle, where the two phalanges meet, lies ``finger_bend`` outward
+    of the root-to-tip chord at ``finger_knuckle`` of its length. The open finger is
+    that shape turned back by ``hand.closed_rad`` about the joint.
+    """
 
     base_height: float = 0.15675        # m, base housing [kinova-ros]
     base_radius: float = 0.045          # m [estimated]
     large_radius: float = 0.042         # m, links 1-4 (KA-75+ actuators) [estimated]
     small_radius: float = 0.035         # m, links 5-6 (KA-58 actuators) [estimated]
-    palm_radius: float = 0.040          # m, hand body [estimated]
-    palm_length: float = 0.085          # m, from joint 7's actuator along the tool axis [estimated]
-    finger_radius: float = 0.009        # m [estimated]
-    finger_base_offset: float = 0.030   # m, finger root from the tool axis [estimated]
-    finger_tip_offset: float = 0.012    # m, fingertip from the tool axis, half closed [estimated]
-    # Azimuth of the fingers about z of DH frame 7: the thumb opposite two fingers.
-    finger_azimuths_deg: tuple = (0.0, 160.0, 200.0)  # [estimated]
-    # Masses, kg, in link order base, 1..7 [kinova-ros]; link 7 is the hand with
-    # its six finger segments.
-    masses: tuple = (0.46784, 0.7477, 0.441232, 0.441232, 0.441232, 0.441232, 0.441232,
-                     0.727 + 6 * 0.01)
+    palm_radius: float = 0.040          # m, hand body, a cylinder on the tool axis [estimated]
+    palm_length: float = 0.085          # m, from joint 7's actuator along the tool axis to the palm's face [estimated]
+    finger_radius: float = 0.009        # m, of the phalanges [estimated]
+    finger_root_offset: float = 0.040   # m, a finger's joint from the tool axis, on the palm's face [estimated]
+    finger_tip_offset: float = 0.012    # m, fingertip from the tool axis, closed on nothing [estimated]
+    finger_tip_height: float = 0.0      # m, fingertip along the tool axis from {E}, closed on nothing [estimated]
+    finger_knuckle: float = 0.55        # fraction of the root-to-tip chord at the knuckle [estimated]
+    finger_bend: float = 0.015          # m, knuckle outward of the chord [estimated]
+    # Azimuth of the fingers about z of DH frame 7 (from x), the thumb (finger 1) opposite
+    # fingers 2 and 3 [kinova-ros, kinova_description/urdf/kinova_3fingers.xacro at
+    # 2d4d3f8cc42fba7b689a1644b8a898e46d2b0cfa: the finger joints at (0.00279, 0.03126),
+    # (-0.02226, -0.02707) and (0.02226, -0.02707) m in link_7, whose y is x of the end
+    # effector (j2s7s300.xacro): the thumb at 5.1 deg, here on x; the fingers at 219.4 and
+    # 140.6 deg]
+    finger_azimuths_deg: tuple = (0.0, 219.4, 140.6)
+    # Masses, kg, in link order base, 1..7 [kinova-ros]; link 7 is the hand without
+    # its fingers.
+    masses: tuple = (0.46784, 0.7477, 0.441232, 0.441232, 0.441232, 0.441232, 0.441232, 0.727)
+    finger_mass: float = 2 * 0.01       # kg, a finger's two segments [kinova-ros]
+    # A finger's motor as the plant sees it: rotor inertia and gearbox, reflected onto the
+    # joint as rotor_inertia * gear_ratio^2 = 1e-3 kg m^2, twenty times the finger's own
+    # inertia about its joint [estimated: a small DC motor and a 100:1 gearbox]
+    finger_rotor_inertia: float = 1.0e-7  # kg m^2
+    finger_gear_ratio: float = 100.0
+    # Coulomb friction of the finger pads (rubber on fruit) [estimated]
+    finger_friction: float = 0.8
 
 
 DEFAULT_SHAPES = ArmBodyShapes()
@@ -87,12 +122,13 @@ DEFAULT_SHAPES = ArmBodyShapes()
 
 @dataclasses.dataclass
 class _Segment:
-    """A capsule (visual and collision) from p0 to p1, both in the link frame."""
+    """A capsule or a cylinder (visual and collision) from p0 to p1, both in the link frame."""
 
     name: str
     p0: np.ndarray
     p1: np.ndarray
     radius: float
+    shape: str = "capsule"  # or "cylinder" (flat ends)
 
     @property
     def length(self):
@@ -119,13 +155,14 @@ class _ArmLayout:
     own frame, so they are fixed in the link and valid at every q.
     """
 
-    def __init__(self, params, shapes):
+    def __init__(self, params, hand, shapes):
         model = Jaco2Model(params)
         L = params.lengths
         self.d = [float(v) for v in model.d]
         self.alpha = [float(v) for v in model.alpha]
         self.a = [0.0] * ARM_JOINT_COUNT  # Kinova DH table: a = 0 for every row
         self.shapes = shapes
+        self.hand = hand
         s = shapes
         # A_i(0) = Tz(d) Tx(a) Rx(alpha): pose of DH frame i in DH frame i-1 at q_i = 0.
         self.A0 = [transform(rot_x(al), (a, 0.0, d)) for a, al, d in zip(self.a, self.alpha, self.d)]
@@ -159,18 +196,39 @@ class _ArmLayout:
         # Hand, on link 7: z of DH frame 7 is the approach direction (alpha_7 = -pi
         # turns it away from the wrist); joint 7's actuator ends D7 behind frame 7.
         palm_start = on_joint_axis(7, -L.D6)
-        palm_end = palm_start + np.array([0.0, 0.0, s.palm_length])
-        hand = [_Segment("palm", palm_start, palm_end, s.palm_radius)]
-        for k, azimuth in enumerate(s.finger_azimuths_deg):
-            c, sn = math.cos(math.radians(azimuth)), math.sin(math.radians(azimuth))
-            root = palm_end + np.array([s.finger_base_offset * c, s.finger_base_offset * sn, 0.0])
-            tip = np.array([s.finger_tip_offset * c, s.finger_tip_offset * sn, 0.0])  # in the plane of frame 7
-            hand.append(_Segment(f"finger_{k + 1}", root, tip, s.finger_radius))
-        self.segments[7] = hand
-        # The body each link's mass is spread over: its first segment, except the
-        # hand, whose mass runs from joint 7's actuator to frame 7.
+        self.palm_face = palm_start + np.array([0.0, 0.0, s.palm_length])
+        self.segments[7] = [_Segment("palm", palm_start, self.palm_face, s.palm_radius, "cylinder")]
+        # The body each link's mass is spread over: its first segment.
         self.mass_segments = {i: segs[0] for i, segs in self.segments.items()}
-        self.mass_segments[7] = _Segment("hand", palm_start, np.zeros(3), s.palm_radius)
+        self.fingers = [self._finger(azimuth) for azimuth in s.finger_azimuths_deg]
+
+    def _finger(self, azimuth_deg):
+        """(X_7F, segments, mass segment) of the finger at ``azimuth_deg``, open (angle 0).
+
+        The finger's frame F is at its joint on the palm's face, x radial (away from the
+        tool axis), z along the tool axis; the joint turns about -y of F, so that a
+        positive angle takes the fingertip towards the tool axis. In F a point of the
+        finger's plane is (r, 0, h): r outward from the joint, h along the tool axis.
+        """
+        s = self.shapes
+        a = math.radians(azimuth_deg)
+        radial = np.array([math.cos(a), math.sin(a), 0.0])
+        X_7F = transform(np.array([[math.cos(a), -math.sin(a), 0.0], [math.sin(a), math.cos(a), 0.0],
+                                   [0.0, 0.0, 1.0]]), self.palm_face + s.finger_root_offset * radial)
+        # Closed on nothing, in F's (r, h): the tip, and the knuckle outward of the chord.
+        tip = np.array([s.finger_tip_offset - s.finger_root_offset, s.finger_tip_height - self.palm_face[2]])
+        outward = np.array([tip[1], -tip[0]]) / float(np.linalg.norm(tip))
+        knuckle = s.finger_knuckle * tip + s.finger_bend * outward
+        # Open: turned back by the closed angle (a positive angle turns (r, h) from r towards h).
+        c, sn = math.cos(self.hand.closed_rad), math.sin(self.hand.closed_rad)
+
+        def opened(p):
+            return np.array([p[0] * c + p[1] * sn, 0.0, -p[0] * sn + p[1] * c])
+
+        root, knuckle, tip = np.zeros(3), opened(knuckle), opened(tip)
+        segments = [_Segment("proximal", root, knuckle, s.finger_radius),
+                    _Segment("distal", knuckle, tip, s.finger_radius)]
+        return X_7F, segments, _Segment("finger", root, tip, s.finger_radius)
 
 
 # ----------------------------------------------------------------------------------
@@ -195,10 +253,18 @@ def _link_xml(i, layout, base_pose=None):
     lines += inertial_xml(mass, body.centre, cylinder_inertia(mass, body.radius, body.length),
                            f"mass [kinova-ros]; centre of mass and inertia [estimated]: solid cylinder "
                            f"r = {approx(body.radius)} m, l = {approx(body.length)} m", rpy=body.rpy)
-    for seg in layout.segments[i]:
-        colour = _COLOURS["ring"] if seg.name.startswith("finger") else _COLOURS["arm"]
-        geometry = (f"<geometry><capsule><radius>{approx(seg.radius)}</radius>"
-                    f"<length>{approx(seg.length)}</length></capsule></geometry>")
+    lines += _segments_xml(layout.segments[i], _COLOURS["arm"])
+    lines.append("    </link>")
+    return lines
+
+
+def _segments_xml(segments, colour, friction=None):
+    """The visual and collision elements of ``segments``; ``friction``: the collisions'
+    Coulomb friction (Drake's default when None)."""
+    lines = []
+    for seg in segments:
+        size = f"<radius>{approx(seg.radius)}</radius><length>{approx(seg.length)}</length>"
+        geometry = f"<geometry><{seg.shape}>{size}</{seg.shape}></geometry>"
         pose = pose_approx(seg.centre, seg.rpy)
         lines += [
             f'      <visual name="{seg.name}_visual">',
@@ -209,9 +275,48 @@ def _link_xml(i, layout, base_pose=None):
             f'      <collision name="{seg.name}_collision">',
             f"        {pose}",
             f"        {geometry}",
-            "      </collision>",
         ]
-    lines.append("    </link>")
+        if friction is not None:
+            lines.append(f"        <drake:proximity_properties><drake:mu_dynamic>{approx(friction)}</drake:mu_dynamic>"
+                         f"<drake:mu_static>{approx(friction)}</drake:mu_static></drake:proximity_properties>")
+        lines.append("      </collision>")
+    return lines
+
+
+def _finger_xml(k, layout):
+    """Link ``finger_<k>`` (k from 1) and its joint ``finger_joint_<k>`` on link 7."""
+    shapes, hand = layout.shapes, layout.hand
+    X_7F, segments, body = layout.fingers[k - 1]
+    name, joint, hand_link = FINGER_LINK_NAMES[k - 1], FINGER_JOINT_NAMES[k - 1], arm_link_name(ARM_JOINT_COUNT)
+    azimuth = shapes.finger_azimuths_deg[k - 1]
+    lines = [
+        f'    <link name="{name}">',
+        f"      <!-- At its joint on the palm's face, azimuth {azimuth:g} deg about the tool axis; x away",
+        "           from the tool axis, z along it. Drawn open (angle 0). -->",
+        f"      {pose_exact(X_7F[:3, 3], (0.0, 0.0, math.radians(azimuth)), hand_link)}",
+    ]
+    lines += inertial_xml(shapes.finger_mass, body.centre,
+                          cylinder_inertia(shapes.finger_mass, body.radius, body.length),
+                          f"mass [kinova-ros]; centre of mass and inertia [estimated]: solid cylinder "
+                          f"r = {approx(body.radius)} m, l = {approx(body.length)} m, root to tip", rpy=body.rpy)
+    lines += _segments_xml(segments, _COLOURS["ring"], friction=shapes.finger_friction)
+    lines += [
+        "    </link>",
+        f"    <!-- Finger {k}: Drake's finger angle, 0 open, positive closing the tip towards the tool",
+        f"         axis, [0, {hand.closed_rad:g}] rad (hand.closed_rad), {hand.speed_limit:g} rad/s. -->",
+        f'    <joint name="{joint}" type="revolute">',
+        f"      <parent>{hand_link}</parent>",
+        f"      <child>{name}</child>",
+        f'      {pose_exact((0, 0, 0), (0, 0, 0), name)}',
+        "      <axis>",
+        "        <xyz>0 -1 0</xyz>",
+        f"        <limit><lower>0</lower><upper>{exact(hand.closed_rad)}</upper>"
+        f"<velocity>{exact(hand.speed_limit)}</velocity></limit>",
+        "      </axis>",
+        f"      <drake:rotor_inertia>{approx(shapes.finger_rotor_inertia)}</drake:rotor_inertia>",
+        f"      <drake:gear_ratio>{approx(shapes.finger_gear_ratio)}</drake:gear_ratio>",
+        "    </joint>",
+    ]
     return lines
 
 
@@ -245,12 +350,12 @@ def _joint_xml(i, params):
 
 
 def arm_sdf(params, shapes: ArmBodyShapes = DEFAULT_SHAPES) -> str:
-    """SDFormat text of the Jaco2 arm described by ``params``.
+    """SDFormat text of the Jaco2 arm and its hand described by ``params``.
 
     Parameters
     ----------
-    params : RobotParameters or Jaco2Parameters
-        The loaded parameter file (``load_robot_parameters()``) or its ``arm``.
+    params : RobotParameters
+        The loaded parameter file (``load_robot_parameters()``): its ``arm`` and ``hand``.
     shapes : ArmBodyShapes
         Primitive geometry and masses (defaults documented in this module).
 
@@ -259,8 +364,6 @@ def arm_sdf(params, shapes: ArmBodyShapes = DEFAULT_SHAPES) -> str:
     str
         The model ``jaco2``, deterministic for given parameters.
     """
-    arm = getattr(params, "arm", params)
-    check_arm_joint_names(arm)
     lines = [
         '<?xml version="1.0"?>',
         "<!--",
@@ -270,15 +373,16 @@ def arm_sdf(params, shapes: ArmBodyShapes = DEFAULT_SHAPES) -> str:
         "",
         "  Link frames link_1..link_7 are DH frames 1..7 of the Kinova convention; the",
         "  joints arm_joint_1..7 take the raw Kinova angles (no offsets). base_link is the",
-        "  Kinova base frame {R} (frame arm_base); end_effector is DH frame 7.",
+        "  Kinova base frame {R} (frame arm_base); end_effector is DH frame 7. The KG-3",
+        "  hand's fingers finger_1..3 turn on finger_joint_1..3 (0 open).",
         "  Geometry is primitive and ours; masses from Kinova's kinova-ros description",
         "  (kinova_description/urdf/kinova_inertial.xacro), centres of mass and inertias",
         "  estimated (solid cylinders).",
         "-->",
-        f'<sdf version="{SDF_VERSION}">',
+        f'<sdf xmlns:drake="http://drake.mit.edu" version="{SDF_VERSION}">',
         f'  <model name="{ARM_MODEL_NAME}" canonical_link="{ARM_BASE_LINK}">',
     ]
-    lines += arm_xml(arm, shapes)
+    lines += arm_xml(params, shapes)
     lines += [
         "  </model>",
         "</sdf>",
@@ -293,14 +397,22 @@ def check_arm_joint_names(arm):
         raise ValueError(f"params.arm.joints: expected joints named {expected}, received {names}")
 
 
-def arm_xml(arm, shapes, base_pose=None):
-    """The arm's frames, links and joints (the body of the ``jaco2`` model).
+def arm_xml(params, shapes, base_pose=None):
+    """The arm's frames, links and joints, and the hand's (the body of the ``jaco2`` model).
 
-    ``base_pose`` is the ``<pose>`` element of ``base_link`` (the model frame by
-    default); :func:`robot_sdf` passes the mount on the panel.
+    ``params`` is the RobotParameters (its ``arm`` and ``hand``); ``base_pose`` is the
+    ``<pose>`` element of ``base_link`` (the model frame by default); :func:`robot_sdf`
+    passes the mount on the panel. The finger shapes need
+    ``len(shapes.finger_azimuths_deg) == HAND_FINGER_COUNT``.
     """
+    if not hasattr(params, "arm") or not hasattr(params, "hand"):
+        raise ValueError(f"params: expected the RobotParameters (arm and hand), received {type(params).__name__}")
+    arm = params.arm
     check_arm_joint_names(arm)
-    layout = _ArmLayout(arm, shapes)
+    if len(shapes.finger_azimuths_deg) != HAND_FINGER_COUNT:
+        raise ValueError(f"shapes.finger_azimuths_deg: expected {HAND_FINGER_COUNT} azimuths, "
+                         f"received {shapes.finger_azimuths_deg!r}")
+    layout = _ArmLayout(arm, params.hand, shapes)
     lines = [
         f'    <frame name="{ARM_BASE_FRAME}" attached_to="{ARM_BASE_LINK}">',
         f'      {pose_exact((0, 0, 0), (0, 0, 0), ARM_BASE_LINK)}',
@@ -314,10 +426,20 @@ def arm_xml(arm, shapes, base_pose=None):
         lines += _link_xml(i, layout, base_pose if i == 0 else None)
         if i >= 1:
             lines += _joint_xml(i, arm)
+    for k in range(1, HAND_FINGER_COUNT + 1):
+        lines += _finger_xml(k, layout)
+    hand_link = arm_link_name(ARM_JOINT_COUNT)
     lines += [
         "    <!-- {E}: DH frame 7. -->",
-        f'    <frame name="{END_EFFECTOR_FRAME}" attached_to="{arm_link_name(ARM_JOINT_COUNT)}">',
-        f'      {pose_exact((0, 0, 0), (0, 0, 0), arm_link_name(ARM_JOINT_COUNT))}',
+        f'    <frame name="{END_EFFECTOR_FRAME}" attached_to="{hand_link}">',
+        f'      {pose_exact((0, 0, 0), (0, 0, 0), hand_link)}',
         "    </frame>",
+        "    <!-- The hand's own bodies never collide with each other: the fingers close into one",
+        "         another on nothing, and two of them stand side by side. -->",
+        f'    <drake:collision_filter_group name="{HAND_COLLISION_GROUP}">',
+        *(f"      <drake:member>{link}</drake:member>" for link in (hand_link, *FINGER_LINK_NAMES)),
+        f"      <drake:ignored_collision_filter_group>{HAND_COLLISION_GROUP}"
+        "</drake:ignored_collision_filter_group>",
+        "    </drake:collision_filter_group>",
     ]
     return lines

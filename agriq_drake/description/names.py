@@ -5,7 +5,7 @@ The single home of every name a tool or a test finds in ``models/*.sdf`` (docs/f
 take them from here, with the arm's joint count (defined in :mod:`agriq_drake.params`).
 """
 
-from agriq_drake.params import ARM_JOINT_COUNT  # noqa: F401 - given with the names
+from agriq_drake.params import ARM_JOINT_COUNT, HAND_FINGER_COUNT  # noqa: F401 - given with the names
 
 PACKAGE_NAME = "agriq"
 ARM_SDF_FILENAME = "jaco2_arm.sdf"
@@ -22,6 +22,15 @@ SDF_VERSION = "1.9"
 def arm_link_name(i: int) -> str:
     """Name of the link whose frame is DH frame ``i`` (0 is the base link)."""
     return ARM_BASE_LINK if i == 0 else f"link_{i}"
+
+
+# The KG-3 hand's fingers, k = 1..HAND_FINGER_COUNT in the order of the finger ports
+# (hand.finger_velocity_commanded, hand.finger_position_measured): link ``finger_<k>``
+# on the revolute joint ``finger_joint_<k>`` of link_7.
+FINGER_LINK_NAMES = tuple(f"finger_{k}" for k in range(1, HAND_FINGER_COUNT + 1))
+FINGER_JOINT_NAMES = tuple(f"finger_joint_{k}" for k in range(1, HAND_FINGER_COUNT + 1))
+# The collision filter group of link_7 and the fingers, which ignores itself.
+HAND_COLLISION_GROUP = "hand"
 
 
 ROBOT_SDF_FILENAME = "agriq.sdf"

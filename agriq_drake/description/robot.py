@@ -268,7 +268,7 @@ def robot_sdf(params, arm_shapes: ArmBodyShapes = DEFAULT_SHAPES,
     lines += _panel_xml(params, arm_shapes)
     lines += _rover_joints_xml(params)
     lines.append("    <!-- The Jaco2, as in jaco2_arm.sdf; base_link = {R} at the mount offset on the panel. -->")
-    lines += arm_xml(params.arm, arm_shapes, base_pose=pose_exact(params.mount.offset, (0, 0, 0), PANEL))
+    lines += arm_xml(params, arm_shapes, base_pose=pose_exact(params.mount.offset, (0, 0, 0), PANEL))
     lines += [
         "    <!-- The rover's own bodies never collide with each other (the modules would jam",
         "         when turning; the panel's hinge model and the wheels overlap the boxes).",

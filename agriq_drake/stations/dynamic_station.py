@@ -20,8 +20,12 @@ honours):
   ``arm.velocity_commanded`` every ``period`` (100 Hz; speed-limited, clipped to
   the joint limits), with the command as desired velocity: a zero command holds.
 
-The hand of the plant is rigid: its fingers are :class:`KinematicFingers`, as the
-kinematic station's, which meet nothing.
+- the fingers of the KG-3 hand (joints ``finger_joint_1..3``): each tracks a desired
+  angle that :class:`~agriq_drake.stations.fingers.FingerDrive` integrates from
+  ``hand.finger_velocity_commanded`` every ``period`` (speed-limited, clipped to
+  [0, ``hand.closed_rad``] and to ``FINGER_LEAD`` of the measured angle), so a finger
+  closing on an object stalls on it and presses with at most ``FINGER_KP *
+  FINGER_LEAD``; ``hand.finger_position_measured`` is the plant's finger angles.
 
 Measured outputs come from the plant's state: ``base.wheel_velocity_measured`` is
 the mean of each side's two front wheel speeds. Perception sees the TRUE arm base
@@ -37,10 +41,11 @@ from pydrake.geometry import CollisionFilterDeclaration
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 from agriq_drake.description import (ARM_BASE_FRAME, ARM_JOINT_COUNT, ARM_JOINT_NAMES, ARTICULATION_JOINT,
-                                     FRONT_MODULE, PITCH_JOINT, add_robot, wheel_joint_name, wheel_names)
+                                     FINGER_JOINT_NAMES, FRONT_MODULE, HAND_FINGER_COUNT, PITCH_JOINT, add_robot,
+                                     wheel_joint_name, wheel_names)
 from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.stations.contract import export_station_ports
-from agriq_drake.stations.fingers import KinematicFingers
+from agriq_drake.stations.fingers import FingerDrive
 from agriq_drake.stations.kinematic_station import COORDINATE_COUNT
 from agriq_drake.stations.perception import SimulatedPerception, vineyard_grasp_poses
 from agriq_drake.timing import TIMING
@@ -52,6 +57,12 @@ from agriq_drake.world import add_vineyard
 WHEEL_KD = 300.0
 PITCH_KP, PITCH_KD = 2.0e5, 2.0e3
 ARM_KP, ARM_KD = 1.0e5, 1.0e3
+# The fingers [choice]: a stalled finger presses with FINGER_KP * FINGER_LEAD = 1.4 N m,
+# about 20 N on an object 7 cm from its joint (the KG-3 grips with a few tens of
+# newtons); with the motor's reflected inertia (1.05e-3 kg m^2 about the joint, the
+# model's) the damping is critical, and a free finger lags its desired angle by 0.014
+# rad at the hand's speed limit, well inside FINGER_LEAD.
+FINGER_KP, FINGER_KD = 14.0, 0.25
 
 # DriveCommand's discrete state.
 _GAMMA = 0
@@ -73,7 +84,8 @@ class DriveCommand(LeafSystem):
     chase a staircase), their end points clipped to the joint ranges. Output
     ``x_desired``: the desired state of the robot model instance's actuated joints
     in actuator order, positions then velocities (a wheel's desired position is 0:
-    its kp is 0).
+    its kp is 0); the fingers' come from the input ``fingers.x_desired`` (their
+    desired angles, then velocities: FingerDrive's).
     """
 
     def __init__(self, initial_q, *, period, kinematics, layout):
@@ -82,12 +94,20 @@ class DriveCommand(LeafSystem):
         self._base = kinematics.base
         self._arm = kinematics.arm
         # layout: for each actuated joint of the instance, in actuator order, a role:
-        # ("left"|"right", None), ("pitch", None) or ("arm", k).
+        # ("left"|"right", None), ("pitch", None), ("arm", k) or ("finger", k).
         self._layout = layout
+        # Where each role's desired positions and velocities go in the output.
+        n = len(layout)
+        roles = lambda role: np.array([k for k, (r, _) in enumerate(layout) if r == role], dtype=int)  # noqa: E731
+        order = lambda role: np.array([j for r, j in layout if r == role], dtype=int)  # noqa: E731
+        self._left, self._right, self._pitch = roles("left") + n, roles("right") + n, roles("pitch")
+        self._arm_out, self._arm_joint = roles("arm"), order("arm")
+        self._finger_out, self._finger_joint = roles("finger"), order("finger")
         self._wheels = self.DeclareVectorInputPort("base.wheel_velocity_commanded", 2)
         self._pitch_rate = self.DeclareVectorInputPort("base.pitch_rate_commanded", 1)
         self.DeclareVectorInputPort("arm.position_commanded", ARM_JOINT_COUNT)  # contract only (see kinematic station)
         self._arm_velocity = self.DeclareVectorInputPort("arm.velocity_commanded", ARM_JOINT_COUNT)
+        self._fingers = self.DeclareVectorInputPort("fingers.x_desired", 2 * HAND_FINGER_COUNT)
         q0 = np.asarray(initial_q, dtype=float)
         # (gamma_k, q_k (7), then the rates applied from t_k: wheels (2), gamma_dot,
         # qdot (7), then t_k): the desired angles ramp from their value at t_k.
@@ -97,7 +117,8 @@ class DriveCommand(LeafSystem):
         self._state = self.DeclareDiscreteState(x0)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._step)
         self.DeclareVectorOutputPort("x_desired", 2 * len(layout), self._output,
-                                     prerequisites_of_calc={self.xd_ticket(), self.time_ticket()})
+                                     prerequisites_of_calc={self.xd_ticket(), self.time_ticket(),
+                                                            self._fingers.ticket()})
 
     def _step(self, context, discrete_state):
         x = context.get_discrete_state(self._state).value()
@@ -129,17 +150,14 @@ class DriveCommand(LeafSystem):
         gamma_dot, q_dot = x[_GAMMA_DOT], x[_ARM_DOT]
         gamma, q = x[_GAMMA] + gamma_dot * elapsed, x[_ARM] + q_dot * elapsed
         wheels = x[_WHEEL_RATES]
+        fingers = self._fingers.Eval(context)
         n = len(self._layout)
         out = np.zeros(2 * n)
-        for k, (role, j) in enumerate(self._layout):
-            if role == "left":
-                out[n + k] = wheels[0]
-            elif role == "right":
-                out[n + k] = wheels[1]
-            elif role == "pitch":
-                out[k], out[n + k] = gamma, gamma_dot
-            else:
-                out[k], out[n + k] = q[j], q_dot[j]
+        out[self._left], out[self._right] = wheels[0], wheels[1]
+        out[self._pitch], out[self._pitch + n] = gamma, gamma_dot
+        out[self._arm_out], out[self._arm_out + n] = q[self._arm_joint], q_dot[self._arm_joint]
+        out[self._finger_out] = fingers[self._finger_joint]
+        out[self._finger_out + n] = fingers[HAND_FINGER_COUNT + self._finger_joint]
         output.SetFromVector(out)
 
 
@@ -222,8 +240,8 @@ def MakeDynamicStation(initial_q, *, kinematics, parameters, plant_config=None, 
     Returns
     -------
     Diagram
-        Inputs ``STATION_INPUTS``, outputs ``STATION_OUTPUTS``, sim-only ``state.q``
-        and ``query_object``.
+        Inputs ``STATION_INPUTS`` (and the sim-only ``safety.estop_request``), outputs
+        ``STATION_OUTPUTS``, sim-only ``state.q`` and ``query_object``.
     """
     if plant_config is None:
         from agriq_drake.scenario import Dynamic
@@ -260,6 +278,9 @@ def MakeDynamicStation(initial_q, *, kinematics, parameters, plant_config=None, 
         elif name in ARM_JOINT_NAMES:
             actuator.set_controller_gains(PdControllerGains(p=ARM_KP, d=ARM_KD))
             roles[index] = ("arm", ARM_JOINT_NAMES.index(name))
+        elif name in FINGER_JOINT_NAMES:
+            actuator.set_controller_gains(PdControllerGains(p=FINGER_KP, d=FINGER_KD))
+            roles[index] = ("finger", FINGER_JOINT_NAMES.index(name))
         else:
             raise ValueError(f"unexpected actuated joint {name!r} in the robot model")
 
@@ -285,11 +306,15 @@ def MakeDynamicStation(initial_q, *, kinematics, parameters, plant_config=None, 
     measure = builder.AddNamedSystem("measurements", StationMeasurements(plant, robot))
     perception = builder.AddNamedSystem("perception", SimulatedPerception(
         target_poses, noise=perception_noise, seed=seed, period=period))
+    hand = builder.AddNamedSystem("hand", FingerDrive(
+        plant, [plant.GetJointByName(name, robot) for name in FINGER_JOINT_NAMES], parameters=parameters,
+        period=period))
     builder.Connect(drive.GetOutputPort("x_desired"), plant.get_desired_state_input_port(robot))
+    builder.Connect(hand.GetOutputPort("x_desired"), drive.GetInputPort("fingers.x_desired"))
+    builder.Connect(plant.get_state_output_port(), hand.GetInputPort("state"))
     builder.Connect(plant.get_state_output_port(), measure.GetInputPort("state"))
     builder.Connect(plant.get_body_poses_output_port(), measure.GetInputPort("body_poses"))
     builder.Connect(measure.GetOutputPort("state.X_OR"), perception.GetInputPort("state.X_OR"))
-    hand = builder.AddNamedSystem("hand", KinematicFingers(parameters=parameters, period=period))
     export_station_ports(builder, perception, commands=drive, measurements=measure, hand=hand)
     builder.ExportOutput(measure.GetOutputPort("state.q"), "state.q")
     builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")

@@ -24,8 +24,8 @@ from pydrake.systems.framework import DiagramBuilder  # noqa: E402
 SAMPLES = 250
 TOLERANCE = 1e-9  # m and rad
 # A folded transport pose of the arm (raw Kinova angles, deg): upper arm leaning back,
-# forearm folded over it, hand above the panel. Its closest pair (forearm and second
-# wrist link) is 2.7 cm apart.
+# forearm folded over it, hand above the panel. Its closest pairs: the open fingers 2 and
+# 3 and the panel, 1.25 cm apart; the forearm and the second wrist link, 2.7 cm.
 FOLDED_DEG = (0.0, 240.0, 0.0, 60.0, 0.0, 240.0, 0.0)
 # The arm leaning further back: the wrist and hand go through the panel.
 INTO_PANEL_DEG = (0.0, 270.0, 0.0, 70.0, 0.0, 250.0, 0.0)
@@ -80,7 +80,7 @@ def rotation_angle(R_a, R_b):
 
 
 def set_q(plant, context, q, wheel_angles):
-    """Plant positions for q (12) with the wheels at ``wheel_angles`` (8)."""
+    """Plant positions for q (12) with the wheels at ``wheel_angles`` (8), the fingers open."""
     positions, _ = description.coordinate_indices(plant, plant.GetModelInstanceByName("agriq"))
     x = np.zeros(plant.num_positions())
     x[positions] = q
@@ -132,8 +132,8 @@ def test_names_joints_and_actuators(robot, params):
     assert len(description.WHEEL_NAMES) == 8
     assert set(description.WHEEL_NAMES) == {f"{m}_{s}_{k}" for m in ("front", "back")
                                             for s in ("left", "right") for k in (1, 2)}
-    # 3 (planar) + delta + gamma + 7 arm + 8 wheels; v = qdot everywhere.
-    assert plant.num_positions() == plant.num_velocities() == 20
+    # 3 (planar) + delta + gamma + 7 arm + 3 fingers + 8 wheels; v = qdot everywhere.
+    assert plant.num_positions() == plant.num_velocities() == 23
     articulation = plant.GetJointByName("articulation", instance)
     pitch = plant.GetJointByName("pitch", instance)
     assert isinstance(articulation, RevoluteJoint) and isinstance(pitch, RevoluteJoint)
@@ -150,7 +150,7 @@ def test_names_joints_and_actuators(robot, params):
         assert joint.child_body().name() == wheel
     actuated = sorted(plant.get_joint_actuator(a).joint().name() for a in plant.GetJointActuatorIndices())
     drives = [description.wheel_joint_name(w) for w in description.wheel_names("front")]
-    expected = sorted(["pitch", *ARM_JOINTS, *drives])
+    expected = sorted(["pitch", *ARM_JOINTS, *description.FINGER_JOINT_NAMES, *drives])
     assert actuated == expected  # articulation and back wheels passive
 
 
@@ -263,7 +263,7 @@ def test_masses_are_the_parameter_files(robot, params):
     for wheel in description.WHEEL_NAMES:
         assert plant.GetBodyByName(wheel, instance).default_mass() == body.wheel_mass
     rover = 2 * body.module_mass + 8 * body.wheel_mass + body.panel_mass
-    arm = sum(description.DEFAULT_SHAPES.masses)
+    arm = sum(description.DEFAULT_SHAPES.masses) + 3 * description.DEFAULT_SHAPES.finger_mass
     total = sum(plant.get_body(b).default_mass() for b in plant.GetBodyIndices(instance))
     assert total == pytest.approx(rover + arm, rel=1e-12)
     for b in plant.GetBodyIndices(instance):
@@ -301,7 +301,7 @@ def test_world_and_robot_load_together_and_targets_are_where_the_file_says(viney
     robot_instance = description.add_robot(plant)  # strict too
     plant.Finalize()
     assert plant.GetModelInstanceName(world_instance) == "vineyard_row"
-    assert plant.num_positions() == 20  # the world is static: welded, no coordinates
+    assert plant.num_positions() == 23  # the world is static: welded, no coordinates
     diagram = builder.Build()
     root = diagram.CreateDefaultContext()
     context = plant.GetMyMutableContextFromRoot(root)
@@ -314,14 +314,11 @@ def test_world_and_robot_load_together_and_targets_are_where_the_file_says(viney
     assert len(names) == 6 and names == [f"grape_{k}" for k in range(6)]
     assert all(0.6 <= t.position[2] <= 1.0 for t in vineyard.grapes.targets[:5])  # the fruit zone
     assert vineyard.grapes.targets[5].position[2] > 1.2  # the one out of reach
-    # The robot on its path (along j_O), arm folded: it touches nothing but the ground.
+    # The robot on its path (along j_O), arm folded, hand open: it touches nothing but the ground.
     q = np.zeros(12)
     q[2] = math.pi / 2
     q[5:] = np.radians(FOLDED_DEG)
-    positions, _ = description.coordinate_indices(plant, robot_instance)
-    x = np.zeros(plant.num_positions())
-    x[positions] = q
-    plant.SetPositions(context, x)
+    set_q(plant, context, q, np.zeros(8))
     query = scene_graph.get_query_output_port().Eval(scene_graph.GetMyContextFromRoot(root))
     inspector = scene_graph.model_inspector()
     ground = plant.GetBodyByName("ground", world_instance)

@@ -46,12 +46,13 @@ def test_the_station_exports_exactly_the_contract_ports():
     assert outputs["state.q"] == 12
 
 
-def test_the_initial_state_is_initial_q():
+def test_the_initial_state_is_initial_q_and_the_hand_open():
     station = MakeDynamicStation(Q0, kinematics=KIN, parameters=PARAMS)
     context = station.CreateDefaultContext()
     np.testing.assert_allclose(station.GetOutputPort("state.q").Eval(context), Q0, atol=1e-12)
     np.testing.assert_allclose(station.GetOutputPort("arm.position_measured").Eval(context), Q0[5:], atol=1e-12)
     assert station.GetOutputPort("base.pitch_measured").Eval(context)[0] == pytest.approx(Q0[4])
+    np.testing.assert_array_equal(station.GetOutputPort("hand.finger_position_measured").Eval(context), np.zeros(3))
 
 
 def test_zero_commands_the_robot_stays_put_and_the_arm_holds():
@@ -119,3 +120,24 @@ def test_make_simulation_builds_the_dynamic_station_for_a_dynamic_scenario():
     assert station.get_name() == "station" and station.HasOutputPort("query_object")
     np.testing.assert_allclose(diagram.GetOutputPort("state.q").Eval(diagram.CreateDefaultContext())[:3],
                                [0.0, 0.0, np.pi / 2], atol=1e-12)
+
+
+def test_a_finger_velocity_command_closes_the_plants_fingers_and_opens_them_again():
+    station = MakeDynamicStation(Q0, kinematics=KIN, parameters=PARAMS)
+    simulator = Simulator(station)
+    context = simulator.get_mutable_context()
+    for name, size in STATION_INPUTS.items():
+        station.GetInputPort(name).FixValue(context, np.zeros(size))
+    station.GetInputPort("arm.position_commanded").FixValue(context, Q0[5:])
+    fingers = station.GetInputPort("hand.finger_velocity_commanded")
+    measured = station.GetOutputPort("hand.finger_position_measured")
+    fingers.FixValue(context, [0.5, 0.5, 5.0])  # 5 rad/s is the speed limit, 1 rad/s
+    simulator.AdvanceTo(0.5)
+    np.testing.assert_allclose(measured.Eval(context), [0.25, 0.25, 0.5], atol=0.02)
+    simulator.AdvanceTo(2.0)  # closed on nothing: at the range's end
+    np.testing.assert_allclose(measured.Eval(context), [1.0, 1.0, PARAMS.hand.closed_rad], atol=0.02)
+    fingers.FixValue(context, [-1.0, -1.0, -1.0])
+    simulator.AdvanceTo(3.0)  # 1 s at the speed limit
+    np.testing.assert_allclose(measured.Eval(context), [0.0, 0.0, PARAMS.hand.closed_rad - 1.0], atol=0.02)
+    simulator.AdvanceTo(3.5)
+    np.testing.assert_allclose(measured.Eval(context), np.zeros(3), atol=0.01)
