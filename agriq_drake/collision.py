@@ -8,15 +8,17 @@ controller must be able to check a motion on the hardware just as in simulation.
 
 What is checked, with ``padding`` of clearance:
 
-- the arm's links against the rover (modules, wheels, panel, riser, container),
-  against each other (Drake filters the pairs joined by a joint), and against the
-  world's collision geometry (ground, posts, fruiting wire; the canopy and the
-  bunches are visual only, see :mod:`agriq_drake.world`);
+- the arm's links and the hand's fingers against the rover (modules, wheels, panel,
+  riser, container), against each other (Drake filters the pairs joined by a joint),
+  and against the world's collision geometry (ground, posts, fruiting wire; the
+  canopy is visual only, see :mod:`agriq_drake.world`);
+- not the robot against the grape bunches (welded where they hang): the hand closes
+  round one, and the planner does not steer clear of them;
 - not the rover's own bodies against each other (the model's collision filter
   group) nor its wheels and modules against the ground they stand on.
 
 Configurations are the 12 coordinates q = (x1, y1, phi1, delta, gamma, q1..q7) of
-the kinematic model; the wheels' angles do not matter. :meth:`arm_checks` gives the
+the kinematic model; the wheels' angles do not matter, and the fingers are open (0). :meth:`arm_checks` gives the
 two functions that :func:`agriq_drake.planning.pick.plan_pick` takes, with the base
 held where it is.
 """
@@ -72,12 +74,13 @@ class RobotCollisionChecker:
         builder = RobotDiagramBuilder(time_step=0.0)
         plant = builder.plant()
         robot = add_robot(plant)
-        ground = None
+        ground, bunches = None, []
         if with_world:
-            from agriq_drake.world import GROUND_LINK, add_vineyard
+            from agriq_drake.world import GROUND_LINK, add_vineyard, bunch_bodies
 
             world = add_vineyard(plant)
             ground = plant.GetBodyByName(GROUND_LINK, world)
+            bunches = bunch_bodies(plant, world)
         plant.Finalize()
         self._diagram = builder.Build()
         self._plant = plant
@@ -87,6 +90,9 @@ class RobotCollisionChecker:
         if ground is not None:  # the rover stands on the ground; its arm must not touch it
             for name in ("front_module", "back_module", *wheel_names("front"), *wheel_names("back")):
                 self._checker.SetCollisionFilteredBetween(plant.GetBodyByName(name, robot), ground, True)
+        for bunch in bunches:
+            for index in plant.GetBodyIndices(robot):
+                self._checker.SetCollisionFilteredBetween(plant.get_body(index), bunch, True)
         self._positions, _ = coordinate_indices(plant, robot)
         self._zero = np.zeros(plant.num_positions())
         self._padding, self._edge_step, self._with_world = padding, edge_step, bool(with_world)

@@ -10,21 +10,27 @@ it; :func:`vineyard_sdf` writes the SDFormat model ``vineyard_row``, committed a
 The model (frame {O}: the model frame is the world frame; the robot drives along
 the j_O axis through the origin, the row runs along j_O at ``row.lateral_offset``):
 
-- ``static``: Drake welds every link to the world.
 - Link ``ground``: a box ``ground.size`` wide, ``ground.thickness`` thick, whose top
-  face is the plane z = 0 (a box rather than a half space, so every viewer draws it).
-- Link ``row``, its frame on the row's centre line at y = 0: posts ``post_<k>``
-  (cylinders) every ``row.post_spacing`` from ``row.first_post_y``, the fruiting
-  wire (a thin cylinder from the first post to the last) at ``row.wire_height``,
-  and the canopy, a box ``row.canopy_thickness`` across the row between the first
-  and the last post. The canopy is visual only: foliage does not stop the arm, and
-  the bunches sit in its face. Posts and wire collide.
+  face is the plane z = 0 (a box rather than a half space, so every viewer draws it),
+  welded to the world (fixed joint ``ground_weld``).
+- Link ``row``, its frame on the row's centre line at y = 0, welded to the world
+  (``row_weld``): posts ``post_<k>`` (cylinders) every ``row.post_spacing`` from
+  ``row.first_post_y``, the fruiting wire (a thin cylinder from the first post to the
+  last) at ``row.wire_height``, and the canopy, a box ``row.canopy_thickness`` across
+  the row between the first and the last post. The canopy is visual only: foliage does
+  not stop the arm, and the bunches hang in its face. Posts and wire collide.
 - One link per grape bunch, named as its target (``grapes.targets[k].name``, e.g.
   ``grape_0``): its frame is the target, at the bunch's centre with axes parallel to
-  {O}'s; a sphere of ``grapes.radius`` (visual only: the gripper's closing on it is
-  not simulated, and a solid bunch at the grasp pose would push the arm away).
+  {O}'s; a solid sphere of ``grapes.radius`` and ``grapes.mass`` (visual and
+  collision, Coulomb friction ``grapes.friction``). The file gives it no joint: it is
+  a free body. Its stem (``grapes.stem``) is not in the model: it is a force between
+  the bunch's top and its hang point, a ``stem.length`` above that top
+  (:func:`stem_hang_point`), applied by the dynamic station
+  (:mod:`agriq_drake.stations.stems`).
 
-:func:`add_vineyard` loads it into a MultibodyPlant through ``package://agriq/``.
+:func:`add_vineyard` loads it into a MultibodyPlant through ``package://agriq/``, with
+the bunches welded where they hang (the kinematic world, the controller's collision
+plant) or free (the dynamic station).
 """
 
 import argparse
@@ -40,12 +46,16 @@ from agriq_drake._yaml import ParameterError, load_checked
 from agriq_drake.description import PACKAGE_NAME, SDF_VERSION, make_parser, models_directory, write_or_check
 from agriq_drake.description.sdf import approx, pose_approx, pose_exact
 
+# m/s^2, the magnitude of MultibodyPlant's default gravity field (Drake's
+# UniformGravityFieldElement::kDefaultStrength), which the stems hold.
+GRAVITY = 9.81
 VINEYARD_YAML_FILENAME = "vineyard.yaml"
 VINEYARD_SDF_FILENAME = "vineyard_row.sdf"
 VINEYARD_SDF_URL = f"package://{PACKAGE_NAME}/{VINEYARD_SDF_FILENAME}"
 WORLD_MODEL_NAME = "vineyard_row"
 GROUND_LINK = "ground"
 ROW_LINK = "row"
+BUNCHES = ("welded", "free")
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
@@ -92,8 +102,23 @@ class GrapeTarget:
 
 
 @dataclasses.dataclass
+class StemParameters:
+    """A bunch's stem: an axial spring-damper from the bunch's top to its hang point,
+    that pulls and never pushes, and breaks for good once its tension exceeds
+    ``break_tension``."""
+
+    length: float = math.nan        # m, from the bunch's top to its hang point
+    stiffness: float = math.nan     # N/m, axial
+    damping: float = math.nan       # N s/m, axial
+    break_tension: float = math.nan  # N
+
+
+@dataclasses.dataclass
 class GrapeParameters:
     radius: float = math.nan
+    mass: float = math.nan
+    friction: float = math.nan
+    stem: StemParameters = dataclasses.field(default_factory=StemParameters)
     targets: typing.List[GrapeTarget] = dataclasses.field(default_factory=list)
 
 
@@ -155,6 +180,19 @@ def _check_values(p: VineyardParameters):
         raise ParameterError(f"vineyard.row: the row (x = {r.lateral_offset!r}, y from {min(ys)!r} to "
                              f"{max(ys)!r}) does not lie on the ground ({g.size[0]!r} x {g.size[1]!r} m)")
     _finite("vineyard.grapes.radius", grapes.radius, positive=True)
+    _finite("vineyard.grapes.mass", grapes.mass, positive=True)
+    _finite("vineyard.grapes.friction", grapes.friction, positive=True)
+    stem = grapes.stem
+    for key in ("length", "stiffness", "damping", "break_tension"):
+        _finite(f"vineyard.grapes.stem.{key}", getattr(stem, key), positive=(key != "damping"),
+                minimum=0.0 if key == "damping" else None)
+    weight = grapes.mass * GRAVITY
+    if not stem.break_tension > weight:
+        raise ParameterError(f"vineyard.grapes.stem.break_tension: expected more than the bunch's weight "
+                             f"({weight:.4g} N), received {stem.break_tension!r}")
+    if not weight / stem.stiffness < stem.length:
+        raise ParameterError(f"vineyard.grapes.stem.stiffness: expected the bunch's weight to stretch the stem "
+                             f"by less than its length ({stem.length!r} m), received {stem.stiffness!r} N/m")
     if not grapes.targets:
         raise ParameterError("vineyard.grapes.targets: expected at least one target")
     seen = {GROUND_LINK, ROW_LINK}
@@ -208,7 +246,7 @@ _COLOURS = {"ground": "0.45 0.36 0.25 1", "post": "0.50 0.38 0.22 1", "wire": "0
             "canopy": "0.20 0.50 0.15 0.35", "grape": "0.35 0.10 0.40 1"}
 
 
-def _shape(name, pose, geometry, colour, collision=True):
+def _shape(name, pose, geometry, colour, collision=True, friction=None):
     lines = [
         f'      <visual name="{name}_visual">',
         f"        {pose}",
@@ -221,8 +259,11 @@ def _shape(name, pose, geometry, colour, collision=True):
             f'      <collision name="{name}_collision">',
             f"        {pose}",
             f"        <geometry>{geometry}</geometry>",
-            "      </collision>",
         ]
+        if friction is not None:
+            lines.append(f"        <drake:proximity_properties><drake:mu_dynamic>{approx(friction)}</drake:mu_dynamic>"
+                         f"<drake:mu_static>{approx(friction)}</drake:mu_static></drake:proximity_properties>")
+        lines.append("      </collision>")
     return lines
 
 
@@ -232,6 +273,11 @@ def _box(size):
 
 def _cylinder(radius, length):
     return f"<cylinder><radius>{approx(radius)}</radius><length>{approx(length)}</length></cylinder>"
+
+
+def _weld(link):
+    return [f'    <joint name="{link}_weld" type="fixed">', "      <parent>world</parent>",
+            f"      <child>{link}</child>", "    </joint>"]
 
 
 def vineyard_sdf(params: VineyardParameters) -> str:
@@ -245,12 +291,11 @@ def vineyard_sdf(params: VineyardParameters) -> str:
         "  A vineyard row on flat ground, with grape-bunch targets, for simulating the Agri.Q.",
         "  GENERATED by agriq_drake.world.vineyard_sdf from models/vineyard.yaml;",
         "  do not edit: run `python -m agriq_drake.world` to regenerate.",
-        "  The model frame is the world frame {O}; the model is static (welded to the world).",
-        "  Each grape bunch is a link named as its target; its frame is at the bunch's centre.",
+        "  The model frame is the world frame {O}; the ground and the row are welded to the world.",
+        "  Each grape bunch is a free link named as its target; its frame is at the bunch's centre.",
         "-->",
-        f'<sdf version="{SDF_VERSION}">',
+        f'<sdf xmlns:drake="http://drake.mit.edu" version="{SDF_VERSION}">',
         f'  <model name="{WORLD_MODEL_NAME}">',
-        "    <static>true</static>",
         f'    <link name="{GROUND_LINK}">',
         "      <!-- Top face at z = 0. -->",
         f'      {pose_exact((0, 0, 0), (0, 0, 0), "__model__")}',
@@ -259,6 +304,7 @@ def vineyard_sdf(params: VineyardParameters) -> str:
                     _box((g.size[0], g.size[1], g.thickness)), _COLOURS["ground"])
     lines += [
         "    </link>",
+        *_weld(GROUND_LINK),
         f'    <link name="{ROW_LINK}">',
         "      <!-- On the row's centre line at y = 0, axes parallel to {O}'s. -->",
         f'      {pose_exact((r.lateral_offset, 0, 0), (0, 0, 0), "__model__")}',
@@ -274,27 +320,70 @@ def vineyard_sdf(params: VineyardParameters) -> str:
     lines += _shape("canopy", pose_approx((0, y_mid, r.canopy_bottom_height + 0.5 * canopy_height), (0, 0, 0)),
                     _box((r.canopy_thickness, r.length, canopy_height)), _COLOURS["canopy"], collision=False)
     lines.append("    </link>")
+    lines += _weld(ROW_LINK)
+    inertia = 0.4 * grapes.mass * grapes.radius ** 2
     for target in grapes.targets:
         lines += [
             f'    <link name="{target.name}">',
             f'      {pose_exact(target.position, (0, 0, 0), "__model__")}',
+            "      <inertial>",
+            f"        <!-- [estimated] a uniform solid sphere of grapes.mass, r = {approx(grapes.radius)} m -->",
+            f"        <mass>{approx(grapes.mass)}</mass>",
+            "        <inertia>",
+            f"          <ixx>{approx(inertia)}</ixx><ixy>0</ixy><ixz>0</ixz>",
+            f"          <iyy>{approx(inertia)}</iyy><iyz>0</iyz>",
+            f"          <izz>{approx(inertia)}</izz>",
+            "        </inertia>",
+            "      </inertial>",
         ]
-        # Visual only: the grasp pose is at the bunch's centre and the gripper's
-        # closing is not simulated, so a solid bunch would push the arm away.
         lines += _shape("bunch", pose_approx((0, 0, 0), (0, 0, 0)),
                         f"<sphere><radius>{approx(grapes.radius)}</radius></sphere>", _COLOURS["grape"],
-                        collision=False)
+                        friction=grapes.friction)
         lines.append("    </link>")
     lines += ["  </model>", "</sdf>"]
     return "\n".join(lines) + "\n"
 
 
-def add_vineyard(plant):
-    """Add ``models/vineyard_row.sdf`` (static: welded to the world) to ``plant``."""
+def stem_hang_point(grapes: GrapeParameters, target: GrapeTarget):
+    """Where the stem of the bunch ``target`` hangs from, in {O} (3): ``grapes.stem.length``
+    above the bunch's top."""
+    x, y, z = target.position
+    return [x, y, z + grapes.radius + grapes.stem.length]
+
+
+def add_vineyard(plant, *, bunches="welded"):
+    """Add ``models/vineyard_row.sdf`` to ``plant`` (not finalized).
+
+    Parameters
+    ----------
+    plant : MultibodyPlant
+    bunches : {"welded", "free"}
+        ``"welded"`` (default): each bunch welded to the world at its target, where it
+        hangs (no coordinates: the kinematic station's geometry and the controller's
+        collision plant); ``"free"``: each bunch a free body (the plant gives it a
+        6-dof floating joint at Finalize), starting at its target (the dynamic station,
+        which hangs it from its stem).
+
+    Returns
+    -------
+    ModelInstanceIndex
+    """
+    if bunches not in BUNCHES:
+        raise ValueError(f"bunches: expected one of {BUNCHES}, received {bunches!r}")
     parser = make_parser(plant)
     parser.SetStrictParsing()  # the generated file parses without a warning; keep it so
     (instance,) = parser.AddModels(url=VINEYARD_SDF_URL)
+    if bunches == "welded":
+        for body in bunch_bodies(plant, instance):
+            plant.WeldFrames(plant.world_frame(), body.body_frame(), plant.GetDefaultFloatingBaseBodyPose(body))
     return instance
+
+
+def bunch_bodies(plant, instance):
+    """The bunches of the world model ``instance`` in ``plant``: its bodies but the ground
+    and the row, in the file's order (that of ``grapes.targets``)."""
+    bodies = [plant.get_body(index) for index in plant.GetBodyIndices(instance)]
+    return [body for body in bodies if body.name() not in (GROUND_LINK, ROW_LINK)]
 
 
 def main(argv=None) -> int:

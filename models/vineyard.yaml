@@ -27,13 +27,27 @@ row:
   canopy_top_height: 1.8     # m
   canopy_thickness: 0.40     # m, across the row, centred on its centre line
 
-# Grape bunches: spheres, each a static link whose frame (named as the target) is at
-# the bunch's centre, axes parallel to {O}'s. Five within reach along 4 m of the
-# row, on the canopy's face towards the path, at 0.6-0.9 m, each needing base
-# travel and pitch from where the last left the robot; the sixth, at 1.5 m, is
-# out of the arm's reach with a horizontal approach (the infeasible one).
+# Grape bunches: spheres, each a free body whose frame (named as the target) is at
+# the bunch's centre, axes parallel to {O}'s, hanging from its stem. Five within reach
+# along 4 m of the row, on the canopy's face towards the path, at 0.6-0.9 m, each
+# needing base travel and pitch from where the last left the robot; the sixth, at
+# 1.5 m, is out of the arm's reach with a horizontal approach (the infeasible one).
 grapes:
   radius: 0.06               # m
+  # kg: a wine-grape cluster typically weighs 0.1-0.3 kg; the middle of that range
+  mass: 0.2
+  friction: 0.8              # Coulomb friction of the berries' skin on a finger pad
+  # The stem (peduncle): an axial spring-damper from the bunch's top up to its hang
+  # point on the cane; it pulls, never pushes, and breaks for good above break_tension.
+  stem:
+    length: 0.04             # m, bunch top to hang point
+    # N/m: the peduncle and the cane it hangs from together; a 2 mm stretch under the
+    # bunch's weight, 5 mm more under the break pull. sqrt(k/m) = 71 rad/s keeps the
+    # force, applied explicitly, well resolved by the plant's 2 ms step
+    stiffness: 1000.0
+    damping: 10.0            # N s/m: damping ratio 0.35 on the bunch alone
+    # N: the bunch's 2 N weight plus a 5 N pull; a picker's tug, not a cut
+    break_tension: 7.0
   targets:
     - name: grape_0
       position: [0.50, -1.60, 0.70]

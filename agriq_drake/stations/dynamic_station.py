@@ -27,6 +27,12 @@ honours):
   closing on an object stalls on it and presses with at most ``FINGER_KP *
   FINGER_LEAD``; ``hand.finger_position_measured`` is the plant's finger angles.
 
+The grape bunches of the vineyard are free bodies, each hanging from its stem
+(:class:`~agriq_drake.stations.stems.GrapeStems`, an external force on the plant) until
+a pull breaks it. Sim-only outputs beside ``state.q``: ``samples.stem_intact`` (N),
+``samples.position`` and ``samples.velocity`` (3N, bunch k at 3k..3k+2, in {O}), the
+bunches in the order of the world's targets.
+
 Measured outputs come from the plant's state: ``base.wheel_velocity_measured`` is
 the mean of each side's two front wheel speeds. Perception sees the TRUE arm base
 pose X_OR (body pose of the arm's base link, on which frame ``arm_base`` sits).
@@ -48,8 +54,12 @@ from agriq_drake.stations.contract import export_station_ports
 from agriq_drake.stations.fingers import FingerDrive
 from agriq_drake.stations.kinematic_station import COORDINATE_COUNT
 from agriq_drake.stations.perception import SimulatedPerception, vineyard_grasp_poses
+from agriq_drake.stations.stems import GrapeStems
 from agriq_drake.timing import TIMING
-from agriq_drake.world import add_vineyard
+from agriq_drake.world import add_vineyard, bunch_bodies, load_vineyard
+
+# The dynamic station's sim-only outputs of the grape bunches (GrapeStems'), beside state.q.
+SAMPLE_OUTPUTS = ("samples.stem_intact", "samples.position", "samples.velocity")
 
 
 # Actuator PD gains (N m/rad, N m s/rad). Wheels: velocity control only. The pitch
@@ -216,7 +226,7 @@ class StationMeasurements(LeafSystem):
 
 
 def MakeDynamicStation(initial_q, *, kinematics, parameters, plant_config=None, perception_noise=0.0, seed=0,
-                       period=TIMING.control_period, target_poses=None):
+                       period=TIMING.control_period, target_poses=None, vineyard=None):
     """The dynamic station Diagram (see the module docstring).
 
     Parameters
@@ -228,6 +238,9 @@ def MakeDynamicStation(initial_q, *, kinematics, parameters, plant_config=None, 
         The robot's model (agriq_drake.kinematics.whole_body): the drive's integration.
     parameters : RobotParameters
         The robot's parameters (agriq_drake.params), for the hand.
+    vineyard : VineyardParameters, optional
+        The world's parameters (agriq_drake.world) whose model ``models/vineyard_row.sdf``
+        is: the bunches' stems. ``load_vineyard()`` by default.
     plant_config : MultibodyPlantConfig, optional
         Drake's config of the plant; a discrete one is required. By default the
         scenario's: a 2 ms step, SAP contact (agriq_drake.scenario.Dynamic).
@@ -241,7 +254,8 @@ def MakeDynamicStation(initial_q, *, kinematics, parameters, plant_config=None, 
     -------
     Diagram
         Inputs ``STATION_INPUTS`` (and the sim-only ``safety.estop_request``), outputs
-        ``STATION_OUTPUTS``, sim-only ``state.q`` and ``query_object``.
+        ``STATION_OUTPUTS``, sim-only ``state.q``, ``query_object`` and
+        ``SAMPLE_OUTPUTS``.
     """
     if plant_config is None:
         from agriq_drake.scenario import Dynamic
@@ -254,12 +268,14 @@ def MakeDynamicStation(initial_q, *, kinematics, parameters, plant_config=None, 
     if q0.shape != (COORDINATE_COUNT,):
         raise ValueError(f"initial_q: expected one vector of {COORDINATE_COUNT} coordinates, "
                          f"received shape {q0.shape}")
+    if vineyard is None:
+        vineyard = load_vineyard()
     if target_poses is None:
-        _, target_poses = vineyard_grasp_poses()
+        _, target_poses = vineyard_grasp_poses(vineyard)
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(plant_config, builder)
     robot = add_robot(plant, base_joint=None)
-    add_vineyard(plant)
+    world = add_vineyard(plant, bunches="free")
 
     # Actuators: gains before Finalize (the no-argument index list works then).
     front_wheels = {wheel_joint_name(w): ("left" if "_left_" in w else "right") for w in wheel_names("front")}
@@ -309,15 +325,21 @@ def MakeDynamicStation(initial_q, *, kinematics, parameters, plant_config=None, 
     hand = builder.AddNamedSystem("hand", FingerDrive(
         plant, [plant.GetJointByName(name, robot) for name in FINGER_JOINT_NAMES], parameters=parameters,
         period=period))
+    stems = builder.AddNamedSystem("stems", GrapeStems(plant, bunch_bodies(plant, world), vineyard.grapes,
+                                                       period=plant.time_step()))
     builder.Connect(drive.GetOutputPort("x_desired"), plant.get_desired_state_input_port(robot))
     builder.Connect(hand.GetOutputPort("x_desired"), drive.GetInputPort("fingers.x_desired"))
     builder.Connect(plant.get_state_output_port(), hand.GetInputPort("state"))
     builder.Connect(plant.get_state_output_port(), measure.GetInputPort("state"))
+    builder.Connect(plant.get_state_output_port(), stems.GetInputPort("state"))
+    builder.Connect(stems.GetOutputPort("applied_spatial_force"), plant.get_applied_spatial_force_input_port())
     builder.Connect(plant.get_body_poses_output_port(), measure.GetInputPort("body_poses"))
     builder.Connect(measure.GetOutputPort("state.X_OR"), perception.GetInputPort("state.X_OR"))
     export_station_ports(builder, perception, commands=drive, measurements=measure, hand=hand)
     builder.ExportOutput(measure.GetOutputPort("state.q"), "state.q")
     builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
+    for name in SAMPLE_OUTPUTS:
+        builder.ExportOutput(stems.GetOutputPort(name), name)
     diagram = builder.Build()
     diagram.set_name("dynamic_station_diagram")
     return diagram

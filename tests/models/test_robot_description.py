@@ -17,6 +17,7 @@ from agriq_drake.kinematics.whole_body import default_kinematics
 from agriq_drake.params import ParameterError, load_robot_parameters
 
 pydrake = pytest.importorskip("pydrake")
+from pydrake.geometry import Role  # noqa: E402
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant  # noqa: E402
 from pydrake.multibody.tree import JacobianWrtVariable, PlanarJoint, RevoluteJoint  # noqa: E402
 from pydrake.systems.framework import DiagramBuilder  # noqa: E402
@@ -295,13 +296,11 @@ def test_generator_follows_the_parameters(params):
 def test_world_and_robot_load_together_and_targets_are_where_the_file_says(vineyard):
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.001)
-    parser = description.make_parser(plant)
-    parser.SetStrictParsing()  # a parser warning would be an error
-    (world_instance,) = parser.AddModels(url=world.VINEYARD_SDF_URL)
+    world_instance = world.add_vineyard(plant)  # strict parsing: a parser warning would be an error
     robot_instance = description.add_robot(plant)  # strict too
     plant.Finalize()
     assert plant.GetModelInstanceName(world_instance) == "vineyard_row"
-    assert plant.num_positions() == 23  # the world is static: welded, no coordinates
+    assert plant.num_positions() == 23  # the bunches welded where they hang: the world has no coordinates
     diagram = builder.Build()
     root = diagram.CreateDefaultContext()
     context = plant.GetMyMutableContextFromRoot(root)
@@ -329,6 +328,33 @@ def test_world_and_robot_load_together_and_targets_are_where_the_file_says(viney
     assert ground.index() in [b.index() for b in plant.GetBodiesWeldedTo(plant.world_body())]
 
 
+def test_free_bunches_are_bodies_with_mass_and_collision_at_their_targets(vineyard):
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.002)
+    instance = world.add_vineyard(plant, bunches="free")
+    plant.Finalize()
+    grapes = vineyard.grapes
+    assert plant.num_positions() == 7 * len(grapes.targets)  # a quaternion and a position each
+    bodies = world.bunch_bodies(plant, instance)
+    assert [b.name() for b in bodies] == [t.name for t in grapes.targets]
+    context = plant.CreateDefaultContext()
+    inspector = scene_graph.model_inspector()
+    for body, target in zip(bodies, grapes.targets):
+        assert body.is_floating_base_body() and body.default_mass() == grapes.mass
+        np.testing.assert_allclose(body.EvalPoseInWorld(context).translation(), target.position, atol=1e-15)
+        (g,) = inspector.GetGeometries(plant.GetBodyFrameIdOrThrow(body.index()), Role.kProximity)
+        assert inspector.GetShape(g).radius() == grapes.radius
+        friction = inspector.GetProximityProperties(g).GetProperty("material", "coulomb_friction")
+        assert friction.dynamic_friction() == grapes.friction
+        assert world.stem_hang_point(grapes, target)[2] == pytest.approx(
+            target.position[2] + grapes.radius + grapes.stem.length)
+    welded = {b.index() for b in plant.GetBodiesWeldedTo(plant.world_body())}
+    assert plant.GetBodyByName("ground", instance).index() in welded
+    assert plant.GetBodyByName("row", instance).index() in welded
+    with pytest.raises(ValueError, match=r"bunches: expected one of \('welded', 'free'\), received 'loose'"):
+        world.add_vineyard(MultibodyPlant(time_step=0.0), bunches="loose")
+
+
 def test_vineyard_loader_names_a_missing_or_misspelt_key_and_bad_values():
     text = world.default_vineyard_file().read_text()
     assert "  post_spacing: 5.0" in text and "  radius: 0.06" in text
@@ -345,6 +371,18 @@ def test_vineyard_loader_names_a_missing_or_misspelt_key_and_bad_values():
         world.load_vineyard(data=text.replace("[0.50, -1.60, 0.70]", "[0.50, -1.60, 0.03]"))
     with pytest.raises(ParameterError, match=r"wire_height"):
         world.load_vineyard(data=text.replace("wire_height: 1.0", "wire_height: 2.0"))
+    assert "  mass: 0.2\n" in text and "    break_tension: 7.0\n" in text and "    stiffness: 1000.0\n" in text
+    with pytest.raises(ParameterError, match=r"vineyard\.grapes: missing key 'mass'"):
+        world.load_vineyard(data=text.replace("  mass: 0.2\n", ""))
+    with pytest.raises(ParameterError, match=r"vineyard\.grapes\.mass: expected a finite number > 0, received 0\.0"):
+        world.load_vineyard(data=text.replace("  mass: 0.2\n", "  mass: 0.0\n"))
+    with pytest.raises(ParameterError, match=r"vineyard\.grapes\.stem: missing key 'break_tension'"):
+        world.load_vineyard(data=text.replace("    break_tension: 7.0\n", ""))
+    with pytest.raises(ParameterError, match=r"vineyard\.grapes\.stem\.break_tension: expected more than the "
+                                             r"bunch's weight \(1\.962 N\), received 1\.5"):
+        world.load_vineyard(data=text.replace("    break_tension: 7.0\n", "    break_tension: 1.5\n"))
+    with pytest.raises(ParameterError, match=r"vineyard\.grapes\.stem\.stiffness: expected the bunch's weight"):
+        world.load_vineyard(data=text.replace("    stiffness: 1000.0\n", "    stiffness: 40.0\n"))
 
 
 # ----------------------------------------------------------------------------------

@@ -8,8 +8,9 @@ from agriq_drake.kinematics.whole_body import default_kinematics
 from agriq_drake.params import load_robot_parameters
 from agriq_drake.scenario import Dynamic, Scenario
 from agriq_drake.stations.contract import SIM_ONLY_INPUTS, SIM_ONLY_OUTPUTS, STATION_INPUTS, STATION_OUTPUTS
-from agriq_drake.stations.dynamic_station import MakeDynamicStation
+from agriq_drake.stations.dynamic_station import SAMPLE_OUTPUTS, MakeDynamicStation
 from agriq_drake.stations.perception import grasp_pose
+from agriq_drake.world import load_vineyard
 
 KIN = default_kinematics()
 PARAMS = load_robot_parameters()
@@ -40,23 +41,35 @@ def test_the_station_exports_exactly_the_contract_ports():
     outputs = {station.get_output_port(i).get_name(): station.get_output_port(i).size()
                for i in range(station.num_output_ports())}
     assert inputs == {**STATION_INPUTS, **{name: 1 for name in SIM_ONLY_INPUTS}}
-    assert set(outputs) == set(STATION_OUTPUTS) | set(SIM_ONLY_OUTPUTS)
+    assert set(outputs) == set(STATION_OUTPUTS) | set(SIM_ONLY_OUTPUTS) | set(SAMPLE_OUTPUTS)
     for name, size in STATION_OUTPUTS.items():
         assert outputs[name] == size
     assert outputs["state.q"] == 12
+    bunches = len(load_vineyard().grapes.targets)
+    assert (outputs["samples.stem_intact"], outputs["samples.position"], outputs["samples.velocity"]) == (
+        bunches, 3 * bunches, 3 * bunches)
 
 
-def test_the_initial_state_is_initial_q_and_the_hand_open():
+def test_the_initial_state_is_initial_q_the_hand_open_and_the_bunches_hanging_at_their_targets():
     station = MakeDynamicStation(Q0, kinematics=KIN, parameters=PARAMS)
     context = station.CreateDefaultContext()
     np.testing.assert_allclose(station.GetOutputPort("state.q").Eval(context), Q0, atol=1e-12)
     np.testing.assert_allclose(station.GetOutputPort("arm.position_measured").Eval(context), Q0[5:], atol=1e-12)
     assert station.GetOutputPort("base.pitch_measured").Eval(context)[0] == pytest.approx(Q0[4])
     np.testing.assert_array_equal(station.GetOutputPort("hand.finger_position_measured").Eval(context), np.zeros(3))
+    targets = load_vineyard().grapes.targets
+    np.testing.assert_array_equal(station.GetOutputPort("samples.stem_intact").Eval(context), np.ones(len(targets)))
+    np.testing.assert_allclose(station.GetOutputPort("samples.position").Eval(context),
+                               np.concatenate([t.position for t in targets]), atol=1e-15)
+    np.testing.assert_array_equal(station.GetOutputPort("samples.velocity").Eval(context), np.zeros(3 * len(targets)))
 
 
-def test_zero_commands_the_robot_stays_put_and_the_arm_holds():
+def test_zero_commands_the_robot_stays_put_the_arm_holds_and_the_bunches_hang_still():
     station, context, q_start = simulate(2.0)
+    targets = load_vineyard().grapes.targets
+    hanging = station.GetOutputPort("samples.position").Eval(context).reshape(-1, 3)
+    assert np.max(np.linalg.norm(hanging - [t.position for t in targets], axis=1)) < 1e-3
+    np.testing.assert_array_equal(station.GetOutputPort("samples.stem_intact").Eval(context), np.ones(len(targets)))
     q = station.GetOutputPort("state.q").Eval(context)
     assert np.hypot(q[0] - q_start[0], q[1] - q_start[1]) < 0.005
     assert abs(q[2] - q_start[2]) < 1e-3

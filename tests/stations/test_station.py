@@ -9,6 +9,7 @@ from agriq_drake.builders import MakeStation
 from agriq_drake.scenario import load_scenario
 from agriq_drake.stations.contract import (DRIVES, READS, SIM_ONLY_INPUTS, SIM_ONLY_OUTPUTS, STATION_INPUTS,
                                           STATION_OUTPUTS)
+from agriq_drake.stations.dynamic_station import SAMPLE_OUTPUTS
 
 
 @pytest.mark.parametrize("station", ["kinematic", "dynamic", "hardware"])
@@ -19,8 +20,10 @@ def test_each_station_exports_the_contract_the_controller_uses(station):
     outputs = {dut.get_output_port(i).get_name(): dut.get_output_port(i).size()
                for i in range(dut.num_output_ports())}
     assert {k: v for k, v in inputs.items() if k not in SIM_ONLY_INPUTS} == STATION_INPUTS
-    contract = {k: v for k, v in outputs.items() if k not in SIM_ONLY_OUTPUTS}
+    # Besides the contract, the sim-only ground truth (and the dynamic station's bunches).
+    contract = {k: v for k, v in outputs.items() if k not in SIM_ONLY_OUTPUTS + SAMPLE_OUTPUTS}
     assert contract == STATION_OUTPUTS
+    assert (set(SAMPLE_OUTPUTS) <= set(outputs)) == (station == "dynamic")
     if station == "hardware":
         assert contract == outputs and inputs == STATION_INPUTS  # no ground truth, no sim-only e-stop button
     controller = MakeController(scenario, 1).diagram
