@@ -16,7 +16,9 @@ The whole robot ``agriq`` (the frames of :mod:`agriq_drake.kinematics.whole_body
   Joint ``pitch`` (revolute, actuated: the panel motor) about +y, position gamma,
   limits ``pitch.limits``, velocity limit ``pitch.rate_limit``. The panel box
   (``body.panel_size``) has its lower face on the hinge; the sample container
-  (``container``: a solid box, visual and collision) stands on its top face.
+  (``container``: an open box of outer size ``container.size``, a floor and four walls
+  ``BaseBodyShapes.container_wall`` thick, visual and collision) stands on its top
+  face, so a sample dropped into it from above lands inside and stays.
 - The arm exactly as in ``jaco2_arm.sdf`` (same link, joint and frame names and the
   same XML, from the same generator), its ``base_link`` welded to the panel (fixed
   joint ``arm_mount``) at ``mount.offset``: frame ``arm_base`` = {R}, frame
@@ -70,6 +72,7 @@ class BaseBodyShapes:
     """
 
     hinge_support_length: float = 0.08  # m, along i_B [estimated]
+    container_wall: float = 0.006       # m, thickness of the container's floor and walls [estimated]
 
 
 DEFAULT_BASE_SHAPES = BaseBodyShapes()
@@ -160,7 +163,7 @@ def _wheels_xml(module, params):
     return lines
 
 
-def _panel_xml(params, arm_shapes):
+def _panel_xml(params, arm_shapes, base_shapes):
     body, pitch, mount = params.body, params.pitch, params.mount
     size = tuple(body.panel_size)
     centre = (0.0, 0.0, 0.5 * size[2])
@@ -177,11 +180,28 @@ def _panel_xml(params, arm_shapes):
         lines += ["      <!-- The arm's riser, from the panel's top face to {R} (shape only, massless). -->"]
         lines += shape_xml("riser", (mount.offset[0], mount.offset[1], size[2] + 0.5 * riser), (0, 0, 0),
                             cylinder(arm_shapes.base_radius, riser), _ROVER_COLOURS["support"])
-    container = params.container
-    lines += ["      <!-- The sample container on the panel (a solid box: the arm must stay clear of it). -->"]
-    lines += shape_xml("container", tuple(container.position[:2]) + (container.position[2] + 0.5 * container.size[2],),
-                        (0, 0, 0), box(tuple(container.size)), _ROVER_COLOURS["container"])
+    lines += _container_xml(params.container, base_shapes.container_wall)
     lines.append("    </link>")
+    return lines
+
+
+def _container_xml(container, wall):
+    """The sample container: an open box (floor and four walls, shape only, massless) whose
+    bottom face is centred at ``container.position`` in the panel frame."""
+    (x, y, z), (sx, sy, sz) = container.position, container.size
+    if not 2.0 * wall < min(sx, sy) or not wall < sz:
+        raise ValueError(f"container.size: expected more than twice the wall ({wall!r} m) across and more than "
+                         f"the wall high, received {list(container.size)!r}")
+    parts = [("floor", (x, y, z + 0.5 * wall), (sx, sy, wall))]
+    height, centre = sz - wall, z + wall + 0.5 * (sz - wall)
+    parts += [("wall_front", (x + 0.5 * (sx - wall), y, centre), (wall, sy, height)),
+              ("wall_back", (x - 0.5 * (sx - wall), y, centre), (wall, sy, height)),
+              ("wall_left", (x, y + 0.5 * (sy - wall), centre), (sx - 2.0 * wall, wall, height)),
+              ("wall_right", (x, y - 0.5 * (sy - wall), centre), (sx - 2.0 * wall, wall, height))]
+    lines = ["      <!-- The sample container on the panel: an open box, a floor and four walls (the arm must",
+             "           stay clear of it; a sample released above it falls in). -->"]
+    for name, centre_xyz, size in parts:
+        lines += shape_xml(f"container_{name}", centre_xyz, (0, 0, 0), box(size), _ROVER_COLOURS["container"])
     return lines
 
 
@@ -265,7 +285,7 @@ def robot_sdf(params, arm_shapes: ArmBodyShapes = DEFAULT_SHAPES,
     lines += _wheels_xml("front", params)
     lines += _module_xml("back", params, base_shapes)
     lines += _wheels_xml("back", params)
-    lines += _panel_xml(params, arm_shapes)
+    lines += _panel_xml(params, arm_shapes, base_shapes)
     lines += _rover_joints_xml(params)
     lines.append("    <!-- The Jaco2, as in jaco2_arm.sdf; base_link = {R} at the mount offset on the panel. -->")
     lines += arm_xml(params, arm_shapes, base_pose=pose_exact(params.mount.offset, (0, 0, 0), PANEL))

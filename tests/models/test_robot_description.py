@@ -434,3 +434,37 @@ def test_rover_bodies_are_filtered_but_the_arm_still_collides_with_the_rover(rob
     q[5:] = np.radians(INTO_PANEL_DEG)
     pairs, _ = _colliding_pairs(robot, q)
     assert ("link_5", "panel") in pairs or ("link_6", "panel") in pairs, pairs
+
+
+def test_the_container_is_an_open_box_on_the_panel(robot, params):
+    """A floor and four walls inside the container's outer size; nothing over its opening."""
+    plant, scene_graph, instance, _, _ = robot
+    inspector = scene_graph.model_inspector()
+    frame = plant.GetBodyFrameIdOrThrow(plant.GetBodyByName("panel", instance).index())
+    boxes = {}
+    for g in inspector.GetGeometries(frame, Role.kProximity):
+        name = inspector.GetName(g).split("::")[-1].removesuffix("_collision")
+        if name.startswith("container"):
+            X = inspector.GetPoseInFrame(g)
+            np.testing.assert_array_equal(X.rotation().matrix(), np.eye(3))
+            size = np.array([inspector.GetShape(g).width(), inspector.GetShape(g).depth(),
+                             inspector.GetShape(g).height()])
+            boxes[name] = (X.translation() - 0.5 * size, X.translation() + 0.5 * size)
+    assert set(boxes) == {"container_floor", "container_wall_front", "container_wall_back",
+                          "container_wall_left", "container_wall_right"}
+    c, wall = params.container, description.DEFAULT_BASE_SHAPES.container_wall
+    outer_low = np.array(c.position) - [0.5 * c.size[0], 0.5 * c.size[1], 0.0]
+    outer_high = np.array(c.position) + [0.5 * c.size[0], 0.5 * c.size[1], c.size[2]]
+    for low, high in boxes.values():  # every part within the outer box
+        assert np.all(low >= outer_low - 1e-12) and np.all(high <= outer_high + 1e-12)
+    floor_low, floor_high = boxes["container_floor"]
+    np.testing.assert_allclose(floor_low, outer_low, atol=1e-12)
+    np.testing.assert_allclose(floor_high, [outer_high[0], outer_high[1], outer_low[2] + wall], atol=1e-12)
+    # The inside, from the floor to the top, between the walls, is empty.
+    inside_low = outer_low + [wall, wall, wall]
+    inside_high = outer_high - [wall, wall, 0.0]
+    for name, (low, high) in boxes.items():
+        overlap = np.minimum(high, inside_high) - np.maximum(low, inside_low)
+        assert np.any(overlap <= 1e-12), name
+    for name in ("container_wall_front", "container_wall_back", "container_wall_left", "container_wall_right"):
+        assert boxes[name][1][2] == pytest.approx(outer_high[2], abs=1e-12)  # full height
