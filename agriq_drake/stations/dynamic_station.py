@@ -106,13 +106,15 @@ class DriveCommand(LeafSystem):
         # layout: for each actuated joint of the instance, in actuator order, a role:
         # ("left"|"right", None), ("pitch", None), ("arm", k) or ("finger", k).
         self._layout = layout
-        # Where each role's desired positions and velocities go in the output.
-        n = len(layout)
-        roles = lambda role: np.array([k for k, (r, _) in enumerate(layout) if r == role], dtype=int)  # noqa: E731
-        order = lambda role: np.array([j for r, j in layout if r == role], dtype=int)  # noqa: E731
-        self._left, self._right, self._pitch = roles("left") + n, roles("right") + n, roles("pitch")
-        self._arm_out, self._arm_joint = roles("arm"), order("arm")
-        self._finger_out, self._finger_joint = roles("finger"), order("finger")
+        # The output is one gather from (0, wheels (2), gamma, gamma_dot, q (7), qdot (7),
+        # the fingers' desired angles (3) and rates (3)): for each actuator in order, where
+        # its desired position and its desired velocity are in that vector.
+        arm, finger = 5, 5 + 2 * ARM_JOINT_COUNT
+        where = {"left": (0, 1), "right": (0, 2), "pitch": (3, 4)}
+        source = [where[role] if role in where else
+                  (arm + j, arm + ARM_JOINT_COUNT + j) if role == "arm" else
+                  (finger + j, finger + HAND_FINGER_COUNT + j) for role, j in layout]
+        self._gather = np.array([p for p, _ in source] + [v for _, v in source], dtype=int)
         self._wheels = self.DeclareVectorInputPort("base.wheel_velocity_commanded", 2)
         self._pitch_rate = self.DeclareVectorInputPort("base.pitch_rate_commanded", 1)
         self.DeclareVectorInputPort("arm.position_commanded", ARM_JOINT_COUNT)  # contract only (see kinematic station)
@@ -159,16 +161,8 @@ class DriveCommand(LeafSystem):
         elapsed = float(np.clip(context.get_time() - x[_TIME], 0.0, self._period))
         gamma_dot, q_dot = x[_GAMMA_DOT], x[_ARM_DOT]
         gamma, q = x[_GAMMA] + gamma_dot * elapsed, x[_ARM] + q_dot * elapsed
-        wheels = x[_WHEEL_RATES]
-        fingers = self._fingers.Eval(context)
-        n = len(self._layout)
-        out = np.zeros(2 * n)
-        out[self._left], out[self._right] = wheels[0], wheels[1]
-        out[self._pitch], out[self._pitch + n] = gamma, gamma_dot
-        out[self._arm_out], out[self._arm_out + n] = q[self._arm_joint], q_dot[self._arm_joint]
-        out[self._finger_out] = fingers[self._finger_joint]
-        out[self._finger_out + n] = fingers[HAND_FINGER_COUNT + self._finger_joint]
-        output.SetFromVector(out)
+        values = np.concatenate([[0.0], x[_WHEEL_RATES], [gamma, gamma_dot], q, q_dot, self._fingers.Eval(context)])
+        output.SetFromVector(values[self._gather])
 
 
 class StationMeasurements(LeafSystem):

@@ -79,6 +79,12 @@ class GrapeStems(LeafSystem):
         self._p_BP = np.array([0.0, 0.0, float(grapes.radius)])  # the bunch's top, in the bunch's frame
         self._H = np.array([stem_hang_point(grapes, target) for target in grapes.targets], dtype=float)
         self._bodies = [body.index() for body in bunches]
+        self._scratch = []
+        for body in bunches:
+            force = ExternallyAppliedSpatialForce()
+            force.body_index, force.p_BoBq_B = body.index(), self._p_BP
+            self._scratch.append(force)
+        self._no_torque = np.zeros(3)
         nq = plant.num_positions()
         # Each free body's (qw, qx, qy, qz, x, y, z) and (w, v) in {O}, in the plant's state.
         self._q = np.array([body.floating_positions_start() + np.arange(7) for body in bunches])
@@ -109,16 +115,18 @@ class GrapeStems(LeafSystem):
         """Every stem's elastic tension (N), tension (N, with the damping; 0 when slack) and
         unit vector from the bunch's top P to the hang point H (N, 3), from the plant's state."""
         q, v = x[self._q], x[self._v]
-        w, qx, qy, qz = (q[:, :4] / np.linalg.norm(q[:, :4], axis=1, keepdims=True)).T
-        # p_BoP in {O}: the bunch's rotation applied to (0, 0, r), r times its third column.
-        p_BoP = self._p_BP[2] * np.stack([2.0 * (qx * qz + w * qy), 2.0 * (qy * qz - w * qx),
-                                          1.0 - 2.0 * (qx * qx + qy * qy)], axis=1)
-        d = self._H - (q[:, 4:] + p_BoP)
-        length = np.linalg.norm(d, axis=1)
+        w, qx, qy, qz = q[:, :4].T
+        # p_BoP in {O}: the bunch's rotation applied to (0, 0, r), r times its third column
+        # (the quaternion normalized: 2 / |q|^2 in place of 2).
+        two = (2.0 * self._p_BP[2]) / (w * w + qx * qx + qy * qy + qz * qz)
+        p_BoP = np.column_stack([two * (qx * qz + w * qy), two * (qy * qz - w * qx),
+                                 self._p_BP[2] - two * (qx * qx + qy * qy)])
+        d = self._H - q[:, 4:] - p_BoP
+        length = np.sqrt(np.einsum("ij,ij->i", d, d))
         u = d / length[:, None]
-        v_P = v[:, 3:] + _cross(v[:, :3], p_BoP)
+        rate = np.einsum("ij,ij->i", v[:, 3:] + _cross(v[:, :3], p_BoP), u)  # of P towards H
         elastic = self._k * (length - self._rest)
-        tension = np.where(elastic > 0.0, np.maximum(0.0, elastic - self._c * np.sum(v_P * u, axis=1)), 0.0)
+        tension = np.where(elastic > 0.0, np.maximum(0.0, elastic - self._c * rate), 0.0)
         return elastic, tension, u
 
     def _check(self, context, discrete_state):
@@ -135,11 +143,11 @@ class GrapeStems(LeafSystem):
         forces = []
         if np.any(intact):
             _, tension, u = self._pull.Eval(context)
+            f = tension[:, None] * u
             for k in np.flatnonzero(intact):
-                force = ExternallyAppliedSpatialForce()
-                force.body_index = self._bodies[k]
-                force.p_BoBq_B = self._p_BP
-                force.F_Bq_W = SpatialForce(np.zeros(3), tension[k] * u[k])
+                # A scratch value per stem (not state): set here, copied by set_value.
+                force = self._scratch[k]
+                force.F_Bq_W = SpatialForce(self._no_torque, f[k])
                 forces.append(force)
         output.set_value(forces)
 
