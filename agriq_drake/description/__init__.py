@@ -39,8 +39,8 @@ from agriq_drake.description.generate import generated_files, main, write_or_che
 from agriq_drake.description.names import (ARM_BASE_FRAME, ARM_BASE_LINK, ARM_JOINT_COUNT, ARM_JOINT_NAMES,
                                            ARM_MODEL_NAME, ARM_MOUNT_JOINT, ARM_SDF_FILENAME, ARM_SDF_URL,
                                            ARTICULATION_JOINT, BACK_MODULE, DH_FRAME_0, END_EFFECTOR_FRAME,
-                                           FINGER_JOINT_NAMES, FINGER_LINK_NAMES, FRONT_MODULE,
-                                           HAND_COLLISION_GROUP, HAND_FINGER_COUNT, MODULES, PACKAGE_NAME, PANEL, PITCH_JOINT,
+                                           FINGER_JOINT_NAMES, FINGER_LINK_NAMES, FRONT_MODULE, HAND_COLLISION_GROUP,
+                                           HAND_FINGER_COUNT, MODULES, PACKAGE_NAME, PANEL, PITCH_JOINT,
                                            PLANAR_JOINT_NAME, ROBOT_MODEL_NAME, ROBOT_SDF_FILENAME, ROBOT_SDF_URL,
                                            ROVER_COLLISION_GROUP, SDF_VERSION, SIDES, WHEEL_NAMES, arm_link_name,
                                            wheel_joint_name, wheel_names)

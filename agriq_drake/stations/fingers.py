@@ -105,9 +105,9 @@ class FingerDrive(LeafSystem):
     rate from where the last ramp ended, its end point kept within [0,
     ``hand.closed_rad``] and within ``lead`` of the measured angle; a command that turns
     a finger back (opening while the desired angle leads, closing while it lags, after a
-    ramp that had stopped or ran the other way) ramps from the measured angle. So a finger stalled on an object is asked for at most
-    ``lead`` more than where it is (its PD presses with kp * lead), and one told to open
-    starts opening at the next period. ``x_desired`` (6): the desired angles, then the
+    ramp that had stopped or ran the other way) ramps from the measured angle. So a
+    finger stalled on an object is asked for at most ``lead`` more than where it is (its
+    PD presses with kp * lead), and one told to open starts opening at the next period. ``x_desired`` (6): the desired angles, then the
     ramps' rates (the desired velocities). The fingers start at ``initial`` (default
     open), as the plant's.
 
@@ -122,6 +122,8 @@ class FingerDrive(LeafSystem):
         s, the command's period.
     lead : float
         rad, > 0, the bound on the desired angle's lead.
+    initial : array-like (3,), optional
+        rad, the fingers' desired angles at t = 0 (the plant's default finger angles).
     """
 
     def __init__(self, plant, finger_joints, *, parameters, period=TIMING.control_period, lead=FINGER_LEAD,
