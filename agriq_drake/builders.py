@@ -180,8 +180,7 @@ def MakeStation(scenario, hardware=False, *, target_poses=None, with_geometry=Fa
 
         return MakeDynamicStation(q0, plant_config=config.plant_config, perception_noise=config.perception_noise,
                                   seed=scenario.random_seed, period=period, target_poses=target_poses,
-                                  kinematics=files.kinematics, parameters=files.parameters,
-                                  sample_radius=files.vineyard.grapes.radius)
+                                  kinematics=files.kinematics, parameters=files.parameters, vineyard=files.vineyard)
     raise ValueError(f"scenario.station: expected Dynamic, Kinematic or Hardware, received {config!r}")
 
 

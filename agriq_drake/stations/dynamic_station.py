@@ -20,9 +20,18 @@ honours):
   ``arm.velocity_commanded`` every ``period`` (100 Hz; speed-limited, clipped to
   the joint limits), with the command as desired velocity: a zero command holds.
 
-The hand of the plant is rigid and its bunches are visual: the fingers and the samples
-are the kinematic station's (:func:`~agriq_drake.stations.fingers.add_kinematic_hand`),
-moved by the plant's measured state.
+- the fingers of the KG-3 hand (joints ``finger_joint_1..3``): each tracks a desired
+  angle that :class:`~agriq_drake.stations.fingers.FingerDrive` integrates from
+  ``hand.finger_velocity_commanded`` every ``period`` (speed-limited, clipped to
+  [0, ``hand.closed_rad``] and to ``FINGER_LEAD`` of the measured angle), so a finger
+  closing on an object stalls on it and presses with at most ``FINGER_KP *
+  FINGER_LEAD``; ``hand.finger_position_measured`` is the plant's finger angles.
+
+The grape bunches of the vineyard are free bodies, each hanging from its stem
+(:class:`~agriq_drake.stations.stems.GrapeStems`, an external force on the plant) until
+a pull breaks it. Sim-only outputs beside ``state.q``: ``samples.stem_intact`` (N),
+``samples.position`` and ``samples.velocity`` (3N, bunch k at 3k..3k+2, in {O}), the
+bunches in the order of the world's targets.
 
 Measured outputs come from the plant's state: ``base.wheel_velocity_measured`` is
 the mean of each side's two front wheel speeds. Perception sees the TRUE arm base
@@ -38,14 +47,19 @@ from pydrake.geometry import CollisionFilterDeclaration
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 from agriq_drake.description import (ARM_BASE_FRAME, ARM_JOINT_COUNT, ARM_JOINT_NAMES, ARTICULATION_JOINT,
-                                     FRONT_MODULE, PITCH_JOINT, add_robot, wheel_joint_name, wheel_names)
+                                     FINGER_JOINT_NAMES, FRONT_MODULE, HAND_FINGER_COUNT, PITCH_JOINT, add_robot,
+                                     wheel_joint_name, wheel_names)
 from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.stations.contract import export_station_ports
-from agriq_drake.stations.fingers import add_kinematic_hand
+from agriq_drake.stations.fingers import FingerDrive
 from agriq_drake.stations.kinematic_station import COORDINATE_COUNT
 from agriq_drake.stations.perception import SimulatedPerception, vineyard_grasp_poses
+from agriq_drake.stations.stems import GrapeStems
 from agriq_drake.timing import TIMING
-from agriq_drake.world import add_vineyard
+from agriq_drake.world import add_vineyard, bunch_bodies, load_vineyard
+
+# The dynamic station's sim-only outputs of the grape bunches (GrapeStems'), beside state.q.
+SAMPLE_OUTPUTS = ("samples.stem_intact", "samples.position", "samples.velocity")
 
 
 # Actuator PD gains (N m/rad, N m s/rad). Wheels: velocity control only. The pitch
@@ -53,6 +67,12 @@ from agriq_drake.world import add_vineyard
 WHEEL_KD = 300.0
 PITCH_KP, PITCH_KD = 2.0e5, 2.0e3
 ARM_KP, ARM_KD = 1.0e5, 1.0e3
+# The fingers [choice]: a stalled finger presses with FINGER_KP * FINGER_LEAD = 1.4 N m,
+# about 20 N on an object 7 cm from its joint (the KG-3 grips with a few tens of
+# newtons); with the motor's reflected inertia (1.05e-3 kg m^2 about the joint, the
+# model's) the damping is critical, and a free finger lags its desired angle by 0.014
+# rad at the hand's speed limit, well inside FINGER_LEAD.
+FINGER_KP, FINGER_KD = 14.0, 0.25
 
 # DriveCommand's discrete state.
 _GAMMA = 0
@@ -74,7 +94,8 @@ class DriveCommand(LeafSystem):
     chase a staircase), their end points clipped to the joint ranges. Output
     ``x_desired``: the desired state of the robot model instance's actuated joints
     in actuator order, positions then velocities (a wheel's desired position is 0:
-    its kp is 0).
+    its kp is 0); the fingers' come from the input ``fingers.x_desired`` (their
+    desired angles, then velocities: FingerDrive's).
     """
 
     def __init__(self, initial_q, *, period, kinematics, layout):
@@ -83,12 +104,22 @@ class DriveCommand(LeafSystem):
         self._base = kinematics.base
         self._arm = kinematics.arm
         # layout: for each actuated joint of the instance, in actuator order, a role:
-        # ("left"|"right", None), ("pitch", None) or ("arm", k).
+        # ("left"|"right", None), ("pitch", None), ("arm", k) or ("finger", k).
         self._layout = layout
+        # The output is one gather from (0, wheels (2), gamma, gamma_dot, q (7), qdot (7),
+        # the fingers' desired angles (3) and rates (3)): for each actuator in order, where
+        # its desired position and its desired velocity are in that vector.
+        arm, finger = 5, 5 + 2 * ARM_JOINT_COUNT
+        where = {"left": (0, 1), "right": (0, 2), "pitch": (3, 4)}
+        source = [where[role] if role in where else
+                  (arm + j, arm + ARM_JOINT_COUNT + j) if role == "arm" else
+                  (finger + j, finger + HAND_FINGER_COUNT + j) for role, j in layout]
+        self._gather = np.array([p for p, _ in source] + [v for _, v in source], dtype=int)
         self._wheels = self.DeclareVectorInputPort("base.wheel_velocity_commanded", 2)
         self._pitch_rate = self.DeclareVectorInputPort("base.pitch_rate_commanded", 1)
         self.DeclareVectorInputPort("arm.position_commanded", ARM_JOINT_COUNT)  # contract only (see kinematic station)
         self._arm_velocity = self.DeclareVectorInputPort("arm.velocity_commanded", ARM_JOINT_COUNT)
+        self._fingers = self.DeclareVectorInputPort("fingers.x_desired", 2 * HAND_FINGER_COUNT)
         q0 = np.asarray(initial_q, dtype=float)
         # (gamma_k, q_k (7), then the rates applied from t_k: wheels (2), gamma_dot,
         # qdot (7), then t_k): the desired angles ramp from their value at t_k.
@@ -98,7 +129,8 @@ class DriveCommand(LeafSystem):
         self._state = self.DeclareDiscreteState(x0)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._step)
         self.DeclareVectorOutputPort("x_desired", 2 * len(layout), self._output,
-                                     prerequisites_of_calc={self.xd_ticket(), self.time_ticket()})
+                                     prerequisites_of_calc={self.xd_ticket(), self.time_ticket(),
+                                                            self._fingers.ticket()})
 
     def _step(self, context, discrete_state):
         x = context.get_discrete_state(self._state).value()
@@ -129,19 +161,8 @@ class DriveCommand(LeafSystem):
         elapsed = float(np.clip(context.get_time() - x[_TIME], 0.0, self._period))
         gamma_dot, q_dot = x[_GAMMA_DOT], x[_ARM_DOT]
         gamma, q = x[_GAMMA] + gamma_dot * elapsed, x[_ARM] + q_dot * elapsed
-        wheels = x[_WHEEL_RATES]
-        n = len(self._layout)
-        out = np.zeros(2 * n)
-        for k, (role, j) in enumerate(self._layout):
-            if role == "left":
-                out[n + k] = wheels[0]
-            elif role == "right":
-                out[n + k] = wheels[1]
-            elif role == "pitch":
-                out[k], out[n + k] = gamma, gamma_dot
-            else:
-                out[k], out[n + k] = q[j], q_dot[j]
-        output.SetFromVector(out)
+        values = np.concatenate([[0.0], x[_WHEEL_RATES], [gamma, gamma_dot], q, q_dot, self._fingers.Eval(context)])
+        output.SetFromVector(values[self._gather])
 
 
 class StationMeasurements(LeafSystem):
@@ -198,8 +219,55 @@ class StationMeasurements(LeafSystem):
         output.set_value(self._poses.Eval(context)[self._R_body] @ self._X_BR)
 
 
+def _bunch_of_each_target(vineyard, target_poses):
+    """For each target pose, the index of the world's bunch centred at its origin (-1: none)."""
+    centres = np.array([t.position for t in vineyard.grapes.targets], dtype=float)
+    picked = []
+    for X in np.asarray(target_poses, dtype=float).reshape(-1, 4, 4):
+        distance = np.linalg.norm(centres - X[:3, 3], axis=1)
+        picked.append(int(np.argmin(distance)) if distance.min() <= 1e-6 else -1)
+    return picked
+
+
+class TargetSamples(LeafSystem):
+    """The bunches' ground truth in the order of the station's targets.
+
+    .. pydrake_system::
+
+        name: TargetSamples
+        input_ports:
+        - samples.stem_intact
+        - samples.position
+        - samples.velocity
+        output_ports:
+        - samples.stem_intact
+        - samples.position
+        - samples.velocity
+
+    Inputs per bunch of the world's ``bunch_count`` (GrapeStems); outputs per target:
+    target k is bunch ``picked[k]``, or NaN where no bunch of the world is at the target.
+    """
+
+    def __init__(self, picked, bunch_count):
+        super().__init__()
+        self._picked = np.asarray(picked, dtype=int).reshape(-1)
+        count = len(self._picked)
+        for name, width in (("samples.stem_intact", 1), ("samples.position", 3), ("samples.velocity", 3)):
+            port = self.DeclareVectorInputPort(name, width * bunch_count)
+            self.DeclareVectorOutputPort(name, width * count, self._selector(port, width))
+
+    def _selector(self, port, width):
+        def calc(context, output):
+            values = np.full((len(self._picked), width), np.nan)
+            known = self._picked >= 0
+            if np.any(known):
+                values[known] = np.asarray(port.Eval(context)).reshape(-1, width)[self._picked[known]]
+            output.SetFromVector(values.reshape(-1))
+        return calc
+
+
 def MakeDynamicStation(initial_q, *, kinematics, parameters, plant_config=None, perception_noise=0.0, seed=0,
-                       period=TIMING.control_period, target_poses=None, sample_radius=None):
+                       period=TIMING.control_period, target_poses=None, vineyard=None):
     """The dynamic station Diagram (see the module docstring).
 
     Parameters
@@ -211,10 +279,13 @@ def MakeDynamicStation(initial_q, *, kinematics, parameters, plant_config=None, 
         The robot's model (agriq_drake.kinematics.whole_body): the drive's integration.
     parameters : RobotParameters
         The robot's parameters (agriq_drake.params), for the hand.
+    vineyard : VineyardParameters, optional
+        The world's parameters (agriq_drake.world) whose model ``models/vineyard_row.sdf``
+        is: the bunches' stems. ``load_vineyard()`` by default.
     plant_config : MultibodyPlantConfig, optional
         Drake's config of the plant; a discrete one is required. By default the
         scenario's: a 2 ms step, SAP contact (agriq_drake.scenario.Dynamic).
-    perception_noise, seed, target_poses, sample_radius :
+    perception_noise, seed, target_poses :
         As for ``MakeKinematicStation``.
     period : float
         Update period of the drive commands (arm and pitch integration) and of
@@ -223,8 +294,9 @@ def MakeDynamicStation(initial_q, *, kinematics, parameters, plant_config=None, 
     Returns
     -------
     Diagram
-        Inputs ``STATION_INPUTS``, outputs ``STATION_OUTPUTS``, sim-only ``state.q``
-        and ``query_object``.
+        Inputs ``STATION_INPUTS`` (and the sim-only ``safety.estop_request``), outputs
+        ``STATION_OUTPUTS``, sim-only ``state.q``, ``query_object`` and
+        ``SAMPLE_OUTPUTS``.
     """
     if plant_config is None:
         from agriq_drake.scenario import Dynamic
@@ -237,12 +309,14 @@ def MakeDynamicStation(initial_q, *, kinematics, parameters, plant_config=None, 
     if q0.shape != (COORDINATE_COUNT,):
         raise ValueError(f"initial_q: expected one vector of {COORDINATE_COUNT} coordinates, "
                          f"received shape {q0.shape}")
+    if vineyard is None:
+        vineyard = load_vineyard()
     if target_poses is None:
-        _, target_poses = vineyard_grasp_poses()
+        _, target_poses = vineyard_grasp_poses(vineyard)
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(plant_config, builder)
     robot = add_robot(plant, base_joint=None)
-    add_vineyard(plant)
+    world = add_vineyard(plant, bunches="free")
 
     # Actuators: gains before Finalize (the no-argument index list works then).
     front_wheels = {wheel_joint_name(w): ("left" if "_left_" in w else "right") for w in wheel_names("front")}
@@ -261,6 +335,9 @@ def MakeDynamicStation(initial_q, *, kinematics, parameters, plant_config=None, 
         elif name in ARM_JOINT_NAMES:
             actuator.set_controller_gains(PdControllerGains(p=ARM_KP, d=ARM_KD))
             roles[index] = ("arm", ARM_JOINT_NAMES.index(name))
+        elif name in FINGER_JOINT_NAMES:
+            actuator.set_controller_gains(PdControllerGains(p=FINGER_KP, d=FINGER_KD))
+            roles[index] = ("finger", FINGER_JOINT_NAMES.index(name))
         else:
             raise ValueError(f"unexpected actuated joint {name!r} in the robot model")
 
@@ -286,17 +363,27 @@ def MakeDynamicStation(initial_q, *, kinematics, parameters, plant_config=None, 
     measure = builder.AddNamedSystem("measurements", StationMeasurements(plant, robot))
     perception = builder.AddNamedSystem("perception", SimulatedPerception(
         target_poses, noise=perception_noise, seed=seed, period=period))
+    hand = builder.AddNamedSystem("hand", FingerDrive(
+        plant, [plant.GetJointByName(name, robot) for name in FINGER_JOINT_NAMES], parameters=parameters,
+        period=period))
+    stems = builder.AddNamedSystem("stems", GrapeStems(plant, bunch_bodies(plant, world), vineyard.grapes,
+                                                       period=plant.time_step()))
     builder.Connect(drive.GetOutputPort("x_desired"), plant.get_desired_state_input_port(robot))
+    builder.Connect(hand.GetOutputPort("x_desired"), drive.GetInputPort("fingers.x_desired"))
+    builder.Connect(plant.get_state_output_port(), hand.GetInputPort("state"))
     builder.Connect(plant.get_state_output_port(), measure.GetInputPort("state"))
+    builder.Connect(plant.get_state_output_port(), stems.GetInputPort("state"))
+    builder.Connect(stems.GetOutputPort("applied_spatial_force"), plant.get_applied_spatial_force_input_port())
     builder.Connect(plant.get_body_poses_output_port(), measure.GetInputPort("body_poses"))
     builder.Connect(measure.GetOutputPort("state.X_OR"), perception.GetInputPort("state.X_OR"))
-    hand, samples = add_kinematic_hand(builder, target_poses, sample_radius, kinematics=kinematics,
-                                       parameters=parameters, period=period)
-    builder.Connect(measure.GetOutputPort("state.q"), samples.GetInputPort("state.q"))
     export_station_ports(builder, perception, commands=drive, measurements=measure, hand=hand)
     builder.ExportOutput(measure.GetOutputPort("state.q"), "state.q")
-    builder.ExportOutput(samples.GetOutputPort("samples.position"), "samples.position")
     builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
+    picked = builder.AddNamedSystem("target_samples", TargetSamples(_bunch_of_each_target(vineyard, target_poses),
+                                                                      len(vineyard.grapes.targets)))
+    for name in SAMPLE_OUTPUTS:
+        builder.Connect(stems.GetOutputPort(name), picked.GetInputPort(name))
+        builder.ExportOutput(picked.GetOutputPort(name), name)
     diagram = builder.Build()
     diagram.set_name("dynamic_station_diagram")
     return diagram

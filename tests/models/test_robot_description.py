@@ -17,6 +17,7 @@ from agriq_drake.kinematics.whole_body import default_kinematics
 from agriq_drake.params import ParameterError, load_robot_parameters
 
 pydrake = pytest.importorskip("pydrake")
+from pydrake.geometry import Role  # noqa: E402
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant  # noqa: E402
 from pydrake.multibody.tree import JacobianWrtVariable, PlanarJoint, RevoluteJoint  # noqa: E402
 from pydrake.systems.framework import DiagramBuilder  # noqa: E402
@@ -24,8 +25,8 @@ from pydrake.systems.framework import DiagramBuilder  # noqa: E402
 SAMPLES = 250
 TOLERANCE = 1e-9  # m and rad
 # A folded transport pose of the arm (raw Kinova angles, deg): upper arm leaning back,
-# forearm folded over it, hand above the panel. Its closest pair (forearm and second
-# wrist link) is 2.7 cm apart.
+# forearm folded over it, hand above the panel. Its closest pairs: the open fingers 2 and
+# 3 and the panel, 1.25 cm apart; the forearm and the second wrist link, 2.7 cm.
 FOLDED_DEG = (0.0, 240.0, 0.0, 60.0, 0.0, 240.0, 0.0)
 # The arm leaning further back: the wrist and hand go through the panel.
 INTO_PANEL_DEG = (0.0, 270.0, 0.0, 70.0, 0.0, 250.0, 0.0)
@@ -80,7 +81,7 @@ def rotation_angle(R_a, R_b):
 
 
 def set_q(plant, context, q, wheel_angles):
-    """Plant positions for q (12) with the wheels at ``wheel_angles`` (8)."""
+    """Plant positions for q (12) with the wheels at ``wheel_angles`` (8), the fingers open."""
     positions, _ = description.coordinate_indices(plant, plant.GetModelInstanceByName("agriq"))
     x = np.zeros(plant.num_positions())
     x[positions] = q
@@ -132,8 +133,8 @@ def test_names_joints_and_actuators(robot, params):
     assert len(description.WHEEL_NAMES) == 8
     assert set(description.WHEEL_NAMES) == {f"{m}_{s}_{k}" for m in ("front", "back")
                                             for s in ("left", "right") for k in (1, 2)}
-    # 3 (planar) + delta + gamma + 7 arm + 8 wheels; v = qdot everywhere.
-    assert plant.num_positions() == plant.num_velocities() == 20
+    # 3 (planar) + delta + gamma + 7 arm + 3 fingers + 8 wheels; v = qdot everywhere.
+    assert plant.num_positions() == plant.num_velocities() == 23
     articulation = plant.GetJointByName("articulation", instance)
     pitch = plant.GetJointByName("pitch", instance)
     assert isinstance(articulation, RevoluteJoint) and isinstance(pitch, RevoluteJoint)
@@ -150,7 +151,7 @@ def test_names_joints_and_actuators(robot, params):
         assert joint.child_body().name() == wheel
     actuated = sorted(plant.get_joint_actuator(a).joint().name() for a in plant.GetJointActuatorIndices())
     drives = [description.wheel_joint_name(w) for w in description.wheel_names("front")]
-    expected = sorted(["pitch", *ARM_JOINTS, *drives])
+    expected = sorted(["pitch", *ARM_JOINTS, *description.FINGER_JOINT_NAMES, *drives])
     assert actuated == expected  # articulation and back wheels passive
 
 
@@ -263,7 +264,7 @@ def test_masses_are_the_parameter_files(robot, params):
     for wheel in description.WHEEL_NAMES:
         assert plant.GetBodyByName(wheel, instance).default_mass() == body.wheel_mass
     rover = 2 * body.module_mass + 8 * body.wheel_mass + body.panel_mass
-    arm = sum(description.DEFAULT_SHAPES.masses)
+    arm = sum(description.DEFAULT_SHAPES.masses) + 3 * description.DEFAULT_SHAPES.finger_mass
     total = sum(plant.get_body(b).default_mass() for b in plant.GetBodyIndices(instance))
     assert total == pytest.approx(rover + arm, rel=1e-12)
     for b in plant.GetBodyIndices(instance):
@@ -295,13 +296,11 @@ def test_generator_follows_the_parameters(params):
 def test_world_and_robot_load_together_and_targets_are_where_the_file_says(vineyard):
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.001)
-    parser = description.make_parser(plant)
-    parser.SetStrictParsing()  # a parser warning would be an error
-    (world_instance,) = parser.AddModels(url=world.VINEYARD_SDF_URL)
+    world_instance = world.add_vineyard(plant)  # strict parsing: a parser warning would be an error
     robot_instance = description.add_robot(plant)  # strict too
     plant.Finalize()
     assert plant.GetModelInstanceName(world_instance) == "vineyard_row"
-    assert plant.num_positions() == 20  # the world is static: welded, no coordinates
+    assert plant.num_positions() == 23  # the bunches welded where they hang: the world has no coordinates
     diagram = builder.Build()
     root = diagram.CreateDefaultContext()
     context = plant.GetMyMutableContextFromRoot(root)
@@ -314,14 +313,11 @@ def test_world_and_robot_load_together_and_targets_are_where_the_file_says(viney
     assert len(names) == 6 and names == [f"grape_{k}" for k in range(6)]
     assert all(0.6 <= t.position[2] <= 1.0 for t in vineyard.grapes.targets[:5])  # the fruit zone
     assert vineyard.grapes.targets[5].position[2] > 1.2  # the one out of reach
-    # The robot on its path (along j_O), arm folded: it touches nothing but the ground.
+    # The robot on its path (along j_O), arm folded, hand open: it touches nothing but the ground.
     q = np.zeros(12)
     q[2] = math.pi / 2
     q[5:] = np.radians(FOLDED_DEG)
-    positions, _ = description.coordinate_indices(plant, robot_instance)
-    x = np.zeros(plant.num_positions())
-    x[positions] = q
-    plant.SetPositions(context, x)
+    set_q(plant, context, q, np.zeros(8))
     query = scene_graph.get_query_output_port().Eval(scene_graph.GetMyContextFromRoot(root))
     inspector = scene_graph.model_inspector()
     ground = plant.GetBodyByName("ground", world_instance)
@@ -330,6 +326,33 @@ def test_world_and_robot_load_together_and_targets_are_where_the_file_says(viney
         assert "ground" in bodies and bodies - {"ground"} <= set(description.WHEEL_NAMES), bodies
         assert pair.depth < 1e-9
     assert ground.index() in [b.index() for b in plant.GetBodiesWeldedTo(plant.world_body())]
+
+
+def test_free_bunches_are_bodies_with_mass_and_collision_at_their_targets(vineyard):
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.002)
+    instance = world.add_vineyard(plant, bunches="free")
+    plant.Finalize()
+    grapes = vineyard.grapes
+    assert plant.num_positions() == 7 * len(grapes.targets)  # a quaternion and a position each
+    bodies = world.bunch_bodies(plant, instance)
+    assert [b.name() for b in bodies] == [t.name for t in grapes.targets]
+    context = plant.CreateDefaultContext()
+    inspector = scene_graph.model_inspector()
+    for body, target in zip(bodies, grapes.targets):
+        assert body.is_floating_base_body() and body.default_mass() == grapes.mass
+        np.testing.assert_allclose(body.EvalPoseInWorld(context).translation(), target.position, atol=1e-15)
+        (g,) = inspector.GetGeometries(plant.GetBodyFrameIdOrThrow(body.index()), Role.kProximity)
+        assert inspector.GetShape(g).radius() == grapes.radius
+        friction = inspector.GetProximityProperties(g).GetProperty("material", "coulomb_friction")
+        assert friction.dynamic_friction() == grapes.friction
+        assert world.stem_hang_point(grapes, target)[2] == pytest.approx(
+            target.position[2] + grapes.radius + grapes.stem.length)
+    welded = {b.index() for b in plant.GetBodiesWeldedTo(plant.world_body())}
+    assert plant.GetBodyByName("ground", instance).index() in welded
+    assert plant.GetBodyByName("row", instance).index() in welded
+    with pytest.raises(ValueError, match=r"bunches: expected one of \('welded', 'free'\), received 'loose'"):
+        world.add_vineyard(MultibodyPlant(time_step=0.0), bunches="loose")
 
 
 def test_vineyard_loader_names_a_missing_or_misspelt_key_and_bad_values():
@@ -348,6 +371,18 @@ def test_vineyard_loader_names_a_missing_or_misspelt_key_and_bad_values():
         world.load_vineyard(data=text.replace("[0.50, -1.60, 0.70]", "[0.50, -1.60, 0.03]"))
     with pytest.raises(ParameterError, match=r"wire_height"):
         world.load_vineyard(data=text.replace("wire_height: 1.0", "wire_height: 2.0"))
+    assert "  mass: 0.2\n" in text and "    break_tension: 7.0\n" in text and "    stiffness: 1000.0\n" in text
+    with pytest.raises(ParameterError, match=r"vineyard\.grapes: missing key 'mass'"):
+        world.load_vineyard(data=text.replace("  mass: 0.2\n", ""))
+    with pytest.raises(ParameterError, match=r"vineyard\.grapes\.mass: expected a finite number > 0, received 0\.0"):
+        world.load_vineyard(data=text.replace("  mass: 0.2\n", "  mass: 0.0\n"))
+    with pytest.raises(ParameterError, match=r"vineyard\.grapes\.stem: missing key 'break_tension'"):
+        world.load_vineyard(data=text.replace("    break_tension: 7.0\n", ""))
+    with pytest.raises(ParameterError, match=r"vineyard\.grapes\.stem\.break_tension: expected more than the "
+                                             r"bunch's weight \(1\.962 N\), received 1\.5"):
+        world.load_vineyard(data=text.replace("    break_tension: 7.0\n", "    break_tension: 1.5\n"))
+    with pytest.raises(ParameterError, match=r"vineyard\.grapes\.stem\.stiffness: expected the bunch's weight"):
+        world.load_vineyard(data=text.replace("    stiffness: 1000.0\n", "    stiffness: 40.0\n"))
 
 
 # ----------------------------------------------------------------------------------
@@ -399,3 +434,37 @@ def test_rover_bodies_are_filtered_but_the_arm_still_collides_with_the_rover(rob
     q[5:] = np.radians(INTO_PANEL_DEG)
     pairs, _ = _colliding_pairs(robot, q)
     assert ("link_5", "panel") in pairs or ("link_6", "panel") in pairs, pairs
+
+
+def test_the_container_is_an_open_box_on_the_panel(robot, params):
+    """A floor and four walls inside the container's outer size; nothing over its opening."""
+    plant, scene_graph, instance, _, _ = robot
+    inspector = scene_graph.model_inspector()
+    frame = plant.GetBodyFrameIdOrThrow(plant.GetBodyByName("panel", instance).index())
+    boxes = {}
+    for g in inspector.GetGeometries(frame, Role.kProximity):
+        name = inspector.GetName(g).split("::")[-1].removesuffix("_collision")
+        if name.startswith("container"):
+            X = inspector.GetPoseInFrame(g)
+            np.testing.assert_array_equal(X.rotation().matrix(), np.eye(3))
+            size = np.array([inspector.GetShape(g).width(), inspector.GetShape(g).depth(),
+                             inspector.GetShape(g).height()])
+            boxes[name] = (X.translation() - 0.5 * size, X.translation() + 0.5 * size)
+    assert set(boxes) == {"container_floor", "container_wall_front", "container_wall_back",
+                          "container_wall_left", "container_wall_right"}
+    c, wall = params.container, description.DEFAULT_BASE_SHAPES.container_wall
+    outer_low = np.array(c.position) - [0.5 * c.size[0], 0.5 * c.size[1], 0.0]
+    outer_high = np.array(c.position) + [0.5 * c.size[0], 0.5 * c.size[1], c.size[2]]
+    for low, high in boxes.values():  # every part within the outer box
+        assert np.all(low >= outer_low - 1e-12) and np.all(high <= outer_high + 1e-12)
+    floor_low, floor_high = boxes["container_floor"]
+    np.testing.assert_allclose(floor_low, outer_low, atol=1e-12)
+    np.testing.assert_allclose(floor_high, [outer_high[0], outer_high[1], outer_low[2] + wall], atol=1e-12)
+    # The inside, from the floor to the top, between the walls, is empty.
+    inside_low = outer_low + [wall, wall, wall]
+    inside_high = outer_high - [wall, wall, 0.0]
+    for name, (low, high) in boxes.items():
+        overlap = np.minimum(high, inside_high) - np.maximum(low, inside_low)
+        assert np.any(overlap <= 1e-12), name
+    for name in ("container_wall_front", "container_wall_back", "container_wall_left", "container_wall_right"):
+        assert boxes[name][1][2] == pytest.approx(outer_high[2], abs=1e-12)  # full height

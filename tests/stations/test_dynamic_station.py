@@ -8,8 +8,9 @@ from agriq_drake.kinematics.whole_body import default_kinematics
 from agriq_drake.params import load_robot_parameters
 from agriq_drake.scenario import Dynamic, Scenario
 from agriq_drake.stations.contract import SIM_ONLY_INPUTS, SIM_ONLY_OUTPUTS, STATION_INPUTS, STATION_OUTPUTS
-from agriq_drake.stations.dynamic_station import MakeDynamicStation
+from agriq_drake.stations.dynamic_station import SAMPLE_OUTPUTS, MakeDynamicStation
 from agriq_drake.stations.perception import grasp_pose
+from agriq_drake.world import load_vineyard
 
 KIN = default_kinematics()
 PARAMS = load_robot_parameters()
@@ -40,22 +41,35 @@ def test_the_station_exports_exactly_the_contract_ports():
     outputs = {station.get_output_port(i).get_name(): station.get_output_port(i).size()
                for i in range(station.num_output_ports())}
     assert inputs == {**STATION_INPUTS, **{name: 1 for name in SIM_ONLY_INPUTS}}
-    assert set(outputs) == set(STATION_OUTPUTS) | set(SIM_ONLY_OUTPUTS)
+    assert set(outputs) == set(STATION_OUTPUTS) | set(SIM_ONLY_OUTPUTS) | set(SAMPLE_OUTPUTS)
     for name, size in STATION_OUTPUTS.items():
         assert outputs[name] == size
     assert outputs["state.q"] == 12
+    bunches = len(load_vineyard().grapes.targets)
+    assert (outputs["samples.stem_intact"], outputs["samples.position"], outputs["samples.velocity"]) == (
+        bunches, 3 * bunches, 3 * bunches)
 
 
-def test_the_initial_state_is_initial_q():
+def test_the_initial_state_is_initial_q_the_hand_open_and_the_bunches_hanging_at_their_targets():
     station = MakeDynamicStation(Q0, kinematics=KIN, parameters=PARAMS)
     context = station.CreateDefaultContext()
     np.testing.assert_allclose(station.GetOutputPort("state.q").Eval(context), Q0, atol=1e-12)
     np.testing.assert_allclose(station.GetOutputPort("arm.position_measured").Eval(context), Q0[5:], atol=1e-12)
     assert station.GetOutputPort("base.pitch_measured").Eval(context)[0] == pytest.approx(Q0[4])
+    np.testing.assert_array_equal(station.GetOutputPort("hand.finger_position_measured").Eval(context), np.zeros(3))
+    targets = load_vineyard().grapes.targets
+    np.testing.assert_array_equal(station.GetOutputPort("samples.stem_intact").Eval(context), np.ones(len(targets)))
+    np.testing.assert_allclose(station.GetOutputPort("samples.position").Eval(context),
+                               np.concatenate([t.position for t in targets]), atol=1e-15)
+    np.testing.assert_array_equal(station.GetOutputPort("samples.velocity").Eval(context), np.zeros(3 * len(targets)))
 
 
-def test_zero_commands_the_robot_stays_put_and_the_arm_holds():
+def test_zero_commands_the_robot_stays_put_the_arm_holds_and_the_bunches_hang_still():
     station, context, q_start = simulate(2.0)
+    targets = load_vineyard().grapes.targets
+    hanging = station.GetOutputPort("samples.position").Eval(context).reshape(-1, 3)
+    assert np.max(np.linalg.norm(hanging - [t.position for t in targets], axis=1)) < 1e-3
+    np.testing.assert_array_equal(station.GetOutputPort("samples.stem_intact").Eval(context), np.ones(len(targets)))
     q = station.GetOutputPort("state.q").Eval(context)
     assert np.hypot(q[0] - q_start[0], q[1] - q_start[1]) < 0.005
     assert abs(q[2] - q_start[2]) < 1e-3
@@ -119,3 +133,24 @@ def test_make_simulation_builds_the_dynamic_station_for_a_dynamic_scenario():
     assert station.get_name() == "station" and station.HasOutputPort("query_object")
     np.testing.assert_allclose(diagram.GetOutputPort("state.q").Eval(diagram.CreateDefaultContext())[:3],
                                [0.0, 0.0, np.pi / 2], atol=1e-12)
+
+
+def test_a_finger_velocity_command_closes_the_plants_fingers_and_opens_them_again():
+    station = MakeDynamicStation(Q0, kinematics=KIN, parameters=PARAMS)
+    simulator = Simulator(station)
+    context = simulator.get_mutable_context()
+    for name, size in STATION_INPUTS.items():
+        station.GetInputPort(name).FixValue(context, np.zeros(size))
+    station.GetInputPort("arm.position_commanded").FixValue(context, Q0[5:])
+    fingers = station.GetInputPort("hand.finger_velocity_commanded")
+    measured = station.GetOutputPort("hand.finger_position_measured")
+    fingers.FixValue(context, [0.5, 0.5, 5.0])  # 5 rad/s is the speed limit, 1 rad/s
+    simulator.AdvanceTo(0.5)
+    np.testing.assert_allclose(measured.Eval(context), [0.25, 0.25, 0.5], atol=0.02)
+    simulator.AdvanceTo(2.0)  # closed on nothing: at the range's end
+    np.testing.assert_allclose(measured.Eval(context), [1.0, 1.0, PARAMS.hand.closed_rad], atol=0.02)
+    fingers.FixValue(context, [-1.0, -1.0, -1.0])
+    simulator.AdvanceTo(3.0)  # 1 s at the speed limit
+    np.testing.assert_allclose(measured.Eval(context), [0.0, 0.0, PARAMS.hand.closed_rad - 1.0], atol=0.02)
+    simulator.AdvanceTo(3.5)
+    np.testing.assert_allclose(measured.Eval(context), np.zeros(3), atol=0.01)
