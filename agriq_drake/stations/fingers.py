@@ -30,6 +30,15 @@ __all__ = ["KinematicFingers", "FingerDrive", "FINGER_LEAD", "add_kinematic_hand
 FINGER_LEAD = 0.1
 
 
+def _initial_angles(initial, closed):
+    """The fingers' angles at the start: ``initial`` (3, rad, within [0, closed]), or open."""
+    start = np.zeros(HAND_FINGER_COUNT) if initial is None else np.asarray(initial, dtype=float)
+    if start.shape != (HAND_FINGER_COUNT,) or not np.all((start >= 0.0) & (start <= closed)):
+        raise ValueError(f"initial: expected {HAND_FINGER_COUNT} finger angles in [0, {closed:g}] rad, "
+                         f"received {np.asarray(initial).tolist()}")
+    return start
+
+
 class KinematicFingers(LeafSystem):
     """Three fingers that move as commanded and stop where they meet an object.
 
@@ -55,10 +64,7 @@ class KinematicFingers(LeafSystem):
         self._period = check_time("period", period)
         self._closed = float(parameters.hand.closed_rad)
         self._speed = float(parameters.hand.speed_limit)
-        start = np.zeros(HAND_FINGER_COUNT) if initial is None else np.asarray(initial, dtype=float)
-        if start.shape != (HAND_FINGER_COUNT,) or not np.all((start >= 0.0) & (start <= self._closed)):
-            raise ValueError(f"initial: expected {HAND_FINGER_COUNT} finger angles in [0, {self._closed:g}] rad, "
-                             f"received {np.asarray(initial).tolist()}")
+        start = _initial_angles(initial, self._closed)
         self._command = self.DeclareVectorInputPort("hand.finger_velocity_commanded", HAND_FINGER_COUNT)
         self._stop = self.DeclareVectorInputPort("hand.finger_stop", HAND_FINGER_COUNT)
         self._position = self.DeclareDiscreteState(start)
@@ -139,10 +145,7 @@ class FingerDrive(LeafSystem):
         self._lead = lead
         self._closed = float(parameters.hand.closed_rad)
         self._speed = float(parameters.hand.speed_limit)
-        start = np.zeros(HAND_FINGER_COUNT) if initial is None else np.asarray(initial, dtype=float)
-        if start.shape != (HAND_FINGER_COUNT,) or not np.all((start >= 0.0) & (start <= self._closed)):
-            raise ValueError(f"initial: expected {HAND_FINGER_COUNT} finger angles in [0, {self._closed:g}] rad, "
-                             f"received {np.asarray(initial).tolist()}")
+        start = _initial_angles(initial, self._closed)
         self._q_index = np.array([joint.position_start() for joint in finger_joints])
         self._command = self.DeclareVectorInputPort("hand.finger_velocity_commanded", HAND_FINGER_COUNT)
         self._state = self.DeclareVectorInputPort("state", plant.num_multibody_states())
