@@ -41,6 +41,8 @@ def test_missing_keys_are_named_at_every_level():
     ("upper_deg: 313.0", "upper_deg: 30.0", r"arm.joints\[1\] \(arm_joint_2\): expected 0 <= lower_deg < upper_deg"),
     ("upper_deg: 313.0", "upper_deg: null", r"expected both limits or neither"),
     ("speed_limit_deg_per_s: 48.0", "speed_limit_deg_per_s: 0.0", r"speed_limit_deg_per_s: expected a finite speed > 0"),
+    ("  closed_rad: 1.34", "  closed_rad: -1.0", r"hand.closed_rad: expected a finite number > 0, received -1.0"),
+    ("  speed_limit: 1.0   #", "  speed_limit: .nan   #", r"hand.speed_limit: expected a finite number > 0, received nan"),
 ])
 def test_bad_values_are_named(old, new, message):
     with pytest.raises(mut.ParameterError, match=message):
