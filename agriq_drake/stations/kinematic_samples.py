@@ -19,7 +19,7 @@ import enum
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from agriq_drake.checks import check_time
 from agriq_drake.params import HAND_FINGER_COUNT
@@ -64,11 +64,16 @@ def container_box(parameters):
     return centre - [half[0], half[1], 0.0], centre + [half[0], half[1], c.size[2]]
 
 
+def _in_R(kinematics, q, point):
+    """``point`` (3, in {O}) in {R} of the robot at coordinates ``q``, and X_OR."""
+    X_OR = kinematics.X_OR(np.asarray(q, dtype=float)[:5])
+    return X_OR[:3, :3].T @ (np.asarray(point, dtype=float) - X_OR[:3, 3]), X_OR
+
+
 def inside_container(kinematics, parameters, q, point):
     """Whether ``point`` (3, in {O}) lies inside the container's walls, floor to rim, with
     the robot at coordinates ``q`` (12)."""
-    X_OR = kinematics.X_OR(np.asarray(q, dtype=float)[:5])
-    p_R = X_OR[:3, :3].T @ (np.asarray(point, dtype=float) - X_OR[:3, 3])
+    p_R, _ = _in_R(kinematics, q, point)
     lower, upper = container_box(parameters)
     return bool(np.all(p_R >= lower) and np.all(p_R <= upper))
 
@@ -103,6 +108,12 @@ class KinematicSamples(LeafSystem):
         self._samples = self.DeclareAbstractState(AbstractValue.Make(
             _Samples((SampleState.HANGING,) * self._count, centres)))
         self.DeclarePeriodicUnrestrictedUpdateEvent(self._period, 0.0, self._update)
+        # X_OE of the robot's coordinates: computed once for the fingers' stop and the update.
+        self._X_OE_cache = self.DeclareCacheEntry(
+            "X_OE", ValueProducer(allocate=AbstractValue.Make(np.eye(4)).Clone,
+                                  calc=lambda c, v: v.set_value(self._kinematics.X_OE(
+                                      np.asarray(self._q.Eval(c), dtype=float)))),
+            prerequisites_of_calc={self._q.ticket()})
         state = {self.abstract_state_ticket(self._samples)}
         self.DeclareVectorOutputPort("hand.finger_stop", HAND_FINGER_COUNT, self._calc_stop,
                                      prerequisites_of_calc=state | {self._q.ticket()})
@@ -127,7 +138,7 @@ class KinematicSamples(LeafSystem):
         output.SetFromVector(positions.reshape(-1))
 
     def _X_OE(self, context):
-        return self._kinematics.X_OE(np.asarray(self._q.Eval(context), dtype=float))
+        return self._X_OE_cache.Eval(context)
 
     def _between_fingers(self, samples, X_OE):
         """The index of the hanging bunch within GRASP_RADIUS of {E}, or None."""
@@ -170,9 +181,7 @@ class KinematicSamples(LeafSystem):
     def _landing(self, context, point):
         """(state, position) of a bunch let go at ``point``: IN_CONTAINER on the container's
         floor ({R}) if it is over the container's inside, else DROPPED on the ground ({O})."""
-        q = np.asarray(self._q.Eval(context), dtype=float)
-        X_OR = self._kinematics.X_OR(q[:5])
-        p_R = X_OR[:3, :3].T @ (point - X_OR[:3, 3])
+        p_R, _ = _in_R(self._kinematics, self._q.Eval(context), point)
         lower, upper = container_box(self._parameters)
         inner = np.all(p_R[:2] >= lower[:2] + self._radius) and np.all(p_R[:2] <= upper[:2] - self._radius)
         if inner and p_R[2] >= lower[2]:
