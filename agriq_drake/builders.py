@@ -134,7 +134,8 @@ def _files(scenario, files):
     return files if files is not None else load_scenario_files(scenario)
 
 
-def MakeStation(scenario, hardware=False, *, target_poses=None, with_geometry=False, lcm=None, files=None):
+def MakeStation(scenario, hardware=False, *, target_poses=None, target_names=None, with_geometry=False, lcm=None,
+                files=None):
     """The station Diagram of ``scenario``.
 
     Parameters
@@ -150,6 +151,10 @@ def MakeStation(scenario, hardware=False, *, target_poses=None, with_geometry=Fa
     target_poses : array-like (N, 4, 4), optional
         The grasp poses X_OT the simulated perception observes; by default the
         scenario's targets.
+    target_names : list of str, optional
+        The dynamic station's bunch each target pose is of (see
+        :func:`~agriq_drake.stations.dynamic_station.MakeDynamicStation`); by default the
+        scenario's targets when ``target_poses`` is not given, else the bunch at each pose.
     with_geometry : bool
         Give the kinematic station a SceneGraph (for a viewer); the dynamic one
         always has its plant's.
@@ -165,7 +170,7 @@ def MakeStation(scenario, hardware=False, *, target_poses=None, with_geometry=Fa
         return MakeHardwareStation(scenario, lcm).diagram
     files = _files(scenario, files)
     if target_poses is None:
-        target_poses = files.target_poses
+        target_poses, target_names = files.target_poses, files.target_names
     q0 = initial_coordinates(scenario)
     period = scenario.controller.control_period
     if isinstance(config, Kinematic):
@@ -180,7 +185,7 @@ def MakeStation(scenario, hardware=False, *, target_poses=None, with_geometry=Fa
 
         return MakeDynamicStation(q0, plant_config=config.plant_config, perception_noise=config.perception_noise,
                                   seed=scenario.random_seed, period=period, target_poses=target_poses,
-                                  kinematics=files.kinematics, parameters=files.parameters, vineyard=files.vineyard)
+                                  target_names=target_names, kinematics=files.kinematics, parameters=files.parameters, vineyard=files.vineyard)
     raise ValueError(f"scenario.station: expected Dynamic, Kinematic or Hardware, received {config!r}")
 
 
@@ -199,6 +204,7 @@ def MakeController(scenario, target_count=None, *, planning=None, files=None):
     from agriq_drake.collision import RobotCollisionChecker
     from agriq_drake.planning.pick import plan_place
     from agriq_drake.poses import base_state_from_degrees
+    from agriq_drake.scenario import initial_coordinates
     from agriq_drake.systems.arm_trajectory import ArmTrajectory
     from agriq_drake.systems.base_motion_controller import BaseMotionController
     from agriq_drake.systems.base_odometry import BaseOdometry
@@ -220,7 +226,8 @@ def MakeController(scenario, target_count=None, *, planning=None, files=None):
     builder = DiagramBuilder()
     q_P0 = base_state_from_degrees(scenario.task.initial_base)
     checker = RobotCollisionChecker()
-    q_place, _ = plan_place(kinematics.arm, files.parameters, is_free=checker.arm_checks(q_P0)[0])
+    q_place, _ = plan_place(kinematics.arm, files.parameters, is_free=checker.arm_checks(q_P0)[0],
+                            near=initial_coordinates(scenario)[5:])
     odometry = builder.AddNamedSystem("odometry", BaseOdometry(initial_pose=q_P0[:3], kinematics=kinematics))
     planner = builder.AddNamedSystem("planner", BasePlacementPlanner(
         mode=placement.mode, c_mod_min=placement.c_mod_min, travel=placement.travel, kinematics=kinematics,
@@ -264,12 +271,12 @@ def MakeController(scenario, target_count=None, *, planning=None, files=None):
     return Controller(diagram, faults, planning, odometry, planner, motion, ik, arm, supervisor, hand, limiter)
 
 
-def MakeSimulation(scenario, target_poses=None, *, with_geometry=False, meshcat=None, faults=None, planning=None,
-                   files=None):
+def MakeSimulation(scenario, target_poses=None, *, target_names=None, with_geometry=False, meshcat=None, faults=None,
+                   planning=None, files=None):
     """The controller wired to the scenario's simulated station (a :class:`Simulation`).
 
     The station's perception observes ``target_poses`` (X_OT, (N, 4, 4)), by default
-    the scenario's targets. The scenario's files are read once, here, unless ``files``
+    the scenario's targets; ``target_names`` as for :func:`MakeStation`. The scenario's files are read once, here, unless ``files``
     gives them.
 
     With a ``meshcat``, a MeshcatVisualizer of the station's geometry is added
@@ -287,11 +294,11 @@ def MakeSimulation(scenario, target_poses=None, *, with_geometry=False, meshcat=
     if faults is not None:  # first: a bad ``faults`` is refused before anything is built
         injector = PortFaultInjector(faults, period=scenario.controller.control_period)
     files = _files(scenario, files)
-    target_poses = files.target_poses if target_poses is None else target_poses
-    station = MakeStation(scenario, target_poses=target_poses, with_geometry=with_geometry or meshcat is not None,
-                          files=files)
+    station = MakeStation(scenario, target_poses=target_poses, target_names=target_names,
+                          with_geometry=with_geometry or meshcat is not None, files=files)
     station = builder.AddNamedSystem("station", station)
-    controller = MakeController(scenario, len(target_poses), planning=planning, files=files)
+    count = len(files.target_poses if target_poses is None else target_poses)
+    controller = MakeController(scenario, count, planning=planning, files=files)
     builder.AddNamedSystem("controller", controller.diagram)
     if injector is None:
         connect_controller(builder, station, controller.diagram)
@@ -422,10 +429,10 @@ def MakeLcmSimulation(scenario, target_poses=None, *, lcm=None, faults=None, fil
         builder.AddNamedSystem("robot_lcm_interface", LcmInterfaceSystem(robot_lcm))
         injector = builder.AddNamedSystem("fault_injector", LcmFaultInjector(lcm, robot_lcm, faults))
     files = _files(scenario, files)
-    target_poses = files.target_poses if target_poses is None else target_poses
     station = MakeHardwareStation(scenario, lcm)
     builder.AddNamedSystem("station", station.diagram)
-    controller = MakeController(scenario, len(target_poses), files=files)
+    controller = MakeController(scenario, len(files.target_poses if target_poses is None else target_poses),
+                                files=files)
     builder.AddNamedSystem("controller", controller.diagram)
     emulator = MakeEmulator(scenario, robot_lcm, target_poses=target_poses, files=files)
     builder.AddNamedSystem("emulator", emulator.diagram)

@@ -138,6 +138,9 @@ class ContainerParameters:
     size: typing.List[float] = dataclasses.field(default_factory=list)
     # Height of {E} above the container's top face at the release, gripper pointing down (m).
     release_height: float = math.nan
+    # The release spots: a grid of cells over the floor, [along i, along j]; the k-th
+    # sample released goes to cell k modulo their number (see planning.pick.release_points).
+    cells: typing.List[int] = dataclasses.field(default_factory=list)
 
 
 @dataclasses.dataclass
@@ -227,6 +230,10 @@ def _check_container(container: ContainerParameters) -> None:
     if len(container.size) != 3 or not all(math.isfinite(x) and x > 0.0 for x in container.size):
         raise ParameterError(f"container.size: expected 3 finite sizes > 0 (m), received {container.size!r}")
     _check_positive("container.release_height", container.release_height)
+    if (len(container.cells) != 2 or not all(isinstance(n, int) and not isinstance(n, bool) and n >= 1
+                                             for n in container.cells)):
+        raise ParameterError(f"container.cells: expected 2 whole numbers >= 1 (cells along i and j), "
+                             f"received {container.cells!r}")
 
 
 def _check_hand(hand: HandParameters) -> None:

@@ -111,9 +111,14 @@ body:
   panel_mass: 8.0              # kg
 
 # The sample container, on the panel beside the arm on the side away from the row
-# (the row is on the robot's right, -j). The gripper releases a sample into it from
-# above, pointing down. [estimated: a choice of layout, not the prototype's]
+# (the row is on the robot's right, -j): a long open box along i, divided into cells
+# in a line. The gripper releases a sample into it from above, pointing down.
+# [estimated: a choice of layout, not the prototype's]
+# Five walled cells of 19 x 18 cm (inside: 2.4 to 3.2 cm to spare on each side of a
+# 12 cm bunch, vineyard.yaml): samples stay apart, none is dropped on another, and none
+# rolls out of its cell when the panel pitches.
 container:
-  position: [-0.30, 0.25, 0.04]  # m, centre of its bottom face in the panel frame (on the panel's top face)
-  size: [0.20, 0.20, 0.12]       # m, along i, j, k of the panel frame
-  release_height: 0.15           # m, {E} above the container's top face at the release
+  position: [0.0, 0.30, 0.04]    # m, centre of its bottom face in the panel frame (on the panel's top face)
+  size: [0.95, 0.18, 0.12]       # m, along i, j, k of the panel frame
+  release_height: 0.10           # m, {E} above the container's top face at the release
+  cells: [5, 1]                  # along i and j; the k-th sample released goes to cell k mod 5

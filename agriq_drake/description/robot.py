@@ -17,8 +17,9 @@ The whole robot ``agriq`` (the frames of :mod:`agriq_drake.kinematics.whole_body
   limits ``pitch.limits``, velocity limit ``pitch.rate_limit``. The panel box
   (``body.panel_size``) has its lower face on the hinge; the sample container
   (``container``: an open box of outer size ``container.size``, a floor and four walls
-  ``BaseBodyShapes.container_wall`` thick, visual and collision) stands on its top
-  face, so a sample dropped into it from above lands inside and stays.
+  ``BaseBodyShapes.container_wall`` thick and walls between its ``container.cells``,
+  visual and collision) stands on its top face, so a sample dropped into a cell from
+  above lands inside and stays there when the panel pitches.
 - The arm exactly as in ``jaco2_arm.sdf`` (same link, joint and frame names and the
   same XML, from the same generator), its ``base_link`` welded to the panel (fixed
   joint ``arm_mount``) at ``mount.offset``: frame ``arm_base`` = {R}, frame
@@ -187,7 +188,9 @@ def _panel_xml(params, arm_shapes, base_shapes):
 
 def _container_xml(container, wall):
     """The sample container: an open box (floor and four walls, shape only, massless) whose
-    bottom face is centred at ``container.position`` in the panel frame."""
+    bottom face is centred at ``container.position`` in the panel frame, divided into
+    ``container.cells`` by walls as high as its own, so that a sample stays in its cell
+    when the panel pitches."""
     (x, y, z), (sx, sy, sz) = container.position, container.size
     if not 2.0 * wall < min(sx, sy) or not wall < sz:
         raise ValueError(f"container.size: expected more than twice the wall ({wall!r} m) across and more than "
@@ -198,8 +201,14 @@ def _container_xml(container, wall):
               ("wall_back", (x - 0.5 * (sx - wall), y, centre), (wall, sy, height)),
               ("wall_left", (x, y + 0.5 * (sy - wall), centre), (sx - 2.0 * wall, wall, height)),
               ("wall_right", (x, y - 0.5 * (sy - wall), centre), (sx - 2.0 * wall, wall, height))]
-    lines = ["      <!-- The sample container on the panel: an open box, a floor and four walls (the arm must",
-             "           stay clear of it; a sample released above it falls in). -->"]
+    n_i, n_j = container.cells
+    parts += [(f"divider_i{k}", (x - 0.5 * sx + k * sx / n_i, y, centre), (wall, sy - 2.0 * wall, height))
+              for k in range(1, n_i)]
+    parts += [(f"divider_j{k}", (x, y - 0.5 * sy + k * sy / n_j, centre), (sx - 2.0 * wall, wall, height))
+              for k in range(1, n_j)]
+    lines = ["      <!-- The sample container on the panel: an open box, a floor, four walls and the walls",
+             "           between its cells (the arm must stay clear of it; a sample released above a cell",
+             "           falls in). -->"]
     for name, centre_xyz, size in parts:
         lines += shape_xml(f"container_{name}", centre_xyz, (0, 0, 0), box(size), _ROVER_COLOURS["container"])
     return lines

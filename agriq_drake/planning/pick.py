@@ -37,7 +37,7 @@ from agriq_drake.kinematics.jaco2 import check_pose
 from agriq_drake.params import ARM_JOINT_COUNT
 from agriq_drake.planning.trajectories import wrap_to_pi
 
-__all__ = ["PickPlan", "plan_pick", "release_poses", "plan_place", "nearest_equivalent",
+__all__ = ["PickPlan", "plan_pick", "release_points", "release_poses", "plan_place", "check_places", "nearest_equivalent",
            "DEFAULT_APPROACH_DISTANCE", "DEFAULT_SWIVEL_STEP", "LIMIT_MARGIN"]
 
 # m: the pre-grasp pose is this far behind the target along z_E. A choice: clear of
@@ -137,8 +137,9 @@ def plan_pick(arm, X_RT, q_start, *, q_place=None, approach_distance=DEFAULT_APP
     X_RT : array-like (4, 4)
     q_start : array-like (7,)
         Where the arm is now, and where it returns after the place.
-    q_place : array-like (7,), optional
-        The place configuration over the container; its moves are checked too.
+    q_place : array-like (cells, 7) or (7,), optional
+        The place configurations over the container's cells (:func:`plan_place`); the
+        moves to each and home from each are checked too.
     approach_distance : float
         m, >= 0 (0: no separate approach; the pre-grasp is the grasp).
     is_free, is_path_free : callables, optional
@@ -163,10 +164,7 @@ def plan_pick(arm, X_RT, q_start, *, q_place=None, approach_distance=DEFAULT_APP
     if q_start.shape != (ARM_JOINT_COUNT,) or not np.all(np.isfinite(q_start)):
         raise ValueError(f"q_start: expected {ARM_JOINT_COUNT} finite joint angles (rad), received {q_start.tolist()}")
     if q_place is not None:
-        q_place = np.asarray(q_place, dtype=float)
-        if q_place.shape != (ARM_JOINT_COUNT,) or not np.all(np.isfinite(q_place)):
-            raise ValueError(f"q_place: expected {ARM_JOINT_COUNT} finite joint angles (rad), "
-                             f"received {q_place.tolist()}")
+        q_place = check_places(q_place)
     approach_distance = float(approach_distance)
     if not (math.isfinite(approach_distance) and approach_distance >= 0.0):
         raise ValueError(f"approach_distance: expected a finite length >= 0 m, received {approach_distance!r}")
@@ -232,22 +230,53 @@ def _moves_free(is_free, is_path_free, q_start, q_approach, q_grasp, q_place, co
         return False
     if q_place is None:
         return True
-    place = nearest_equivalent(q_approach, q_place, continuous)
-    home = nearest_equivalent(place, q_start, continuous)
-    return is_path_free(q_approach, place) and is_path_free(place, home)
+    for q in q_place:
+        place = nearest_equivalent(q_approach, q, continuous)
+        home = nearest_equivalent(place, q_start, continuous)
+        if not (is_path_free(q_approach, place) and is_path_free(place, home)):
+            return False
+    return True
 
 
-def release_poses(params, headings=RELEASE_HEADINGS):
-    """Poses X_RE (headings, 4, 4) of the gripper over the sample container.
+def check_places(q_place, name="q_place"):
+    """``q_place`` as a (cells, 7) float array (one configuration (7,) is one cell);
+    ValueError naming ``name`` unless it is at least one row of finite joint angles."""
+    q = np.asarray(q_place, dtype=float)
+    q = q.reshape(1, -1) if q.ndim == 1 else q
+    if q.ndim != 2 or q.shape[0] < 1 or q.shape[1] != ARM_JOINT_COUNT or not np.all(np.isfinite(q)):
+        raise ValueError(f"{name}: expected {ARM_JOINT_COUNT} finite joint angles (rad) per container cell, "
+                         f"received {np.asarray(q_place).tolist()}")
+    return q
 
-    From the parameter file (``params``: RobotParameters): {E} ``release_height``
-    above the centre of the container's top face, z_E pointing down (-k of the
-    panel, whose axes {R} shares), turned about the vertical by ``headings``
-    evenly spaced angles (the heading does not matter to the sample).
-    """
+
+def release_points(params):
+    """Where {E} is at each release (cells, 3, in {R}): ``release_height`` above the
+    container's top face, over the centre of each of its cells (``params``:
+    RobotParameters; ``container.cells`` along i and j of the panel divide the
+    container's footprint evenly). Cell k is the (k mod cells_i)-th along i of row
+    k // cells_i."""
     c = params.container
-    p_R = (np.array(c.position, dtype=float) + [0.0, 0.0, c.size[2] + c.release_height]
-           - np.array(params.mount.offset, dtype=float))
+    n_i, n_j = c.cells
+    footprint = np.array(c.size[:2], dtype=float)
+    u = (np.arange(n_i) + 0.5) / n_i - 0.5
+    v = (np.arange(n_j) + 0.5) / n_j - 0.5
+    points = np.zeros((n_i * n_j, 3))
+    points[:, 0] = np.tile(u * footprint[0], n_j)
+    points[:, 1] = np.repeat(v * footprint[1], n_i)
+    points += (np.array(c.position, dtype=float) + [0.0, 0.0, c.size[2] + c.release_height]
+               - np.array(params.mount.offset, dtype=float))
+    return points
+
+
+def release_poses(params, cell=0, headings=RELEASE_HEADINGS):
+    """Poses X_RE (headings, 4, 4) of the gripper over cell ``cell`` of the container.
+
+    From the parameter file (``params``: RobotParameters): {E} at
+    :func:`release_points`' ``cell``, z_E pointing down (-k of the panel, whose axes
+    {R} shares), turned about the vertical by ``headings`` evenly spaced angles (the
+    heading does not matter to the sample).
+    """
+    p_R = release_points(params)[cell]
     psi = np.arange(headings) * (2.0 * math.pi / headings)
     X = np.zeros((headings, 4, 4))
     # x_E = (cos psi, sin psi, 0), z_E = -k, y_E = z_E x x_E.
@@ -259,32 +288,55 @@ def release_poses(params, headings=RELEASE_HEADINGS):
     return X
 
 
-def plan_place(arm, params, *, is_free=None, margin=LIMIT_MARGIN, swivel_step=DEFAULT_SWIVEL_STEP, **ik_options):
-    """(q_place (7,), c_mod): the release configuration over the container.
+def plan_place(arm, params, *, is_free=None, near=None, margin=LIMIT_MARGIN, swivel_step=DEFAULT_SWIVEL_STEP,
+               **ik_options):
+    """(q_place (cells, 7), c_mod (cells,)): the release configuration over each cell.
 
-    The best-c_mod IK solution over the headings of :func:`release_poses` (each
-    heading's best, then a ``swivel_step`` grid of every heading) that is
-    ``margin`` inside the joint limits and whose configuration ``is_free``
-    accepts (None: every one). A fixed configuration: the container rides on the
-    panel with {R}, so it does not depend on the base.
+    For each cell of :func:`release_points`, of the IK solutions over the headings of
+    :func:`release_poses` (each heading's best, then a ``swivel_step`` grid of every
+    heading) that are ``margin`` inside the joint limits and whose configuration
+    ``is_free`` accepts (None: every one): the one whose largest joint change from
+    ``near`` (7, rad; continuous joints the short way round) is smallest, or without
+    ``near`` the one of best c_mod. The controller passes the stowed arm: every
+    release is then a short move from home and back, and the cells' moves are alike,
+    so a grasp whose move to one cell is free is seldom blocked towards another.
+    Fixed configurations: the container rides on the panel with {R}, so they do not
+    depend on the base.
 
     Raises
     ------
     ValueError
-        Naming ``container`` when no heading has a (collision-free) solution: the
+        Naming ``container`` when a cell has no (collision-free) solution: the
         parameter file puts the container where the arm cannot release into it.
     """
-    poses = release_poses(params)
-    best = arm.best_swivel_ik(poses, **ik_options)
-    candidates = [(float(best.c_mod[k]), best.q[k]) for k in range(len(poses)) if best.success[k]]
-    for X in poses:
-        candidates += [(c_mod, q) for q, _, _, c_mod in _grid(arm, X, swivel_step, ik_options)]
-    candidates.sort(key=lambda item: -item[0])
-    for c_mod, q in candidates:
-        if _inside(arm, q, margin) and (is_free is None or is_free(q)):
-            return np.array(q), float(c_mod)
-    c = params.container
-    raise ValueError(f"container: expected a container the arm can release into from above, received position "
-                     f"{list(c.position)}, size {list(c.size)}, release_height {c.release_height!r}: no "
-                     f"{'collision-free ' if is_free is not None else ''}IK solution {math.degrees(margin):.3g} deg "
-                     f"inside the joint limits at any of {len(poses)} headings")
+    cells = len(release_points(params))
+    q_place, c_mods = np.zeros((cells, ARM_JOINT_COUNT)), np.zeros(cells)
+    if near is not None:
+        near = np.asarray(near, dtype=float)
+        if near.shape != (ARM_JOINT_COUNT,) or not np.all(np.isfinite(near)):
+            raise ValueError(f"near: expected {ARM_JOINT_COUNT} finite joint angles (rad), received {near.tolist()}")
+        continuous = ~arm.limited
+
+        def order(item):
+            return (float(np.max(np.abs(nearest_equivalent(near, item[1], continuous) - near))), -item[0])
+    else:
+        def order(item):
+            return -item[0]
+    for cell in range(cells):
+        poses = release_poses(params, cell)
+        best = arm.best_swivel_ik(poses, **ik_options)
+        candidates = [(float(best.c_mod[k]), best.q[k]) for k in range(len(poses)) if best.success[k]]
+        for X in poses:
+            candidates += [(c_mod, q) for q, _, _, c_mod in _grid(arm, X, swivel_step, ik_options)]
+        candidates.sort(key=order)
+        found = next(((c_mod, q) for c_mod, q in candidates
+                      if _inside(arm, q, margin) and (is_free is None or is_free(q))), None)
+        if found is None:
+            c = params.container
+            raise ValueError(
+                f"container: expected a container the arm can release into from above, received position "
+                f"{list(c.position)}, size {list(c.size)}, cells {list(c.cells)}, release_height "
+                f"{c.release_height!r}: cell {cell} has no {'collision-free ' if is_free is not None else ''}IK "
+                f"solution {math.degrees(margin):.3g} deg inside the joint limits at any of {len(poses)} headings")
+        c_mods[cell], q_place[cell] = found[0], found[1]
+    return q_place, c_mods

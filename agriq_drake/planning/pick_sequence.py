@@ -27,6 +27,7 @@ import numpy as np
 
 from agriq_drake.params import ARM_JOINT_COUNT
 from agriq_drake.planning.hand import HandCommand, Verdict
+from agriq_drake.planning.pick import check_places
 from agriq_drake.values import FrozenValue
 
 __all__ = ["SETTLE_TIME", "GRASP_DWELL", "RELEASE_DWELL", "HAND_SETTLE", "PHASE_TIMEOUT", "Phase", "ARM_MOVES", "LOOKING",
@@ -101,8 +102,9 @@ class Task:
     """What stays fixed over a run.
 
     ``count`` targets; ``arm`` the arm model whose ``forward_kinematics`` gives the
-    gripper's pose for the grasp error; ``q_place`` (7) the release configuration over
-    the container, or None to go home from the pre-grasp; ``samples`` observations of
+    gripper's pose for the grasp error; ``q_place`` (cells, 7) the release configuration
+    over each cell of the container (the k-th sample released goes to cell k modulo
+    their number), or None to go home from the pre-grasp; ``samples`` observations of
     each target after the base motion, averaged by :func:`mean_pose`.
     """
 
@@ -110,6 +112,10 @@ class Task:
     arm: typing.Any
     q_place: np.ndarray | None = None
     samples: int = 1
+
+    def __post_init__(self):
+        if self.q_place is not None:
+            object.__setattr__(self, "q_place", check_places(self.q_place))
 
 
 class Inputs(typing.NamedTuple):
@@ -387,7 +393,8 @@ def _after_move(task, state, phase, now):
     elif phase == Phase.APPROACH:
         _enter(task, state, Phase.GRASP, now)
     elif phase == Phase.RETREAT and task.q_place is not None and state.carrying:
-        _move_arm(task, state, Phase.PLACE, task.q_place, now)
+        released = sum(outcome.placed for outcome in state.outcomes)
+        _move_arm(task, state, Phase.PLACE, task.q_place[released % len(task.q_place)], now)
     elif phase == Phase.PLACE:
         _enter(task, state, Phase.RELEASE, now)
     elif phase == Phase.RETREAT:

@@ -219,8 +219,17 @@ class StationMeasurements(LeafSystem):
         output.set_value(self._poses.Eval(context)[self._R_body] @ self._X_BR)
 
 
-def _bunch_of_each_target(vineyard, target_poses):
-    """For each target pose, the index of the world's bunch centred at its origin (-1: none)."""
+def _bunch_of_each_target(vineyard, target_poses, target_names=None):
+    """For each target, the index of the world's bunch it is: the bunch of that name in
+    ``target_names``, else the bunch centred at the target pose's origin (-1: none)."""
+    bunches = [t.name for t in vineyard.grapes.targets]
+    if target_names is not None:
+        names = list(target_names)
+        unknown = [name for name in names if name not in bunches]
+        if len(names) != len(np.asarray(target_poses).reshape(-1, 4, 4)) or unknown:
+            raise ValueError(f"target_names: expected one bunch of the world ({bunches}) per target pose, "
+                             f"received {names}")
+        return [bunches.index(name) for name in names]
     centres = np.array([t.position for t in vineyard.grapes.targets], dtype=float)
     picked = []
     for X in np.asarray(target_poses, dtype=float).reshape(-1, 4, 4):
@@ -267,7 +276,7 @@ class TargetSamples(LeafSystem):
 
 
 def MakeDynamicStation(initial_q, *, kinematics, parameters, plant_config=None, perception_noise=0.0, seed=0,
-                       period=TIMING.control_period, target_poses=None, vineyard=None):
+                       period=TIMING.control_period, target_poses=None, target_names=None, vineyard=None):
     """The dynamic station Diagram (see the module docstring).
 
     Parameters
@@ -287,6 +296,10 @@ def MakeDynamicStation(initial_q, *, kinematics, parameters, plant_config=None, 
         scenario's: a 2 ms step, SAP contact (agriq_drake.scenario.Dynamic).
     perception_noise, seed, target_poses :
         As for ``MakeKinematicStation``.
+    target_names : list of str, optional
+        The world's bunch each target is, by name: its ground truth is ``samples.*``'s
+        row of that target even where perception sees it elsewhere (a bunch that
+        moved after it was seen). By default the bunch centred at each target pose.
     period : float
         Update period of the drive commands (arm and pitch integration) and of
         perception, s.
@@ -379,7 +392,7 @@ def MakeDynamicStation(initial_q, *, kinematics, parameters, plant_config=None, 
     export_station_ports(builder, perception, commands=drive, measurements=measure, hand=hand)
     builder.ExportOutput(measure.GetOutputPort("state.q"), "state.q")
     builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
-    picked = builder.AddNamedSystem("target_samples", TargetSamples(_bunch_of_each_target(vineyard, target_poses),
+    picked = builder.AddNamedSystem("target_samples", TargetSamples(_bunch_of_each_target(vineyard, target_poses, target_names),
                                                                       len(vineyard.grapes.targets)))
     for name in SAMPLE_OUTPUTS:
         builder.Connect(stems.GetOutputPort(name), picked.GetInputPort(name))

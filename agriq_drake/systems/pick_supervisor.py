@@ -10,6 +10,7 @@ from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.kinematics.jaco2 import default_model
 from agriq_drake.params import ARM_JOINT_COUNT
 from agriq_drake.planning import pick_sequence
+from agriq_drake.planning.pick import check_places
 from agriq_drake.planning.pick_sequence import ARM_MOVES, Inputs, Phase, TargetOutcome, Task
 from agriq_drake.systems.faults import GuardedLeafSystem
 from agriq_drake.systems.port_reads import PortReads
@@ -75,8 +76,9 @@ class PickSupervisor(GuardedLeafSystem):
     ready, an unconnected ``*.status_valid`` as valid. Until both statuses are
     valid the task stays in START: ``base.goal`` is NaN (no goal) and
     ``arm.goal_valid`` 0. ``phase`` is the current :class:`Phase`, ``target``
-    the index of the target being worked on. With ``q_place`` (7, the release
-    configuration over the container) the sample is placed after the retreat;
+    the index of the target being worked on. With ``q_place`` (cells, 7: the release
+    configuration over each cell of the container) the sample is placed after the
+    retreat, the k-th released into cell k modulo their number;
     after the base motion each target is observed ``samples`` times.
     """
 
@@ -88,10 +90,7 @@ class PickSupervisor(GuardedLeafSystem):
         if not (isinstance(samples, (int, np.integer)) and samples >= 1):
             raise ValueError(f"samples: expected an integer >= 1, received {samples!r}")
         if q_place is not None:
-            q_place = np.asarray(q_place, dtype=float)
-            if q_place.shape != (ARM_JOINT_COUNT,) or not np.all(np.isfinite(q_place)):
-                raise ValueError(f"q_place: expected {ARM_JOINT_COUNT} finite joint angles (rad), "
-                                 f"received {q_place.tolist()}")
+            q_place = check_places(q_place)
         self._task = Task(int(target_count), arm or default_model(), q_place, int(samples))
         self._perceived = self.DeclareAbstractInputPort("perception.X_RT", AbstractValue.Make(RigidTransform()))
         self._perceived_id = self.DeclareVectorInputPort("perception.target_id", 1)

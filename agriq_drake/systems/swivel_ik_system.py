@@ -10,7 +10,7 @@ from agriq_drake.checks import check_time
 from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.kinematics.jaco2 import default_model
 from agriq_drake.params import ARM_JOINT_COUNT
-from agriq_drake.planning.pick import DEFAULT_APPROACH_DISTANCE, plan_pick
+from agriq_drake.planning.pick import DEFAULT_APPROACH_DISTANCE, check_places, plan_pick
 from agriq_drake.systems.faults import GuardedLeafSystem
 from agriq_drake.systems.planning_worker import InFlight, InlinePlanning
 from agriq_drake.values import FrozenValue
@@ -96,7 +96,7 @@ class SwivelIkSystem(GuardedLeafSystem):
     unrestricted update (the heavy work stays out of the output calculations,
     which copy state): the grasp of best c_mod whose configurations and moves
     (out to the pre-grasp ``approach_distance`` behind the target, in, back, to
-    ``q_place`` and home) are collision-free on ``checker``'s plant with the base
+    each cell's ``q_place`` and home) are collision-free on ``checker``'s plant with the base
     at ``q_P_estimated``. Without a ``checker`` nothing is collision-checked and
     ``q_P_estimated`` is not read.
 
@@ -115,8 +115,8 @@ class SwivelIkSystem(GuardedLeafSystem):
     Parameters
     ----------
     checker : RobotCollisionChecker, optional
-    q_place : array-like (7,), optional
-        The release configuration over the container (``plan_place``).
+    q_place : array-like (cells, 7), optional
+        The release configurations over the container's cells (``plan_place``).
     approach_distance : float
         m behind the target along z_E of the pre-grasp.
     """
@@ -131,9 +131,7 @@ class SwivelIkSystem(GuardedLeafSystem):
         if not (np.isfinite(approach_distance) and approach_distance >= 0.0):
             raise ValueError(f"approach_distance: expected a finite length >= 0 m, received {approach_distance!r}")
         if q_place is not None:
-            q_place = np.asarray(q_place, dtype=float)
-            if q_place.shape != (7,) or not np.all(np.isfinite(q_place)):
-                raise ValueError(f"q_place: expected 7 finite joint angles (rad), received {q_place.tolist()}")
+            q_place = check_places(q_place)
         self._checker, self._q_place, self._approach_distance = checker, q_place, approach_distance
         self._job = PickJob(self._arm, checker, q_place, approach_distance, tuple(sorted(self._options.items())))
         planning = planning if planning is not None else InlinePlanning()

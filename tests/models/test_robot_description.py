@@ -436,8 +436,9 @@ def test_rover_bodies_are_filtered_but_the_arm_still_collides_with_the_rover(rob
     assert ("link_5", "panel") in pairs or ("link_6", "panel") in pairs, pairs
 
 
-def test_the_container_is_an_open_box_on_the_panel(robot, params):
-    """A floor and four walls inside the container's outer size; nothing over its opening."""
+def test_the_container_is_an_open_box_on_the_panel_walled_into_its_cells(robot, params):
+    """A floor, four walls and the walls between the cells inside the container's outer
+    size; each cell empty from the floor to the top; nothing over the opening."""
     plant, scene_graph, instance, _, _ = robot
     inspector = scene_graph.model_inspector()
     frame = plant.GetBodyFrameIdOrThrow(plant.GetBodyByName("panel", instance).index())
@@ -450,9 +451,11 @@ def test_the_container_is_an_open_box_on_the_panel(robot, params):
             size = np.array([inspector.GetShape(g).width(), inspector.GetShape(g).depth(),
                              inspector.GetShape(g).height()])
             boxes[name] = (X.translation() - 0.5 * size, X.translation() + 0.5 * size)
-    assert set(boxes) == {"container_floor", "container_wall_front", "container_wall_back",
-                          "container_wall_left", "container_wall_right"}
     c, wall = params.container, description.DEFAULT_BASE_SHAPES.container_wall
+    n_i, n_j = c.cells
+    dividers = {f"container_divider_i{k}" for k in range(1, n_i)} | {f"container_divider_j{k}" for k in range(1, n_j)}
+    walls = {"container_wall_front", "container_wall_back", "container_wall_left", "container_wall_right"}
+    assert set(boxes) == {"container_floor"} | walls | dividers and len(dividers) == n_i + n_j - 2
     outer_low = np.array(c.position) - [0.5 * c.size[0], 0.5 * c.size[1], 0.0]
     outer_high = np.array(c.position) + [0.5 * c.size[0], 0.5 * c.size[1], c.size[2]]
     for low, high in boxes.values():  # every part within the outer box
@@ -460,11 +463,19 @@ def test_the_container_is_an_open_box_on_the_panel(robot, params):
     floor_low, floor_high = boxes["container_floor"]
     np.testing.assert_allclose(floor_low, outer_low, atol=1e-12)
     np.testing.assert_allclose(floor_high, [outer_high[0], outer_high[1], outer_low[2] + wall], atol=1e-12)
-    # The inside, from the floor to the top, between the walls, is empty.
-    inside_low = outer_low + [wall, wall, wall]
-    inside_high = outer_high - [wall, wall, 0.0]
-    for name, (low, high) in boxes.items():
-        overlap = np.minimum(high, inside_high) - np.maximum(low, inside_low)
-        assert np.any(overlap <= 1e-12), name
-    for name in ("container_wall_front", "container_wall_back", "container_wall_left", "container_wall_right"):
+    # Each cell's inside, from the floor to the top, between its walls, is empty: a bunch fits.
+    width = (outer_high - outer_low)[:2] / [n_i, n_j]
+    for i in range(n_i):
+        for j in range(n_j):
+            # The outer walls are ``wall`` thick inside the outer size, a divider half each side.
+            cell_low = outer_low + [i * width[0] + (wall if i == 0 else wall / 2),
+                                    j * width[1] + (wall if j == 0 else wall / 2), wall]
+            cell_high = np.append(outer_low[:2] + [(i + 1) * width[0] - (wall if i == n_i - 1 else wall / 2),
+                                                   (j + 1) * width[1] - (wall if j == n_j - 1 else wall / 2)],
+                                  outer_high[2])
+            for name, (low, high) in boxes.items():
+                overlap = np.minimum(high, cell_high) - np.maximum(low, cell_low)
+                assert np.any(overlap <= 1e-12), (name, i, j)
+            assert np.all(cell_high[:2] - cell_low[:2] > 2 * 0.06 + 0.04)  # a 12 cm bunch, 2 cm to spare a side
+    for name in walls | dividers:
         assert boxes[name][1][2] == pytest.approx(outer_high[2], abs=1e-12)  # full height

@@ -43,6 +43,9 @@ def test_missing_keys_are_named_at_every_level():
     ("speed_limit_deg_per_s: 48.0", "speed_limit_deg_per_s: 0.0", r"speed_limit_deg_per_s: expected a finite speed > 0"),
     ("  closed_rad: 1.34", "  closed_rad: -1.0", r"hand.closed_rad: expected a finite number > 0, received -1.0"),
     ("  speed_limit: 1.0   #", "  speed_limit: .nan   #", r"hand.speed_limit: expected a finite number > 0, received nan"),
+    ("cells: [5, 1]", "cells: [5, 0]", r"container.cells: expected 2 whole numbers >= 1 \(cells along i and j\), "
+                                        r"received \[5, 0\]"),
+    ("cells: [5, 1]", "cells: [5]", r"container.cells: expected 2 whole numbers >= 1"),
 ])
 def test_bad_values_are_named(old, new, message):
     with pytest.raises(mut.ParameterError, match=message):

@@ -8,7 +8,7 @@ import pytest
 from agriq_drake.kinematics import jaco2
 from agriq_drake.params import load_robot_parameters
 from agriq_drake.planning.pick import (DEFAULT_APPROACH_DISTANCE, nearest_equivalent, plan_pick, plan_place,
-                                       release_poses)
+                                       release_points, release_poses)
 from agriq_drake.planning.trajectories import wrap_to_pi
 
 ARM = jaco2.default_model()
@@ -57,6 +57,7 @@ def test_when_the_best_collides_the_best_collision_free_solution_of_the_grid_is_
 
 def test_a_colliding_move_refuses_the_candidate_and_every_move_is_checked():
     q_place = plan_place(ARM, load_robot_parameters())[0]
+    assert len(q_place) == 5
     moves = []
 
     def is_path_free(a, b):
@@ -64,12 +65,17 @@ def test_a_colliding_move_refuses_the_candidate_and_every_move_is_checked():
         return True
 
     plan = plan_pick(ARM, TARGET, STOW, q_place=q_place, is_free=lambda q: True, is_path_free=is_path_free)
-    assert plan.feasible and len(moves) == 4
-    (a0, b0), (a1, b1), (a2, b2), (a3, b3) = moves
+    assert plan.feasible and len(moves) == 2 + 2 * len(q_place)
+    (a0, b0), (a1, b1) = moves[:2]
     assert same_angles(a0, plan.q_approach) and same_angles(b0, plan.q_grasp)  # in (and out)
     assert same_angles(a1, STOW) and same_angles(b1, plan.q_approach)  # out from home
-    assert same_angles(a2, plan.q_approach) and same_angles(b2, q_place)  # to the container
-    assert same_angles(a3, q_place) and same_angles(b3, STOW)  # home
+    for cell, q in enumerate(q_place):  # to each cell of the container, and home from it
+        (a2, b2), (a3, b3) = moves[2 + 2 * cell:4 + 2 * cell]
+        assert same_angles(a2, plan.q_approach) and same_angles(b2, q)
+        assert same_angles(a3, q) and same_angles(b3, STOW)
+    one_cell_blocked = plan_pick(ARM, TARGET, STOW, q_place=q_place, is_free=lambda q: True,
+                                 is_path_free=lambda a, b: not same_angles(b, q_place[4]), max_candidates=5)
+    assert not one_cell_blocked.feasible and one_cell_blocked.collisions == 5
     blocked = plan_pick(ARM, TARGET, STOW, q_place=q_place, is_free=lambda q: True,
                         is_path_free=lambda a, b: not same_angles(b, STOW), max_candidates=20)
     assert not blocked.feasible and blocked.candidates == 20 and blocked.collisions == 20
@@ -96,7 +102,8 @@ def test_a_zero_approach_distance_makes_the_pre_grasp_the_grasp():
 @pytest.mark.parametrize("kwargs, message", [
     ({"q_start": np.full(7, np.nan)}, r"q_start: expected 7 finite joint angles \(rad\), received \[nan"),
     ({"q_start": np.zeros(6)}, r"q_start: expected 7 finite joint angles"),
-    ({"q_place": [0.0] * 6}, r"q_place: expected 7 finite joint angles"),
+    ({"q_place": [0.0] * 6}, r"q_place: expected 7 finite joint angles \(rad\) per container cell"),
+    ({"q_place": np.zeros((0, 7))}, r"q_place: expected 7 finite joint angles \(rad\) per container cell"),
     ({"approach_distance": -0.1}, r"approach_distance: expected a finite length >= 0 m, received -0.1"),
     ({"swivel_step": 0.0}, r"swivel_step: expected a finite angle in \(0, pi\] rad, received 0.0"),
     ({"is_free": lambda q: True}, r"is_free, is_path_free: expected both collision checks or neither"),
@@ -117,20 +124,37 @@ def test_nearest_equivalent_moves_only_continuous_joints():
     np.testing.assert_allclose(np.degrees(q), [-10, 300, -170, 200, -170, 100, 0], atol=1e-9)
 
 
-def test_release_poses_point_down_over_the_container_and_plan_place_reaches_one():
+def test_release_points_are_the_centres_of_the_cells_of_the_container():
     params = load_robot_parameters()
-    poses = release_poses(params)
     c, mount = params.container, np.array(params.mount.offset)
-    expected = np.array(c.position) + [0, 0, c.size[2] + c.release_height] - mount
-    for X in poses:
-        np.testing.assert_allclose(X[:3, 3], expected)
-        np.testing.assert_allclose(X[:3, 2], [0, 0, -1])
-        np.testing.assert_allclose(X[:3, :3].T @ X[:3, :3], np.eye(3), atol=1e-12)
-        assert np.linalg.det(X[:3, :3]) == pytest.approx(1.0)
+    points = release_points(params)
+    assert points.shape == (c.cells[0] * c.cells[1], 3)
+    # Cell k is (k mod cells_i) along i, row k // cells_i along j; a cell is size / cells wide.
+    width = np.array(c.size[:2]) / c.cells
+    corner = np.array(c.position[:2]) - mount[:2] - 0.5 * np.array(c.size[:2])
+    for k, p in enumerate(points):
+        i, j = k % c.cells[0], k // c.cells[0]
+        np.testing.assert_allclose(p[:2], corner + (np.array([i, j]) + 0.5) * width, atol=1e-12)
+        assert p[2] == pytest.approx(c.position[2] + c.size[2] + c.release_height - mount[2])
+    # A bunch (radius 6 cm) fits in each cell, with room to spare.
+    assert np.all(width > 0.12)
+
+
+def test_release_poses_point_down_over_each_cell_and_plan_place_reaches_every_one():
+    params = load_robot_parameters()
+    points = release_points(params)
     q, c_mod = plan_place(ARM, params)
-    X = ARM.forward_kinematics(q)
-    np.testing.assert_allclose(X[:3, 3], expected, atol=1e-9)
-    assert c_mod > 0.3
+    assert q.shape == (len(points), 7) and c_mod.shape == (len(points),)
+    for cell, expected in enumerate(points):
+        for X in release_poses(params, cell):
+            np.testing.assert_allclose(X[:3, 3], expected)
+            np.testing.assert_allclose(X[:3, 2], [0, 0, -1])
+            np.testing.assert_allclose(X[:3, :3].T @ X[:3, :3], np.eye(3), atol=1e-12)
+            assert np.linalg.det(X[:3, :3]) == pytest.approx(1.0)
+        X = ARM.forward_kinematics(q[cell])
+        np.testing.assert_allclose(X[:3, 3], expected, atol=1e-9)
+        np.testing.assert_allclose(X[:3, 2], [0, 0, -1], atol=1e-9)
+    assert np.all(c_mod > 0.2)
 
 
 def test_plan_place_names_the_container_when_nothing_can_reach_it():
@@ -139,7 +163,8 @@ def test_plan_place_names_the_container_when_nothing_can_reach_it():
     with pytest.raises(ValueError, match=r"container: expected a container the arm can release into"):
         plan_place(ARM, params)
     params = load_robot_parameters()
-    with pytest.raises(ValueError, match=r"no collision-free IK solution 2 deg inside the joint limits at any of 8 headings"):
+    with pytest.raises(ValueError, match=r"cell 0 has no collision-free IK solution 2 deg inside the joint limits at "
+                                         r"any of 8 headings"):
         plan_place(ARM, params, is_free=lambda q: False)
 
 
@@ -148,10 +173,10 @@ def test_chosen_configurations_keep_the_safety_margin_inside_the_joint_limits():
 
     limited = ARM.limited
     q_place, _ = plan_place(ARM, load_robot_parameters())
-    best_place = ARM.best_swivel_ik(release_poses(load_robot_parameters()))
-    # The unrestricted best release sits on a joint limit; the chosen one keeps the margin.
+    best_place = ARM.best_swivel_ik(release_poses(load_robot_parameters(), 1))
+    # Over cell 1 the unrestricted best release sits on a joint limit; the chosen one keeps the margin.
     assert np.min(np.abs(best_place.q[0][limited] - ARM.lower[limited])) < LIMIT_MARGIN
-    for q in (q_place, plan_pick(ARM, TARGET, STOW).q_grasp, plan_pick(ARM, TARGET, STOW).q_approach):
+    for q in (*q_place, plan_pick(ARM, TARGET, STOW).q_grasp, plan_pick(ARM, TARGET, STOW).q_approach):
         assert np.all(q[limited] >= ARM.lower[limited] + LIMIT_MARGIN - 1e-12)
         assert np.all(q[limited] <= ARM.upper[limited] - LIMIT_MARGIN + 1e-12)
     refused = plan_pick(ARM, TARGET, STOW, margin=math.radians(80.0), max_candidates=50)

@@ -153,6 +153,21 @@ def test_a_sample_lost_in_transport_ends_the_transport_and_is_reported_with_its_
     assert Phase.RELEASE not in robot.phases and robot.phases[-2:] == [Phase.STOW, Phase.DONE]
 
 
+def test_each_released_sample_goes_to_the_next_cell_of_the_container_and_a_missed_one_uses_none():
+    cells = np.stack([Q_PLACE + np.radians([10.0 * k, 0, 0, 0, 0, 0, 0]) for k in range(2)])
+    robot = Robot(4, q_place=cells, grasps=(True, False, True, True))
+    goals = []
+    while robot.state.phase != Phase.DONE:
+        robot.step()
+        if robot.state.phase == Phase.PLACE and (not goals or goals[-1][0] != robot.state.target):
+            goals.append((robot.state.target, robot.state.arm_goal.copy()))
+    # Targets 0, 2 and 3 were grasped (1 missed, no visit): cells 0, 1 and then 0 again.
+    assert [k for k, _ in goals] == [0, 2, 3]
+    for (_, goal), cell in zip(goals, (0, 1, 0)):
+        np.testing.assert_array_equal(goal, cells[cell])
+    assert [o.placed for o in robot.state.outcomes] == [True, False, True, True]
+
+
 def test_without_a_release_configuration_the_arm_goes_home_from_the_pre_grasp():
     robot = Robot(q_place=None)
     robot.run()

@@ -436,7 +436,8 @@ def test_no_targets_is_done_at_once():
 def test_bad_arguments_are_named():
     with pytest.raises(ValueError, match=r"target_count: expected an integer >= 0, received -1"):
         PickSupervisor(-1)
-    with pytest.raises(ValueError, match=r"q_place: expected 7 finite joint angles \(rad\), received \[0.0, nan"):
+    with pytest.raises(ValueError, match=r"q_place: expected 7 finite joint angles \(rad\) per container cell, "
+                                         r"received \[0.0, nan"):
         PickSupervisor(1, q_place=[0.0, np.nan, 0.0, 0.0, 0.0, 0.0, 0.0])
     with pytest.raises(ValueError, match=r"q_place: expected 7 finite joint angles"):
         PickSupervisor(1, q_place=np.zeros(6))
