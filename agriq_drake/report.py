@@ -39,6 +39,15 @@ def outcome_of(outcome, sample):
     return "reached" if outcome.reached else "not"
 
 
+def _reason(outcome, sample):
+    """The supervisor's reason, unless the ground truth contradicts its "placed"."""
+    if outcome_of(outcome, sample) != "dropped":
+        return outcome.reason
+    where = ", ".join(f"{x:.3f}" for x in sample.position)
+    state = "" if sample.at_rest else ", still moving"
+    return f"reached and released over the container, but the sample is not in it: at ({where}) m in {{O}}{state}"
+
+
 def _row(name, outcome, truth, sample):
     def finite(x):
         return None if x is None or not math.isfinite(x) else float(x)
@@ -46,7 +55,7 @@ def _row(name, outcome, truth, sample):
             "placed": outcome_of(outcome, sample) == "placed", "hand": outcome.hand,
             "sample_in_container": None if sample is None else sample.in_container,
             "sample_final_position_m": None if sample is None else list(sample.position),
-            "reason": outcome.reason,
+            "reason": _reason(outcome, sample),
             "true_position_error_m": truth[0] if truth else None,
             "true_orientation_error_deg": truth[1] if truth else None,
             "position_error_m": finite(outcome.position_error),
