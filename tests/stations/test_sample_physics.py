@@ -42,6 +42,7 @@ KIN = default_kinematics()
 PARAMS = load_robot_parameters()
 VINEYARD = load_vineyard()
 TARGET = 2  # grape_2
+CELL = 2  # of the container: the nearest the arm, the most cramped release
 TICK = 0.01  # s, the command stream's period
 CLOSING = 0.8  # rad/s, the HandController's closing and opening speed (0.8 of the limit)
 
@@ -69,9 +70,10 @@ def _script():
     # the panel pitched by 0.1 rad: where the placement puts it for this bunch.
     q_P = np.array([0.0, X_OT[1, 3] + 0.4, np.pi / 2, 0.0, 0.1])
     is_free, is_path_free = RobotCollisionChecker().arm_checks(q_P)
-    q_place, _ = plan_place(KIN.arm, PARAMS, is_free=is_free)
-    plan = plan_pick(KIN.arm, np.linalg.inv(KIN.X_OR(q_P)) @ X_OT, np.radians(Scenario().task.initial_arm),
-                     q_place=q_place, is_free=is_free, is_path_free=is_path_free)
+    stow = np.radians(Scenario().task.initial_arm)
+    q_place, _ = plan_place(KIN.arm, PARAMS, is_free=is_free, near=stow)
+    plan = plan_pick(KIN.arm, np.linalg.inv(KIN.X_OR(q_P)) @ X_OT, stow, q_place=q_place, is_free=is_free,
+                     is_path_free=is_path_free)
     assert plan.feasible, plan.reason
     speed, continuous = np.asarray(KIN.arm.speed_limits), ~np.asarray(KIN.arm.limited)
     ticks = []  # (phase, arm velocity, finger velocity) per tick
@@ -90,7 +92,7 @@ def _script():
     q = move("approach", plan.q_approach, plan.q_grasp)
     hold("close", 1.5, CLOSING)
     q = move("pull", q, plan.q_approach, CLOSING)
-    q = move("carry", q, q_place, CLOSING)
+    q = move("carry", q, q_place[CELL], CLOSING)
     hold("open", 1.5, -CLOSING)
     hold("rest", 1.5, -CLOSING)
     breaks = np.arange(len(ticks) + 1) * TICK
