@@ -185,7 +185,8 @@ def MakeStation(scenario, hardware=False, *, target_poses=None, target_names=Non
 
         return MakeDynamicStation(q0, plant_config=config.plant_config, perception_noise=config.perception_noise,
                                   seed=scenario.random_seed, period=period, target_poses=target_poses,
-                                  target_names=target_names, kinematics=files.kinematics, parameters=files.parameters, vineyard=files.vineyard)
+                                  target_names=target_names, kinematics=files.kinematics,
+                                  parameters=files.parameters, vineyard=files.vineyard)
     raise ValueError(f"scenario.station: expected Dynamic, Kinematic or Hardware, received {config!r}")
 
 
@@ -276,8 +277,8 @@ def MakeSimulation(scenario, target_poses=None, *, target_names=None, with_geome
     """The controller wired to the scenario's simulated station (a :class:`Simulation`).
 
     The station's perception observes ``target_poses`` (X_OT, (N, 4, 4)), by default
-    the scenario's targets; ``target_names`` as for :func:`MakeStation`. The scenario's files are read once, here, unless ``files``
-    gives them.
+    the scenario's targets; ``target_names`` as for :func:`MakeStation`. The scenario's
+    files are read once, here, unless ``files`` gives them.
 
     With a ``meshcat``, a MeshcatVisualizer of the station's geometry is added
     (``Simulation.visualizer``), publishing every REPLAY_PERIOD seconds. With

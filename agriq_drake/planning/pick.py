@@ -3,7 +3,8 @@
 After the base is placed and the target perceived again (paper sec. 3), the arm
 moves from where it is (its stowed pose) to a pre-grasp pose ``approach_distance``
 behind the target along the gripper's axis z_E, then to the grasp, back to the
-pre-grasp, on to the container on the rover (the place configuration), and home.
+pre-grasp, on to a cell of the container on the rover (the place configuration of
+that cell, :func:`plan_place`), and home.
 Every one of those moves is a straight line in joint space
 (:class:`~agriq_drake.planning.trajectories.JointMove`, continuous joints the short
 way round), so checking a move means checking that segment.
@@ -17,7 +18,8 @@ way round), so checking a move means checking that segment.
 
 A candidate passes when its grasp and pre-grasp configurations (the pre-grasp on
 the same branch at the same swivel angle, so the approach is short) are
-collision-free and every move of the pick is. The first candidate that passes is
+collision-free and every move of the pick is, to and from every cell of the
+container, since which cell a sample goes to depends on the samples before. The first candidate that passes is
 taken, so among the collision-free solutions found the best c_mod wins, up to the
 grid's resolution when the optimum itself collides.
 
@@ -37,8 +39,8 @@ from agriq_drake.kinematics.jaco2 import check_pose
 from agriq_drake.params import ARM_JOINT_COUNT
 from agriq_drake.planning.trajectories import wrap_to_pi
 
-__all__ = ["PickPlan", "plan_pick", "release_points", "release_poses", "plan_place", "check_places", "nearest_equivalent",
-           "DEFAULT_APPROACH_DISTANCE", "DEFAULT_SWIVEL_STEP", "LIMIT_MARGIN"]
+__all__ = ["PickPlan", "plan_pick", "release_points", "release_poses", "plan_place", "check_places",
+           "nearest_equivalent", "DEFAULT_APPROACH_DISTANCE", "DEFAULT_SWIVEL_STEP", "LIMIT_MARGIN"]
 
 # m: the pre-grasp pose is this far behind the target along z_E. A choice: clear of
 # a bunch of 6 cm radius with the gripper's fingers open.

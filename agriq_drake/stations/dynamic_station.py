@@ -392,8 +392,8 @@ def MakeDynamicStation(initial_q, *, kinematics, parameters, plant_config=None, 
     export_station_ports(builder, perception, commands=drive, measurements=measure, hand=hand)
     builder.ExportOutput(measure.GetOutputPort("state.q"), "state.q")
     builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
-    picked = builder.AddNamedSystem("target_samples", TargetSamples(_bunch_of_each_target(vineyard, target_poses, target_names),
-                                                                      len(vineyard.grapes.targets)))
+    picked = builder.AddNamedSystem("target_samples", TargetSamples(
+        _bunch_of_each_target(vineyard, target_poses, target_names), len(vineyard.grapes.targets)))
     for name in SAMPLE_OUTPUTS:
         builder.Connect(stems.GetOutputPort(name), picked.GetInputPort(name))
         builder.ExportOutput(picked.GetOutputPort(name), name)

@@ -64,7 +64,7 @@ def run_default(scenario_text, moved=None):
     seen = [np.array(X, dtype=float) for X in files.target_poses]
     for name, offset in (moved or {}).items():
         seen[files.target_names.index(name)][:3, 3] -= offset
-    diagram = MakeSimulation(scenario, target_poses=seen, files=files).diagram
+    diagram = MakeSimulation(scenario, target_poses=seen, target_names=files.target_names, files=files).diagram
     simulator = make_simulator(scenario, diagram)
     report, truth, phase, _ = simulate_task(diagram, files.target_poses, scenario.simulation_duration,
                                             simulator=simulator, kinematics=files.kinematics)

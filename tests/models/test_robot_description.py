@@ -297,7 +297,7 @@ def test_world_and_robot_load_together_and_targets_are_where_the_file_says(viney
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.001)
     world_instance = world.add_vineyard(plant)  # strict parsing: a parser warning would be an error
-    robot_instance = description.add_robot(plant)  # strict too
+    description.add_robot(plant)  # strict too
     plant.Finalize()
     assert plant.GetModelInstanceName(world_instance) == "vineyard_row"
     assert plant.num_positions() == 23  # the bunches welded where they hang: the world has no coordinates
