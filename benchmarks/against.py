@@ -67,9 +67,14 @@ def make_baseline(rev, folder):
     _run([sys.executable, "-m", "venv", "--without-pip", str(venv)])
     python = venv / "bin" / "python"
     site = _run([str(python), "-c", "import site; print(site.getsitepackages()[0])"]).stdout.strip()
-    ours = _run([sys.executable, "-c", "import site; print(site.getsitepackages()[0])"]).stdout.strip()
-    Path(site, "baseline-deps.pth").write_text(ours + "\n")
+    # Every package folder this interpreter sees (a venv may itself reach another's by a .pth).
+    ours = [p for p in sys.path if Path(p).name in ("site-packages", "dist-packages") and Path(p).is_dir()]
+    Path(site, "baseline-deps.pth").write_text("".join(f"{p}\n" for p in ours))
     _run([sys.executable, "-m", "pip", "--python", str(python), "install", "-q", "--no-deps", "-e", str(folder)])
+    found = _run([str(python), "-c", "import agriq_drake, numpy, pydrake; print(agriq_drake.__file__)"],
+                 cwd=folder).stdout.strip()
+    if not found.startswith(str(folder)):
+        raise RuntimeError(f"the baseline's interpreter imports agriq_drake from {found}, not from {folder}")
     return python
 
 

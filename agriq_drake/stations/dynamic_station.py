@@ -44,7 +44,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import AddMultibodyPlant
 from pydrake.multibody.tree import PdControllerGains
 from pydrake.geometry import CollisionFilterDeclaration
-from pydrake.systems.framework import DiagramBuilder, LeafSystem
+from pydrake.systems.framework import DiagramBuilder, LeafSystem, ValueProducer
 
 from agriq_drake.description import (ARM_BASE_FRAME, ARM_JOINT_COUNT, ARM_JOINT_NAMES, ARTICULATION_JOINT,
                                      FINGER_JOINT_NAMES, FRONT_MODULE, HAND_FINGER_COUNT, PITCH_JOINT, add_robot,
@@ -114,7 +114,22 @@ class DriveCommand(LeafSystem):
         source = [where[role] if role in where else
                   (arm + j, arm + ARM_JOINT_COUNT + j) if role == "arm" else
                   (finger + j, finger + HAND_FINGER_COUNT + j) for role, j in layout]
-        self._gather = np.array([p for p, _ in source] + [v for _, v in source], dtype=int)
+        gather = np.array([p for p, _ in source] + [v for _, v in source], dtype=int)
+        # The desired state at elapsed time s into the period is base + s * slope: each
+        # actuator's entry of (0, wheels, gamma, gamma_dot, q, qdot) and of its rates
+        # (gamma_dot for gamma, qdot for q), from the drive's state; the fingers' entries
+        # are FingerDrive's, copied in (finger_at: where they go, finger_from: from where).
+        self._from_state = np.full(gather.shape, -1)  # state index of each entry, -1: 0
+        self._slope_from = np.full(gather.shape, -1)  # state index of its rate, -1: 0
+        state_of = {0: -1, 1: _WHEEL_RATES.start, 2: _WHEEL_RATES.start + 1, 3: _GAMMA, 4: _GAMMA_DOT}
+        state_of.update({arm + j: _ARM.start + j for j in range(ARM_JOINT_COUNT)})
+        state_of.update({arm + ARM_JOINT_COUNT + j: _ARM_DOT.start + j for j in range(ARM_JOINT_COUNT)})
+        rate_of = {3: _GAMMA_DOT, **{arm + j: _ARM_DOT.start + j for j in range(ARM_JOINT_COUNT)}}
+        fingers = gather >= finger
+        for k, g in enumerate(gather):
+            if not fingers[k]:
+                self._from_state[k], self._slope_from[k] = state_of[g], rate_of.get(g, -1)
+        self._finger_at, self._finger_from = np.flatnonzero(fingers), gather[fingers] - finger
         self._wheels = self.DeclareVectorInputPort("base.wheel_velocity_commanded", 2)
         self._pitch_rate = self.DeclareVectorInputPort("base.pitch_rate_commanded", 1)
         self.DeclareVectorInputPort("arm.position_commanded", ARM_JOINT_COUNT)  # contract only (see kinematic station)
@@ -128,6 +143,11 @@ class DriveCommand(LeafSystem):
         x0[_ARM] = q0[PLATFORM_COUNT:]
         self._state = self.DeclareDiscreteState(x0)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._step)
+        self._ramps = self.DeclareCacheEntry(
+            "ramps", ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=lambda c, v: v.set_value(
+                (*self._ramp(c.get_discrete_state(self._state).value()),
+                 float(c.get_discrete_state(self._state).value()[_TIME])))),
+            prerequisites_of_calc={self.xd_ticket()})
         self.DeclareVectorOutputPort("x_desired", 2 * len(layout), self._output,
                                      prerequisites_of_calc={self.xd_ticket(), self.time_ticket(),
                                                             self._fingers.ticket()})
@@ -156,13 +176,17 @@ class DriveCommand(LeafSystem):
         x_next[_TIME] = context.get_time()
         discrete_state.set_value(self._state, x_next)
 
+    def _ramp(self, x):
+        """(base, slope) of the desired state over the period, from the drive's state."""
+        padded = np.append(x, 0.0)  # index -1: the zero
+        return padded[self._from_state], padded[self._slope_from]
+
     def _output(self, context, output):
-        x = context.get_discrete_state(self._state).value()
-        elapsed = float(np.clip(context.get_time() - x[_TIME], 0.0, self._period))
-        gamma_dot, q_dot = x[_GAMMA_DOT], x[_ARM_DOT]
-        gamma, q = x[_GAMMA] + gamma_dot * elapsed, x[_ARM] + q_dot * elapsed
-        values = np.concatenate([[0.0], x[_WHEEL_RATES], [gamma, gamma_dot], q, q_dot, self._fingers.Eval(context)])
-        output.SetFromVector(values[self._gather])
+        base, slope, start = self._ramps.Eval(context)
+        elapsed = min(max(context.get_time() - start, 0.0), self._period)
+        value = base + slope * elapsed
+        value[self._finger_at] = self._fingers.Eval(context)[self._finger_from]
+        output.SetFromVector(value)
 
 
 class StationMeasurements(LeafSystem):
@@ -386,7 +410,8 @@ def MakeDynamicStation(initial_q, *, kinematics, parameters, plant_config=None, 
     builder.Connect(plant.get_state_output_port(), hand.GetInputPort("state"))
     builder.Connect(plant.get_state_output_port(), measure.GetInputPort("state"))
     builder.Connect(plant.get_state_output_port(), stems.GetInputPort("state"))
-    builder.Connect(stems.GetOutputPort("applied_spatial_force"), plant.get_applied_spatial_force_input_port())
+    builder.Connect(stems.GetOutputPort("applied_generalized_force"),
+                    plant.get_applied_generalized_force_input_port())
     builder.Connect(plant.get_body_poses_output_port(), measure.GetInputPort("body_poses"))
     builder.Connect(measure.GetOutputPort("state.X_OR"), perception.GetInputPort("state.X_OR"))
     export_station_ports(builder, perception, commands=drive, measurements=measure, hand=hand)

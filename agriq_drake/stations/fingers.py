@@ -181,8 +181,10 @@ class FingerDrive(LeafSystem):
 
     def _desired(self, context, output):
         x = context.get_discrete_state(self._drive).value()
-        elapsed = float(np.clip(context.get_time() - x[_START], 0.0, self._period))
-        output.SetFromVector(np.concatenate([x[_DESIRED] + x[_RATE] * elapsed, x[_RATE]]))
+        elapsed = min(max(context.get_time() - x[_START], 0.0), self._period)
+        value = x[:_START].copy()  # the desired angles, then the rates
+        value[_DESIRED] += x[_RATE] * elapsed
+        output.SetFromVector(value)
 
 
 def add_kinematic_hand(builder, target_poses, sample_radius, *, kinematics, parameters, period):

@@ -9,27 +9,23 @@ length l0 = ``stem.length`` - m g / k puts the bunch, hanging still, at its targ
 the elastic tension k (|PH| - l0) exceeds ``stem.break_tension`` the stem is broken, for
 good: it applies nothing from then on and the bunch is a free body.
 
-The force enters the plant through its ``applied_spatial_force`` input; the stems'
-intact flags are the system's discrete state, updated every plant step, so a Simulator,
-a cloned Context and the emulator carry them as they carry the plant's state.
+The pull enters the plant through its ``applied_generalized_force`` input (on a free
+body's six generalized velocities, its angular and translational velocity in {O}: the
+torque about its origin and the force, in {O}); the stems' intact flags are the
+system's discrete state, updated every plant step, so a Simulator, a cloned Context and
+the emulator carry them as they carry the plant's state.
 """
+
+import math
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.multibody.math import SpatialForce
-from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from agriq_drake.checks import check_time
 from agriq_drake.world import GRAVITY, stem_hang_point
 
 __all__ = ["GrapeStems"]
-
-
-def _cross(a, b):
-    """Row-wise a x b of (N, 3) arrays."""
-    return np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
-                     a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
 
 
 class GrapeStems(LeafSystem):
@@ -41,15 +37,15 @@ class GrapeStems(LeafSystem):
         input_ports:
         - state
         output_ports:
-        - applied_spatial_force
+        - applied_generalized_force
         - samples.stem_intact
         - samples.position
         - samples.velocity
 
-    ``state``: the plant's state. ``applied_spatial_force``: the intact stems' pulls (to
-    the plant's ``applied_spatial_force`` input). ``samples.stem_intact`` (N): 1 while
-    bunch k's stem holds, 0 once it broke. ``samples.position`` and ``samples.velocity``
-    (3N): bunch k's centre and its velocity in {O} at 3k..3k+2, from the plant's state.
+    ``state``: the plant's state. ``applied_generalized_force`` (the plant's velocity
+    count): the intact stems' pulls (to the plant's ``applied_generalized_force``
+    input). ``samples.stem_intact`` (N): 1 while bunch k's stem holds, 0 once it broke.
+    ``samples.position`` and ``samples.velocity`` (3N): bunch k's centre and its velocity in {O} at 3k..3k+2, from the plant's state.
     Bunch k is ``bunches[k]``, hanging as ``grapes.targets[k]``.
 
     Parameters
@@ -78,29 +74,30 @@ class GrapeStems(LeafSystem):
         self._rest = float(stem.length - grapes.mass * GRAVITY / stem.stiffness)
         self._p_BP = np.array([0.0, 0.0, float(grapes.radius)])  # the bunch's top, in the bunch's frame
         self._H = np.array([stem_hang_point(grapes, target) for target in grapes.targets], dtype=float)
-        self._bodies = [body.index() for body in bunches]
-        self._scratch = []
-        for body in bunches:
-            force = ExternallyAppliedSpatialForce()
-            force.body_index, force.p_BoBq_B = body.index(), self._p_BP
-            self._scratch.append(force)
-        self._no_torque = np.zeros(3)
-        nq = plant.num_positions()
-        # Each free body's (qw, qx, qy, qz, x, y, z) and (w, v) in {O}, in the plant's state.
+        nq, nv = plant.num_positions(), plant.num_velocities()
+        self._nv = nv
+        # Each free body's (qw, qx, qy, qz, x, y, z) and (w, v) in {O}, in the plant's state,
+        # and where its generalized force (torque about its origin, force; in {O}) goes.
         self._q = np.array([body.floating_positions_start() + np.arange(7) for body in bunches])
         self._v = np.array([nq + body.floating_velocities_start_in_v() + np.arange(6) for body in bunches])
+        self._torque = np.array([body.floating_velocities_start_in_v() + np.arange(3) for body in bunches])
+        self._force = self._torque + 3
         self._state = self.DeclareVectorInputPort("state", plant.num_multibody_states())
         self._intact = self.DeclareDiscreteState(np.ones(self._count))
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._check)
         state = {self._state.ticket()}
-        # The tensions, computed once per state for the break check and the forces.
+        self._dofs = np.concatenate([self._torque, self._force], axis=1)  # (N, 6)
+        # Per stem: its state indices (positions, velocities), its hang point, its first dof.
+        self._layout = [(tuple(int(i) for i in q), tuple(int(i) for i in v), tuple(float(h) for h in H),
+                         int(d[0])) for q, v, H, d in zip(self._q, self._v, self._H, self._dofs)]
+        # Every stem's elastic tension and pull as a generalized force, intact or not,
+        # computed once per plant state (the plant's step changes it, the check does not).
         self._pull = self.DeclareCacheEntry(
-            "stem tensions", ValueProducer(allocate=lambda: AbstractValue.Make(None),
-                                           calc=lambda c, v: v.set_value(self._tensions(self._state.Eval(c)))),
+            "stem pulls", ValueProducer(allocate=lambda: AbstractValue.Make(None),
+                                        calc=lambda c, v: v.set_value(self._pulls(self._state.Eval(c)))),
             prerequisites_of_calc=state)
-        self.DeclareAbstractOutputPort("applied_spatial_force",
-                                       lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]), self._forces,
-                                       prerequisites_of_calc={self._state.ticket(), self.xd_ticket()})
+        self.DeclareVectorOutputPort("applied_generalized_force", nv, self._forces,
+                                     prerequisites_of_calc={self._pull.ticket(), self.xd_ticket()})
         self.DeclareStateOutputPort("samples.stem_intact", self._intact)
         self.DeclareVectorOutputPort("samples.position", 3 * self._count, self._positions,
                                      prerequisites_of_calc=state)
@@ -111,45 +108,56 @@ class GrapeStems(LeafSystem):
     def count(self):
         return self._count
 
-    def _tensions(self, x):
-        """Every stem's elastic tension (N), tension (N, with the damping; 0 when slack) and
-        unit vector from the bunch's top P to the hang point H (N, 3), from the plant's state."""
-        q, v = x[self._q], x[self._v]
-        w, qx, qy, qz = q[:, :4].T
-        # p_BoP in {O}: the bunch's rotation applied to (0, 0, r), r times its third column
-        # (the quaternion normalized: 2 / |q|^2 in place of 2).
-        two = (2.0 * self._p_BP[2]) / (w * w + qx * qx + qy * qy + qz * qz)
-        p_BoP = np.column_stack([two * (qx * qz + w * qy), two * (qy * qz - w * qx),
-                                 self._p_BP[2] - two * (qx * qx + qy * qy)])
-        d = self._H - q[:, 4:] - p_BoP
-        length = np.sqrt(np.einsum("ij,ij->i", d, d))
-        u = d / length[:, None]
-        rate = np.einsum("ij,ij->i", v[:, 3:] + _cross(v[:, :3], p_BoP), u)  # of P towards H
-        elastic = self._k * (length - self._rest)
-        tension = np.where(elastic > 0.0, np.maximum(0.0, elastic - self._c * rate), 0.0)
-        return elastic, tension, u
+    def _pulls(self, x):
+        """(largest elastic tension, elastic tension (N,), generalized force on the plant
+        (nv,)) of every stem, as if intact, from the plant's state ``x``: each pull T u (u from the bunch's top P
+        towards the hang point H, T the tension with the damping, 0 when slack) on the
+        bunch at P, as the force T u and the torque p_BoP x T u about its origin.
+
+        In Python floats: for a handful of stems a numpy operation costs more in its call
+        than in its arithmetic, and this runs at every plant step."""
+        x = x.tolist()
+        r, k, c, rest = self._p_BP[2], self._k, self._c, self._rest
+        elastic = [0.0] * self._count
+        tau = [0.0] * self._nv
+        for n, ((iw, ix, iy, iz, ipx, ipy, ipz), (jwx, jwy, jwz, jvx, jvy, jvz), (hx, hy, hz), start) in enumerate(
+                self._layout):
+            w, qx, qy, qz = x[iw], x[ix], x[iy], x[iz]
+            # p_BoP in {O}: the bunch's rotation applied to (0, 0, r), r times its third
+            # column (the quaternion normalized: 2 / |q|^2 in place of 2).
+            two = 2.0 * r / (w * w + qx * qx + qy * qy + qz * qz)
+            px, py, pz = two * (qx * qz + w * qy), two * (qy * qz - w * qx), r - two * (qx * qx + qy * qy)
+            dx, dy, dz = hx - x[ipx] - px, hy - x[ipy] - py, hz - x[ipz] - pz
+            length = math.sqrt(dx * dx + dy * dy + dz * dz)
+            ux, uy, uz = dx / length, dy / length, dz / length
+            wx, wy, wz = x[jwx], x[jwy], x[jwz]
+            # The speed of P towards H: (v_Bo + w x p_BoP) . u.
+            rate = ((x[jvx] + wy * pz - wz * py) * ux + (x[jvy] + wz * px - wx * pz) * uy
+                    + (x[jvz] + wx * py - wy * px) * uz)
+            e = k * (length - rest)
+            elastic[n] = e
+            t = max(0.0, e - c * rate) if e > 0.0 else 0.0
+            if t > 0.0:
+                fx, fy, fz = t * ux, t * uy, t * uz
+                tau[start:start + 6] = (py * fz - pz * fy, pz * fx - px * fz, px * fy - py * fx, fx, fy, fz)
+        return max(elastic), np.array(elastic), np.array(tau)
 
     def _check(self, context, discrete_state):
-        intact = context.get_discrete_state(self._intact).value()
-        if not np.any(intact):
+        largest, elastic, _ = self._pull.Eval(context)
+        if largest <= self._break:
             return
-        elastic, _, _ = self._pull.Eval(context)
-        holds = (intact > 0.0) & (elastic <= self._break)
-        if not np.array_equal(holds, intact > 0.0):
-            discrete_state.set_value(self._intact, holds.astype(float))
+        intact = context.get_discrete_state(self._intact).value()
+        breaking = (elastic > self._break) & (intact > 0.0)
+        if breaking.any():
+            discrete_state.set_value(self._intact, np.where(breaking, 0.0, intact))
 
     def _forces(self, context, output):
         intact = context.get_discrete_state(self._intact).value()
-        forces = []
-        if np.any(intact):
-            _, tension, u = self._pull.Eval(context)
-            f = tension[:, None] * u
-            for k in np.flatnonzero(intact):
-                # A scratch value per stem (not state): set here, copied by set_value.
-                force = self._scratch[k]
-                force.F_Bq_W = SpatialForce(self._no_torque, f[k])
-                forces.append(force)
-        output.set_value(forces)
+        tau = self._pull.Eval(context)[2]
+        if not intact.all():
+            tau = tau.copy()
+            tau[self._dofs[intact == 0.0]] = 0.0
+        output.SetFromVector(tau)
 
     def _positions(self, context, output):
         output.SetFromVector(self._state.Eval(context)[self._q[:, 4:]].ravel())

@@ -25,7 +25,7 @@ def hanging_world():
     bunches = bunch_bodies(plant, world)
     stems = builder.AddSystem(GrapeStems(plant, bunches, GRAPES, period=plant.time_step()))
     builder.Connect(plant.get_state_output_port(), stems.GetInputPort("state"))
-    builder.Connect(stems.GetOutputPort("applied_spatial_force"), plant.get_applied_spatial_force_input_port())
+    builder.Connect(stems.GetOutputPort("applied_generalized_force"), plant.get_applied_generalized_force_input_port())
     for name in ("samples.stem_intact", "samples.position", "samples.velocity"):
         builder.ExportOutput(stems.GetOutputPort(name), name)
     return builder.Build(), plant, stems, bunches
@@ -53,12 +53,18 @@ def test_every_bunch_hangs_still_at_its_target():
 def test_the_stem_holds_the_bunchs_weight_pulls_when_stretched_and_never_pushes():
     diagram, plant, stems, bunches = hanging_world()
     root = diagram.CreateDefaultContext()
-    force = stems.GetOutputPort("applied_spatial_force")
+    force = stems.GetOutputPort("applied_generalized_force")
 
     def pull(k):
-        (f,) = [f for f in force.Eval(stems.GetMyContextFromRoot(root)) if f.body_index == bunches[k].index()]
-        np.testing.assert_array_equal(f.p_BoBq_B, [0.0, 0.0, GRAPES.radius])  # at the bunch's top
-        return f.F_Bq_W.translational()
+        """The force on bunch k; its torque is that of the force at the bunch's top."""
+        tau = force.Eval(stems.GetMyContextFromRoot(root))
+        start = bunches[k].floating_velocities_start_in_v()
+        torque, f = tau[start:start + 3], tau[start + 3:start + 6]
+        X = plant.EvalBodyPoseInWorld(plant.GetMyContextFromRoot(root), bunches[k])
+        np.testing.assert_allclose(torque, np.cross(X.rotation() @ [0.0, 0.0, GRAPES.radius], f), atol=1e-12)
+        bunch_dofs = np.concatenate([b.floating_velocities_start_in_v() + np.arange(6) for b in bunches])
+        assert not np.any(np.delete(tau, bunch_dofs))  # nothing on any other body
+        return f
 
     weight = GRAPES.mass * GRAVITY
     np.testing.assert_allclose(pull(0), [0.0, 0.0, weight], atol=1e-9)  # at its target: its weight, up
