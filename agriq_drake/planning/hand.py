@@ -113,13 +113,16 @@ def step(limits, grip, command, fingers, now):
         opened = bool(np.all(fingers <= OPEN_TOLERANCE))
         verdict = Verdict.OPENED if opened else Verdict.MOVING
         velocity = np.where(fingers > 0.0, -speed, 0.0)
+        if verdict == grip.verdict and np.array_equal(velocity, grip.velocity):
+            return grip  # nothing new: the same memory (no copy made each tick)
         return dataclasses.replace(grip, verdict=verdict, velocity=velocity)
     # CLOSE: keep closing (a stalled finger keeps pressing), and judge once the fingers stop.
     velocity = np.full(HAND_FINGER_COUNT, speed)
     moved = fingers - grip.progress >= STALL_STEP
-    progress = np.where(moved, fingers, grip.progress)
-    progress_time = np.where(moved, now, grip.progress_time)
-    grip = dataclasses.replace(grip, velocity=velocity, progress=progress, progress_time=progress_time)
+    if moved.any() or not np.array_equal(velocity, grip.velocity):
+        grip = dataclasses.replace(grip, velocity=velocity, progress=np.where(moved, fingers, grip.progress),
+                                   progress_time=np.where(moved, now, grip.progress_time))
+    progress_time = grip.progress_time
     if grip.verdict == Verdict.GRASPED:
         if np.count_nonzero(_holding(limits, fingers, grip.grasp)) < HOLDING_FINGERS:
             return dataclasses.replace(grip, verdict=Verdict.LOST)
