@@ -3,21 +3,25 @@
 The baseline (``--baseline``, by default the last commit before the KG-3 hand and the
 samples' physics, issue 16) is checked out with ``git worktree`` into a temporary folder
 and given a virtual environment that reuses this one's packages (``pip install
---no-deps -e``), so both trees run on the same Drake, numpy and interpreter. Each
-round runs the two trees at once, each pinned to one core (``taskset``), the cores
-swapped from one round to the next: a machine whose speed drifts by 10-25 % over
-minutes (a shared VM) slows both alike, and neither gets the faster core every time.
-In each round each tree measures itself with its own ``benchmarks/sim.py``:
+--no-deps -e``), so both trees run on the same Drake, numpy and interpreter. Both run
+on the same core (``taskset``), in lockstep: each tree's process builds its simulation
+and then advances it a chunk at a time when told, the two taking turns, so that a
+machine whose speed drifts by 10-25 % over minutes (a shared VM) slows both alike and
+no tree gets a faster core. Each tree measures itself with its own code:
 
-(1) the README's main job, ``agriq sim`` on the Default scenario (the dynamic
-    station, with the replay), in a subprocess: wall time from launch to exit;
+(1) the README's main job: the Default scenario (the dynamic station, every target of
+    the row) built as ``agriq sim`` builds it (MakeSimulation, make_simulator) and run
+    to the end of its task in CHUNK_S chunks of simulated time: build and loop wall
+    time (the replay, not built here, costs nothing measurable: 127 s with it, 129 s
+    without, one run each at once on the two cores);
 (2) the controller's cost per 10 ms tick, planning excluded, on the kinematic task
-    (``sim.bench_ticks``, the definition of ``python benchmarks/run.py --suite sim``).
+    (``sim.bench_ticks`` of the tree's own ``benchmarks/sim.py``, the definition of
+    ``python benchmarks/run.py --suite sim``), the trees taking turns ``--rounds`` times.
 
-Targets of issue 16, on the ratios of the round means: wall time of (1) at most 1.5x
-the baseline's, and (2) at most 1 ms mean.
+Targets of issue 16: (1) at most 1.5x the baseline's wall time (build and loop), and
+(2) at most 1 ms mean.
 
-    python benchmarks/against.py                     # 2 rounds against the default baseline (about 10 min)
+    python benchmarks/against.py                     # against the default baseline (about 10 min)
     python benchmarks/against.py --baseline REV --rounds 3 --json out.json
 """
 
@@ -43,16 +47,44 @@ TARGET_WALL_RATIO = 1.5
 TARGET_TICK_MS = 1.0
 ROUND_TIMEOUT_S = 1800.0
 
-# What each tree runs, from its own root, with its own interpreter: one JSON line.
-MEASURE = textwrap.dedent("""
-    import json, sys
-    sys.path.insert(0, "benchmarks")
-    import sim
-    cli = sim.bench_cli(sim.FULL, replay=True)
-    ticks = sim.bench_ticks(sim.task_scenario(sim.FULL, "kinematic"))
-    print(json.dumps({"cli_s": cli["seconds"], "cli_returncode": cli["returncode"],
-                      "simulated_s": cli.get("simulated_s"), "tick_mean_ms": ticks["mean_ms"],
-                      "tick_p99_ms": ticks["p99_ms"], "ticks": ticks["ticks"]}))
+CHUNK_S = 5.0  # s of simulated time per turn
+
+# What each tree runs, from its own root, with its own interpreter. "task": build the
+# main job's simulation, then advance CHUNK_S per line read, answering one JSON line per
+# turn until the task is done; "ticks": one bench_ticks run, one JSON line.
+WORKER = textwrap.dedent("""
+    import json, sys, time
+    start = time.perf_counter()
+    if sys.argv[1] == "ticks":
+        sys.path.insert(0, "benchmarks")
+        import sim
+        ticks = sim.bench_ticks(sim.task_scenario(sim.FULL, "kinematic"))
+        print(json.dumps({"tick_mean_ms": ticks["mean_ms"], "tick_p99_ms": ticks["p99_ms"],
+                          "ticks": ticks["ticks"]}), flush=True)
+        sys.exit(0)
+    from agriq_drake.builders import MakeSimulation
+    from agriq_drake.runtime.simulate import make_simulator
+    from agriq_drake.scenario import load_scenario, load_scenario_files
+    from agriq_drake.systems.pick_supervisor import Phase
+    scenario = load_scenario()
+    files = load_scenario_files(scenario)
+    diagram = MakeSimulation(scenario, files=files).diagram
+    simulator = make_simulator(scenario, diagram)
+    context = simulator.get_mutable_context()
+    print(json.dumps({"build_s": time.perf_counter() - start}), flush=True)
+    done = False
+    for line in sys.stdin:
+        begin = time.perf_counter()
+        end = min(context.get_time() + float(line), scenario.simulation_duration)
+        while context.get_time() < end - 1e-9 and not done:
+            simulator.AdvanceTo(min(context.get_time() + 0.1, end))
+            done = diagram.GetOutputPort("phase").Eval(context)[0] == Phase.DONE
+        done = done or context.get_time() >= scenario.simulation_duration - 1e-9
+        report = diagram.GetOutputPort("report").Eval(context)
+        print(json.dumps({"wall_s": time.perf_counter() - begin, "time_s": context.get_time(), "done": bool(done),
+                          "placed": sum(bool(o.placed) for o in report)}), flush=True)
+        if done:
+            break
 """)
 
 
@@ -78,30 +110,63 @@ def make_baseline(rev, folder):
     return python
 
 
-def measure(root, python, core):
-    """Starts one tree's measurement pinned to ``core``; the Popen."""
-    return subprocess.Popen(["taskset", "-c", str(core), str(python), "-c", MEASURE], cwd=root,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+def start(root, python, core, what):
+    """One tree's worker pinned to ``core``; the Popen."""
+    return subprocess.Popen(["taskset", "-c", str(core), str(python), "-c", WORKER, what], cwd=root,
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def result(process):
-    out, err = process.communicate(timeout=ROUND_TIMEOUT_S)
-    if process.returncode != 0:
-        raise RuntimeError(f"a measurement failed (exit {process.returncode}): {err[-2000:]}")
-    return json.loads(out.strip().splitlines()[-1])
+def answer(process):
+    """The worker's next JSON line; RuntimeError with its error output if it has none."""
+    line = process.stdout.readline()
+    if not line:
+        process.wait(timeout=ROUND_TIMEOUT_S)
+        raise RuntimeError(f"a worker failed (exit {process.returncode}): {process.stderr.read()[-2000:]}")
+    return json.loads(line)
+
+
+def lockstep_task(trees, core):
+    """Both trees' main job, advanced CHUNK_S in turn on ``core``: {name: figures}."""
+    workers, figures = {}, {}
+    for name, (root, python) in trees.items():  # one build at a time, too
+        workers[name] = start(root, python, core, "task")
+        figures[name] = {"build_s": answer(workers[name])["build_s"], "loop_s": 0.0, "turns": 0}
+    running = dict(workers)
+    while running:
+        for name in list(running):
+            worker = running[name]
+            worker.stdin.write(f"{CHUNK_S}\n")
+            worker.stdin.flush()
+            turn = answer(worker)
+            f = figures[name]
+            f["loop_s"] += turn["wall_s"]
+            f["turns"] += 1
+            f["simulated_s"], f["placed"] = turn["time_s"], turn["placed"]
+            if turn["done"]:
+                worker.stdin.close()
+                worker.wait(timeout=ROUND_TIMEOUT_S)
+                del running[name]
+    for f in figures.values():
+        f["wall_s"] = f["build_s"] + f["loop_s"]
+    return figures
+
+
+def ticks(root, python, core):
+    worker = start(root, python, core, "ticks")
+    worker.stdin.close()
+    return answer(worker)
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--baseline", default=DEFAULT_BASELINE, help=f"commit to compare with ({DEFAULT_BASELINE})")
-    parser.add_argument("--rounds", type=int, default=2, help="concurrent rounds, cores swapped (2)")
+    parser.add_argument("--rounds", type=int, default=2, help="tick runs of each tree, taking turns (2)")
     parser.add_argument("--json", type=Path, help="also write the figures to this file")
     args = parser.parse_args(argv)
     if args.rounds < 1:
         parser.error(f"--rounds: expected a whole number >= 1, received {args.rounds}")
-    if (os.cpu_count() or 1) < 2 or shutil.which("taskset") is None:
-        parser.error("expected 2 cores and taskset (util-linux) to pin the two trees, "
-                     f"received {os.cpu_count()} cores, taskset {'found' if shutil.which('taskset') else 'missing'}")
+    if shutil.which("taskset") is None:
+        parser.error("expected taskset (util-linux) to pin the two trees to one core, received none on PATH")
     try:
         rev = _run(["git", "-C", str(ROOT), "rev-parse", "--short", f"{args.baseline}^{{commit}}"]).stdout.strip()
     except subprocess.CalledProcessError:
@@ -111,47 +176,45 @@ def main(argv=None):
     info = machine_info()
     print(f"machine: {info['cpu']}, {info['cores']} cores; Python {info['python']}, Drake {info['drake']}")
     print(f"this tree: {head}{' with uncommitted changes' if dirty else ''}; baseline: {rev}; {args.rounds} rounds")
-    start = time.perf_counter()
-    rounds = []
+    began = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="agriq_baseline_") as tmp:
         folder = Path(tmp) / "tree"
         try:
-            baseline_python = make_baseline(rev, folder)
+            trees = {"ours": (ROOT, sys.executable), "baseline": (folder, make_baseline(rev, folder))}
+            task = lockstep_task(trees, core=0)
+            for name, f in task.items():
+                print(f"(1) {name}: build {f['build_s']:.1f} s, loop {f['loop_s']:.1f} s for {f['simulated_s']:.1f} s "
+                      f"simulated ({f['turns']} turns), {f['placed']} placed", flush=True)
+            tick_runs = {"ours": [], "baseline": []}
             for k in range(args.rounds):
-                cores = (0, 1) if k % 2 == 0 else (1, 0)
-                ours = measure(ROOT, sys.executable, cores[0])
-                theirs = measure(folder, baseline_python, cores[1])
-                pair = {"ours": result(ours), "baseline": result(theirs), "cores": cores}
-                rounds.append(pair)
-                print(f"round {k + 1}: agriq sim {pair['ours']['cli_s']:.1f} s against "
-                      f"{pair['baseline']['cli_s']:.1f} s; tick {pair['ours']['tick_mean_ms']:.3f} ms against "
-                      f"{pair['baseline']['tick_mean_ms']:.3f} ms (this tree on core {cores[0]})", flush=True)
+                for name in (("ours", "baseline") if k % 2 == 0 else ("baseline", "ours")):
+                    tick_runs[name].append(ticks(*trees[name], core=0))
+                print(f"(2) round {k + 1}: tick {tick_runs['ours'][-1]['tick_mean_ms']:.3f} ms against "
+                      f"{tick_runs['baseline'][-1]['tick_mean_ms']:.3f} ms", flush=True)
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(folder)], capture_output=True)
-    figures = {}
-    for key in ("cli_s", "tick_mean_ms"):
-        ours = [r["ours"][key] for r in rounds]
-        base = [r["baseline"][key] for r in rounds]
-        figures[key] = {"ours": statistics.mean(ours), "baseline": statistics.mean(base),
-                        "ratio": statistics.mean(ours) / statistics.mean(base),
-                        "ratio_by_round": [a / b for a, b in zip(ours, base)]}
-    wall, tick = figures["cli_s"], figures["tick_mean_ms"]
-    exits = [(r["ours"]["cli_returncode"], r["baseline"]["cli_returncode"]) for r in rounds]
-    checks = {"agriq_sim_wall_ratio": wall["ratio"] <= TARGET_WALL_RATIO, "tick_mean": tick["ours"] <= TARGET_TICK_MS}
-    rows = [("1", "agriq sim (Default), wall time", f"{wall['ours']:.1f} s", f"<= {TARGET_WALL_RATIO:g}x baseline",
-             verdict(checks["agriq_sim_wall_ratio"]),
-             f"baseline {wall['baseline']:.1f} s; ratio {wall['ratio']:.2f}x (by round "
-             f"{', '.join(f'{x:.2f}' for x in wall['ratio_by_round'])}); exits (ours, baseline) {exits}"),
-            ("2", "controller per 10 ms tick, mean", f"{tick['ours']:.3f} ms", f"<= {TARGET_TICK_MS:g} ms",
+    ours_tick = statistics.mean(r["tick_mean_ms"] for r in tick_runs["ours"])
+    base_tick = statistics.mean(r["tick_mean_ms"] for r in tick_runs["baseline"])
+    wall_ratio = task["ours"]["wall_s"] / task["baseline"]["wall_s"]
+    loop_ratio = (task["ours"]["loop_s"] / task["ours"]["simulated_s"]) / (
+        task["baseline"]["loop_s"] / task["baseline"]["simulated_s"])
+    checks = {"agriq_sim_wall_ratio": wall_ratio <= TARGET_WALL_RATIO, "tick_mean": ours_tick <= TARGET_TICK_MS}
+    rows = [("1", "main job (Default): build + loop wall", f"{task['ours']['wall_s']:.1f} s",
+             f"<= {TARGET_WALL_RATIO:g}x baseline", verdict(checks["agriq_sim_wall_ratio"]),
+             f"baseline {task['baseline']['wall_s']:.1f} s; ratio {wall_ratio:.2f}x; per simulated second "
+             f"{loop_ratio:.2f}x ({task['ours']['simulated_s']:.1f} s against {task['baseline']['simulated_s']:.1f} s "
+             f"simulated); placed {task['ours']['placed']} and {task['baseline']['placed']}"),
+            ("2", "controller per 10 ms tick, mean", f"{ours_tick:.3f} ms", f"<= {TARGET_TICK_MS:g} ms",
              verdict(checks["tick_mean"]),
-             f"baseline {tick['baseline']:.3f} ms; ratio {tick['ratio']:.2f}x (by round "
-             f"{', '.join(f'{x:.2f}' for x in tick['ratio_by_round'])})")]
+             f"baseline {base_tick:.3f} ms; ratio {ours_tick / base_tick:.2f}x; by round "
+             + ", ".join(f"{a['tick_mean_ms']:.3f}/{b['tick_mean_ms']:.3f}"
+                         for a, b in zip(tick_runs["ours"], tick_runs["baseline"])))]
     print()
     print(format_table(rows))
-    print(f"targets: {sum(checks.values())}/{len(checks)} met; total {time.perf_counter() - start:.0f} s")
+    print(f"targets: {sum(checks.values())}/{len(checks)} met; total {time.perf_counter() - began:.0f} s")
     if args.json:
         args.json.write_text(json.dumps({"head": head, "dirty": dirty, "baseline": rev, "machine": info,
-                                         "rounds": rounds, "figures": figures, "checks": checks}, indent=1))
+                                         "task": task, "ticks": tick_runs, "checks": checks}, indent=1))
     return 0
 
 
