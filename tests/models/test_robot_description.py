@@ -355,34 +355,26 @@ def test_free_bunches_are_bodies_with_mass_and_collision_at_their_targets(vineya
         world.add_vineyard(MultibodyPlant(time_step=0.0), bunches="loose")
 
 
-def test_vineyard_loader_names_a_missing_or_misspelt_key_and_bad_values():
+@pytest.mark.parametrize("old, new, message", [
+    ("  post_spacing: 5.0", "", r"vineyard\.row: missing key 'post_spacing'"),
+    ("  radius: 0.06", "  raduis: 0.06", r"vineyard\.grapes: unknown key 'raduis' \(did you mean 'radius'\?\)"),
+    ("      position: [0.55, -0.40, 0.85]\n", "", r"vineyard\.grapes\.targets\[1\]: missing key 'position'"),
+    ("name: grape_1", "name: grape_0", r"targets\[1\]\.name: 'grape_0' is used twice"),
+    ("[0.50, -1.60, 0.70]", "[0.50, -1.60, 0.03]", r"must be above the ground"),
+    ("wire_height: 1.0", "wire_height: 2.0", r"wire_height"),
+    ("  mass: 0.2\n", "", r"vineyard\.grapes: missing key 'mass'"),
+    ("  mass: 0.2\n", "  mass: 0.0\n", r"vineyard\.grapes\.mass: expected a finite number > 0, received 0\.0"),
+    ("    break_tension: 7.0\n", "", r"vineyard\.grapes\.stem: missing key 'break_tension'"),
+    ("    break_tension: 7.0\n", "    break_tension: 1.5\n",
+     r"vineyard\.grapes\.stem\.break_tension: expected more than the bunch's weight \(1\.962 N\), received 1\.5"),
+    ("    stiffness: 1000.0\n", "    stiffness: 40.0\n",
+     r"vineyard\.grapes\.stem\.stiffness: expected the bunch's weight"),
+])
+def test_vineyard_loader_names_a_missing_or_misspelt_key_and_bad_values(old, new, message):
     text = world.default_vineyard_file().read_text()
-    assert "  post_spacing: 5.0" in text and "  radius: 0.06" in text
-    with pytest.raises(ParameterError, match=r"vineyard\.row: missing key 'post_spacing'"):
-        world.load_vineyard(data=text.replace("  post_spacing: 5.0", ""))
-    misspelt = r"vineyard\.grapes: unknown key 'raduis' \(did you mean 'radius'\?\)"
-    with pytest.raises(ParameterError, match=misspelt):
-        world.load_vineyard(data=text.replace("  radius: 0.06", "  raduis: 0.06"))
-    with pytest.raises(ParameterError, match=r"vineyard\.grapes\.targets\[1\]: missing key 'position'"):
-        world.load_vineyard(data=text.replace("      position: [0.55, -0.40, 0.85]\n", ""))
-    with pytest.raises(ParameterError, match=r"targets\[1\]\.name: 'grape_0' is used twice"):
-        world.load_vineyard(data=text.replace("name: grape_1", "name: grape_0"))
-    with pytest.raises(ParameterError, match=r"must be above the ground"):
-        world.load_vineyard(data=text.replace("[0.50, -1.60, 0.70]", "[0.50, -1.60, 0.03]"))
-    with pytest.raises(ParameterError, match=r"wire_height"):
-        world.load_vineyard(data=text.replace("wire_height: 1.0", "wire_height: 2.0"))
-    assert "  mass: 0.2\n" in text and "    break_tension: 7.0\n" in text and "    stiffness: 1000.0\n" in text
-    with pytest.raises(ParameterError, match=r"vineyard\.grapes: missing key 'mass'"):
-        world.load_vineyard(data=text.replace("  mass: 0.2\n", ""))
-    with pytest.raises(ParameterError, match=r"vineyard\.grapes\.mass: expected a finite number > 0, received 0\.0"):
-        world.load_vineyard(data=text.replace("  mass: 0.2\n", "  mass: 0.0\n"))
-    with pytest.raises(ParameterError, match=r"vineyard\.grapes\.stem: missing key 'break_tension'"):
-        world.load_vineyard(data=text.replace("    break_tension: 7.0\n", ""))
-    with pytest.raises(ParameterError, match=r"vineyard\.grapes\.stem\.break_tension: expected more than the "
-                                             r"bunch's weight \(1\.962 N\), received 1\.5"):
-        world.load_vineyard(data=text.replace("    break_tension: 7.0\n", "    break_tension: 1.5\n"))
-    with pytest.raises(ParameterError, match=r"vineyard\.grapes\.stem\.stiffness: expected the bunch's weight"):
-        world.load_vineyard(data=text.replace("    stiffness: 1000.0\n", "    stiffness: 40.0\n"))
+    assert old in text  # the shipped file still has the line the case changes
+    with pytest.raises(ParameterError, match=message):
+        world.load_vineyard(data=text.replace(old, new, 1))
 
 
 # ----------------------------------------------------------------------------------
