@@ -384,7 +384,8 @@ def MakeDynamicStation(initial_q, *, kinematics, parameters, plant_config=None, 
     for k, name in enumerate(ARM_JOINT_NAMES):
         plant.GetJointByName(name, robot).set_default_angle(q0[PLATFORM_COUNT + k])
     front = plant.GetBodyByName(FRONT_MODULE, robot)
-    plant.SetDefaultFloatingBaseBodyPose(front, RigidTransform(RotationMatrix.MakeZRotation(q0[2]), [q0[0], q0[1], 0.0]))
+    plant.SetDefaultFloatingBaseBodyPose(front, RigidTransform(RotationMatrix.MakeZRotation(q0[2]),
+                                                               [q0[0], q0[1], 0.0]))
     plant.Finalize()
 
     # The robot's own bodies never collide with each other.

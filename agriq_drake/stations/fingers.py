@@ -114,9 +114,9 @@ class FingerDrive(LeafSystem):
     a finger back (opening while the desired angle leads, closing while it lags, after a
     ramp that had stopped or ran the other way) ramps from the measured angle. So a
     finger stalled on an object is asked for at most ``lead`` more than where it is (its
-    PD presses with kp * lead), and one told to open starts opening at the next period. ``x_desired`` (6): the desired angles, then the
-    ramps' rates (the desired velocities). The fingers start at ``initial`` (default
-    open), as the plant's.
+    PD presses with kp * lead), and one told to open starts opening at the next period.
+    ``x_desired`` (6): the desired angles, then the ramps' rates (the desired
+    velocities). The fingers start at ``initial`` (default open), as the plant's.
 
     Parameters
     ----------

@@ -45,8 +45,8 @@ class GrapeStems(LeafSystem):
     ``state``: the plant's state. ``applied_generalized_force`` (the plant's velocity
     count): the intact stems' pulls (to the plant's ``applied_generalized_force``
     input). ``samples.stem_intact`` (N): 1 while bunch k's stem holds, 0 once it broke.
-    ``samples.position`` and ``samples.velocity`` (3N): bunch k's centre and its velocity in {O} at 3k..3k+2, from the plant's state.
-    Bunch k is ``bunches[k]``, hanging as ``grapes.targets[k]``.
+    ``samples.position`` and ``samples.velocity`` (3N): bunch k's centre and its velocity
+    in {O} at 3k..3k+2, from the plant's state. Bunch k is ``bunches[k]``, hanging as ``grapes.targets[k]``.
 
     Parameters
     ----------
@@ -110,9 +110,10 @@ class GrapeStems(LeafSystem):
 
     def _pulls(self, x):
         """(largest elastic tension, elastic tension (N,), generalized force on the plant
-        (nv,)) of every stem, as if intact, from the plant's state ``x``: each pull T u (u from the bunch's top P
-        towards the hang point H, T the tension with the damping, 0 when slack) on the
-        bunch at P, as the force T u and the torque p_BoP x T u about its origin.
+        (nv,)) of every stem, as if intact, from the plant's state ``x``: each pull T u (u
+        from the bunch's top P towards the hang point H, T the tension with the damping, 0
+        when slack) on the bunch at P, as the force T u and the torque p_BoP x T u about
+        its origin.
 
         In Python floats: for a handful of stems a numpy operation costs more in its call
         than in its arithmetic, and this runs at every plant step."""
