@@ -168,6 +168,22 @@ def test_plan_place_names_the_container_when_nothing_can_reach_it():
         plan_place(ARM, params, is_free=lambda q: False)
 
 
+def test_near_picks_each_cell_s_release_closest_to_it_and_a_bad_one_is_named():
+    params, stow = load_robot_parameters(), np.radians([0.0, 180.0, 0.0, 90.0, 0.0, 180.0, 0.0])
+    best, _ = plan_place(ARM, params)
+    near, _ = plan_place(ARM, params, near=stow)
+    continuous = ~ARM.limited
+
+    def change(q):
+        return np.max(np.abs(nearest_equivalent(stow, q, continuous) - stow))
+
+    for q_best, q_near in zip(best, near):
+        assert change(q_near) <= change(q_best) + 1e-12
+    assert max(change(q) for q in near) < max(change(q) for q in best)  # the cells' releases are closer to home
+    with pytest.raises(ValueError, match=r"near: expected 7 finite joint angles \(rad\), received \[0.0, nan"):
+        plan_place(ARM, params, near=[0.0, np.nan, 0, 0, 0, 0, 0])
+
+
 def test_chosen_configurations_keep_the_safety_margin_inside_the_joint_limits():
     from agriq_drake.planning.pick import LIMIT_MARGIN
 

@@ -154,3 +154,19 @@ def test_a_finger_velocity_command_closes_the_plants_fingers_and_opens_them_agai
     np.testing.assert_allclose(measured.Eval(context), [0.0, 0.0, PARAMS.hand.closed_rad - 1.0], atol=0.02)
     simulator.AdvanceTo(3.5)
     np.testing.assert_allclose(measured.Eval(context), np.zeros(3), atol=0.01)
+
+
+def test_a_target_named_after_its_bunch_keeps_that_bunch_s_truth_where_perception_sees_it_elsewhere():
+    vineyard = load_vineyard()
+    names = [t.name for t in vineyard.grapes.targets]
+    seen = grasp_pose(np.asarray(vineyard.grapes.targets[2].position) + [0.0, 0.10, 0.0])  # it moved 10 cm
+    by_pose = MakeDynamicStation(Q0, kinematics=KIN, parameters=PARAMS, target_poses=[seen])
+    by_name = MakeDynamicStation(Q0, kinematics=KIN, parameters=PARAMS, target_poses=[seen],
+                                 target_names=[names[2]])
+    assert np.all(np.isnan(by_pose.GetOutputPort("samples.position").Eval(by_pose.CreateDefaultContext())))
+    np.testing.assert_allclose(by_name.GetOutputPort("samples.position").Eval(by_name.CreateDefaultContext()),
+                               vineyard.grapes.targets[2].position, atol=1e-9)
+    for bad in (["grape_9"], names[:2]):
+        with pytest.raises(ValueError, match=r"target_names: expected one bunch of the world \(\['grape_0'.*\) per "
+                                             r"target pose, received \["):
+            MakeDynamicStation(Q0, kinematics=KIN, parameters=PARAMS, target_poses=[seen], target_names=bad)
