@@ -39,9 +39,10 @@ def outcome_of(outcome, sample):
     return "reached" if outcome.reached else "not"
 
 
-def _reason(outcome, sample):
-    """The supervisor's reason, unless the ground truth contradicts its "placed"."""
-    if outcome_of(outcome, sample) != "dropped":
+def _reason(word, outcome, sample):
+    """The supervisor's reason, unless the ground truth contradicts its "placed" (``word``:
+    the outcome's, :func:`outcome_of`)."""
+    if word != "dropped":
         return outcome.reason
     where = ", ".join(f"{x:.3f}" for x in sample.position)
     state = "" if sample.at_rest else ", still moving"
@@ -51,11 +52,12 @@ def _reason(outcome, sample):
 def _row(name, outcome, truth, sample):
     def finite(x):
         return None if x is None or not math.isfinite(x) else float(x)
-    return {"target": name, "outcome": outcome_of(outcome, sample), "reached": bool(outcome.reached),
-            "placed": outcome_of(outcome, sample) == "placed", "hand": outcome.hand,
+    word = outcome_of(outcome, sample)
+    return {"target": name, "outcome": word, "reached": bool(outcome.reached),
+            "placed": word == "placed", "hand": outcome.hand,
             "sample_in_container": None if sample is None else sample.in_container,
             "sample_final_position_m": None if sample is None else list(sample.position),
-            "reason": _reason(outcome, sample),
+            "reason": _reason(word, outcome, sample),
             "true_position_error_m": truth[0] if truth else None,
             "true_orientation_error_deg": truth[1] if truth else None,
             "position_error_m": finite(outcome.position_error),

@@ -80,13 +80,11 @@ class GrapeStems(LeafSystem):
         # and where its generalized force (torque about its origin, force; in {O}) goes.
         self._q = np.array([body.floating_positions_start() + np.arange(7) for body in bunches])
         self._v = np.array([nq + body.floating_velocities_start_in_v() + np.arange(6) for body in bunches])
-        self._torque = np.array([body.floating_velocities_start_in_v() + np.arange(3) for body in bunches])
-        self._force = self._torque + 3
+        self._dofs = self._v - nq  # (N, 6): the torque's three, then the force's
         self._state = self.DeclareVectorInputPort("state", plant.num_multibody_states())
         self._intact = self.DeclareDiscreteState(np.ones(self._count))
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._check)
         state = {self._state.ticket()}
-        self._dofs = np.concatenate([self._torque, self._force], axis=1)  # (N, 6)
         # Per stem: its state indices (positions, velocities), its hang point, its first dof.
         self._layout = [(tuple(int(i) for i in q), tuple(int(i) for i in v), tuple(float(h) for h in H),
                          int(d[0])) for q, v, H, d in zip(self._q, self._v, self._H, self._dofs)]
