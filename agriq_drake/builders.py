@@ -40,7 +40,7 @@ CONTROLLER_SIGNALS = (
     "base.arrived", "base.wheel_velocity_requested", "base.pitch_rate_requested",  # BaseMotionController
     "grasp.q_goal", "grasp.q_approach", "grasp.feasible", "grasp.c_mod", "grasp.ready",  # SwivelIkSystem
     "arm.arrived", "arm.position_requested", "arm.velocity_requested",  # ArmTrajectory
-    "hand.command",  # PickSupervisor
+    "hand.command", "place.released",  # PickSupervisor
     "hand.finger_velocity_requested", "hand.verdict",  # HandController
     "safety.stopped_last_tick",  # SafetyLimiter
 )

@@ -18,8 +18,10 @@ way round), so checking a move means checking that segment.
 
 A candidate passes when its grasp and pre-grasp configurations (the pre-grasp on
 the same branch at the same swivel angle, so the approach is short) are
-collision-free and every move of the pick is, to and from every cell of the
-container, since which cell a sample goes to depends on the samples before. The first candidate that passes is
+collision-free and every move of the pick is, to and from the cells of the container
+it is given: the controller gives the one cell this sample will go to (:func:`place_cell`:
+the samples released before decide it, and none is released between the plan and the
+release), a caller that does not know gives every cell. The first candidate that passes is
 taken, so among the collision-free solutions found the best c_mod wins, up to the
 grid's resolution when the optimum itself collides.
 
@@ -249,6 +251,13 @@ def check_places(q_place, name="q_place"):
         raise ValueError(f"{name}: expected {ARM_JOINT_COUNT} finite joint angles (rad) per container cell, "
                          f"received {np.asarray(q_place).tolist()}")
     return q
+
+
+def place_cell(released, cells):
+    """The container cell (0 .. cells - 1) the next sample goes to when ``released``
+    samples were released before it: they fill the cells in turn, cell k mod ``cells``.
+    The supervisor releases by it and the pick planner checks the moves to it."""
+    return int(released) % int(cells)
 
 
 def release_points(params):

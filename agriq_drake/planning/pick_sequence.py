@@ -27,7 +27,7 @@ import numpy as np
 
 from agriq_drake.params import ARM_JOINT_COUNT
 from agriq_drake.planning.hand import HandCommand, Verdict
-from agriq_drake.planning.pick import check_places
+from agriq_drake.planning.pick import check_places, place_cell
 from agriq_drake.values import FrozenValue
 
 __all__ = ["SETTLE_TIME", "GRASP_DWELL", "RELEASE_DWELL", "HAND_SETTLE", "PHASE_TIMEOUT", "Phase", "ARM_MOVES", "LOOKING",
@@ -193,6 +193,7 @@ class Outputs(typing.NamedTuple):
     hand_command: float  # a HandCommand
     phase: float
     target: float
+    released: float  # samples released over the container so far (the next goes to place_cell(released, cells))
 
 
 def initial(task, now):
@@ -208,7 +209,11 @@ def outputs(state):
                 else state.stow if state.stow is not None else np.zeros(ARM_JOINT_COUNT))
     return Outputs(float(state.target + 1) if state.phase in LOOKING else 0.0, X_OT, state.base_goal, X_RT,
                    arm_goal, 1.0 if state.arm_goal is not None else 0.0, float(state.hand), float(state.phase),
-                   float(state.target))
+                   float(state.target), float(_released(state)))
+
+
+def _released(state):
+    return sum(outcome.placed for outcome in state.outcomes)
 
 
 def report(state):
@@ -393,8 +398,7 @@ def _after_move(task, state, phase, now):
     elif phase == Phase.APPROACH:
         _enter(task, state, Phase.GRASP, now)
     elif phase == Phase.RETREAT and task.q_place is not None and state.carrying:
-        released = sum(outcome.placed for outcome in state.outcomes)
-        _move_arm(task, state, Phase.PLACE, task.q_place[released % len(task.q_place)], now)
+        _move_arm(task, state, Phase.PLACE, task.q_place[place_cell(_released(state), len(task.q_place))], now)
     elif phase == Phase.PLACE:
         _enter(task, state, Phase.RELEASE, now)
     elif phase == Phase.RETREAT:

@@ -78,7 +78,9 @@ class PickSupervisor(GuardedLeafSystem):
     ``arm.goal_valid`` 0. ``phase`` is the current :class:`Phase`, ``target``
     the index of the target being worked on. With ``q_place`` (cells, 7: the release
     configuration over each cell of the container) the sample is placed after the
-    retreat, the k-th released into cell k modulo their number;
+    retreat, the k-th released into cell k modulo their number
+    (:func:`~agriq_drake.planning.pick.place_cell`); ``place.released`` is the count
+    released so far, for SwivelIkSystem to check the moves to the next one's cell;
     after the base motion each target is observed ``samples`` times.
     """
 
@@ -138,6 +140,7 @@ class PickSupervisor(GuardedLeafSystem):
         vector("hand.command", 1, lambda out: [out.hand_command])
         vector("phase", 1, lambda out: [out.phase])
         vector("target", 1, lambda out: [out.target])
+        vector("place.released", 1, lambda out: [out.released])
         self.DeclareAbstractOutputPort("report", lambda: AbstractValue.Make([]),
                                        lambda c, o: o.set_value(pick_sequence.report(self._get(c))),
                                        prerequisites_of_calc={self.abstract_state_ticket(self._state)})

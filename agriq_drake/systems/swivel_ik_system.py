@@ -10,7 +10,7 @@ from agriq_drake.checks import check_time
 from agriq_drake.kinematics.base import PLATFORM_COUNT
 from agriq_drake.kinematics.jaco2 import default_model
 from agriq_drake.params import ARM_JOINT_COUNT
-from agriq_drake.planning.pick import DEFAULT_APPROACH_DISTANCE, check_places, plan_pick
+from agriq_drake.planning.pick import DEFAULT_APPROACH_DISTANCE, check_places, place_cell, plan_pick
 from agriq_drake.systems.faults import GuardedLeafSystem
 from agriq_drake.systems.planning_worker import InFlight, InlinePlanning
 from agriq_drake.values import FrozenValue
@@ -29,13 +29,15 @@ class PickJob:
     approach_distance: float = DEFAULT_APPROACH_DISTANCE
     options: tuple = ()  # (name, value) pairs of plan_pick's IK keyword arguments
 
-    def __call__(self, pose, q_P, q_start):
+    def __call__(self, pose, q_P, q_start, cell=None):
+        """``cell``: the container cell (a row of ``q_place``) whose moves are checked; None: every cell."""
         try:
             checks = {}
             if self.checker is not None:
                 is_free, is_path_free = self.checker.arm_checks(q_P)
                 checks = {"is_free": is_free, "is_path_free": is_path_free}
-            return plan_pick(self.arm, pose, q_start, q_place=self.q_place, approach_distance=self.approach_distance,
+            q_place = self.q_place if self.q_place is None or cell is None else self.q_place[cell:cell + 1]
+            return plan_pick(self.arm, pose, q_start, q_place=q_place, approach_distance=self.approach_distance,
                              **checks, **dict(self.options))
         except ValueError as error:
             return str(error)
@@ -50,6 +52,7 @@ class _Solution(FrozenValue):
     ``q_approach`` to ``q``."""
 
     pose: object = None  # the target solved (or, with a key, being solved) for
+    cell: object = None  # the container cell whose moves were checked (None: every cell, or no container)
     q: np.ndarray = None
     q_approach: np.ndarray = None
     feasible: bool = False
@@ -79,6 +82,7 @@ class SwivelIkSystem(GuardedLeafSystem):
         - target.X_RT
         - q_P_estimated
         - arm.position_measured
+        - place.released
         output_ports:
         - grasp.q_goal
         - grasp.q_approach
@@ -96,8 +100,12 @@ class SwivelIkSystem(GuardedLeafSystem):
     unrestricted update (the heavy work stays out of the output calculations,
     which copy state): the grasp of best c_mod whose configurations and moves
     (out to the pre-grasp ``approach_distance`` behind the target, in, back, to
-    each cell's ``q_place`` and home) are collision-free on ``checker``'s plant with the base
-    at ``q_P_estimated``. Without a ``checker`` nothing is collision-checked and
+    the container and home) are collision-free on ``checker``'s plant with the base
+    at ``q_P_estimated``. The container's cell is the one this sample goes to, from
+    ``place.released`` (the samples released before it, PickSupervisor's;
+    :func:`~agriq_drake.planning.pick.place_cell`): the target is solved again if it
+    changes. With ``place.released`` unconnected the moves to and from every cell of
+    ``q_place`` are checked. Without a ``checker`` nothing is collision-checked and
     ``q_P_estimated`` is not read.
 
     ``grasp.feasible`` is 1 when a pick was found; ``grasp.q_goal`` (the grasp) and
@@ -110,7 +118,7 @@ class SwivelIkSystem(GuardedLeafSystem):
     is where the solve runs; in the background the outputs hold the last result
     until the worker's arrives (checked at each update). ``grasp.ready`` is 1 when the
     outputs answer the current ``target.X_RT``: no solve in flight and the target
-    solved for is that one.
+    (and cell) solved for is that one.
 
     Parameters
     ----------
@@ -140,6 +148,7 @@ class SwivelIkSystem(GuardedLeafSystem):
         self._target = self.DeclareAbstractInputPort("target.X_RT", AbstractValue.Make(RigidTransform()))
         self._q_P = self.DeclareVectorInputPort("q_P_estimated", PLATFORM_COUNT)
         self._start = self.DeclareVectorInputPort("arm.position_measured", 7)
+        self._released = self.DeclareVectorInputPort("place.released", 1)
         self._solution = self.DeclareAbstractState(AbstractValue.Make(_Solution()))
         self.DeclareInitializationUnrestrictedUpdateEvent(self._solve)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._solve)
@@ -151,7 +160,8 @@ class SwivelIkSystem(GuardedLeafSystem):
         for name in ("feasible", "c_mod", "branch", "swivel"):
             self.DeclareVectorOutputPort(f"grasp.{name}", 1, self._scalar_output(name), prerequisites_of_calc=state)
         self.DeclareVectorOutputPort("grasp.ready", 1, lambda c, o: o.SetAtIndex(0, float(self._ready(c))),
-                                     prerequisites_of_calc=state | {self.input_port_ticket(self._target.get_index())})
+                                     prerequisites_of_calc=state | {self.input_port_ticket(self._target.get_index()),
+                                                                    self.input_port_ticket(self._released.get_index())})
 
     def _get(self, context):
         return context.get_abstract_state(self._solution).get_value()
@@ -159,7 +169,8 @@ class SwivelIkSystem(GuardedLeafSystem):
     def _ready(self, context):
         solution = self._get(context)
         return (solution.key is None and solution.pose is not None
-                and np.array_equal(self._target.Eval(context).GetAsMatrix4(), solution.pose))
+                and np.array_equal(self._target.Eval(context).GetAsMatrix4(), solution.pose)
+                and self._cell(context) == solution.cell)
 
     def reason(self, context):
         """Why the last target is (or is not) feasible."""
@@ -180,26 +191,38 @@ class SwivelIkSystem(GuardedLeafSystem):
         if previous.key is not None:  # a solve in flight: take it in once done (a job's error raises here: a fault)
             if not self._in_flight.done(previous.key):
                 return
-            found = self._taken_in(previous, previous.pose, self._in_flight.result(previous.key))
+            found = self._taken_in(previous, previous.pose, self._in_flight.result(previous.key), previous.cell)
             taken = previous.key
         pose = self._target.Eval(context).GetAsMatrix4()
-        if found.pose is None or not np.array_equal(pose, found.pose):  # a new target: solve for it
+        cell = self._cell(context)
+        if found.pose is None or not np.array_equal(pose, found.pose) or cell != found.cell:  # solve for it
             key, result = self._in_flight.submit(self._job, pose, np.array(self._q_P.Eval(context)),
-                                                 np.array(self._start.Eval(context)))
+                                                 np.array(self._start.Eval(context)), cell)
             if key is None:  # inline: the result is in this update's outputs
-                found = self._taken_in(found, pose, result)
+                found = self._taken_in(found, pose, result, cell)
             else:  # the last goal holds meanwhile
-                found = _Solution(pose=pose, q=found.q, q_approach=found.q_approach, reason="solving", key=key)
+                found = _Solution(pose=pose, cell=cell, q=found.q, q_approach=found.q_approach, reason="solving",
+                                  key=key)
         state.get_mutable_abstract_state(self._solution).set_value(found)
         self._in_flight.forget(taken)
 
+    def _cell(self, context):
+        """The container cell the target's sample goes to; None: every cell (or no container)."""
+        if self._q_place is None or not self._released.HasValue(context):
+            return None
+        released = self._released.Eval(context)[0]
+        if not (np.isfinite(released) and released >= 0.0):
+            raise ValueError(f"place.released: expected a count >= 0, received {released!r}")
+        return place_cell(released, len(self._q_place))
+
     @staticmethod
-    def _taken_in(previous, pose, plan):
-        """The solution for ``pose`` from a PickJob's result; the last goal (``previous``'s) held if none."""
+    def _taken_in(previous, pose, plan, cell):
+        """The solution for ``pose`` (its moves to ``cell``) from a PickJob's result; the last goal
+        (``previous``'s) held if none."""
         if isinstance(plan, str):  # a malformed pose or base state: refused
-            return _Solution(pose=pose, q=previous.q, q_approach=previous.q_approach, reason=plan)
+            return _Solution(pose=pose, cell=cell, q=previous.q, q_approach=previous.q_approach, reason=plan)
         if plan.feasible:
-            return _Solution(pose, plan.q_grasp, plan.q_approach, True, plan.c_mod, plan.branch, plan.swivel,
+            return _Solution(pose, cell, plan.q_grasp, plan.q_approach, True, plan.c_mod, plan.branch, plan.swivel,
                              "reachable", plan.candidates, plan.collisions)
-        return _Solution(pose=pose, q=previous.q, q_approach=previous.q_approach, reason=plan.reason,
+        return _Solution(pose=pose, cell=cell, q=previous.q, q_approach=previous.q_approach, reason=plan.reason,
                          candidates=plan.candidates, collisions=plan.collisions)

@@ -120,7 +120,8 @@ class World:
                     target=int(self.out("target")[0]), request=float(self.out("perception.request")[0]),
                     base_goal=self.out("base.goal"), arm_go=float(self.out("arm.goal_valid")[0]),
                     arm_goal=self.out("arm.goal"), X_OT=self.out("target.X_OT").GetAsMatrix4(),
-                    ik_X_RT=self.out("target.X_RT").GetAsMatrix4(), hand=HandCommand(int(self.out("hand.command")[0])))
+                    ik_X_RT=self.out("target.X_RT").GetAsMatrix4(), hand=HandCommand(int(self.out("hand.command")[0])),
+                    released=float(self.out("place.released")[0]))
 
     def step(self):
         """One supervisor tick, then the other systems answer its outputs."""
@@ -248,6 +249,18 @@ def test_one_feasible_target_goes_through_every_phase_with_the_outputs_of_each()
     # DONE holds
     for _ in range(5):
         assert world.step()["phase"] == Phase.DONE
+
+
+def test_the_samples_fill_the_cells_in_turn_and_the_ik_is_told_the_count_released_before():
+    cells = np.array([Q_PLACE, Q_PLACE + 0.1])
+    world = World(3, q_place=cells)
+    world.run()
+    for k in range(3):
+        # while the pick is planned and carried out, the samples released before it
+        assert {e["released"] for e in world.entries(Phase.SOLVE_ARM, target=k)} == {float(k)}
+        for entry in world.entries(Phase.PLACE, target=k):
+            np.testing.assert_array_equal(entry["arm_goal"], cells[k % 2])
+    assert world.log[-1]["released"] == 3.0
 
 
 def test_the_report_of_a_reached_and_placed_target():

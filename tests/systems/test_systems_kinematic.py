@@ -93,6 +93,39 @@ def test_swivel_ik_system_gives_the_best_goal_and_holds_it_on_an_infeasible_targ
     assert "too far" in dut.reason(context)
 
 
+class BlockedCell:
+    """A collision checker on which every configuration is free and every move is, but those
+    ending at ``blocked`` (the release over one cell)."""
+
+    def __init__(self, blocked):
+        self.blocked = np.asarray(blocked, dtype=float)
+
+    def arm_checks(self, q_P):
+        return (lambda q: True), (lambda q_a, q_b: not (np.allclose(q_b, self.blocked)
+                                                          or np.allclose(q_a, self.blocked)))
+
+
+def test_swivel_ik_system_checks_the_moves_to_the_cell_the_sample_goes_to():
+    free, blocked = np.radians([0, 200, 0, 60, 0, 150, 0]), np.radians([20, 200, 0, 60, 0, 150, 0])
+    dut = SwivelIkSystem(period=0.1, checker=BlockedCell(blocked), q_place=[free, blocked])
+    context = dut.CreateDefaultContext()
+    dut.GetInputPort("target.X_RT").FixValue(context, RigidTransform(jaco2.forward_kinematics(
+        np.radians([10, 150, 20, 100, 30, 120, 40]))))
+    dut.GetInputPort("q_P_estimated").FixValue(context, np.zeros(5))
+    dut.GetInputPort("arm.position_measured").FixValue(context, np.radians([0, 180, 0, 90, 0, 180, 0]))
+    simulator = Simulator(dut, context)
+    simulator.Initialize()  # place.released unconnected: every cell, and one is blocked
+    assert dut.GetOutputPort("grasp.feasible").Eval(context)[0] == 0.0
+    assert dut.reason(context).startswith("blocked: all")
+    expected = {0.0: 1.0, 1.0: 0.0, 2.0: 1.0, 3.0: 0.0}  # released before -> cell released mod 2
+    for k, (released, feasible) in enumerate(expected.items()):
+        dut.GetInputPort("place.released").FixValue(context, [released])
+        assert dut.GetOutputPort("grasp.ready").Eval(context)[0] == 0.0  # not solved for this cell yet
+        simulator.AdvanceTo(0.1 * (k + 1))
+        assert dut.GetOutputPort("grasp.ready").Eval(context)[0] == 1.0
+        assert dut.GetOutputPort("grasp.feasible").Eval(context)[0] == feasible, released
+
+
 def test_swivel_ik_system_bad_period_is_named():
     with pytest.raises(ValueError, match=r"period: expected a finite time > 0 s, received -1.0"):
         SwivelIkSystem(period=-1.0)
