@@ -11,16 +11,21 @@ good: it applies nothing from then on and the bunch is a free body.
 
 The pull enters the plant through its ``applied_generalized_force`` input (on a free
 body's six generalized velocities, its angular and translational velocity in {O}: the
-torque about its origin and the force, in {O}); the stems' intact flags are the
-system's discrete state, updated every plant step, so a Simulator, a cloned Context and
-the emulator carry them as they carry the plant's state.
+torque about its origin and the force, in {O}). Every plant step, one discrete update
+computes the pulls from the plant's state, breaks the stems pulled past their strength
+and holds the intact stems' pulls for the plant's next step: the force is explicit and
+one step (2 ms) behind the bunch, which at sqrt(k/m) = 71 rad/s is a lag of 0.14 rad
+(the stem's damping ratio 0.35 acts as about 0.28). One Python call per plant step
+instead of three (the check, the force output, its cache) is what that buys: the
+force output is the state itself. The intact flags and the held pulls are the system's
+discrete state, so a Simulator, a cloned Context and the emulator carry them as they
+carry the plant's state.
 """
 
 import math
 
 import numpy as np
-from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import LeafSystem, ValueProducer
+from pydrake.systems.framework import LeafSystem
 
 from agriq_drake.checks import check_time
 from agriq_drake.world import GRAVITY, stem_hang_point
@@ -43,10 +48,12 @@ class GrapeStems(LeafSystem):
         - samples.velocity
 
     ``state``: the plant's state. ``applied_generalized_force`` (the plant's velocity
-    count): the intact stems' pulls (to the plant's ``applied_generalized_force``
-    input). ``samples.stem_intact`` (N): 1 while bunch k's stem holds, 0 once it broke.
+    count): the intact stems' pulls computed at the last plant step (to the plant's
+    ``applied_generalized_force`` input; :meth:`pulls` gives them at the current state).
+    ``samples.stem_intact`` (N): 1 while bunch k's stem holds, 0 once it broke.
     ``samples.position`` and ``samples.velocity`` (3N): bunch k's centre and its velocity
-    in {O} at 3k..3k+2, from the plant's state. Bunch k is ``bunches[k]``, hanging as ``grapes.targets[k]``.
+    in {O} at 3k..3k+2, from the plant's state. Bunch k is ``bunches[k]``, hanging as
+    ``grapes.targets[k]``.
 
     Parameters
     ----------
@@ -83,20 +90,15 @@ class GrapeStems(LeafSystem):
         self._dofs = self._v - nq  # (N, 6): the torque's three, then the force's
         self._state = self.DeclareVectorInputPort("state", plant.num_multibody_states())
         self._intact = self.DeclareDiscreteState(np.ones(self._count))
-        self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._check)
-        state = {self._state.ticket()}
+        self._pull = self.DeclareDiscreteState(np.zeros(nv))
+        self.DeclareInitializationDiscreteUpdateEvent(self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
         # Per stem: its state indices (positions, velocities), its hang point, its first dof.
         self._layout = [(tuple(int(i) for i in q), tuple(int(i) for i in v), tuple(float(h) for h in H),
                          int(d[0])) for q, v, H, d in zip(self._q, self._v, self._H, self._dofs)]
-        # Every stem's elastic tension and pull as a generalized force, intact or not,
-        # computed once per plant state (the plant's step changes it, the check does not).
-        self._pull = self.DeclareCacheEntry(
-            "stem pulls", ValueProducer(allocate=lambda: AbstractValue.Make(None),
-                                        calc=lambda c, v: v.set_value(self._pulls(self._state.Eval(c)))),
-            prerequisites_of_calc=state)
-        self.DeclareVectorOutputPort("applied_generalized_force", nv, self._forces,
-                                     prerequisites_of_calc={self._pull.ticket(), self.xd_ticket()})
+        self.DeclareStateOutputPort("applied_generalized_force", self._pull)
         self.DeclareStateOutputPort("samples.stem_intact", self._intact)
+        state = {self._state.ticket()}
         self.DeclareVectorOutputPort("samples.position", 3 * self._count, self._positions,
                                      prerequisites_of_calc=state)
         self.DeclareVectorOutputPort("samples.velocity", 3 * self._count, self._velocities,
@@ -106,9 +108,10 @@ class GrapeStems(LeafSystem):
     def count(self):
         return self._count
 
-    def _pulls(self, x):
+    def _pulls(self, x, stems):
         """(largest elastic tension, elastic tension (N,), generalized force on the plant
-        (nv,)) of every stem, as if intact, from the plant's state ``x``: each pull T u (u
+        (nv,)) of the stems of index ``stems`` (the others' 0), as if intact, from the
+        plant's state ``x``: each pull T u (u
         from the bunch's top P towards the hang point H, T the tension with the damping, 0
         when slack) on the bunch at P, as the force T u and the torque p_BoP x T u about
         its origin.
@@ -119,8 +122,8 @@ class GrapeStems(LeafSystem):
         r, k, c, rest = self._p_BP[2], self._k, self._c, self._rest
         elastic = [0.0] * self._count
         tau = [0.0] * self._nv
-        for n, ((iw, ix, iy, iz, ipx, ipy, ipz), (jwx, jwy, jwz, jvx, jvy, jvz), (hx, hy, hz), start) in enumerate(
-                self._layout):
+        for n in stems:
+            (iw, ix, iy, iz, ipx, ipy, ipz), (jwx, jwy, jwz, jvx, jvy, jvz), (hx, hy, hz), start = self._layout[n]
             w, qx, qy, qz = x[iw], x[ix], x[iy], x[iz]
             # p_BoP in {O}: the bunch's rotation applied to (0, 0, r), r times its third
             # column (the quaternion normalized: 2 / |q|^2 in place of 2).
@@ -139,24 +142,23 @@ class GrapeStems(LeafSystem):
             if t > 0.0:
                 fx, fy, fz = t * ux, t * uy, t * uz
                 tau[start:start + 6] = (py * fz - pz * fy, pz * fx - px * fz, px * fy - py * fx, fx, fy, fz)
-        return max(elastic), np.array(elastic), np.array(tau)
+        return max(elastic, default=0.0), np.array(elastic), np.array(tau)
 
-    def _check(self, context, discrete_state):
-        largest, elastic, _ = self._pull.Eval(context)
-        if largest <= self._break:
-            return
+    def pulls(self, context):
+        """(elastic tension (N,), generalized force on the plant (nv,)) of every stem, as
+        if intact, at the plant's state in ``context`` (this system's)."""
+        _, elastic, tau = self._pulls(self._state.Eval(context), range(self._count))
+        return elastic, tau
+
+    def _update(self, context, discrete_state):
+        """Break the stems pulled past their strength; hold the intact ones' pulls."""
         intact = context.get_discrete_state(self._intact).value()
-        breaking = (elastic > self._break) & (intact > 0.0)
-        if breaking.any():
+        largest, elastic, tau = self._pulls(self._state.Eval(context), np.flatnonzero(intact > 0.0))
+        if largest > self._break:
+            breaking = (elastic > self._break) & (intact > 0.0)
             discrete_state.set_value(self._intact, np.where(breaking, 0.0, intact))
-
-    def _forces(self, context, output):
-        intact = context.get_discrete_state(self._intact).value()
-        tau = self._pull.Eval(context)[2]
-        if not intact.all():
-            tau = tau.copy()
-            tau[self._dofs[intact == 0.0]] = 0.0
-        output.SetFromVector(tau)
+            tau[self._dofs[breaking]] = 0.0
+        discrete_state.set_value(self._pull, tau)
 
     def _positions(self, context, output):
         output.SetFromVector(self._state.Eval(context)[self._q[:, 4:]].ravel())

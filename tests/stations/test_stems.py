@@ -53,11 +53,10 @@ def test_every_bunch_hangs_still_at_its_target():
 def test_the_stem_holds_the_bunchs_weight_pulls_when_stretched_and_never_pushes():
     diagram, plant, stems, bunches = hanging_world()
     root = diagram.CreateDefaultContext()
-    force = stems.GetOutputPort("applied_generalized_force")
 
     def pull(k):
         """The force on bunch k; its torque is that of the force at the bunch's top."""
-        tau = force.Eval(stems.GetMyContextFromRoot(root))
+        tau = stems.pulls(stems.GetMyContextFromRoot(root))[1]
         start = bunches[k].floating_velocities_start_in_v()
         torque, f = tau[start:start + 3], tau[start + 3:start + 6]
         X = plant.EvalBodyPoseInWorld(plant.GetMyContextFromRoot(root), bunches[k])
@@ -72,6 +71,23 @@ def test_the_stem_holds_the_bunchs_weight_pulls_when_stretched_and_never_pushes(
     np.testing.assert_allclose(pull(0), [0.0, 0.0, weight + STEM.stiffness * 0.003], atol=1e-9)
     moved(plant, root, bunches[0], [0.0, 0.0, 0.01])  # lifted: the stem is slack
     np.testing.assert_allclose(pull(0), np.zeros(3), atol=1e-12)
+
+
+def test_the_plant_is_given_the_pulls_of_the_last_step():
+    diagram, plant, stems, bunches = hanging_world()
+    simulator = Simulator(diagram)
+    root = simulator.get_mutable_context()
+    force = stems.GetOutputPort("applied_generalized_force")
+    simulator.Initialize()  # the pulls of the initial state: each bunch's weight
+    stem_context = stems.GetMyContextFromRoot(root)
+    np.testing.assert_array_equal(force.Eval(stem_context), stems.pulls(stem_context)[1])
+    moved(plant, root, bunches[0], [0.0, 0.0, -0.003])  # stretched after the last step: not yet pulled harder
+    start = bunches[0].floating_velocities_start_in_v() + 5
+    assert force.Eval(stem_context)[start] == pytest.approx(GRAPES.mass * GRAVITY, abs=1e-9)
+    stretched = stems.pulls(stem_context)[1]
+    assert stretched[start] == pytest.approx(GRAPES.mass * GRAVITY + STEM.stiffness * 0.003, abs=1e-9)
+    simulator.AdvanceTo(plant.time_step() / 2)  # one step: the pulls of the state it stepped from
+    np.testing.assert_allclose(force.Eval(stem_context), stretched, rtol=0, atol=1e-12)
 
 
 def test_a_pull_past_the_break_tension_breaks_the_stem_for_good_and_the_bunch_falls():
