@@ -94,8 +94,10 @@ class DriveCommand(LeafSystem):
     chase a staircase), their end points clipped to the joint ranges. Output
     ``x_desired``: the desired state of the robot model instance's actuated joints
     in actuator order, positions then velocities (a wheel's desired position is 0:
-    its kp is 0); the fingers' come from the input ``fingers.x_desired`` (their
-    desired angles, then velocities: FingerDrive's).
+    its kp is 0); the fingers' ramp as the input ``fingers.ramp`` gives it
+    (FingerDrive's: the desired angles at the ramp's start, the rates, the start time).
+    The output is one numpy expression of the time and a cache of the two ramps, so the
+    plant's step, which reads it, makes one Python call here and none in FingerDrive.
     """
 
     def __init__(self, initial_q, *, period, kinematics, layout):
@@ -115,10 +117,11 @@ class DriveCommand(LeafSystem):
                   (arm + j, arm + ARM_JOINT_COUNT + j) if role == "arm" else
                   (finger + j, finger + HAND_FINGER_COUNT + j) for role, j in layout]
         gather = np.array([p for p, _ in source] + [v for _, v in source], dtype=int)
-        # The desired state at elapsed time s into the period is base + s * slope: each
+        # The desired state at time t is base + slope * clip(t - start, 0, period): each
         # actuator's entry of (0, wheels, gamma, gamma_dot, q, qdot) and of its rates
-        # (gamma_dot for gamma, qdot for q), from the drive's state; the fingers' entries
-        # are FingerDrive's, copied in (finger_at: where they go, finger_from: from where).
+        # (gamma_dot for gamma, qdot for q), from the drive's state, ramping from the
+        # drive's last update; the fingers' from FingerDrive's ramp (angle and rate for a
+        # position, rate and 0 for a velocity), ramping from the finger drive's update.
         self._from_state = np.full(gather.shape, -1)  # state index of each entry, -1: 0
         self._slope_from = np.full(gather.shape, -1)  # state index of its rate, -1: 0
         state_of = {0: -1, 1: _WHEEL_RATES.start, 2: _WHEEL_RATES.start + 1, 3: _GAMMA, 4: _GAMMA_DOT}
@@ -129,12 +132,17 @@ class DriveCommand(LeafSystem):
         for k, g in enumerate(gather):
             if not fingers[k]:
                 self._from_state[k], self._slope_from[k] = state_of[g], rate_of.get(g, -1)
-        self._finger_at, self._finger_from = np.flatnonzero(fingers), gather[fingers] - finger
+        # The fingers' entries: where they go, and from where in the ramp (angles 0..2, rates
+        # 3..5, -1 the zero slope of a velocity entry).
+        self._finger_at = np.flatnonzero(fingers)
+        finger_from = gather[fingers] - finger
+        self._finger_base = finger_from
+        self._finger_slope = np.where(finger_from < HAND_FINGER_COUNT, finger_from + HAND_FINGER_COUNT, -1)
         self._wheels = self.DeclareVectorInputPort("base.wheel_velocity_commanded", 2)
         self._pitch_rate = self.DeclareVectorInputPort("base.pitch_rate_commanded", 1)
         self.DeclareVectorInputPort("arm.position_commanded", ARM_JOINT_COUNT)  # contract only (see kinematic station)
         self._arm_velocity = self.DeclareVectorInputPort("arm.velocity_commanded", ARM_JOINT_COUNT)
-        self._fingers = self.DeclareVectorInputPort("fingers.x_desired", 2 * HAND_FINGER_COUNT)
+        self._fingers = self.DeclareVectorInputPort("fingers.ramp", 2 * HAND_FINGER_COUNT + 1)
         q0 = np.asarray(initial_q, dtype=float)
         # (gamma_k, q_k (7), then the rates applied from t_k: wheels (2), gamma_dot,
         # qdot (7), then t_k): the desired angles ramp from their value at t_k.
@@ -145,12 +153,10 @@ class DriveCommand(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._step)
         self._ramps = self.DeclareCacheEntry(
             "ramps", ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=lambda c, v: v.set_value(
-                (*self._ramp(c.get_discrete_state(self._state).value()),
-                 float(c.get_discrete_state(self._state).value()[_TIME])))),
-            prerequisites_of_calc={self.xd_ticket()})
+                self._ramp(c.get_discrete_state(self._state).value(), self._fingers.Eval(c)))),
+            prerequisites_of_calc={self.xd_ticket(), self._fingers.ticket()})
         self.DeclareVectorOutputPort("x_desired", 2 * len(layout), self._output,
-                                     prerequisites_of_calc={self.xd_ticket(), self.time_ticket(),
-                                                            self._fingers.ticket()})
+                                     prerequisites_of_calc={self._ramps.ticket(), self.time_ticket()})
 
     def _step(self, context, discrete_state):
         x = context.get_discrete_state(self._state).value()
@@ -176,17 +182,21 @@ class DriveCommand(LeafSystem):
         x_next[_TIME] = context.get_time()
         discrete_state.set_value(self._state, x_next)
 
-    def _ramp(self, x):
-        """(base, slope) of the desired state over the period, from the drive's state."""
+    def _ramp(self, x, fingers):
+        """(base, slope, start) of the desired state's entries, from the drive's state and the
+        fingers' ramp."""
         padded = np.append(x, 0.0)  # index -1: the zero
-        return padded[self._from_state], padded[self._slope_from]
+        base, slope = padded[self._from_state], padded[self._slope_from]
+        start = np.full(base.shape, x[_TIME])
+        padded = np.append(fingers[:2 * HAND_FINGER_COUNT], 0.0)
+        base[self._finger_at] = padded[self._finger_base]
+        slope[self._finger_at] = padded[self._finger_slope]
+        start[self._finger_at] = fingers[2 * HAND_FINGER_COUNT]
+        return base, slope, start
 
     def _output(self, context, output):
         base, slope, start = self._ramps.Eval(context)
-        elapsed = min(max(context.get_time() - start, 0.0), self._period)
-        value = base + slope * elapsed
-        value[self._finger_at] = self._fingers.Eval(context)[self._finger_from]
-        output.SetFromVector(value)
+        output.SetFromVector(base + slope * np.clip(context.get_time() - start, 0.0, self._period))
 
 
 class StationMeasurements(LeafSystem):
@@ -407,7 +417,7 @@ def MakeDynamicStation(initial_q, *, kinematics, parameters, plant_config=None, 
     stems = builder.AddNamedSystem("stems", GrapeStems(plant, bunch_bodies(plant, world), vineyard.grapes,
                                                        period=plant.time_step()))
     builder.Connect(drive.GetOutputPort("x_desired"), plant.get_desired_state_input_port(robot))
-    builder.Connect(hand.GetOutputPort("x_desired"), drive.GetInputPort("fingers.x_desired"))
+    builder.Connect(hand.GetOutputPort("ramp"), drive.GetInputPort("fingers.ramp"))
     builder.Connect(plant.get_state_output_port(), hand.GetInputPort("state"))
     builder.Connect(plant.get_state_output_port(), measure.GetInputPort("state"))
     builder.Connect(plant.get_state_output_port(), stems.GetInputPort("state"))

@@ -105,6 +105,7 @@ class FingerDrive(LeafSystem):
         output_ports:
         - hand.finger_position_measured
         - x_desired
+        - ramp
 
     ``state`` is the plant's state; ``hand.finger_position_measured`` (3, rad) its finger
     joints' angles. Every ``period`` the command (rad/s; clipped to ``hand.speed_limit``;
@@ -116,7 +117,9 @@ class FingerDrive(LeafSystem):
     finger stalled on an object is asked for at most ``lead`` more than where it is (its
     PD presses with kp * lead), and one told to open starts opening at the next period.
     ``x_desired`` (6): the desired angles, then the ramps' rates (the desired
-    velocities). The fingers start at ``initial`` (default open), as the plant's.
+    velocities). ``ramp`` (7): the ramp itself, as the discrete state holds it (the
+    desired angles at its start, the rates, its start time; DriveCommand's input,
+    which evaluates the ramp at the plant's steps without a call into this system). The fingers start at ``initial`` (default open), as the plant's.
 
     Parameters
     ----------
@@ -157,6 +160,7 @@ class FingerDrive(LeafSystem):
                                      prerequisites_of_calc={self._state.ticket()})
         self.DeclareVectorOutputPort("x_desired", 2 * HAND_FINGER_COUNT, self._desired,
                                      prerequisites_of_calc={self.xd_ticket(), self.time_ticket()})
+        self.DeclareStateOutputPort("ramp", self._drive)
 
     def _measured(self, context, output):
         output.SetFromVector(self._state.Eval(context)[self._q_index])

@@ -156,6 +156,29 @@ def test_a_finger_velocity_command_closes_the_plants_fingers_and_opens_them_agai
     np.testing.assert_allclose(measured.Eval(context), np.zeros(3), atol=0.01)
 
 
+def test_the_plant_is_asked_for_the_finger_drive_s_desired_state_between_its_updates():
+    from agriq_drake.description import FINGER_JOINT_NAMES
+
+    station = MakeDynamicStation(Q0, kinematics=KIN, parameters=PARAMS)
+    simulator = Simulator(station)
+    context = simulator.get_mutable_context()
+    for name, size in STATION_INPUTS.items():
+        station.GetInputPort(name).FixValue(context, np.zeros(size))
+    station.GetInputPort("arm.position_commanded").FixValue(context, Q0[5:])
+    station.GetInputPort("hand.finger_velocity_commanded").FixValue(context, [0.5, -0.2, 0.8])
+    hand, drive, plant = (station.GetSubsystemByName(name) for name in ("hand", "drive_command", "plant"))
+    robot = plant.GetModelInstanceByName("agriq")
+    actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices(robot)]
+    slots = [[a.joint().name() for a in actuators].index(name) for name in FINGER_JOINT_NAMES]
+    for t in (0.013, 0.0175, 0.02, 0.1234):  # inside periods and at an update
+        simulator.AdvanceTo(t)
+        expected = hand.GetOutputPort("x_desired").Eval(hand.GetMyContextFromRoot(context))
+        x = drive.GetOutputPort("x_desired").Eval(drive.GetMyContextFromRoot(context))
+        np.testing.assert_array_equal(x[slots], expected[:3])
+        np.testing.assert_array_equal(x[len(actuators) + np.array(slots)], expected[3:])
+    assert expected[0] > 0.0 and expected[2] > 0.0 and expected[1] == 0.0  # two closing, one held open
+
+
 def test_a_target_named_after_its_bunch_keeps_that_bunch_s_truth_where_perception_sees_it_elsewhere():
     vineyard = load_vineyard()
     names = [t.name for t in vineyard.grapes.targets]
