@@ -314,7 +314,7 @@ class BaseBridge:
     Each datagram is decoded with :func:`decode_message` (a malformed one is refused,
     never raised), checked by :func:`format_setpoint`, and ordered by ``utime``: a
     set-point is forwarded only if its ``utime`` is greater than the last forwarded
-    one (docs/lcm_contract.md R3, R6). A datagram byte-identical to the last forwarded
+    one (docs/lcm_contract.md R3, S3). A datagram byte-identical to the last forwarded
     one is a duplicate: ignored and counted, not refused. Refused set-points change
     nothing. Nothing on this path raises, except ``KeyboardInterrupt``.
     """

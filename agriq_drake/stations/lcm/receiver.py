@@ -4,7 +4,10 @@ A receiver takes the datagram a tolerant ``LcmSubscriberSystem`` outputs (``byte
 decoded here when it is new) or a decoded message, and applies the contract of docs/safety.md rules 4 and 5: a message
 is accepted only if it passes its type's check and its ``utime`` is newer than the
 last accepted one; anything else is rejected, counted once, with a reason naming
-the field, and leaves the outputs on the last accepted message. Before the first
+the field, and leaves the outputs on the last accepted message. Ordering by ``utime``
+covers small reorderings only: a message whose clock departs from the stream's by more
+than ``TIMING.stream_jump`` starts a new stream (a restarted driver, a stepped wall
+clock) once a second message confirms it, and is reported once with its size. Before the first
 accepted message the outputs say so (``valid`` = 0, ``status_age`` = inf): their
 values are placeholders, never a measurement.
 """
@@ -18,6 +21,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from agriq_drake.stations.lcm.messages import LOG_PERIOD, MessageRejected, decode_message, message_key, reject
+from agriq_drake.timing import TIMING
 from agriq_drake.values import FrozenValue
 
 __all__ = ["ReceiverMemory", "ValidatingReceiver"]
@@ -38,6 +42,9 @@ class ReceiverMemory(FrozenValue):
     accepted: int = 0                # messages accepted
     rejections: int = 0              # messages rejected
     last_rejection: str = ""         # why the last rejected message was rejected
+    pending: tuple | None = None     # (utime, examined_time) of a jumped message awaiting a second
+    restarts: int = 0                # new streams latched (restarted driver or stepped clock)
+    last_restart: str = ""           # what the last new stream was: the jump's size
 
 
 class ValidatingReceiver(LeafSystem):
@@ -64,6 +71,17 @@ class ValidatingReceiver(LeafSystem):
     last valid message persist; when it commits new rejections it logs them on
     the ``agriq_drake.lcm`` logger, at most once per LOG_PERIOD of context time.
 
+    A new stream: the sender's clock as the receiver follows it is the last accepted
+    ``utime`` plus the receiver's time since it was accepted; a message whose ``utime``
+    departs from that by more than ``stream_jump`` s (forward or back) is not ordered
+    against the old stream. It is held (rejected, "awaiting a second message") and the
+    next message decides: one that follows it (newer, by about the time between them)
+    confirms the new stream, which is latched from it (accepted; :meth:`restarts`
+    counts, :meth:`last_restart` says the jump, logged once); one that follows the old
+    stream is accepted as usual and the held one was a stray. So a clock stepped by any
+    amount, or a driver restarted from 0, costs one message, and a single datagram
+    stamped far off costs nothing but its own rejection.
+
     ``status_age`` = context time - the stamp of the last accepted message, or inf
     before one. A newly accepted message is stamped with the time of the last
     commit before it was seen: the latest instant it is known to have been absent,
@@ -73,9 +91,12 @@ class ValidatingReceiver(LeafSystem):
     Drake's JacoStatusReceiver.
     """
 
-    def __init__(self, lcm_type, input_name):
+    def __init__(self, lcm_type, input_name, *, stream_jump=TIMING.stream_jump):
         super().__init__()
         self._lcm_type = lcm_type
+        self._jump = float(stream_jump)
+        if not (math.isfinite(self._jump) and self._jump > 0.0):
+            raise ValueError(f"stream_jump: expected a finite time > 0 s, received {stream_jump!r}")
         self._message = self.DeclareAbstractInputPort(input_name, AbstractValue.Make(lcm_type()))
         # Before any message the subscriber outputs a default-constructed one: that is
         # "nothing received", not a rejection.
@@ -117,6 +138,14 @@ class ValidatingReceiver(LeafSystem):
         """How many messages this context has accepted."""
         return self.memory(context).accepted
 
+    def restarts(self, context):
+        """How many new streams (a restarted driver, a stepped clock) this context has latched."""
+        return self.memory(context).restarts
+
+    def last_restart(self, context):
+        """The last new stream's jump ("" if none): ``utime jumped ... s``."""
+        return self.memory(context).last_restart
+
     # --- for subclasses ------------------------------------------------------------------
     def _check(self, message):
         raise NotImplementedError
@@ -136,7 +165,7 @@ class ValidatingReceiver(LeafSystem):
         return calc
 
     # --- machinery -----------------------------------------------------------------------
-    def _examine(self, memory, message):
+    def _examine(self, memory, message, now):
         key = message_key(message)  # a subscriber gives the datagram itself: its own key
         if key == memory.examined_key or key == b"":  # the same message again, or an empty (default) datagram
             return memory
@@ -150,6 +179,10 @@ class ValidatingReceiver(LeafSystem):
                 reject("utime", "an integer (us)", repr(utime))
             utime = int(utime)
             values = self._check(message)
+            if memory.utime is not None:
+                jumped = self._jumped(memory, utime, now)
+                if jumped is not None:
+                    return jumped(key, values)
             if memory.utime is not None and utime <= memory.utime:
                 if utime < memory.utime:
                     kind = "an older message"
@@ -164,16 +197,52 @@ class ValidatingReceiver(LeafSystem):
             reason = (f"message: expected a {self._lcm_type.__name__} that can be checked, received one that raised "
                       f"{type(error).__name__}: {error}")
         else:
-            return dataclasses.replace(memory, values=values, utime=utime, accepted_time=memory.examined_time,
-                                       examined_key=key, accepted_key=key, accepted=memory.accepted + 1)
+            return self._accept(memory, key, values, utime)
         return dataclasses.replace(memory, examined_key=key, rejections=memory.rejections + 1, last_rejection=reason)
+
+    @staticmethod
+    def _accept(memory, key, values, utime, **changes):
+        return dataclasses.replace(memory, values=values, utime=utime, accepted_time=memory.examined_time,
+                                   examined_key=key, accepted_key=key, accepted=memory.accepted + 1, pending=None,
+                                   **changes)
+
+    def _jumped(self, memory, utime, now):
+        """None when ``utime`` belongs to the current stream (ordered as usual); else a function
+        (key, values) -> the memory after it: held as a candidate new stream, or latched as one
+        when it confirms the candidate held before. Back: older than the last accepted utime by
+        more than ``stream_jump`` (a delayed message is never older than the one before it).
+        Forward: ahead of the last accepted one by more than the receiver's time since plus
+        ``stream_jump`` (a delay only makes it less ahead)."""
+        if not self._off(utime, memory.utime, memory.accepted_time, now):
+            return None
+        if memory.pending is not None:
+            held_utime, held_time = memory.pending
+            if utime > held_utime and not self._off(utime, held_utime, held_time, now):
+                jump = (held_utime - memory.utime) / 1e6 - (held_time - memory.accepted_time)
+                what = (f"utime jumped {jump:+.6g} s against the last accepted message's clock (from {memory.utime} "
+                        f"to {held_utime} us): a restarted sender or a stepped clock; a new stream from {utime} us")
+                return lambda key, values: self._accept(memory, key, values, utime, restarts=memory.restarts + 1,
+                                                        last_restart=what)
+        jump = (utime - memory.utime) / 1e6 - (now - memory.accepted_time)
+        reason = (f"utime: expected within {self._jump:g} s of the stream's clock ({memory.utime} us plus the "
+                  f"time since), received {utime} ({jump:+.6g} s off: held until a second message confirms a "
+                  f"new stream)")
+        return lambda key, values: dataclasses.replace(memory, examined_key=key, rejections=memory.rejections + 1,
+                                                       last_rejection=reason, pending=(utime, now))
+
+    def _off(self, utime, since_utime, since_time, now):
+        """Whether ``utime`` is off the clock that read ``since_utime`` at receiver time ``since_time``."""
+        ahead = (utime - since_utime) / 1e6
+        return ahead < -self._jump or ahead - (now - since_time) > self._jump
 
     def _calc_memory(self, context, value):
         memory = context.get_abstract_state(self._memory_index).get_value()
         if not self._message.HasValue(context):  # unconnected: nothing received
             value.set_value(memory)
             return
-        value.set_value(self._examine(memory, self._message.Eval(context)))
+        # The context time is read, not declared: a message is examined once, when the input
+        # changes to it (a per-step dependency would recompute every output each step).
+        value.set_value(self._examine(memory, self._message.Eval(context), context.get_time()))
 
     def _commit(self, context, state):
         before = context.get_abstract_state(self._memory_index).get_value()
@@ -181,6 +250,9 @@ class ValidatingReceiver(LeafSystem):
         state.get_mutable_abstract_state(self._memory_index).set_value(memory)
         if memory.rejections > before.rejections:
             self._log_rejections(context.get_time(), memory)
+        if memory.restarts > before.restarts:
+            logging.getLogger("agriq_drake.lcm").warning("%s: a new stream: %s", self.get_name() or type(self).__name__,
+                                                         memory.last_restart)
 
     def _log_rejections(self, now, memory):
         """One warning per LOG_PERIOD at most: how many were rejected since the last line, and the latest reason."""
