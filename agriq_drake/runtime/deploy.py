@@ -21,6 +21,7 @@ import gc
 import sys
 import time
 
+from agriq_drake.lcmtypes import AGRIQ_BASE_STATUS, KINOVA_JACO_STATUS
 from agriq_drake.runtime.status_loop import StatusDrivenLoop, next_tick
 from agriq_drake.runtime.stop import publish_stop
 
@@ -28,6 +29,16 @@ __all__ = ["run_on_robot", "LOOPS"]
 
 # run_on_robot's loop: who sets the pace.
 LOOPS = ("status", "clock")
+
+
+def _sender_time(control, channel, root):
+    """The sender's clock of ``channel``'s status now (s; None without that channel)."""
+    receiver = control.station.receivers.get(channel)
+    if receiver is None:
+        return None
+    station = control.station.diagram
+    context = station.GetSubsystemContext(receiver, station.GetMyContextFromRoot(root))
+    return float(receiver.GetOutputPort("sender_time").Eval(context)[0])
 
 
 def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, realtime_rate=1.0, prog="agriq deploy",
@@ -115,7 +126,9 @@ def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, rea
         code = 1
     finally:
         q_arm = station.GetOutputPort("arm.position_measured").Eval(station_context)
-        publish_stop(lcm, q_arm, start_time=context.get_time(), period=period)
+        publish_stop(lcm, q_arm, start_time=context.get_time(), arm_time=_sender_time(control, KINOVA_JACO_STATUS,
+                                                                                      context),
+                     base_time=_sender_time(control, AGRIQ_BASE_STATUS, context), period=period)
         print(f"{prog}: published zero velocities to the arm and the base", file=sys.stderr)
         control.controller.planning.close()
     return code

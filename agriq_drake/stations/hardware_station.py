@@ -19,7 +19,11 @@ perception.X_RT, .target_id     AGRIQ_TARGET               tolerant subscriber, 
 safety.estop                    AGRIQ_ESTOP                tolerant subscriber, EstopReceiver
 ==============================  =========================  ============================
 
-Commands are published every ``scenario.controller.control_period`` (100 Hz), or, with
+The arm's and the base's commands are stamped in their status's clock (the receiver's
+``sender_time``: the stamp of the last status plus the time since, as Drake's own Jaco
+controller runs on the status clock), and are not sent at all before the first status
+of their channel is accepted: there is nothing to answer, and no measured position to
+send as the reference. Commands are published every ``scenario.controller.control_period`` (100 Hz), or, with
 ``publish_commands="forced"``, only when the loop running the Diagram forces it
 (``HardwareStation.command_publishers``; ``agriq deploy``'s status-driven loop publishes
 each tick's commands as soon as the tick's statuses are taken in). A status is
@@ -242,8 +246,23 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic"):
         lcm = DrakeLcm(scenario.lcm_url())
         builder.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
     period = scenario.controller.control_period
+    subscribers, receivers, serializers = [], {}, {}
+
+    def take_in(channel, lcm_type, receiver, name):
+        subscription = subscribe(builder, lcm, channel, lcm_type, receiver, name=name)
+        subscribers.append((channel, subscription.subscriber))
+        receivers[channel], serializers[channel] = subscription.receiver, subscription.serializer
+        return subscription.receiver
+
+    # The statuses first: each command is stamped in its status's clock and sent only once
+    # there is a status to answer.
+    arm = take_in(KINOVA_JACO_STATUS, lcmt_jaco_status, JacoStatusReceiver(), "jaco_status")
+    base_status = None if setpoint else take_in(AGRIQ_BASE_STATUS, lcmt_agriq_base_status, BaseStatusReceiver(),
+                                                "base_status")
     jaco, jaco_publisher = publish(builder, lcm, KINOVA_JACO_COMMAND, lcmt_jaco_command, JacoCommandSender(),
-                                   name="jaco_command", period=period, forced_only=forced)
+                                   name="jaco_command", period=period, forced_only=forced,
+                                   gate=arm.GetOutputPort("valid"))
+    builder.Connect(arm.GetOutputPort("sender_time"), jaco.GetInputPort("time"))
     command_publishers = [jaco_publisher]
     builder.ExportInput(jaco.GetInputPort("position"), "arm.position_commanded")
     builder.ExportInput(jaco.GetInputPort("velocity"), "arm.velocity_commanded")
@@ -256,7 +275,9 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic"):
             builder.ExportInput(base.GetInputPort(port), port)
     else:
         base, base_publisher = publish(builder, lcm, AGRIQ_BASE_COMMAND, lcmt_agriq_base_command, BaseCommandSender(),
-                                       name="base_command", period=period, forced_only=forced)
+                                       name="base_command", period=period, forced_only=forced,
+                                       gate=base_status.GetOutputPort("valid"))
+        builder.Connect(base_status.GetOutputPort("sender_time"), base.GetInputPort("time"))
         command_publishers.append(base_publisher)
         for port in ("base.wheel_velocity_commanded", "base.pitch_rate_commanded"):
             builder.ExportInput(base.GetInputPort(port), port)
@@ -266,15 +287,6 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic"):
                       PerceptionRequestSender(), name="perception_request", period=period).sender
     builder.ExportInput(request.GetInputPort("perception.request"), "perception.request")
 
-    subscribers, receivers, serializers = [], {}, {}
-
-    def take_in(channel, lcm_type, receiver, name):
-        subscription = subscribe(builder, lcm, channel, lcm_type, receiver, name=name)
-        subscribers.append((channel, subscription.subscriber))
-        receivers[channel], serializers[channel] = subscription.receiver, subscription.serializer
-        return subscription.receiver
-
-    arm = take_in(KINOVA_JACO_STATUS, lcmt_jaco_status, JacoStatusReceiver(), "jaco_status")
     builder.ExportOutput(arm.GetOutputPort("position_measured"), "arm.position_measured")
     builder.ExportOutput(arm.GetOutputPort("velocity_measured"), "arm.velocity_measured")
     builder.ExportOutput(arm.GetOutputPort("finger_position_measured"), "hand.finger_position_measured")
@@ -286,7 +298,6 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic"):
                      "base.status_valid"):
             builder.ExportOutput(base.GetOutputPort(port), port)
     else:
-        base_status = take_in(AGRIQ_BASE_STATUS, lcmt_agriq_base_status, BaseStatusReceiver(), "base_status")
         for port in ("base.wheel_velocity_measured", "base.articulation_measured", "base.pitch_measured"):
             builder.ExportOutput(base_status.GetOutputPort(port), port)
         _export_validity(builder, base_status, "base")

@@ -203,6 +203,14 @@ def test_the_stop_path_sends_zero_velocities_packed_by_the_senders_each_newer_th
     while lcm.HandleSubscriptions(0) > 0:
         pass
     assert list(arm[0].joint_position) == [0.0] * 7  # never a non-finite reference
+    arm.clear()
+    base.clear()
+    # Stamped in each status's clock (drake-jaco-driver stamps statuses with the Unix epoch).
+    publish_stop(lcm, q, start_time=12.34, arm_time=1.7e9, base_time=float("nan"), repeats=2, period=0.001)
+    while lcm.HandleSubscriptions(0) > 0:
+        pass
+    assert [m.utime for m in arm] == [round((1.7e9 + (k + 1) * 0.001) * 1e6) for k in range(2)]
+    assert [m.utime for m in base] == [round((12.34 + (k + 1) * 0.001) * 1e6) for k in range(2)]  # none came
 
 
 def test_a_run_on_the_robot_refuses_an_unknown_loop_before_it_builds_anything():

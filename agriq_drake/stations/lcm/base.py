@@ -99,6 +99,7 @@ class BaseStatusReceiver(ValidatingReceiver):
         - time_measured
         - valid
         - status_age
+        - sender_time
 
     ``base.wheel_velocity_measured`` (2, rad/s) and ``base.wheel_angle_measured``
     (2, rad) are left then right; ``base.articulation_measured`` (1) is delta and

@@ -120,6 +120,7 @@ class JacoCommandReceiver(_ExpiringCommandReceiver):
         - time_measured
         - valid
         - status_age
+        - sender_time
 
     ``arm.velocity_commanded`` (7, rad/s) is the last valid command's joint
     velocity, or zero ``expiry`` s after it (and before any): the arm stops on its
@@ -155,6 +156,7 @@ class BaseCommandReceiver(_ExpiringCommandReceiver):
         - time_measured
         - valid
         - status_age
+        - sender_time
 
     Both outputs are the last valid command's, or zero ``expiry`` s after it (and
     before any).
@@ -183,6 +185,7 @@ class PerceptionRequestReceiver(ValidatingReceiver):
         - time_measured
         - valid
         - status_age
+        - sender_time
 
     ``perception.request`` (1) is the last valid request, 0 (none) before any.
     """

@@ -43,6 +43,7 @@ class EstopReceiver(ValidatingReceiver):
         - time_measured
         - valid
         - status_age
+        - sender_time
 
     ``safety.estop`` is the last valid message's command: 1 stop, 2 reset; 0
     before the first. The SafetyLimiter latches on 1 and clears only on 2.

@@ -217,6 +217,7 @@ class JacoStatusReceiver(ValidatingReceiver):
         - time_measured
         - valid
         - status_age
+        - sender_time
 
     Connect the input to an ``LcmSubscriberSystem`` of ``lcmt_jaco_status``
     (preferably :func:`~agriq_drake.stations.lcm.messages.MakeTolerantLcmSubscriber`),
@@ -232,7 +233,7 @@ class JacoStatusReceiver(ValidatingReceiver):
     accepted message. Before any is accepted, ``valid`` is 0, ``status_age`` is
     inf and the measured outputs are zeros that are not a measurement (Drake's
     receiver outputs the same zeros with no flag). See :class:`ValidatingReceiver`
-    for ``status_age`` and ``time_measured``.
+    for ``status_age``, ``time_measured`` and ``sender_time``.
 
     Parameters
     ----------

@@ -36,6 +36,7 @@ class ReceiverMemory(FrozenValue):
     values: object = None            # what the subclass extracted from the last accepted message; None before any
     utime: int | None = None         # utime of the last accepted message, us
     accepted_time: float = -math.inf  # context time stamped on the last accepted message, s
+    seen_time: float = -math.inf     # context time at which the last accepted message was examined, s
     examined_key: object = None      # message_key of the message last examined
     accepted_key: object = None      # message_key of the last accepted message
     examined_time: float = 0.0       # context time of the last commit of this memory, s
@@ -88,7 +89,11 @@ class ValidatingReceiver(LeafSystem):
     so the age is never under-estimated and never jumps back (it may
     over-estimate by up to one simulator step). ``time_measured`` is the message's
     own ``utime`` in seconds (the sender's clock; 0 before any message), as in
-    Drake's JacoStatusReceiver.
+    Drake's JacoStatusReceiver. ``sender_time`` is the sender's clock now, as far as
+    the receiver knows it: ``time_measured`` plus the time since the message was
+    examined (NaN before any message); the stations stamp their commands with it, so a driver that compares a
+    command's ``utime`` with its own last status (drake-jaco-driver's
+    ``max_timestamp_offset``, 0.1 s) finds them within a control period or two.
     """
 
     def __init__(self, lcm_type, input_name, *, stream_jump=TIMING.stream_jump):
@@ -113,12 +118,14 @@ class ValidatingReceiver(LeafSystem):
         self.DeclareForcedUnrestrictedUpdateEvent(self._commit)  # ExecuteForcedEvents(context): tests, tools
 
     def _declare_status_outputs(self):
-        """Declare ``time_measured``, ``valid`` and ``status_age`` (subclasses call it
+        """Declare ``time_measured``, ``valid``, ``status_age`` and ``sender_time`` (subclasses call it
         after their own outputs, so the port order reads like the docstrings)."""
         self.DeclareVectorOutputPort("time_measured", 1, self._output_time_measured,
                                      prerequisites_of_calc={self._memory_ticket})
         self.DeclareVectorOutputPort("valid", 1, self._output_valid, prerequisites_of_calc={self._memory_ticket})
         self.DeclareVectorOutputPort("status_age", 1, self._output_status_age,
+                                     prerequisites_of_calc={self._memory_ticket, self.time_ticket()})
+        self.DeclareVectorOutputPort("sender_time", 1, self._output_sender_time,
                                      prerequisites_of_calc={self._memory_ticket, self.time_ticket()})
 
     # --- queries -------------------------------------------------------------------------
@@ -197,14 +204,14 @@ class ValidatingReceiver(LeafSystem):
             reason = (f"message: expected a {self._lcm_type.__name__} that can be checked, received one that raised "
                       f"{type(error).__name__}: {error}")
         else:
-            return self._accept(memory, key, values, utime)
+            return self._accept(memory, key, values, utime, now)
         return dataclasses.replace(memory, examined_key=key, rejections=memory.rejections + 1, last_rejection=reason)
 
     @staticmethod
-    def _accept(memory, key, values, utime, **changes):
+    def _accept(memory, key, values, utime, now, **changes):
         return dataclasses.replace(memory, values=values, utime=utime, accepted_time=memory.examined_time,
-                                   examined_key=key, accepted_key=key, accepted=memory.accepted + 1, pending=None,
-                                   **changes)
+                                   seen_time=now, examined_key=key, accepted_key=key, accepted=memory.accepted + 1,
+                                   pending=None, **changes)
 
     def _jumped(self, memory, utime, now):
         """None when ``utime`` belongs to the current stream (ordered as usual); else a function
@@ -221,8 +228,8 @@ class ValidatingReceiver(LeafSystem):
                 jump = (held_utime - memory.utime) / 1e6 - (held_time - memory.accepted_time)
                 what = (f"utime jumped {jump:+.6g} s against the last accepted message's clock (from {memory.utime} "
                         f"to {held_utime} us): a restarted sender or a stepped clock; a new stream from {utime} us")
-                return lambda key, values: self._accept(memory, key, values, utime, restarts=memory.restarts + 1,
-                                                        last_restart=what)
+                return lambda key, values: self._accept(memory, key, values, utime, now,
+                                                        restarts=memory.restarts + 1, last_restart=what)
         jump = (utime - memory.utime) / 1e6 - (now - memory.accepted_time)
         reason = (f"utime: expected within {self._jump:g} s of the stream's clock ({memory.utime} us plus the "
                   f"time since), received {utime} ({jump:+.6g} s off: held until a second message confirms a "
@@ -272,6 +279,13 @@ class ValidatingReceiver(LeafSystem):
         memory = self.memory(context)
         age = math.inf if memory.values is None else max(0.0, context.get_time() - memory.accepted_time)
         output.SetAtIndex(0, age)
+
+    def _output_sender_time(self, context, output):
+        memory = self.memory(context)
+        if memory.utime is None:
+            output.SetAtIndex(0, math.nan)
+        else:
+            output.SetAtIndex(0, memory.utime / 1e6 + max(0.0, context.get_time() - memory.seen_time))
 
     def _output_time_measured(self, context, output):
         memory = self.memory(context)

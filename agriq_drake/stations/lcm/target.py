@@ -71,6 +71,7 @@ class TargetReceiver(ValidatingReceiver):
         - time_measured
         - valid
         - status_age
+        - sender_time
 
     ``perception.X_RT`` (abstract RigidTransform) is the target's pose in the arm
     base frame {R}; ``perception.target_id`` (1) its id, or -1 (no target, X_RT
