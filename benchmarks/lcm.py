@@ -33,8 +33,9 @@ the row) against the hardware emulator:
     - causal latency, the same target read as cause to effect: each status's arrival
       minus the arrival of the first command computed from it. Deploy takes a
       status in while its Diagram is at tick t (the end of the monitor's last step
-      before the take-in) and publishes the commands stamped (utime) t right away;
-      a status first reaches the command stamped t + d h, ``d`` the pipeline depth
+      before the take-in) and publishes the commands of tick t right away (deploy records the
+      utime of each, which is in its status's clock); a status first reaches the command of
+      tick t + d h, ``d`` the pipeline depth
       measured in (1b) with deploy's own loop (0: the one published right after).
     - the controller process's work: the status -> command path, wall and CPU time
       of deploy's main thread from the loop's wake-up (its poll returning) to the
@@ -138,9 +139,6 @@ TARGET_MARGIN = 1.0
 # Channels only the echo process publishes (the emulator does not read them).
 ARM_ECHO = "KINOVA_JACO_COMMAND_ECHO"
 BASE_ECHO = "AGRIQ_BASE_COMMAND_ECHO"
-# Commands with a utime above this (us) are deploy's zero-velocity stops on the way
-# out, stamped with the wall clock; the controller's own carry its clock, from 0.
-STOP_UTIME = 10 ** 12
 # (1b): ticks after a probe within which a command must change for the depth to count.
 MAX_DEPTH = 10
 ARM_PERTURBATION = 1e-3  # rad, every joint
@@ -399,6 +397,9 @@ def _deploy_main(out, *argv):
     scenario = load_scenario(args.scenario_file or deploy_command.hardware_scenario_file(),
                              scenario_name=args.scenario_name, scenario_text=args.scenario_text)
     steps, controls, publishes, woke = [], [], [], [None, None]
+    # channel -> [(controller time, us; utime of the command published then)]: the commands carry
+    # their status's clock (docs/lcm_contract.md section 1), the analysis labels them by tick
+    command_times = {}
     takein = {KINOVA_JACO_STATUS: [], AGRIQ_BASE_STATUS: []}
     lcm = DrakeLcm(scenario.lcm_url())
     for channel, log in takein.items():  # first on the bus: called from the poll before the station's subscribers
@@ -418,6 +419,9 @@ def _deploy_main(out, *argv):
 
         def published(self, time_):  # (context time, wake-up wall and CPU, after-publish wall and CPU)
             publishes.append((time_, woke[0], woke[1], time.perf_counter(), time.thread_time()))
+            for publisher in controls[0].station.command_publishers:  # the utime each has just sent
+                if publisher.last_utime is not None:
+                    command_times.setdefault(publisher.channel, []).append((round(time_ * 1e6), publisher.last_utime))
 
     try:
         code = run_on_robot(scenario, lcm, files=load_scenario_files(scenario), loop=args.loop,
@@ -426,7 +430,8 @@ def _deploy_main(out, *argv):
     finally:
         if timer is not None:
             timer.__exit__(None, None, None)
-    record = {"returncode": code, "steps": steps, "takein": takein, "publishes": publishes}
+    record = {"returncode": code, "steps": steps, "takein": takein, "publishes": publishes,
+              "command_times": command_times}
     if controls and timer is not None:
         period = scenario.controller.control_period
         controller = controls[0].controller
@@ -572,7 +577,10 @@ def device_figures(record, status_channel, command_channel, echo_channel, depth,
     arrivals = record["arrivals"]
     status = np.asarray(arrivals[status_channel], dtype=float).reshape(-1, 2)
     commands = np.asarray(arrivals[command_channel], dtype=float).reshape(-1, 2)
-    commands = commands[commands[:, 1] < STOP_UTIME]
+    # Each command labelled with deploy's tick that published it (its utime is its status's clock);
+    # the stop commands after the loop, published by no tick, drop out.
+    tick_of = {int(u): t for t, u in ((record.get("deploy") or {}).get("command_times") or {}).get(command_channel, [])}
+    commands = np.array([(a, tick_of[int(u)]) for a, u in commands if int(u) in tick_of], dtype=float).reshape(-1, 2)
     lo, hi = round(warmup * 1e6), round(end * 1e6)
     window = commands[(commands[:, 1] >= lo) & (commands[:, 1] <= hi)]
     out = {"commands": int(window.shape[0]), "statuses": int(status.shape[0])}
@@ -589,7 +597,7 @@ def device_figures(record, status_channel, command_channel, echo_channel, depth,
     out["interval_jitter"] = _percentiles(np.abs(intervals - period))
     command_at = _by_utime(commands)
     status_at = _by_utime(status)
-    # causal: status arrival -> arrival of the command stamped k*h + d*h, k the controller's tick at its take-in
+    # causal: status arrival -> arrival of the command of tick k*h + d*h, k the controller's tick at its take-in
     deploy = record.get("deploy") or {}
     if depth is not None and deploy.get("takein"):
         step_t = np.asarray(deploy["steps"], dtype=float)
@@ -1008,8 +1016,8 @@ def run(quick, seed):
             rows.append(("1", f"causal latency, {name}: status -> first command computed from it, p99",
                          ms(r["causal"]), f"<= {TARGET_LATENCY_MS:g} ms",
                          verdict(r["causal"]["p99"] <= TARGET_LATENCY_MS) if full else "n/a",
-                         f"{spread(r['causal'])} statuses; depth {depth_note[d]} (the command stamped "
-                         f"{depth[d]} ticks after the take-in's tick); causal / echo p50 = "
+                         f"{spread(r['causal'])} statuses; depth {depth_note[d]} (the command of the tick "
+                         f"{depth[d]} ticks after the take-in's); causal / echo p50 = "
                          f"{r['causal']['p50'] / r['echo']['p50']:.0f}x"))
             rows.append(("1", f"  {name}: status waits for the controller's poll (arrival -> take-in)",
                          ms(r["takein_wait"], "p50"), "-", "-",

@@ -148,15 +148,23 @@ def velocities(commands):
     return arm, base
 
 
+def command_counts(n, also=()):
+    """Messages expected in ``n`` control periods on the command channels (and on ``also``, every
+    period): the arm's and the base's commands wait for their first status, one period in."""
+    counts = dict.fromkeys(also + COMMAND_CHANNELS, n)
+    counts[KINOVA_JACO_COMMAND] = counts[AGRIQ_BASE_COMMAND] = n - 1
+    return counts
+
+
 def test_the_log_holds_every_channel_at_100_hz_on_the_control_grid(recording):
     _, events, phase = recording
     period_us = int(round(scenario().controller.control_period * 1e6))
     n = steps(scenario().controller.control_period)
     counts = collections.Counter(channel for _, channel, _ in events)
     # every channel once per control period: commands and status at 100 Hz, the
-    # perception node answering at 100 Hz too
-    assert {c: counts[c] for c in STATUS_CHANNELS + COMMAND_CHANNELS} == dict.fromkeys(
-        STATUS_CHANNELS + COMMAND_CHANNELS, n), counts
+    # perception node answering at 100 Hz too; the arm's and the base's commands from
+    # the first status on (none at t = 0, before one arrived)
+    assert {c: counts[c] for c in STATUS_CHANNELS + COMMAND_CHANNELS} == command_counts(n, STATUS_CHANNELS), counts
     stamps = [t for t, _, _ in events]
     assert stamps == sorted(stamps)
     assert all(t % period_us == 0 for t in stamps)  # delivered on the 10 ms grid
@@ -172,7 +180,7 @@ def test_two_replays_of_the_log_yield_the_same_command_stream(replays):
     assert first_phase == second_phase
     counts = collections.Counter(channel for _, channel, _ in first)
     n = steps(scenario().controller.control_period)
-    assert counts == dict.fromkeys(COMMAND_CHANNELS, n)
+    assert counts == command_counts(n)
     # not a stream of stops: the replayed controller drove the base and the arm
     arm, base = velocities(first)
     assert max(abs(v) for row in arm for v in row) > 0.05  # rad/s

@@ -91,7 +91,7 @@ class ValidatingReceiver(LeafSystem):
     own ``utime`` in seconds (the sender's clock; 0 before any message), as in
     Drake's JacoStatusReceiver. ``sender_time`` is the sender's clock now, as far as
     the receiver knows it: ``time_measured`` plus the time since the message was
-    examined (NaN before any message); the stations stamp their commands with it, so a driver that compares a
+    examined (0 before any message, as ``time_measured``: never a number that is not finite); the stations stamp their commands with it, so a driver that compares a
     command's ``utime`` with its own last status (drake-jaco-driver's
     ``max_timestamp_offset``, 0.1 s) finds them within a control period or two.
     """
@@ -283,7 +283,7 @@ class ValidatingReceiver(LeafSystem):
     def _output_sender_time(self, context, output):
         memory = self.memory(context)
         if memory.utime is None:
-            output.SetAtIndex(0, math.nan)
+            output.SetAtIndex(0, 0.0)
         else:
             output.SetAtIndex(0, memory.utime / 1e6 + max(0.0, context.get_time() - memory.seen_time))
 

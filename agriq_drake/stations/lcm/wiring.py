@@ -70,6 +70,15 @@ class GatedLcmPublisher(LeafSystem):
             self.DeclarePeriodicPublishEvent(period, 0.0, self._publish)
         self.DeclareForcedPublishEvent(self._publish)
 
+    @property
+    def channel(self):
+        return self._channel
+
+    @property
+    def last_utime(self):
+        """The utime of the last message sent (None before one)."""
+        return self._last_utime
+
     def get_input_port(self, index=0):  # the message, as LcmPublisherSystem's only port
         return LeafSystem.get_input_port(self, index)
 

@@ -17,6 +17,7 @@ import numpy as np
 
 from agriq_drake.testing.fuzz.wire import INT64_MAX, INT64_MIN, NONFINITE, PART_A_DT, REASON, _doubles
 from agriq_drake.testing.fuzz.logs import RECEIVER_LOGGER, _LogCount, log_period, log_rate_problems, receiver_log
+from agriq_drake.timing import TIMING
 
 # ======================================================================================
 # Generators.
@@ -282,6 +283,9 @@ class Feed:
                           f"receiver: accepted {accepted}, rejected {rejected}")
         # The oracle, from the receiver's state before this payload.
         stale = parsed.ok and before.utime is not None and parsed.fields["utime"] <= before.utime
+        stream = _stream_verdict(before, parsed.fields["utime"], t) if parsed.ok and not violations else None
+        if stream is not None:  # off the stream's clock (docs/lcm_contract.md R6): held, or a new stream confirmed
+            stale = stream == "reject"
         if self.serializer:
             if not parsed.ok:
                 expected = "decode_failure"
@@ -371,6 +375,27 @@ class Feed:
             if not same and np.all(np.isfinite(got)):
                 tally.problem("output_mismatch", path, kind, payload, f"output {name} = {got.tolist()}, the last "
                               f"accepted message says {expected.tolist()}", signature=f"{name}")
+
+
+def _stream_verdict(before, utime, now):
+    """docs/lcm_contract.md R6 for a decodable, valid message with ``utime``, from the receiver's
+    memory ``before`` at receiver time ``now``: None when it is of the current stream (ordered
+    by utime as usual), "reject" when it is off the stream's clock (more than the jump bound
+    older than the last accepted utime, or further ahead of it than the time since plus the
+    bound) and held, "accept" when it follows the one held before it and so starts a new stream."""
+    bound = TIMING.stream_jump
+
+    def off(u, since_utime, since_time):
+        ahead = (u - since_utime) / 1e6
+        return ahead < -bound or ahead - (now - since_time) > bound
+
+    if before.utime is None or not off(utime, before.utime, before.accepted_time):
+        return None
+    if before.pending is not None:
+        held_utime, held_time = before.pending
+        if utime > held_utime and not off(utime, held_utime, held_time):
+            return "accept"
+    return "reject"
 
 
 def check_reason(reason, actual, parsed, violations, stale, channel, kind, payload, path, tally):
