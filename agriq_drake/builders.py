@@ -26,7 +26,7 @@ from agriq_drake.stations.contract import DRIVES, ESTOP_REQUEST, READS, SIM_ONLY
 
 __all__ = ["MakeStation", "MakeController", "MakeSimulation", "MakeEmulator", "MakeLcmSimulation",
            "MakeHardwareControl", "Controller", "Simulation", "Emulator", "LcmSimulation", "HardwareControl",
-           "REPLAY_PERIOD", "ARM_POSITION_GAIN", "CONTROLLER_SIGNALS", "CONTROLLER_OUTPUTS"]
+           "REPLAY_PERIOD", "LOCKSTEP_CLOCK_ORIGIN", "ARM_POSITION_GAIN", "CONTROLLER_SIGNALS", "CONTROLLER_OUTPUTS"]
 
 # s between two frames of a Meshcat recording (the replay).
 REPLAY_PERIOD = 0.1
@@ -322,15 +322,18 @@ def MakeSimulation(scenario, target_poses=None, *, target_names=None, with_geome
     return Simulation(builder.Build(), station, controller, visualizer, injector)
 
 
-def MakeEmulator(scenario, lcm=None, *, target_poses=None, with_geometry=False, files=None):
+def MakeEmulator(scenario, lcm=None, *, target_poses=None, with_geometry=False, files=None, clock_origin=None,
+                 driver="kinova"):
     """The hardware emulator: the scenario's simulated station behind the robot's LCM drivers
     (an :class:`Emulator`: its Diagram and the receivers of what it takes in).
 
     The station :func:`MakeStation` names (dynamic or kinematic) is wrapped in systems
     that behave on LCM like the real drivers (docs/lcm_contract.md,
-    :mod:`agriq_drake.stations.lcm.drivers`): the Kinova driver streams the last
-    joint-velocity command to the arm, stops it ``ARM_COMMAND_EXPIRY`` after commands
-    stop, and publishes ``KINOVA_JACO_STATUS`` at 100 Hz; the base firmware's
+    :mod:`agriq_drake.stations.lcm.drivers`): the Kinova driver (``driver="kinova"``,
+    drake-jaco-driver as it is) executes every valid command as it arrives and sends
+    nothing when commands stop, the arm then stopping ``KINOVA_BUFFER`` s after the last
+    (``driver="contract"``: newer commands only and a stop ``ARM_COMMAND_EXPIRY`` after
+    they stop, docs/lcm_contract.md A4), and it publishes ``KINOVA_JACO_STATUS`` at 100 Hz; the base firmware's
     wheel-speed loop and pitch motor follow ``AGRIQ_BASE_COMMAND``, stop after
     ``BASE_COMMAND_EXPIRY`` without one, and publish ``AGRIQ_BASE_STATUS`` at 100 Hz;
     the perception node answers ``AGRIQ_PERCEPTION_REQUEST`` with the simulated
@@ -342,8 +345,18 @@ def MakeEmulator(scenario, lcm=None, *, target_poses=None, with_geometry=False, 
     ``lcm`` as for :func:`~agriq_drake.stations.hardware_station.MakeHardwareStation`
     (not given: a ``DrakeLcm`` of the scenario's ``DEFAULT_LCM_BUS``, pumped by an
     ``LcmInterfaceSystem`` inside). ``target_poses``, ``with_geometry`` and ``files`` go
-    to the simulated station.
+    to the simulated station. The statuses and observations are stamped ``clock_origin``
+    (s) plus the emulator's time: by default the Unix time when it is built, as the real
+    drivers stamp with the wall clock; a lock-stepped simulation gives a fixed one.
     """
+    import time
+
+    from agriq_drake.stations.lcm.drivers import ARM_COMMAND_EXPIRY
+
+    if driver not in ("kinova", "contract"):
+        raise ValueError(f"driver: expected 'kinova' (drake-jaco-driver as it is) or 'contract' (rule A4), "
+                         f"received {driver!r}")
+    origin = time.time() if clock_origin is None else clock_origin
     from drake import lcmt_jaco_command, lcmt_jaco_status
     from pydrake.lcm import DrakeLcm
     from pydrake.systems.lcm import LcmInterfaceSystem
@@ -381,19 +394,23 @@ def MakeEmulator(scenario, lcm=None, *, target_poses=None, with_geometry=False, 
         for port in ports:
             builder.Connect(station.GetOutputPort(port), publication.sender.GetInputPort(port))
 
-    to_station(KINOVA_JACO_COMMAND, lcmt_jaco_command, JacoCommandReceiver(), "jaco_command",
+    arm_driver = JacoCommandReceiver() if driver == "kinova" else JacoCommandReceiver(expiry=ARM_COMMAND_EXPIRY,
+                                                                                       ordered=True)
+    to_station(KINOVA_JACO_COMMAND, lcmt_jaco_command, arm_driver, "jaco_command",
                "arm.position_commanded", "arm.velocity_commanded", "hand.finger_velocity_commanded")
     to_station(AGRIQ_BASE_COMMAND, lcmt_agriq_base_command, BaseCommandReceiver(), "base_command",
                "base.wheel_velocity_commanded", "base.pitch_rate_commanded")
     to_station(AGRIQ_PERCEPTION_REQUEST, lcmt_agriq_perception_request, PerceptionRequestReceiver(),
                "perception_request", "perception.request")
-    from_station(publish(builder, lcm, KINOVA_JACO_STATUS, lcmt_jaco_status, JacoStatusSender(),
+    from_station(publish(builder, lcm, KINOVA_JACO_STATUS, lcmt_jaco_status, JacoStatusSender(clock_origin=origin),
                          name="jaco_status", period=period), "arm.position_measured", "arm.velocity_measured",
                  "hand.finger_position_measured")
-    from_station(publish(builder, lcm, AGRIQ_BASE_STATUS, lcmt_agriq_base_status, BaseStatusSender(period=period),
+    from_station(publish(builder, lcm, AGRIQ_BASE_STATUS, lcmt_agriq_base_status,
+                         BaseStatusSender(period=period, clock_origin=origin),
                          name="base_status", period=period),
                  "base.wheel_velocity_measured", "base.articulation_measured", "base.pitch_measured")
-    from_station(publish(builder, lcm, AGRIQ_TARGET, lcmt_agriq_target, TargetSender(), name="target",
+    from_station(publish(builder, lcm, AGRIQ_TARGET, lcmt_agriq_target, TargetSender(clock_origin=origin),
+                         name="target",
                          period=period), "perception.X_RT", "perception.target_id")
     for name in SIM_ONLY_OUTPUTS:
         if station.HasOutputPort(name):
@@ -401,6 +418,11 @@ def MakeEmulator(scenario, lcm=None, *, target_poses=None, with_geometry=False, 
     diagram = builder.Build()
     diagram.set_name("emulator")
     return Emulator(diagram, receivers, serializers)
+
+
+# s: the lock-stepped emulator's clock at t = 0 (2025-12-21 00:00 UTC): stamps like a real
+# driver's, from the Unix epoch, and the same in every run, so a run replays bit for bit.
+LOCKSTEP_CLOCK_ORIGIN = 1_766_275_200.0
 
 
 def MakeLcmSimulation(scenario, target_poses=None, *, lcm=None, faults=None, files=None):
@@ -435,7 +457,8 @@ def MakeLcmSimulation(scenario, target_poses=None, *, lcm=None, faults=None, fil
     controller = MakeController(scenario, len(files.target_poses if target_poses is None else target_poses),
                                 files=files)
     builder.AddNamedSystem("controller", controller.diagram)
-    emulator = MakeEmulator(scenario, robot_lcm, target_poses=target_poses, files=files)
+    emulator = MakeEmulator(scenario, robot_lcm, target_poses=target_poses, files=files,
+                            clock_origin=LOCKSTEP_CLOCK_ORIGIN)
     builder.AddNamedSystem("emulator", emulator.diagram)
     connect_controller(builder, station.diagram, controller.diagram)
     for name in ("report", "phase", "target", "safety.stopped", "safety.reasons"):

@@ -681,7 +681,7 @@ def _relayed_run(scenario, poses, until, perturb=None):
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.lcm import LcmInterfaceSystem
 
-    from agriq_drake.builders import MakeEmulator, MakeHardwareControl
+    from agriq_drake.builders import LOCKSTEP_CLOCK_ORIGIN, MakeEmulator, MakeHardwareControl
     from agriq_drake.runtime.status_loop import StatusDrivenLoop
     from agriq_drake.lcmtypes import (AGRIQ_BASE_COMMAND, AGRIQ_BASE_STATUS, AGRIQ_PERCEPTION_REQUEST, AGRIQ_TARGET,
                                       KINOVA_JACO_COMMAND, KINOVA_JACO_STATUS, lcmt_agriq_base_status)
@@ -709,7 +709,8 @@ def _relayed_run(scenario, poses, until, perturb=None):
     robot_side = DiagramBuilder()
     robot_side.AddNamedSystem("robot_lcm", LcmInterfaceSystem(robot))
     robot_side.AddNamedSystem("emulator", MakeEmulator(hardware_scenario("KinematicEmulator"), robot,
-                                                       target_poses=poses).diagram)
+                                                       target_poses=poses,
+                                                       clock_origin=LOCKSTEP_CLOCK_ORIGIN).diagram)
     emulator = Simulator(robot_side.Build())
     control = MakeHardwareControl(scenario, controller_bus, target_count=len(poses), publish_commands="forced", pump=False)
     station = control.station
@@ -746,6 +747,7 @@ def _perturb_base(message):
 
 def bench_depth(sizes):
     """The pipeline depth of the arm and of the base (see (1b)): {"arm": d or None, "base": ..., probes}."""
+    from agriq_drake.builders import LOCKSTEP_CLOCK_ORIGIN
     from agriq_drake.lcmtypes import AGRIQ_BASE_COMMAND, AGRIQ_BASE_STATUS, KINOVA_JACO_COMMAND, KINOVA_JACO_STATUS
 
     # Inline planning: the probe compares two runs message by message, so a plan must arrive at the same
@@ -762,13 +764,14 @@ def bench_depth(sizes):
             ("base", AGRIQ_BASE_STATUS, AGRIQ_BASE_COMMAND, _perturb_base, sizes["base_probes_s"])):
         out[device] = None
         for t0 in probes:
-            u0 = int(round(t0 * 1e6))
+            u0 = int(round((LOCKSTEP_CLOCK_ORIGIN + t0) * 1e6))  # the emulator stamps from its epoch
             perturbed, taken_in = _relayed_run(scenario, poses, t0 + horizon, (status, u0, edit))
             if u0 not in taken_in:
                 out["probes"].append({"device": device, "at_s": t0, "first_change_ticks": None,
                                       "note": "no status with that utime was taken in"})
                 continue
-            t_in = int(round(taken_in[u0] * 1e6))  # the controller's time when it took the status in
+            # the controller's time when it took the status in, in the status's clock (the commands')
+            t_in = int(round((LOCKSTEP_CLOCK_ORIGIN + taken_in[u0]) * 1e6))
             changed = sorted(u for u, data in perturbed[command].items()
                              if u >= t_in and reference[command].get(u) != data)
             ticks = round((changed[0] - t_in) / (period * 1e6)) if changed else None
@@ -797,12 +800,14 @@ def record_commands(seconds):
     period = scenario.controller.control_period
     lcm = DrakeLcm("memq://")
     by_tick = {}
-    for channel in (KINOVA_JACO_COMMAND, AGRIQ_BASE_COMMAND, AGRIQ_PERCEPTION_REQUEST):
-        lcm.Subscribe(channel, lambda data, channel=channel: by_tick.setdefault(
-            round(_utime(data) / (period * 1e6)), []).append((channel, data)))
     gc.collect()
     diagram = MakeLcmSimulation(scenario, task_poses(), lcm=lcm).diagram
     simulator = Simulator(diagram)
+    # Each command under the tick at which the bus delivered it (the Simulator's time: the arm's and
+    # the base's utimes are their statuses' clock, the perception request's the controller's).
+    for channel in (KINOVA_JACO_COMMAND, AGRIQ_BASE_COMMAND, AGRIQ_PERCEPTION_REQUEST):
+        lcm.Subscribe(channel, lambda data, channel=channel: by_tick.setdefault(
+            round(simulator.get_context().get_time() / period), []).append((channel, data)))
     simulator.Initialize()
     start = time.perf_counter()
     simulator.AdvanceTo(seconds)

@@ -10,7 +10,7 @@ from pydrake.systems.analysis import Simulator
 from agriq_drake.lcmtypes import lcmt_agriq_base_command, lcmt_agriq_perception_request
 from agriq_drake.stations.lcm import BaseStatusReceiver, JacoCommandSender, JacoStatusReceiver, TargetReceiver
 from agriq_drake.stations.lcm.base import BaseCommandSender
-from agriq_drake.stations.lcm.drivers import (ARM_COMMAND_EXPIRY, BASE_COMMAND_EXPIRY, BaseCommandReceiver,
+from agriq_drake.stations.lcm.drivers import (ARM_COMMAND_EXPIRY, BASE_COMMAND_EXPIRY, KINOVA_BUFFER, BaseCommandReceiver,
                                               BaseStatusSender, JacoCommandReceiver, JacoStatusSender,
                                               PerceptionRequestReceiver, PerceptionRequestSender, TargetSender)
 
@@ -34,20 +34,37 @@ def jaco_command(utime, position=Q, velocity=V):
     return sender.GetOutputPort("lcmt_jaco_command").Eval(context)
 
 
-def test_the_arm_driver_streams_the_command_and_stops_it_after_the_expiry():
-    dut = JacoCommandReceiver()
+@pytest.mark.parametrize("driver, expiry", [({}, KINOVA_BUFFER),
+                                            ({"expiry": ARM_COMMAND_EXPIRY, "ordered": True}, ARM_COMMAND_EXPIRY)],
+                         ids=["drake-jaco-driver and the arm's buffer", "rule A4"])
+def test_the_arm_driver_streams_the_command_and_the_arm_stops_after_the_expiry(driver, expiry):
+    dut = JacoCommandReceiver(**driver)
     context = dut.CreateDefaultContext()
     simulator = Simulator(dut, context)
     dut.get_input_port(0).FixValue(context, jaco_command(10_000))
     simulator.Initialize()
     np.testing.assert_allclose(dut.GetOutputPort("arm.velocity_commanded").Eval(context), V)
     np.testing.assert_allclose(dut.GetOutputPort("arm.position_commanded").Eval(context), Q)
-    simulator.AdvanceTo(ARM_COMMAND_EXPIRY * 0.9)
+    simulator.AdvanceTo(expiry * 0.9)
     np.testing.assert_allclose(dut.GetOutputPort("arm.velocity_commanded").Eval(context), V)
-    simulator.AdvanceTo(ARM_COMMAND_EXPIRY * 1.1)  # no newer command: the arm stops on its own
+    simulator.AdvanceTo(expiry * 1.1)  # no newer command: the arm stops on its own
     np.testing.assert_array_equal(dut.GetOutputPort("arm.velocity_commanded").Eval(context), np.zeros(7))
     dut.get_input_port(0).FixValue(context, jaco_command(20_000, velocity=-V))  # commands resume
     np.testing.assert_allclose(dut.GetOutputPort("arm.velocity_commanded").Eval(context), -V)
+
+
+def test_the_kinova_driver_executes_an_older_command_the_contract_s_driver_refuses():
+    """drake-jaco-driver's HandleCommandMessage reads no utime: what arrives is executed."""
+    results = {}
+    for name, driver in (("kinova", {}), ("contract", {"expiry": ARM_COMMAND_EXPIRY, "ordered": True})):
+        dut = JacoCommandReceiver(**driver)
+        context = dut.CreateDefaultContext()
+        dut.get_input_port(0).FixValue(context, jaco_command(20_000))
+        dut.ExecuteForcedEvents(context)
+        dut.get_input_port(0).FixValue(context, jaco_command(10_000, velocity=-V))  # older, and different
+        results[name] = np.array(dut.GetOutputPort("arm.velocity_commanded").Eval(context))
+    np.testing.assert_allclose(results["kinova"], -V)
+    np.testing.assert_allclose(results["contract"], V)
 
 
 def test_the_arm_driver_refuses_a_malformed_command_and_treats_it_as_absent():

@@ -4,9 +4,11 @@ The hardware emulator (:func:`agriq_drake.builders.MakeEmulator`) puts these sys
 around a simulated station so that it behaves, on LCM, like the real drivers of
 docs/lcm_contract.md:
 
-- :class:`JacoCommandReceiver` plays the Kinova driver in velocity mode: it
-  streams the last valid ``lcmt_jaco_command`` to the arm and, like the Jaco2,
-  stops the arm on its own once commands stop for ``expiry`` s (driver rule A4);
+- :class:`JacoCommandReceiver` plays the Kinova driver in velocity mode and the arm:
+  by default as drake-jaco-driver is, every valid ``lcmt_jaco_command`` executed as
+  it arrives and nothing sent once they stop, the arm stopping on its own buffer
+  ``KINOVA_BUFFER`` s later; or (``ordered=True, expiry=ARM_COMMAND_EXPIRY``) a driver
+  that meets docs/lcm_contract.md A4;
 - :class:`BaseCommandReceiver` plays the base firmware's 10 ms wheel-speed loop:
   it stops the wheels and the pitch motor after 100 ms without a valid command;
 - :class:`PerceptionRequestReceiver` gives the perception node the controller's
@@ -15,7 +17,8 @@ docs/lcm_contract.md:
   pack the station's measurements and observations.
 
 Receivers validate like the controller's (:class:`ValidatingReceiver`): a
-malformed or stale command is rejected, counted and treated as absent.
+malformed command (and, ordered, a stale one) is rejected, counted and treated as absent.
+The senders stamp from ``clock_origin``, the Unix time at the emulator's start.
 """
 
 import math
@@ -39,7 +42,7 @@ from agriq_drake.stations.lcm.target import ARM_BASE_FRAME
 from agriq_drake.stations.perception import NO_TARGET
 from agriq_drake.timing import TIMING, expired
 
-__all__ = ["ARM_COMMAND_EXPIRY", "BASE_COMMAND_EXPIRY", "BaseCommandReceiver", "BaseStatusSender",
+__all__ = ["ARM_COMMAND_EXPIRY", "BASE_COMMAND_EXPIRY", "KINOVA_BUFFER", "BaseCommandReceiver", "BaseStatusSender",
            "JacoCommandReceiver", "JacoStatusSender", "PerceptionRequestReceiver", "PerceptionRequestSender",
            "TargetSender", "check_base_command", "check_jaco_command", "check_perception_request"]
 
@@ -47,6 +50,19 @@ __all__ = ["ARM_COMMAND_EXPIRY", "BASE_COMMAND_EXPIRY", "BaseCommandReceiver", "
 # firmware the wheels and the pitch (agriq_drake.timing).
 ARM_COMMAND_EXPIRY = TIMING.arm_command_expiry
 BASE_COMMAND_EXPIRY = TIMING.base_command_expiry
+# s the Jaco2 keeps moving at its last velocity once drake-jaco-driver stops sending (the driver
+# sends nothing when no command came, and the arm "will stop moving after a short period of
+# time": its README). [estimate: the period is not documented; 0.1 s, the base firmware's command
+# expiry, until it is measured on the arm]
+KINOVA_BUFFER = 0.1
+
+
+def _clock_origin(value):
+    """``clock_origin`` (s) as whole microseconds, added to the stamps exactly."""
+    value = float(value)
+    if not (math.isfinite(value) and value >= 0.0):
+        raise ValueError(f"clock_origin: expected a finite time >= 0 s, received {value!r}")
+    return int(round(value * 1e6))
 
 
 def check_jaco_command(message, *, num_joints=JACO_JOINT_COUNT, num_fingers=JACO_FINGER_COUNT):
@@ -82,9 +98,9 @@ class _ExpiringCommandReceiver(ValidatingReceiver):
     """A command receiver whose velocity-like outputs fall to zero ``expiry`` s after
     the last valid command (and are zero before the first)."""
 
-    def __init__(self, lcm_type, input_name, expiry):
+    def __init__(self, lcm_type, input_name, expiry, *, ordered=True):
         expiry = check_time("expiry", expiry)
-        super().__init__(lcm_type, input_name)
+        super().__init__(lcm_type, input_name, ordered=ordered)
         self._expiry = expiry
 
     def _live(self, context):
@@ -106,7 +122,7 @@ class _ExpiringCommandReceiver(ValidatingReceiver):
 
 
 class JacoCommandReceiver(_ExpiringCommandReceiver):
-    """The Kinova driver's view of ``lcmt_jaco_command``: velocity mode with expiry.
+    """The Kinova driver and arm's view of ``lcmt_jaco_command``: velocity mode, as the real chain.
 
     .. pydrake_system::
 
@@ -122,16 +138,24 @@ class JacoCommandReceiver(_ExpiringCommandReceiver):
         - status_age
         - sender_time
 
-    ``arm.velocity_commanded`` (7, rad/s) is the last valid command's joint
-    velocity, or zero ``expiry`` s after it (and before any): the arm stops on its
-    own. ``arm.position_commanded`` (7, rad) is the last valid command's position
-    reference (zeros before any; velocity mode does not act on it).
-    ``hand.finger_velocity_commanded`` (3, rad/s) is its finger velocity, with the
-    same expiry.
+    ``arm.velocity_commanded`` (7, rad/s) is the last valid command's joint velocity;
+    ``hand.finger_velocity_commanded`` (3, rad/s) its finger velocity.
+    ``arm.position_commanded`` (7, rad) is its position reference (zeros before any;
+    velocity mode does not act on it).
+
+    By default this is drake-jaco-driver and the Jaco2 (``src/kinova_driver.cc``, its
+    README): every valid command is executed as it arrives, whatever its ``utime``
+    (``ordered=False``), and when commands stop the driver sends nothing more: the arm
+    keeps its last velocity until its own buffer runs out, ``expiry`` =
+    ``KINOVA_BUFFER`` s after the last command, and then stops ("the arm will stop moving
+    after a short period of time"; the period is an estimate). ``ordered=True, expiry=
+    ARM_COMMAND_EXPIRY`` is a driver that meets docs/lcm_contract.md A4: newer commands
+    only, and an explicit stop 50 ms after they stop.
     """
 
-    def __init__(self, *, expiry=ARM_COMMAND_EXPIRY):
-        super().__init__(lcmt_jaco_command, "lcmt_jaco_command", expiry)
+    def __init__(self, *, expiry=None, ordered=False):
+        super().__init__(lcmt_jaco_command, "lcmt_jaco_command", KINOVA_BUFFER if expiry is None else expiry,
+                         ordered=ordered)
         self.DeclareVectorOutputPort("arm.position_commanded", JACO_JOINT_COUNT, self._vector_copier("position"),
                                      prerequisites_of_calc={self._memory_ticket})
         self._declare_expiring("arm.velocity_commanded", "velocity", JACO_JOINT_COUNT)
@@ -215,12 +239,14 @@ class JacoStatusSender(LeafSystem):
 
     Joint positions (rad) and velocities (rad/s, the true rate: docs/lcm_contract.md),
     the 3 finger positions (rad, sent times ``FINGER_URDF_TO_SDK``: the driver's
-    units), finger velocities, torques and currents 0 (not simulated); ``utime`` is
-    the context time. Stateless, direct feedthrough.
+    units, 0-118.68), finger velocities, torques and currents 0 (not simulated); ``utime``
+    is ``clock_origin`` plus the context time (drake-jaco-driver stamps with
+    ``gettimeofday()``: give the Unix time at the start). Stateless, direct feedthrough.
     """
 
-    def __init__(self):
+    def __init__(self, *, clock_origin=0.0):
         super().__init__()
+        self._origin = _clock_origin(clock_origin)
         self._position = self.DeclareVectorInputPort("arm.position_measured", JACO_JOINT_COUNT)
         self._velocity = self.DeclareVectorInputPort("arm.velocity_measured", JACO_JOINT_COUNT)
         self._fingers = self.DeclareVectorInputPort("hand.finger_position_measured", JACO_FINGER_COUNT)
@@ -229,7 +255,7 @@ class JacoStatusSender(LeafSystem):
 
     def _calc(self, context, output):
         message = lcmt_jaco_status()
-        message.utime = utime_from_seconds(context.get_time(), 0.0)
+        message.utime = self._origin + utime_from_seconds(context.get_time(), 0.0)
         message.num_joints = JACO_JOINT_COUNT
         message.joint_position = finite_or_zero(self._position.Eval(context)).tolist()
         message.joint_velocity = finite_or_zero(self._velocity.Eval(context)).tolist()
@@ -258,11 +284,12 @@ class BaseStatusSender(LeafSystem):
 
     The wheel angles are the measured wheel speeds integrated every ``period``
     (the firmware counts encoder ticks; the simulated stations give speeds only).
-    ``utime`` is the context time.
+    ``utime`` is ``clock_origin`` plus the context time.
     """
 
-    def __init__(self, *, period=TIMING.control_period):
+    def __init__(self, *, period=TIMING.control_period, clock_origin=0.0):
         super().__init__()
+        self._origin = _clock_origin(clock_origin)
         self._wheels = self.DeclareVectorInputPort("base.wheel_velocity_measured", 2)
         self._articulation = self.DeclareVectorInputPort("base.articulation_measured", 1)
         self._pitch = self.DeclareVectorInputPort("base.pitch_measured", 1)
@@ -280,7 +307,7 @@ class BaseStatusSender(LeafSystem):
         angles = context.get_discrete_state(self._angles).value()
         wheels = finite_or_zero(self._wheels.Eval(context))
         message = lcmt_agriq_base_status()
-        message.utime = utime_from_seconds(context.get_time(), 0.0)
+        message.utime = self._origin + utime_from_seconds(context.get_time(), 0.0)
         message.left_wheel_angle, message.right_wheel_angle = float(angles[0]), float(angles[1])
         message.left_wheel_velocity, message.right_wheel_velocity = float(wheels[0]), float(wheels[1])
         message.articulation_angle = float(finite_or_zero(self._articulation.Eval(context))[0])
@@ -301,11 +328,12 @@ class TargetSender(LeafSystem):
         - lcmt_agriq_target
 
     The pose X_RT in {R} (frame name "arm_base") and the target's id (-1: none);
-    ``utime`` is the context time.
+    ``utime`` is ``clock_origin`` plus the context time.
     """
 
-    def __init__(self):
+    def __init__(self, *, clock_origin=0.0):
         super().__init__()
+        self._origin = _clock_origin(clock_origin)
         self._X_RT = self.DeclareAbstractInputPort("perception.X_RT", AbstractValue.Make(RigidTransform()))
         self._id = self.DeclareVectorInputPort("perception.target_id", 1)
         self.DeclareAbstractOutputPort("lcmt_agriq_target", lambda: AbstractValue.Make(lcmt_agriq_target()),
@@ -315,7 +343,7 @@ class TargetSender(LeafSystem):
         X_RT = self._X_RT.Eval(context)
         target_id = self._id.Eval(context)[0]
         message = lcmt_agriq_target()
-        message.utime = utime_from_seconds(context.get_time(), 0.0)
+        message.utime = self._origin + utime_from_seconds(context.get_time(), 0.0)
         message.target_id = int(target_id) if np.isfinite(target_id) and target_id >= 0 else NO_TARGET
         message.frame_name = ARM_BASE_FRAME
         message.position = X_RT.translation().tolist()

@@ -9,9 +9,10 @@ Conventions kept from Drake:
 
 - 7 joints and 3 fingers by default (``kJacoDefaultArmNumJoints``,
   ``kJacoDefaultArmNumFingers``); joint angles in rad, joint rates in rad/s,
-  ``utime`` in microseconds of the sender's clock (context time for the sender).
-- Finger values on the wire are in the Kinova SDK's units; the URDF's finger
-  joints are radians. ``kFingerSdkToUrdf = 1.34 / 118.68`` converts positions and
+  ``utime`` in microseconds of the sender's clock (for the command sender its ``time``
+  input, which the hardware station gives as the arm status's clock).
+- Finger values on the wire are the driver's: the Kinova SDK's 0-6800 read as
+  radians (0-118.68); the URDF's finger joints are radians. ``kFingerSdkToUrdf = 1.34 / 118.68`` converts positions and
   velocities (the SDK's 0-6800 range, 118.68 once read as radians, maps onto
   the URDF's 0-1.34 rad); its inverse goes the other way. Finger torques and
   currents are not scaled.

@@ -83,6 +83,10 @@ class ValidatingReceiver(LeafSystem):
     amount, or a driver restarted from 0, costs one message, and a single datagram
     stamped far off costs nothing but its own rejection.
 
+    With ``ordered=False`` every valid message is accepted as it arrives, whatever its
+    ``utime`` (drake-jaco-driver executes every command it receives: ``HandleCommandMessage``
+    in ``src/kinova_driver.cc`` reads neither ``utime`` nor ``joint_position``).
+
     ``status_age`` = context time - the stamp of the last accepted message, or inf
     before one. A newly accepted message is stamped with the time of the last
     commit before it was seen: the latest instant it is known to have been absent,
@@ -96,9 +100,10 @@ class ValidatingReceiver(LeafSystem):
     ``max_timestamp_offset``, 0.1 s) finds them within a control period or two.
     """
 
-    def __init__(self, lcm_type, input_name, *, stream_jump=TIMING.stream_jump):
+    def __init__(self, lcm_type, input_name, *, stream_jump=TIMING.stream_jump, ordered=True):
         super().__init__()
         self._lcm_type = lcm_type
+        self._ordered = bool(ordered)
         self._jump = float(stream_jump)
         if not (math.isfinite(self._jump) and self._jump > 0.0):
             raise ValueError(f"stream_jump: expected a finite time > 0 s, received {stream_jump!r}")
@@ -145,6 +150,11 @@ class ValidatingReceiver(LeafSystem):
         """How many messages this context has accepted."""
         return self.memory(context).accepted
 
+    @property
+    def ordered(self):
+        """Whether messages are ordered by ``utime`` (False: each valid one is taken as it arrives)."""
+        return self._ordered
+
     def restarts(self, context):
         """How many new streams (a restarted driver, a stepped clock) this context has latched."""
         return self.memory(context).restarts
@@ -186,6 +196,8 @@ class ValidatingReceiver(LeafSystem):
                 reject("utime", "an integer (us)", repr(utime))
             utime = int(utime)
             values = self._check(message)
+            if not self._ordered:  # every valid message, in the order it arrives
+                return self._accept(memory, key, values, utime, now)
             if memory.utime is not None:
                 jumped = self._jumped(memory, utime, now)
                 if jumped is not None:

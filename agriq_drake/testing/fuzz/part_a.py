@@ -282,8 +282,10 @@ class Feed:
             tally.problem("miscount", path, kind, payload, f"a datagram the serializer rejected changed the "
                           f"receiver: accepted {accepted}, rejected {rejected}")
         # The oracle, from the receiver's state before this payload.
-        stale = parsed.ok and before.utime is not None and parsed.fields["utime"] <= before.utime
-        stream = _stream_verdict(before, parsed.fields["utime"], t) if parsed.ok and not violations else None
+        ordered = self.receiver.ordered  # False: the Kinova driver's view, every valid command as it comes
+        stale = ordered and parsed.ok and before.utime is not None and parsed.fields["utime"] <= before.utime
+        stream = (_stream_verdict(before, parsed.fields["utime"], t) if ordered and parsed.ok and not violations
+                  else None)
         if stream is not None:  # off the stream's clock (docs/lcm_contract.md R6): held, or a new stream confirmed
             stale = stream == "reject"
         if self.serializer:

@@ -197,7 +197,8 @@ def _inject(channel, receiver, context, generator, monitor, lcm, run):
         if payload == memory.examined_key:
             expected = "unchanged"
             break
-        if violations or (memory.utime is not None and parsed.fields["utime"] <= memory.utime):
+        stale = receiver.ordered and memory.utime is not None and parsed.fields["utime"] <= memory.utime
+        if violations or stale:
             expected = "reject"
             break
     else:
