@@ -3,8 +3,9 @@
 :func:`run_on_robot` builds the controller on the hardware station
 (:func:`agriq_drake.builders.MakeHardwareControl`) on the bus, runs it in real time,
 prints the supervisor's phase as it changes and the table per target at the end, and on
-Ctrl-C, at the end of the run or on any error publishes zero velocities to the arm and the
-base (:func:`agriq_drake.runtime.stop.publish_stop`) before it returns.
+Ctrl-C, SIGTERM (what ``systemd`` and ``docker stop`` send) or SIGHUP (a closed terminal), at
+the end of the run or on any error publishes zero velocities to the arm and the base
+(:func:`agriq_drake.runtime.stop.publish_stop`) before it returns.
 
 Two ways to keep time: ``loop="status"`` (the default) lets the robot's statuses drive it
 (:class:`agriq_drake.runtime.status_loop.StatusDrivenLoop`); ``loop="clock"`` is Drake's
@@ -18,7 +19,9 @@ and publishes; the bus is the caller's own ``lcm``, on which it may subscribe to
 """
 
 import gc
+import signal
 import sys
+import threading
 import time
 
 from agriq_drake.lcmtypes import AGRIQ_BASE_STATUS, KINOVA_JACO_STATUS
@@ -29,6 +32,35 @@ __all__ = ["run_on_robot", "LOOPS"]
 
 # run_on_robot's loop: who sets the pace.
 LOOPS = ("status", "clock")
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP, taken as Ctrl-C is: the run stops the robot and returns 128 + the signal."""
+
+    def __init__(self, signum):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated(signum)
+
+
+def _handle_stop_signals(handler):
+    """Set ``handler`` for SIGTERM and SIGHUP (and, with SIG_IGN, SIGINT too); the handlers it
+    replaced. Outside the main thread signals cannot be handled: nothing is changed."""
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+    numbers = STOP_SIGNALS if handler is signal.SIG_IGN else STOP_SIGNALS[1:]
+    return {number: signal.signal(number, handler) for number in numbers}
+
+
+def _restore_signals(previous):
+    for number, handler in previous.items():
+        signal.signal(number, handler)
 
 
 def _sender_time(control, channel, root):
@@ -53,7 +85,7 @@ def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, rea
     clock loop has no wait or publish of its own and ignores it.
 
     0: done, and every target the planner called feasible was reached and placed; 1: not, or
-    an error; 130: Ctrl-C. Progress goes to stderr, the table to stdout.
+    an error; 130: Ctrl-C; 143: SIGTERM; 129: SIGHUP. Progress goes to stderr, the table to stdout.
     """
     from pydrake.systems.analysis import Simulator
 
@@ -84,10 +116,12 @@ def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, rea
     station_context = station.GetMyContextFromRoot(context)
     duration = duration if duration is not None else scenario.simulation_duration
     where = "a worker process" if control.controller.planning.background else "the control loop"
-    print(f"{prog}: controller on {scenario.lcm_url()}, {len(names)} targets, planning in {where}; "
-          f"Ctrl-C stops the robot", file=sys.stderr)
     code, phase, last = 1, Phase.START, None
+    previous = _handle_stop_signals(_raise_terminated)  # SIGTERM and SIGHUP stop the robot as Ctrl-C does
     try:
+        # Printed once the handlers are in place: from here a signal stops the robot.
+        print(f"{prog}: controller on {scenario.lcm_url()}, {len(names)} targets, planning in {where}; "
+              f"Ctrl-C stops the robot", file=sys.stderr, flush=True)
         simulator.Initialize()
         # Everything built so far lives as long as the run: keep it out of the garbage
         # collector's full passes, whose pauses would land inside ticks.
@@ -118,6 +152,9 @@ def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, rea
         failed = [r["target"] for r in rows
                   if not (r["reached"] and r["placed"]) and not r["reason"].startswith("infeasible")]
         code = 0 if phase == Phase.DONE and not failed else 1
+    except Terminated as signal_received:
+        print(f"{prog}: {signal_received}; stopping the robot", file=sys.stderr)
+        code = 128 + signal_received.signum
     except KeyboardInterrupt:
         print(f"{prog}: interrupted; stopping the robot", file=sys.stderr)
         code = 130
@@ -125,10 +162,13 @@ def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, rea
         print(f"{prog}: {type(error).__name__}: {error}; stopping the robot", file=sys.stderr)
         code = 1
     finally:
+        _restore_signals(previous)
+        ignored = _handle_stop_signals(signal.SIG_IGN)  # nothing interrupts the stop path
         q_arm = station.GetOutputPort("arm.position_measured").Eval(station_context)
         publish_stop(lcm, q_arm, start_time=context.get_time(), arm_time=_sender_time(control, KINOVA_JACO_STATUS,
                                                                                       context),
                      base_time=_sender_time(control, AGRIQ_BASE_STATUS, context), period=period)
         print(f"{prog}: published zero velocities to the arm and the base", file=sys.stderr)
         control.controller.planning.close()
+        _restore_signals(ignored)
     return code

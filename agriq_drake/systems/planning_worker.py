@@ -72,9 +72,22 @@ class InlinePlanning:
         """Nothing to stop."""
 
 
-def _start_worker():
-    """In the worker process: behind the control loop, and Ctrl-C is the parent's to handle."""
+# linux/prctl.h: the signal a process gets when its parent dies.
+PR_SET_PDEATHSIG = 1
+
+
+def _start_worker(parent):
+    """In the worker process: behind the control loop, Ctrl-C is the parent's to handle, and the
+    worker dies with its parent (``parent``, its pid), however that dies: the kernel sends it
+    SIGKILL when the parent exits (Linux ``prctl(PR_SET_PDEATHSIG)``), and a parent already gone
+    before that was set ends it here."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    if os.getppid() != parent:
+        os._exit(1)
     try:
         os.nice(WORKER_NICENESS)
     except OSError:  # not allowed here: run at the parent's priority
@@ -122,7 +135,8 @@ class BackgroundPlanning:
 
     def __init__(self):
         self._pool = concurrent.futures.ProcessPoolExecutor(
-            max_workers=1, mp_context=multiprocessing.get_context("spawn"), initializer=_start_worker)
+            max_workers=1, mp_context=multiprocessing.get_context("spawn"), initializer=_start_worker,
+            initargs=(os.getpid(),))
         with _main_module_hidden():  # the pool starts its one process on the first submit
             self._started = self._pool.submit(_started)
 
