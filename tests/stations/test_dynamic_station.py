@@ -135,13 +135,19 @@ def test_make_simulation_builds_the_dynamic_station_for_a_dynamic_scenario():
                                [0.0, 0.0, np.pi / 2], atol=1e-12)
 
 
-def test_a_finger_velocity_command_closes_the_plants_fingers_and_opens_them_again():
+def held_station():
+    """The station with every command zero (the arm held at Q0); (station, simulator, context)."""
     station = MakeDynamicStation(Q0, kinematics=KIN, parameters=PARAMS)
     simulator = Simulator(station)
     context = simulator.get_mutable_context()
     for name, size in STATION_INPUTS.items():
         station.GetInputPort(name).FixValue(context, np.zeros(size))
     station.GetInputPort("arm.position_commanded").FixValue(context, Q0[5:])
+    return station, simulator, context
+
+
+def test_a_finger_velocity_command_closes_the_plants_fingers_and_opens_them_again():
+    station, simulator, context = held_station()
     fingers = station.GetInputPort("hand.finger_velocity_commanded")
     measured = station.GetOutputPort("hand.finger_position_measured")
     fingers.FixValue(context, [0.5, 0.5, 5.0])  # 5 rad/s is the speed limit, 1 rad/s
@@ -159,12 +165,7 @@ def test_a_finger_velocity_command_closes_the_plants_fingers_and_opens_them_agai
 def test_the_plant_is_asked_for_the_finger_drive_s_desired_state_between_its_updates():
     from agriq_drake.description import FINGER_JOINT_NAMES
 
-    station = MakeDynamicStation(Q0, kinematics=KIN, parameters=PARAMS)
-    simulator = Simulator(station)
-    context = simulator.get_mutable_context()
-    for name, size in STATION_INPUTS.items():
-        station.GetInputPort(name).FixValue(context, np.zeros(size))
-    station.GetInputPort("arm.position_commanded").FixValue(context, Q0[5:])
+    station, simulator, context = held_station()
     station.GetInputPort("hand.finger_velocity_commanded").FixValue(context, [0.5, -0.2, 0.8])
     hand, drive, plant = (station.GetSubsystemByName(name) for name in ("hand", "drive_command", "plant"))
     robot = plant.GetModelInstanceByName("agriq")
