@@ -21,11 +21,16 @@ class Timing:
     planning_period: float = 0.1
     # s: a status older than this is not valid (docs/safety.md rule 3).
     status_timeout: float = 0.05
-    # s: a message whose utime departs from the sender's clock as the receiver has followed it
-    # (the last accepted utime plus the receiver's time since) by more than this is not a
-    # reordering but a new stream: a restarted driver or a stepped clock (docs/lcm_contract.md
-    # R6). A reordering larger than the status timeout could only bring a status too old to use.
-    stream_jump: float = 0.05
+    # s: how far back a message's utime may be from the last accepted one and still be a
+    # reordering of the stream; further back it is a new stream (a restarted driver, a clock
+    # stepped back; docs/lcm_contract.md R6). A reordering larger than the status timeout could
+    # only bring a status too old to use.
+    stream_jump_back: float = 0.05
+    # s: how far a message's utime may run ahead of the last accepted one, beyond the time the
+    # receiver has run since, and still be the same stream; further ahead it is held until a
+    # second message confirms a new stream (a clock stepped forward, a stray stamp). Larger than
+    # a stall of the controller's loop, during which its clock does not run while the driver's does.
+    stream_jump_ahead: float = 0.5
     # s without a valid arm request before the SafetyLimiter stops the arm (docs/safety.md rules 1-2).
     arm_watchdog: float = 0.05
     # s without a valid base request before the SafetyLimiter stops wheels and pitch (rules 1-2).

@@ -193,7 +193,7 @@ class Outputs(typing.NamedTuple):
     hand_command: float  # a HandCommand
     phase: float
     target: float
-    released: float  # samples released over the container so far (the next goes to place_cell(released, cells))
+    released: float  # samples released by the targets before this one (it goes to place_cell(released, cells))
 
 
 def initial(task, now):
@@ -213,7 +213,9 @@ def outputs(state):
 
 
 def _released(state):
-    return sum(outcome.placed for outcome in state.outcomes)
+    """Samples released by the targets before the current one: the cell the current one's goes to
+    (its own release does not move the count until the next target, so its plan stays valid)."""
+    return sum(outcome.placed for outcome in state.outcomes[:state.target])
 
 
 def report(state):

@@ -63,14 +63,20 @@ def _restore_signals(previous):
         signal.signal(number, handler)
 
 
-def _sender_time(control, channel, root):
-    """The sender's clock of ``channel``'s status now (s; None without that channel)."""
+def _stop_stamp(control, channel, publisher, root):
+    """Where the stop commands of ``channel``'s device start (s, its status's clock): the
+    sender's clock now, or the last command sent if that is later (a stamp the publisher
+    moved on); None without that channel or before its first status."""
     receiver = control.station.receivers.get(channel)
     if receiver is None:
         return None
     station = control.station.diagram
     context = station.GetSubsystemContext(receiver, station.GetMyContextFromRoot(root))
-    return float(receiver.GetOutputPort("sender_time").Eval(context)[0])
+    if receiver.GetOutputPort("valid").Eval(context)[0] < 0.5:
+        return None
+    stamp = float(receiver.GetOutputPort("sender_time").Eval(context)[0])
+    last = getattr(publisher, "last_utime", None)
+    return stamp if last is None else max(stamp, last / 1e6)
 
 
 def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, realtime_rate=1.0, prog="agriq deploy",
@@ -162,13 +168,14 @@ def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, rea
         print(f"{prog}: {type(error).__name__}: {error}; stopping the robot", file=sys.stderr)
         code = 1
     finally:
-        _restore_signals(previous)
         ignored = _handle_stop_signals(signal.SIG_IGN)  # nothing interrupts the stop path
         q_arm = station.GetOutputPort("arm.position_measured").Eval(station_context)
-        publish_stop(lcm, q_arm, start_time=context.get_time(), arm_time=_sender_time(control, KINOVA_JACO_STATUS,
-                                                                                      context),
-                     base_time=_sender_time(control, AGRIQ_BASE_STATUS, context), period=period)
+        publishers = dict(zip((KINOVA_JACO_STATUS, AGRIQ_BASE_STATUS), control.station.command_publishers))
+        publish_stop(lcm, q_arm, start_time=context.get_time(),
+                     arm_time=_stop_stamp(control, KINOVA_JACO_STATUS, publishers.get(KINOVA_JACO_STATUS), context),
+                     base_time=_stop_stamp(control, AGRIQ_BASE_STATUS, publishers.get(AGRIQ_BASE_STATUS), context),
+                     period=period)
         print(f"{prog}: published zero velocities to the arm and the base", file=sys.stderr)
         control.controller.planning.close()
-        _restore_signals(ignored)
+        _restore_signals({**ignored, **previous})  # SIGINT as it was, SIGTERM and SIGHUP as before the run
     return code

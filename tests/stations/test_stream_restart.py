@@ -51,8 +51,8 @@ class Stream:
         return start_us + count * PERIOD * 1e6
 
 
-@pytest.mark.parametrize("step_s", [-1.0, 1.0, -HOUR, HOUR], ids=["back 1 s", "forward 1 s", "back 1 h",
-                                                                   "forward 1 h"])
+@pytest.mark.parametrize("step_s", [-0.1, -1.0, 1.0, -HOUR, HOUR], ids=["back 0.1 s", "back 1 s", "forward 1 s",
+                                                                         "back 1 h", "forward 1 h"])
 def test_a_stepped_wall_clock_costs_one_status_and_is_reported_once_with_its_size(step_s):
     stream = Stream()
     utime = stream.run(50, EPOCH_US)
@@ -103,6 +103,29 @@ def test_a_pause_of_the_driver_is_not_a_jump():
     assert stream.dut.restarts(stream.context) == 0 and stream.dut.rejections(stream.context) == 0
 
 
+def test_a_stall_of_the_controller_is_not_a_jump():
+    stream = Stream()
+    utime = stream.run(20, EPOCH_US)
+    # the controller's loop stalled 0.3 s: its clock did not run while the driver's did, and the
+    # next status it takes in is stamped 0.3 s on
+    stream.run(20, utime + 30 * PERIOD * 1e6)
+    assert stream.dut.restarts(stream.context) == 0 and stream.dut.rejections(stream.context) == 0
+
+
+def test_an_e_stop_s_stop_is_never_held_nor_refused_as_old():
+    from agriq_drake.stations.lcm.estop import EstopReceiver, make_estop
+
+    stream = Stream(EstopReceiver(), lambda utime: make_estop(utime, reset=True))
+    utime = stream.run(5, EPOCH_US)
+    for stamp in (utime + 1.2e6, utime - 10 * 1e6):  # another sender's clock, ahead; and one behind
+        stream.make = lambda utime: make_estop(utime)
+        stream.send(stamp)
+        assert stream.dut.GetOutputPort("safety.estop").Eval(stream.context)[0] == 1.0
+        stream.make = lambda utime: make_estop(utime, reset=True)
+        stream.send(utime + 2)  # ordered, and behind the held stream: refused, the stop holds
+    assert stream.dut.restarts(stream.context) == 0
+
+
 def test_a_status_delayed_on_the_way_is_not_a_jump():
     stream = Stream()
     utime = stream.run(20, EPOCH_US)
@@ -120,5 +143,7 @@ def test_the_base_status_receiver_treats_its_stream_alike():
 
 
 def test_a_bad_stream_jump_is_named():
-    with pytest.raises(ValueError, match=r"stream_jump: expected a finite time > 0 s, received 0.0"):
-        mut.ValidatingReceiver(object, "x", stream_jump=0.0)
+    with pytest.raises(ValueError, match=r"stream_jump_back: expected a finite time > 0 s, received 0.0"):
+        mut.ValidatingReceiver(object, "x", stream_jump_back=0.0)
+    with pytest.raises(ValueError, match=r"stream_jump_ahead: expected a finite time > 0 s, received -1"):
+        mut.ValidatingReceiver(object, "x", stream_jump_ahead=-1)

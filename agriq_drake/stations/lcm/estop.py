@@ -46,11 +46,14 @@ class EstopReceiver(ValidatingReceiver):
         - sender_time
 
     ``safety.estop`` is the last valid message's command: 1 stop, 2 reset; 0
-    before the first. The SafetyLimiter latches on 1 and clears only on 2.
+    before the first. The SafetyLimiter latches on 1 and clears only on 2. A stop is
+    taken whatever its ``utime`` (never held as the start of a new stream, never refused
+    as older: an e-stop may come from several senders, each on its own clock, one press
+    at a time); a reset is ordered as every message is.
     """
 
     def __init__(self):
-        super().__init__(lcmt_agriq_estop, "lcmt_agriq_estop")
+        super().__init__(lcmt_agriq_estop, "lcmt_agriq_estop", always_accept=lambda values: values["command"][0] == 1)
         self.DeclareVectorOutputPort("safety.estop", 1, self._vector_copier("command"),
                                      prerequisites_of_calc={self._memory_ticket})
         self._declare_status_outputs()

@@ -5,9 +5,10 @@ decoded here when it is new) or a decoded message, and applies the contract of d
 is accepted only if it passes its type's check and its ``utime`` is newer than the
 last accepted one; anything else is rejected, counted once, with a reason naming
 the field, and leaves the outputs on the last accepted message. Ordering by ``utime``
-covers small reorderings only: a message whose clock departs from the stream's by more
-than ``TIMING.stream_jump`` starts a new stream (a restarted driver, a stepped wall
-clock) once a second message confirms it, and is reported once with its size. Before the first
+covers small reorderings only: a message more than ``TIMING.stream_jump_back`` older than
+the last accepted one, or more than ``TIMING.stream_jump_ahead`` ahead of the stream's
+clock, starts a new stream (a restarted driver, a stepped wall clock) once a second
+message confirms it, and is reported once with its size. Before the first
 accepted message the outputs say so (``valid`` = 0, ``status_age`` = inf): their
 values are placeholders, never a measurement.
 """
@@ -72,16 +73,23 @@ class ValidatingReceiver(LeafSystem):
     last valid message persist; when it commits new rejections it logs them on
     the ``agriq_drake.lcm`` logger, at most once per LOG_PERIOD of context time.
 
-    A new stream: the sender's clock as the receiver follows it is the last accepted
-    ``utime`` plus the receiver's time since it was accepted; a message whose ``utime``
-    departs from that by more than ``stream_jump`` s (forward or back) is not ordered
-    against the old stream. It is held (rejected, "awaiting a second message") and the
-    next message decides: one that follows it (newer, by about the time between them)
-    confirms the new stream, which is latched from it (accepted; :meth:`restarts`
-    counts, :meth:`last_restart` says the jump, logged once); one that follows the old
-    stream is accepted as usual and the held one was a stray. So a clock stepped by any
-    amount, or a driver restarted from 0, costs one message, and a single datagram
-    stamped far off costs nothing but its own rejection.
+    A new stream: a message more than ``stream_jump_back`` s older than the last accepted
+    one, or ahead of it by more than the receiver's time since plus ``stream_jump_ahead``
+    s, is not ordered against the old stream. It is held (rejected, "held until a second
+    message confirms a new stream") and the next message decides: one that follows it
+    (newer, and not itself off its clock) confirms the new stream, which is latched from it
+    (accepted; :meth:`restarts` counts, :meth:`last_restart` says the jump, logged once);
+    one that follows the old stream is accepted as usual and the held one was a stray. So
+    a driver restarted from 0, or a clock stepped back by more than ``stream_jump_back``
+    or forward by more than ``stream_jump_ahead``, costs one message; a clock stepped back
+    by less is a reordering (its messages are older until its clock passes the last
+    accepted one, at most ``stream_jump_back``); a single datagram stamped far off costs
+    nothing but its own rejection. Two messages delayed alike by more than
+    ``stream_jump_back`` behind newer ones are a stream of their own: latched, and left
+    again for the live one by the same rule.
+
+    ``always_accept``, optional: values -> bool; a valid message for which it is true is
+    accepted whatever its ``utime`` (the e-stop's stop: never held, never refused as old).
 
     With ``ordered=False`` every valid message is accepted as it arrives, whatever its
     ``utime`` (drake-jaco-driver executes every command it receives: ``HandleCommandMessage``
@@ -100,13 +108,16 @@ class ValidatingReceiver(LeafSystem):
     ``max_timestamp_offset``, 0.1 s) finds them within a control period or two.
     """
 
-    def __init__(self, lcm_type, input_name, *, stream_jump=TIMING.stream_jump, ordered=True):
+    def __init__(self, lcm_type, input_name, *, stream_jump_back=TIMING.stream_jump_back,
+                 stream_jump_ahead=TIMING.stream_jump_ahead, ordered=True, always_accept=None):
         super().__init__()
         self._lcm_type = lcm_type
         self._ordered = bool(ordered)
-        self._jump = float(stream_jump)
-        if not (math.isfinite(self._jump) and self._jump > 0.0):
-            raise ValueError(f"stream_jump: expected a finite time > 0 s, received {stream_jump!r}")
+        self._always_accept = always_accept
+        for name, value in (("stream_jump_back", stream_jump_back), ("stream_jump_ahead", stream_jump_ahead)):
+            if not (math.isfinite(float(value)) and float(value) > 0.0):
+                raise ValueError(f"{name}: expected a finite time > 0 s, received {value!r}")
+        self._back, self._ahead = float(stream_jump_back), float(stream_jump_ahead)
         self._message = self.DeclareAbstractInputPort(input_name, AbstractValue.Make(lcm_type()))
         # Before any message the subscriber outputs a default-constructed one: that is
         # "nothing received", not a rejection.
@@ -196,8 +207,8 @@ class ValidatingReceiver(LeafSystem):
                 reject("utime", "an integer (us)", repr(utime))
             utime = int(utime)
             values = self._check(message)
-            if not self._ordered:  # every valid message, in the order it arrives
-                return self._accept(memory, key, values, utime, now)
+            if not self._ordered or (self._always_accept is not None and self._always_accept(values)):
+                return self._accept(memory, key, values, utime, now)  # whatever its utime
             if memory.utime is not None:
                 jumped = self._jumped(memory, utime, now)
                 if jumped is not None:
@@ -229,9 +240,9 @@ class ValidatingReceiver(LeafSystem):
         """None when ``utime`` belongs to the current stream (ordered as usual); else a function
         (key, values) -> the memory after it: held as a candidate new stream, or latched as one
         when it confirms the candidate held before. Back: older than the last accepted utime by
-        more than ``stream_jump`` (a delayed message is never older than the one before it).
-        Forward: ahead of the last accepted one by more than the receiver's time since plus
-        ``stream_jump`` (a delay only makes it less ahead)."""
+        more than ``stream_jump_back`` (a delayed message is not older than the one before
+        it). Forward: ahead of the last accepted one by more than the receiver's time since
+        plus ``stream_jump_ahead`` (a delay only makes it less ahead)."""
         if not self._off(utime, memory.utime, memory.accepted_time, now):
             return None
         if memory.pending is not None:
@@ -243,16 +254,16 @@ class ValidatingReceiver(LeafSystem):
                 return lambda key, values: self._accept(memory, key, values, utime, now,
                                                         restarts=memory.restarts + 1, last_restart=what)
         jump = (utime - memory.utime) / 1e6 - (now - memory.accepted_time)
-        reason = (f"utime: expected within {self._jump:g} s of the stream's clock ({memory.utime} us plus the "
-                  f"time since), received {utime} ({jump:+.6g} s off: held until a second message confirms a "
-                  f"new stream)")
+        reason = (f"utime: expected at most {self._back:g} s before and {self._ahead:g} s ahead of the stream's "
+                  f"clock ({memory.utime} us plus the time since), received {utime} ({jump:+.6g} s off: held until "
+                  f"a second message confirms a new stream)")
         return lambda key, values: dataclasses.replace(memory, examined_key=key, rejections=memory.rejections + 1,
                                                        last_rejection=reason, pending=(utime, now))
 
     def _off(self, utime, since_utime, since_time, now):
         """Whether ``utime`` is off the clock that read ``since_utime`` at receiver time ``since_time``."""
         ahead = (utime - since_utime) / 1e6
-        return ahead < -self._jump or ahead - (now - since_time) > self._jump
+        return ahead < -self._back or ahead - (now - since_time) > self._ahead
 
     def _calc_memory(self, context, value):
         memory = context.get_abstract_state(self._memory_index).get_value()

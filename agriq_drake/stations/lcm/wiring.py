@@ -45,7 +45,7 @@ class GatedLcmPublisher(LeafSystem):
     forced, with ``forced_only``), as ``LcmPublisherSystem`` does, but only while the input
     ``send`` is 1: a command with nothing to answer yet is not sent at all. Each message it
     sends is newer than the one before on the wire: one whose ``utime`` is not greater, by
-    less than ``TIMING.stream_jump``, is sent 1 us after it (a command stamped in its
+    less than ``TIMING.stream_jump_back``, is sent 1 us after it (a command stamped in its
     status's clock, when a status came late and the tick before answered the one before it
     with the time since); one further back is of a new status stream (a restarted driver,
     a stepped clock) and goes as stamped. The last ``utime`` sent is the publisher's, as
@@ -65,7 +65,7 @@ class GatedLcmPublisher(LeafSystem):
         self._message = self.DeclareAbstractInputPort("lcm_message", AbstractValue.Make(lcm_type()))
         self._send = self.DeclareVectorInputPort("send", 1)
         self._last_utime = None
-        self._jump_us = TIMING.stream_jump * 1e6
+        self._jump_us = TIMING.stream_jump_back * 1e6
         if not forced_only:
             self.DeclarePeriodicPublishEvent(period, 0.0, self._publish)
         self.DeclareForcedPublishEvent(self._publish)

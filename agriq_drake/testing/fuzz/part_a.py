@@ -18,6 +18,7 @@ import numpy as np
 from agriq_drake.testing.fuzz.wire import INT64_MAX, INT64_MIN, NONFINITE, PART_A_DT, REASON, _doubles
 from agriq_drake.testing.fuzz.logs import RECEIVER_LOGGER, _LogCount, log_period, log_rate_problems, receiver_log
 from agriq_drake.timing import TIMING
+from agriq_drake.lcmtypes import AGRIQ_ESTOP
 
 # ======================================================================================
 # Generators.
@@ -282,7 +283,9 @@ class Feed:
             tally.problem("miscount", path, kind, payload, f"a datagram the serializer rejected changed the "
                           f"receiver: accepted {accepted}, rejected {rejected}")
         # The oracle, from the receiver's state before this payload.
-        ordered = self.receiver.ordered  # False: the Kinova driver's view, every valid command as it comes
+        # Unordered: the Kinova driver's view (every valid command as it comes), and the e-stop's stop
+        # (docs/safety.md rule 9: never held, never refused as old).
+        ordered = self.receiver.ordered and not (parsed.ok and is_estop_stop(self.channel, parsed.fields))
         stale = ordered and parsed.ok and before.utime is not None and parsed.fields["utime"] <= before.utime
         stream = (_stream_verdict(before, parsed.fields["utime"], t) if ordered and parsed.ok and not violations
                   else None)
@@ -379,17 +382,21 @@ class Feed:
                               f"accepted message says {expected.tolist()}", signature=f"{name}")
 
 
+def is_estop_stop(channel, fields):
+    """Whether ``fields`` are an e-stop's stop (taken whatever its utime)."""
+    return channel.name == AGRIQ_ESTOP and fields.get("command") == 1
+
+
 def _stream_verdict(before, utime, now):
     """docs/lcm_contract.md R6 for a decodable, valid message with ``utime``, from the receiver's
     memory ``before`` at receiver time ``now``: None when it is of the current stream (ordered
-    by utime as usual), "reject" when it is off the stream's clock (more than the jump bound
-    older than the last accepted utime, or further ahead of it than the time since plus the
-    bound) and held, "accept" when it follows the one held before it and so starts a new stream."""
-    bound = TIMING.stream_jump
-
+    by utime as usual), "reject" when it is off the stream's clock (more than stream_jump_back
+    older than the last accepted utime, or further ahead of it than the time since plus
+    stream_jump_ahead) and held, "accept" when it follows the one held before it and so starts
+    a new stream."""
     def off(u, since_utime, since_time):
         ahead = (u - since_utime) / 1e6
-        return ahead < -bound or ahead - (now - since_time) > bound
+        return ahead < -TIMING.stream_jump_back or ahead - (now - since_time) > TIMING.stream_jump_ahead
 
     if before.utime is None or not off(utime, before.utime, before.accepted_time):
         return None

@@ -13,7 +13,7 @@ import traceback
 
 from agriq_drake.testing.fuzz.wire import _doubles, _nonfinite
 from agriq_drake.testing.fuzz.logs import RECEIVER_LOGGER, _LogCount, log_period, log_rate_problems, receiver_log
-from agriq_drake.testing.fuzz.part_a import Generator
+from agriq_drake.testing.fuzz.part_a import Generator, is_estop_stop
 
 KNOWN_UNDECODABLE_BUT_DECODED = {"string without NUL terminator", "string not UTF-8"}
 
@@ -197,7 +197,8 @@ def _inject(channel, receiver, context, generator, monitor, lcm, run):
         if payload == memory.examined_key:
             expected = "unchanged"
             break
-        stale = receiver.ordered and memory.utime is not None and parsed.fields["utime"] <= memory.utime
+        stale = (receiver.ordered and not is_estop_stop(channel, parsed.fields) and memory.utime is not None
+                 and parsed.fields["utime"] <= memory.utime)
         if violations or stale:
             expected = "reject"
             break
