@@ -119,7 +119,8 @@ class FingerDrive(LeafSystem):
     ``x_desired`` (6): the desired angles, then the ramps' rates (the desired
     velocities). ``ramp`` (7): the ramp itself, as the discrete state holds it (the
     desired angles at its start, the rates, its start time; DriveCommand's input,
-    which evaluates the ramp at the plant's steps without a call into this system). The fingers start at ``initial`` (default open), as the plant's.
+    which evaluates the ramp at the plant's steps without a call into this system).
+    The fingers start at ``initial`` (default open), as the plant's.
 
     Parameters
     ----------

@@ -10,9 +10,10 @@ from pydrake.systems.analysis import Simulator
 from agriq_drake.lcmtypes import lcmt_agriq_base_command, lcmt_agriq_perception_request
 from agriq_drake.stations.lcm import BaseStatusReceiver, JacoCommandSender, JacoStatusReceiver, TargetReceiver
 from agriq_drake.stations.lcm.base import BaseCommandSender
-from agriq_drake.stations.lcm.drivers import (ARM_COMMAND_EXPIRY, BASE_COMMAND_EXPIRY, KINOVA_BUFFER, BaseCommandReceiver,
-                                              BaseStatusSender, JacoCommandReceiver, JacoStatusSender,
-                                              PerceptionRequestReceiver, PerceptionRequestSender, TargetSender)
+from agriq_drake.stations.lcm.drivers import (ARM_COMMAND_EXPIRY, BASE_COMMAND_EXPIRY, KINOVA_BUFFER,
+                                              BaseCommandReceiver, BaseStatusSender, JacoCommandReceiver,
+                                              JacoStatusSender, PerceptionRequestReceiver, PerceptionRequestSender,
+                                              TargetSender)
 
 Q = np.radians([10, 150, 20, 100, 30, 120, 40])
 V = np.array([0.1, -0.2, 0.3, -0.1, 0.2, 0.05, -0.3])

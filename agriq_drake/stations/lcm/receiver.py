@@ -44,7 +44,7 @@ class ReceiverMemory(FrozenValue):
     accepted: int = 0                # messages accepted
     rejections: int = 0              # messages rejected
     last_rejection: str = ""         # why the last rejected message was rejected
-    pending: tuple | None = None     # (utime, examined_time) of a jumped message awaiting a second
+    pending: tuple | None = None     # (utime, context time when examined) of a held jumped message
     restarts: int = 0                # new streams latched (restarted driver or stepped clock)
     last_restart: str = ""           # what the last new stream was: the jump's size
 
@@ -103,7 +103,8 @@ class ValidatingReceiver(LeafSystem):
     own ``utime`` in seconds (the sender's clock; 0 before any message), as in
     Drake's JacoStatusReceiver. ``sender_time`` is the sender's clock now, as far as
     the receiver knows it: ``time_measured`` plus the time since the message was
-    examined (0 before any message, as ``time_measured``: never a number that is not finite); the stations stamp their commands with it, so a driver that compares a
+    examined (0 before any message, as ``time_measured``: never a number that is not
+    finite); the stations stamp their commands with it, so a driver that compares a
     command's ``utime`` with its own last status (drake-jaco-driver's
     ``max_timestamp_offset``, 0.1 s) finds them within a control period or two.
     """

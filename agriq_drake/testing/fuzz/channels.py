@@ -443,7 +443,8 @@ def make_channels():
         Channel("KINOVA_JACO_COMMAND", "KINOVA_JACO_COMMAND", "emulator", lcmt_jaco_command, JACO_COMMAND,
                 _jaco_command_valid, _counts_and_finite(JACO_COMMAND), check=drivers.check_jaco_command,
                 make_receiver=drivers.JacoCommandReceiver, expected=_jaco_command_expected,
-                expiring={"arm.velocity_commanded": drivers.KINOVA_BUFFER},  # the default: drake-jaco-driver and the arm
+                # the default receiver: drake-jaco-driver and the arm's own buffer
+                expiring={"arm.velocity_commanded": drivers.KINOVA_BUFFER},
                 unusual=_doubles_unusual(JACO_COMMAND), specials=_count_specials(JACO_COMMAND, None)),
         Channel("AGRIQ_BASE_COMMAND", "AGRIQ_BASE_COMMAND", "emulator", lcmtypes.lcmt_agriq_base_command,
                 BASE_COMMAND, _base_command_valid, _all_finite(BASE_COMMAND), check=drivers.check_base_command,
