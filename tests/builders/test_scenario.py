@@ -116,6 +116,33 @@ def test_values_out_of_range_are_named(override, message):
         mut.load_scenario(scenario_text=override)
 
 
+@pytest.mark.parametrize("override, message", [
+    ("{controller: {control_period: fast}}", r"^scenario_text: controller.control_period: expected a number, "
+                                             r"received 'fast'$"),
+    ("{task: {targets: grape_0}}", r"^scenario_text: task.targets: expected a list, received 'grape_0'$"),
+    ("{task: {initial_arm: 45}}", r"^scenario_text: task.initial_arm: expected a list, received 45$"),
+    ("{task: {targets: [grape_0", r"^scenario_text: expected a YAML mapping of scenario fields, received text that "
+                                  r"is not YAML \(expected ',' or '\]', but got '<stream end>' at line 1, column 26\)$"),
+    ("[1, 2]", r"^scenario_text: expected a YAML mapping of scenario fields, received a list: '\[1, 2\]'$"),
+])
+def test_a_malformed_override_is_one_line_naming_the_field(override, message):
+    with pytest.raises(mut.ScenarioError, match=message):
+        mut.load_scenario(scenario_text=override)
+
+
+@pytest.mark.parametrize("content, message", [
+    (b"hello world\n", r"expected a mapping of scenario names to scenarios, received a str: 'hello world'$"),
+    (b"\x00\x01\x02", r"expected a mapping of scenario names to scenarios, received text that is not YAML "
+                      r"\(unacceptable character #x0000: special characters are not allowed\)$"),
+    (b"\xff\xfe\x00\x81", r"expected YAML text, received bytes that are not UTF-8$"),
+], ids=["text", "control bytes", "binary"])
+def test_a_file_that_is_not_a_scenario_file_is_one_line(tmp_path, content, message):
+    path = tmp_path / "scenarios.yaml"
+    path.write_bytes(content)
+    with pytest.raises(mut.ScenarioError, match=rf"^scenario file {path}: " + message):
+        mut.load_scenario(path)
+
+
 def test_an_unknown_scenario_name_is_named():
     with pytest.raises(mut.ScenarioError, match=r"scenario_name: expected one of \['Default', 'Kinematic', "
                                                 r"'NoisyPerception'\] in .*, received 'Dynamic'"):
