@@ -173,6 +173,17 @@ def _load_plan_file(path):
     from pydrake.common.yaml import yaml_load_typed
 
     known = ", ".join(field.name for field in dataclasses.fields(PlanFile))
+    counts = {"position": 3, "rpy": 3, "base": 5}
+    try:  # each field's raw value first, so that a bad one is named (the typed loader does not)
+        raw = yaml.safe_load(path.read_text())
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        raw = None  # the typed load below says why
+    if isinstance(raw, dict):
+        for field, count in counts.items():
+            value = raw.get(field)
+            if field in raw and not (isinstance(value, list) and all(
+                    isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+                raise _BadInput(f"--file {path}: {field}: expected {count} finite numbers, received {value!r}")
     try:
         loaded = yaml_load_typed(schema=PlanFile, filename=str(path), allow_schema_with_no_yaml=True)
     except OSError as error:
@@ -180,7 +191,7 @@ def _load_plan_file(path):
     except (RuntimeError, TypeError, ValueError, yaml.YAMLError) as error:
         message = " ".join(str(error).split())
         raise _BadInput(f"--file {path}: {message} (known keys: {known}, each a list of numbers)") from None
-    for field, count in (("position", 3), ("rpy", 3), ("base", 5)):
+    for field, count in counts.items():
         value = getattr(loaded, field)
         if value is not None and (len(value) != count or not all(math.isfinite(v) for v in value)):
             raise _BadInput(f"--file {path}: {field}: expected {count} finite numbers, received {value}")

@@ -120,6 +120,8 @@ def test_a_plan_file_gives_the_target_and_the_base(capsys, tmp_path):
     ("position: [0.5, 0.3]\n", "position: expected 3 finite numbers, received [0.5, 0.3]"),
     ("base: [0, 0, 90, 0, 40]\n", "base: gamma: expected within [-5.44, 33.00] deg, received 40"),
     ("position: [0.5, 0.3, 0.7\n", "while parsing a flow sequence"),
+    ("position: [a, 0.3, 0.95]\n", "position: expected 3 finite numbers, received ['a', 0.3, 0.95]"),
+    ("rpy: 45\n", "rpy: expected 3 finite numbers, received 45"),
 ])
 def test_a_bad_plan_file_exits_2_naming_the_file_and_the_key(capsys, tmp_path, text, message):
     file = tmp_path / "plan.yaml"
