@@ -154,7 +154,13 @@ def run_estop(args):
     if not 1 <= args.repeats <= 100:
         print(f"agriq estop: --repeats: expected 1 to 100, received {args.repeats}", file=sys.stderr)
         return 2
+    from agriq_drake.scenario import LCM_PROVIDERS, is_lcm_url
+
     url = args.lcm_url or load_scenario(hardware_scenario_file()).lcm_url()
+    if not is_lcm_url(url):
+        print(f"agriq estop: --lcm_url: expected an LCM URL ({', '.join(p + '://...' for p in LCM_PROVIDERS)}), "
+              f"received {url!r}; nothing sent", file=sys.stderr)
+        return 2
     publish_estop(DrakeLcm(url), reset=args.reset, repeats=args.repeats)
     print(f"agriq estop: sent {'reset' if args.reset else 'STOP'} on {url}", file=sys.stderr)
     return 0

@@ -305,6 +305,17 @@ def _check_override(raw, schema, where, path=""):
             _check_override(value, field_type, where, f"{name}.")
 
 
+# The LCM library's URL providers (lcm's lcm.c: udpm, mpudpm, file, memq, tcpq).
+LCM_PROVIDERS = ("udpm", "mpudpm", "memq", "file", "tcpq")
+
+
+def is_lcm_url(url):
+    """Whether ``url`` names one of LCM's providers (``provider://...``). An empty URL is LCM's
+    default (``LCM_DEFAULT_URL`` or its multicast default). LCM itself takes anything else
+    without an error and then neither sends nor receives."""
+    return isinstance(url, str) and (url == "" or url.split("://", 1)[0] in LCM_PROVIDERS and "://" in url)
+
+
 def check_scenario(scenario):
     """Raise ScenarioError naming the first field out of its range."""
     def fail(field, expected, value):
@@ -340,6 +351,10 @@ def check_scenario(scenario):
         noise = station.perception_noise
         if not (math.isfinite(noise) and noise >= 0.0):
             fail("station.perception_noise", "a finite length >= 0 m", noise)
+    for name, bus in scenario.lcm_buses.items():
+        if not is_lcm_url(bus.lcm_url):
+            fail(f"lcm_buses[{name!r}].lcm_url", f"an LCM URL ({', '.join(p + '://...' for p in LCM_PROVIDERS)})",
+                 bus.lcm_url)
     if isinstance(station, Hardware) and station.lcm_bus not in scenario.lcm_buses:
         fail("station.lcm_bus", f"a key of scenario.lcm_buses {sorted(scenario.lcm_buses)}", station.lcm_bus)
     if DEFAULT_LCM_BUS not in scenario.lcm_buses and not isinstance(station, Hardware):

@@ -393,6 +393,17 @@ def test_over_lcm_the_estop_message_stops_within_one_tick_and_latches_until_rese
     assert moving(received(built, context))
 
 
+def test_agriq_estop_refuses_a_url_that_is_not_lcm_and_sends_nothing():
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-m", "agriq_drake.cli", "estop", "--lcm_url", "bogus"],
+                          capture_output=True, text=True)
+    assert done.returncode == 2, done.stderr
+    assert "agriq estop: --lcm_url: expected an LCM URL" in done.stderr and "nothing sent" in done.stderr
+    assert "sent STOP" not in done.stderr
+
+
 def test_agriq_estop_publishes_a_stop_then_a_reset_that_the_receiver_accepts():
     from agriq_drake.deploy_command import publish_estop
     from agriq_drake.lcmtypes import AGRIQ_ESTOP, lcmt_agriq_estop

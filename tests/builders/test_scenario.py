@@ -124,6 +124,9 @@ def test_values_out_of_range_are_named(override, message):
     ("{task: {targets: [grape_0", r"^scenario_text: expected a YAML mapping of scenario fields, received text that "
                                   r"is not YAML \(expected ',' or '\]', but got '<stream end>' at line 1, column 26\)$"),
     ("[1, 2]", r"^scenario_text: expected a YAML mapping of scenario fields, received a list: '\[1, 2\]'$"),
+    ("{lcm_buses: {default: {lcm_url: bogus}}}", r"^scenario.lcm_buses\['default'\].lcm_url: expected an LCM URL "
+                                                r"\(udpm://..., mpudpm://..., memq://..., file://..., tcpq://...\), "
+                                                r"received 'bogus'$"),
 ])
 def test_a_malformed_override_is_one_line_naming_the_field(override, message):
     with pytest.raises(mut.ScenarioError, match=message):
