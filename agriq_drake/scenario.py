@@ -28,7 +28,7 @@ from pydrake.lcm import DrakeLcmParams
 from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import SimulatorConfig
 
-from agriq_drake._yaml import ParameterError
+from agriq_drake._yaml import ParameterError, check_values, parse_mapping
 from agriq_drake.checks import check_time
 from agriq_drake.params import ARM_JOINT_COUNT
 from agriq_drake.timing import TIMING
@@ -240,69 +240,33 @@ def load_scenario(filename=None, *, scenario_name="Default", scenario_text="{}")
     ScenarioError
         Unknown scenario name, unknown or misspelt key, or a value out of range.
     """
-    from pydrake.common.yaml import yaml_load, yaml_load_typed
+    from pydrake.common.yaml import yaml_load_typed
 
     path = Path(filename) if filename is not None else default_scenario_file()
     try:
         text = path.read_text()
     except UnicodeDecodeError:
         raise ScenarioError(f"scenario file {path}: expected YAML text, received bytes that are not UTF-8") from None
-    names = _yaml_mapping(yaml_load, text, f"scenario file {path}", "a mapping of scenario names to scenarios")
-    if scenario_name not in names:
-        raise ScenarioError(f"scenario_name: expected one of {sorted(names)} in {path}, received {scenario_name!r}")
-    _check_override(names[scenario_name], Scenario, f"scenario {scenario_name!r}: ")
+    try:
+        names = parse_mapping(text, f"scenario file {path}", "a mapping of scenario names to scenarios")
+        if scenario_name not in names:
+            raise ScenarioError(f"scenario_name: expected one of {sorted(names)} in {path}, "
+                                f"received {scenario_name!r}")
+        check_values(Scenario, names[scenario_name], f"scenario {scenario_name!r}")
+        override = parse_mapping(scenario_text, "scenario_text", "a YAML mapping of scenario fields")
+        check_values(Scenario, override, "scenario_text")
+    except ParameterError as error:
+        raise ScenarioError(str(error)) from None
     try:
         scenario = yaml_load_typed(schema=Scenario, data=text, child_name=scenario_name)
     except (RuntimeError, ValueError, TypeError) as error:  # an unknown key or tag: pydrake names it
         raise ScenarioError(f"scenario {scenario_name!r}: {error}") from None
-    override = _yaml_mapping(yaml_load, scenario_text, "scenario_text", "a YAML mapping of scenario fields")
-    _check_override(override, Scenario, "scenario_text: ")
     try:
         scenario = yaml_load_typed(schema=Scenario, data=scenario_text, defaults=scenario)
     except (RuntimeError, ValueError, TypeError) as error:
         raise ScenarioError(f"scenario_text: {error}") from None
     check_scenario(scenario)
     return scenario
-
-
-def _yaml_mapping(yaml_load, text, what, expected):
-    """``text`` parsed (a dict; {} when empty), or ScenarioError naming ``what``: not YAML, or not
-    a mapping."""
-    import yaml
-
-    try:
-        value = yaml_load(data=text)
-    except (RuntimeError, yaml.YAMLError) as error:
-        mark = getattr(error, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
-        raise ScenarioError(f"{what}: expected {expected}, received text that is not YAML ({problem}{where})") \
-            from None
-    if value is None:
-        return {}
-    if not isinstance(value, dict):
-        raise ScenarioError(f"{what}: expected {expected}, received a {type(value).__name__}: {str(value)[:60]!r}")
-    return value
-
-
-def _check_override(raw, schema, where, path=""):
-    """ScenarioError naming the field when ``raw`` (a parsed, untyped mapping of ``schema``'s
-    fields) gives a text where the field is a list or a number: pydrake's typed loader would
-    split the text into characters or fail without naming the field."""
-    if not isinstance(raw, dict) or not dataclasses.is_dataclass(schema):
-        return
-    hints = typing.get_type_hints(schema)
-    for key, value in raw.items():
-        field_type = hints.get(key)
-        if field_type is None:
-            continue  # an unknown field: the typed loader names it
-        name = f"{path}{key}"
-        if typing.get_origin(field_type) is list and not isinstance(value, list):
-            raise ScenarioError(f"{where}{name}: expected a list, received {value!r}")
-        if field_type in (float, int) and (isinstance(value, (str, bool, list, dict)) or value is None):
-            raise ScenarioError(f"{where}{name}: expected a number, received {value!r}")
-        if dataclasses.is_dataclass(field_type):
-            _check_override(value, field_type, where, f"{name}.")
 
 
 # The LCM library's URL providers (lcm's lcm.c: udpm, mpudpm, file, memq, tcpq).

@@ -117,10 +117,12 @@ def test_values_out_of_range_are_named(override, message):
 
 
 @pytest.mark.parametrize("override, message", [
-    ("{controller: {control_period: fast}}", r"^scenario_text: controller.control_period: expected a number, "
+    ("{controller: {control_period: fast}}", r"^scenario_text.controller.control_period: expected a number, "
                                              r"received 'fast'$"),
-    ("{task: {targets: grape_0}}", r"^scenario_text: task.targets: expected a list, received 'grape_0'$"),
-    ("{task: {initial_arm: 45}}", r"^scenario_text: task.initial_arm: expected a list, received 45$"),
+    ("{task: {targets: grape_0}}", r"^scenario_text.task.targets: expected a list, received 'grape_0'$"),
+    ("{task: {initial_arm: 45}}", r"^scenario_text.task.initial_arm: expected a list, received 45$"),
+    ("{task: {initial_arm: [0, a, 0, 90, 0, 180, 0]}}",
+     r"^scenario_text.task.initial_arm: expected a list of numbers, received \[0, 'a', 0, 90, 0, 180, 0\]$"),
     ("{task: {targets: [grape_0", r"^scenario_text: expected a YAML mapping of scenario fields, received text that "
                                   r"is not YAML \(expected ',' or '\]', but got '<stream end>' at line 1, column 26\)$"),
     ("[1, 2]", r"^scenario_text: expected a YAML mapping of scenario fields, received a list: '\[1, 2\]'$"),

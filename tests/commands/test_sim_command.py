@@ -67,7 +67,7 @@ def test_sim_refuses_bad_scenarios_clearly():
             "robot runs with agriq deploy)") in done.stderr
     # Text that is not YAML, and a text where a number is expected: one line each, no traceback.
     for text, said in (("{task: {targets: [grape_0", "scenario_text: expected a YAML mapping of scenario fields"),
-                       ("{controller: {control_period: fast}}", "controller.control_period: expected a number")):
+                       ("{controller: {control_period: fast}}", "scenario_text.controller.control_period: expected a number")):
         done = run("--scenario_text", text)
         assert done.returncode == 2 and said in done.stderr and "Traceback" not in done.stderr, done.stderr
         assert len(done.stderr.strip().splitlines()) == 1, done.stderr

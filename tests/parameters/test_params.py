@@ -46,6 +46,8 @@ def test_missing_keys_are_named_at_every_level():
     ("cells: [5, 1]", "cells: [5, 0]", r"container.cells: expected 2 whole numbers >= 1 \(cells along i and j\), "
                                         r"received \[5, 0\]"),
     ("cells: [5, 1]", "cells: [5]", r"container.cells: expected 2 whole numbers >= 1"),
+    ("D1: 0.2755", "D1: short", r"^parameters.arm.lengths.D1: expected a number, received 'short'$"),
+    ("cells: [5, 1]", "cells: 5", r"^parameters.container.cells: expected a list, received 5$"),
 ])
 def test_bad_values_are_named(old, new, message):
     with pytest.raises(mut.ParameterError, match=message):
