@@ -24,7 +24,7 @@ import sys
 import threading
 import time
 
-from agriq_drake.lcmtypes import AGRIQ_BASE_STATUS, KINOVA_JACO_STATUS
+from agriq_drake.lcmtypes import AGRIQ_BASE_COMMAND, AGRIQ_BASE_STATUS, KINOVA_JACO_COMMAND, KINOVA_JACO_STATUS
 from agriq_drake.runtime.status_loop import StatusDrivenLoop, next_tick
 from agriq_drake.runtime.stop import publish_stop
 
@@ -63,13 +63,14 @@ def _restore_signals(previous):
         signal.signal(number, handler)
 
 
-def _stop_stamp(control, channel, publisher, root):
-    """Where the stop commands of ``channel``'s device start (s, its status's clock): the
+def _stop_stamp(control, status, command, root):
+    """Where the stop commands on ``command`` start (s, the clock of the ``status`` channel): the
     sender's clock now, or the last command sent if that is later (a stamp the publisher
     moved on); None without that channel or before its first status."""
-    receiver = control.station.receivers.get(channel)
+    receiver = control.station.receivers.get(status)
     if receiver is None:
         return None
+    publisher = next((p for p in control.station.command_publishers if getattr(p, "channel", None) == command), None)
     station = control.station.diagram
     context = station.GetSubsystemContext(receiver, station.GetMyContextFromRoot(root))
     if receiver.GetOutputPort("valid").Eval(context)[0] < 0.5:
@@ -170,11 +171,9 @@ def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, rea
     finally:
         ignored = _handle_stop_signals(signal.SIG_IGN)  # nothing interrupts the stop path
         q_arm = station.GetOutputPort("arm.position_measured").Eval(station_context)
-        publishers = dict(zip((KINOVA_JACO_STATUS, AGRIQ_BASE_STATUS), control.station.command_publishers))
         publish_stop(lcm, q_arm, start_time=context.get_time(),
-                     arm_time=_stop_stamp(control, KINOVA_JACO_STATUS, publishers.get(KINOVA_JACO_STATUS), context),
-                     base_time=_stop_stamp(control, AGRIQ_BASE_STATUS, publishers.get(AGRIQ_BASE_STATUS), context),
-                     period=period)
+                     arm_time=_stop_stamp(control, KINOVA_JACO_STATUS, KINOVA_JACO_COMMAND, context),
+                     base_time=_stop_stamp(control, AGRIQ_BASE_STATUS, AGRIQ_BASE_COMMAND, context), period=period)
         print(f"{prog}: published zero velocities to the arm and the base", file=sys.stderr)
         control.controller.planning.close()
         _restore_signals({**ignored, **previous})  # SIGINT as it was, SIGTERM and SIGHUP as before the run
