@@ -167,7 +167,7 @@ def MakeStation(scenario, hardware=False, *, target_poses=None, target_names=Non
     if hardware or isinstance(config, Hardware):
         from agriq_drake.stations.hardware_station import MakeHardwareStation
 
-        return MakeHardwareStation(scenario, lcm).diagram
+        return MakeHardwareStation(scenario, lcm, parameters=None if files is None else files.parameters).diagram
     files = _files(scenario, files)
     if target_poses is None:
         target_poses, target_names = files.target_poses, files.target_names
@@ -452,7 +452,7 @@ def MakeLcmSimulation(scenario, target_poses=None, *, lcm=None, faults=None, fil
         builder.AddNamedSystem("robot_lcm_interface", LcmInterfaceSystem(robot_lcm))
         injector = builder.AddNamedSystem("fault_injector", LcmFaultInjector(lcm, robot_lcm, faults))
     files = _files(scenario, files)
-    station = MakeHardwareStation(scenario, lcm)
+    station = MakeHardwareStation(scenario, lcm, parameters=files.parameters)
     builder.AddNamedSystem("station", station.diagram)
     controller = MakeController(scenario, len(files.target_poses if target_poses is None else target_poses),
                                 files=files)
@@ -484,7 +484,8 @@ def MakeHardwareControl(scenario, lcm, *, target_count=None, publish_commands="p
     builder = DiagramBuilder()
     if pump:
         builder.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
-    station = MakeHardwareStation(scenario, lcm, publish_commands=publish_commands)
+    station = MakeHardwareStation(scenario, lcm, publish_commands=publish_commands,
+                                  parameters=None if files is None else files.parameters)
     builder.AddNamedSystem("station", station.diagram)
     controller = MakeController(scenario, target_count, files=files)
     builder.AddNamedSystem("controller", controller.diagram)

@@ -60,6 +60,7 @@ from agriq_drake.stations.lcm.drivers import PerceptionRequestSender
 from agriq_drake.stations.lcm.estop import EstopReceiver
 from agriq_drake.stations.lcm.jaco import JacoCommandSender, JacoStatusReceiver
 from agriq_drake.stations.lcm.messages import finite_or_zero, utime_from_seconds
+from agriq_drake.stations.lcm.ranges import status_ranges
 from agriq_drake.stations.lcm.target import TargetReceiver
 from agriq_drake.stations.lcm.wiring import publish, subscribe
 from agriq_drake.timing import TIMING, expired
@@ -207,7 +208,7 @@ class HardwareStation:
     serializers: dict
 
 
-def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic"):
+def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic", parameters=None):
     """The LCM station: its Diagram and the handles of a real-time loop (a :class:`HardwareStation`).
 
     Parameters
@@ -226,6 +227,10 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic"):
         control period, at the end of each Simulator step that reaches a tick.
         "forced": only on ``ForcedPublish`` of ``command_publishers``, so the
         loop chooses the moment (the perception request still goes out periodically).
+    parameters : RobotParameters, optional
+        The robot's parameters (the scenario's ``robot_parameters``, read here when not
+        given): the status receivers reject a status outside its physical ranges
+        (:func:`~agriq_drake.stations.lcm.ranges.status_ranges`).
 
     Returns
     -------
@@ -246,6 +251,12 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic"):
         lcm = DrakeLcm(scenario.lcm_url())
         builder.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
     period = scenario.controller.control_period
+    if parameters is None:
+        from agriq_drake.params import load_robot_parameters
+        from agriq_drake.scenario import resolve_file
+
+        parameters = load_robot_parameters(resolve_file("robot_parameters", scenario.robot_parameters))
+    ranges = status_ranges(parameters)
     subscribers, receivers, serializers = [], {}, {}
 
     def take_in(channel, lcm_type, receiver, name):
@@ -256,12 +267,12 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic"):
 
     # The statuses first: each command is stamped in its status's clock and sent only once
     # there is a status to answer.
-    arm = take_in(KINOVA_JACO_STATUS, lcmt_jaco_status, JacoStatusReceiver(), "jaco_status")
-    base_status = None if setpoint else take_in(AGRIQ_BASE_STATUS, lcmt_agriq_base_status, BaseStatusReceiver(),
+    arm = take_in(KINOVA_JACO_STATUS, lcmt_jaco_status, JacoStatusReceiver(ranges=ranges), "jaco_status")
+    base_status = None if setpoint else take_in(AGRIQ_BASE_STATUS, lcmt_agriq_base_status, BaseStatusReceiver(ranges),
                                                 "base_status")
     jaco, jaco_publisher = publish(builder, lcm, KINOVA_JACO_COMMAND, lcmt_jaco_command, JacoCommandSender(),
                                    name="jaco_command", period=period, forced_only=forced,
-                                   gate=arm.GetOutputPort("valid"))
+                                   gate=arm.GetOutputPort("valid"), stream=arm.GetOutputPort("restarts"))
     builder.Connect(arm.GetOutputPort("sender_time"), jaco.GetInputPort("time"))
     command_publishers = [jaco_publisher]
     builder.ExportInput(jaco.GetInputPort("position"), "arm.position_commanded")
@@ -276,7 +287,8 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic"):
     else:
         base, base_publisher = publish(builder, lcm, AGRIQ_BASE_COMMAND, lcmt_agriq_base_command, BaseCommandSender(),
                                        name="base_command", period=period, forced_only=forced,
-                                       gate=base_status.GetOutputPort("valid"))
+                                       gate=base_status.GetOutputPort("valid"),
+                                       stream=base_status.GetOutputPort("restarts"))
         builder.Connect(base_status.GetOutputPort("sender_time"), base.GetInputPort("time"))
         command_publishers.append(base_publisher)
         for port in ("base.wheel_velocity_commanded", "base.pitch_rate_commanded"):

@@ -321,6 +321,7 @@ def status_trials(channel, rng, first, count):
                     for field in ("finger_position", "finger_velocity", "finger_torque",
                                   "finger_torque_external", "finger_current"):
                         setattr(message, field, [0.0] * 3)
+                    message.joint_position = [np.pi] * 7  # inside every joint's range (raw Kinova angles)
                     name = KINOVA_JACO_STATUS
                 else:
                     message = lcmt_agriq_base_status()

@@ -11,6 +11,10 @@ JOINT_FIELDS = ("joint_position", "joint_velocity", "joint_torque", "joint_torqu
 FINGER_FIELDS = ("finger_position", "finger_velocity", "finger_torque", "finger_torque_external", "finger_current")
 
 
+# A pose inside every joint's range (raw Kinova angles: joints 2, 4 and 6 are limited around pi).
+DEFAULT_POSITION = np.linspace(0.1, 0.7, 7) + np.array([0.0, np.pi, 0.0, np.pi, 0.0, np.pi, 0.0])
+
+
 def jaco_status(utime=10_000, position=None, velocity=None, finger_position=None, **overrides):
     message = lcmt_jaco_status()
     message.utime = utime
@@ -20,7 +24,7 @@ def jaco_status(utime=10_000, position=None, velocity=None, finger_position=None
         setattr(message, field, [0.0] * 7)
     for field in FINGER_FIELDS:
         setattr(message, field, [0.0] * 3)
-    message.joint_position = list(position if position is not None else np.linspace(0.1, 0.7, 7))
+    message.joint_position = list(position if position is not None else DEFAULT_POSITION)
     message.joint_velocity = list(velocity if velocity is not None else np.linspace(-0.3, 0.3, 7))
     message.joint_torque = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]
     message.joint_current = [0.5] * 7

@@ -306,8 +306,8 @@ def test_base_command_round_trip_through_memq_and_a_tolerant_subscriber():
                                                                    [0.5, 0.75])
     sender.GetInputPort("base.pitch_rate_commanded").FixValue(sender.GetMyMutableContextFromRoot(context), [0.0])
     simulator.AdvanceTo(0.05)
-    datagram = subscriber.get_output_port().Eval(subscriber.GetMyContextFromRoot(context))
-    received = lcmt_agriq_base_command.decode(datagram)  # the subscriber gives the datagram itself
+    batch = subscriber.get_output_port().Eval(subscriber.GetMyContextFromRoot(context))
+    received = lcmt_agriq_base_command.decode(batch.items[-1])  # the subscriber gives the datagrams themselves
     assert (received.left_wheel_velocity, received.right_wheel_velocity) == (0.5, 0.75)
     assert received.utime > 0 and serializer.failures() == 0
 

@@ -20,16 +20,23 @@ _STATUS_FIELDS = ("left_wheel_angle", "right_wheel_angle", "left_wheel_velocity"
                   "articulation_angle", "pitch_angle")
 
 
-def check_base_status(message):
+def check_base_status(message, ranges=None):
     """The measured values of an ``lcmt_agriq_base_status``, or :class:`MessageRejected`.
 
-    Every field must be a finite number. Returns a dict of arrays:
-    ``wheel_angle`` (2, rad), ``wheel_velocity`` (2, rad/s), left then right;
-    ``articulation`` (1, rad, delta); ``pitch`` (1, rad, gamma). Ranges are not
-    checked here (a reading slightly past a limit is still a reading); ``utime``
-    is ordered by the receiver.
+    Every field must be a finite number and, with ``ranges`` (a
+    :class:`~agriq_drake.stations.lcm.ranges.StatusRanges`), within the robot's range:
+    |articulation|, the pitch range and |wheel velocity| (the wheel angles accumulate and
+    have none). Returns a dict of arrays: ``wheel_angle`` (2, rad), ``wheel_velocity``
+    (2, rad/s), left then right; ``articulation`` (1, rad, delta); ``pitch`` (1, rad,
+    gamma). ``utime`` is ordered by the receiver.
     """
     value = {field: finite_number(message, field) for field in _STATUS_FIELDS}
+    if ranges is not None:
+        ranges.check_value("articulation_angle", value["articulation_angle"], -ranges.articulation,
+                           ranges.articulation)
+        ranges.check_value("pitch_angle", value["pitch_angle"], ranges.pitch_lower, ranges.pitch_upper)
+        for field in ("left_wheel_velocity", "right_wheel_velocity"):
+            ranges.check_value(field, value[field], -ranges.wheel_speed, ranges.wheel_speed, "rad/s")
     return {
         "wheel_angle": np.array([value["left_wheel_angle"], value["right_wheel_angle"]]),
         "wheel_velocity": np.array([value["left_wheel_velocity"], value["right_wheel_velocity"]]),
@@ -112,10 +119,14 @@ class BaseStatusReceiver(ValidatingReceiver):
     (:meth:`rejections`, :meth:`last_rejection`) and the outputs keep the last
     accepted message. Before the first, ``valid`` = 0, ``status_age`` = inf and the
     measured outputs are placeholder zeros. See :class:`ValidatingReceiver`.
+
+    ``ranges`` (a :class:`~agriq_drake.stations.lcm.ranges.StatusRanges`, optional): a
+    status outside the robot's physical ranges is rejected as well, naming the field.
     """
 
-    def __init__(self):
+    def __init__(self, ranges=None):
         super().__init__(lcmt_agriq_base_status, "lcmt_agriq_base_status")
+        self._ranges = ranges
         for port, key, size in (("base.wheel_velocity_measured", "wheel_velocity", 2),
                                 ("base.wheel_angle_measured", "wheel_angle", 2),
                                 ("base.articulation_measured", "articulation", 1),
@@ -124,4 +135,4 @@ class BaseStatusReceiver(ValidatingReceiver):
         self._declare_status_outputs()
 
     def _check(self, message):
-        return check_base_status(message)
+        return check_base_status(message, self._ranges)

@@ -85,7 +85,7 @@ def _finite_arrays(message, fields, size, counted_by):
 
 
 def check_jaco_status(message, *, num_joints=JACO_JOINT_COUNT, num_fingers=JACO_FINGER_COUNT,
-                      joint_velocity_scale=1.0):
+                      joint_velocity_scale=1.0, ranges=None):
     """The measured values of a ``drake.lcmt_jaco_status``, or :class:`MessageRejected`.
 
     Checks the counts (``num_joints``, ``num_fingers`` equal to the expected
@@ -93,7 +93,9 @@ def check_jaco_status(message, *, num_joints=JACO_JOINT_COUNT, num_fingers=JACO_
     Returns a dict: ``position`` (rad), ``velocity`` (rad/s, times
     ``joint_velocity_scale``), ``torque``, ``torque_external`` (N m), ``current``
     (A) of the joints, and ``finger_position`` (rad), ``finger_velocity`` (rad/s)
-    converted from the SDK's units with :data:`FINGER_SDK_TO_URDF`. ``utime`` is
+    converted from the SDK's units with :data:`FINGER_SDK_TO_URDF`. With ``ranges``
+    (a :class:`~agriq_drake.stations.lcm.ranges.StatusRanges`) the joints' and the
+    fingers' positions and speeds must also lie within the robot's ranges. ``utime`` is
     not checked here (the receiver orders messages).
     """
     check_count(message, "num_joints", num_joints)
@@ -105,14 +107,24 @@ def check_jaco_status(message, *, num_joints=JACO_JOINT_COUNT, num_fingers=JACO_
         k = int(np.argmax(~np.isfinite(velocity)))
         reject(f"joint_velocity[{k}]", f"a number that stays finite times {joint_velocity_scale:g}",
                repr(float(joints[1][k])))
+    finger_position, finger_velocity = fingers[0] * FINGER_SDK_TO_URDF, fingers[1] * FINGER_SDK_TO_URDF
+    if ranges is not None and num_joints == len(ranges.joint_lower):
+        ranges.check_joints("joint_position", joints[0], ranges.joint_lower, ranges.joint_upper)
+        ranges.check_joints("joint_velocity", velocity, -ranges.joint_speed, ranges.joint_speed, "rad/s")
+    if ranges is not None:  # in the wire's units (the driver's), as received
+        to_wire = FINGER_URDF_TO_SDK
+        ranges.check_joints("finger_position", fingers[0], ranges.finger_lower * to_wire,
+                            ranges.finger_upper * to_wire, "(the driver's units)")
+        ranges.check_joints("finger_velocity", fingers[1], -ranges.finger_speed * to_wire,
+                            ranges.finger_speed * to_wire, "(the driver's units)")
     return {
         "position": joints[0],
         "velocity": velocity,
         "torque": joints[2],
         "torque_external": joints[3],
         "current": joints[4],
-        "finger_position": fingers[0] * FINGER_SDK_TO_URDF,
-        "finger_velocity": fingers[1] * FINGER_SDK_TO_URDF,
+        "finger_position": finger_position,
+        "finger_velocity": finger_velocity,
     }
 
 
@@ -243,9 +255,13 @@ class JacoStatusReceiver(ValidatingReceiver):
     joint_velocity_scale : float
         Factor on the received ``joint_velocity`` (default 1; 2 reads Drake's C++
         JacoStatusSender, which halves).
+    ranges : StatusRanges, optional
+        The robot's physical ranges (:func:`~agriq_drake.stations.lcm.ranges.status_ranges`):
+        a status outside them is rejected, naming the field.
     """
 
-    def __init__(self, num_joints=JACO_JOINT_COUNT, num_fingers=JACO_FINGER_COUNT, *, joint_velocity_scale=1.0):
+    def __init__(self, num_joints=JACO_JOINT_COUNT, num_fingers=JACO_FINGER_COUNT, *, joint_velocity_scale=1.0,
+                 ranges=None):
         for name, value in (("num_joints", num_joints), ("num_fingers", num_fingers)):
             if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 0:
                 raise ValueError(f"{name}: expected an integer >= 0, received {value!r}")
@@ -256,6 +272,7 @@ class JacoStatusReceiver(ValidatingReceiver):
         self._num_joints = int(num_joints)
         self._num_fingers = int(num_fingers)
         self._joint_velocity_scale = scale
+        self._ranges = ranges
         sizes = {"position": self._num_joints, "velocity": self._num_joints, "torque": self._num_joints,
                  "torque_external": self._num_joints, "current": self._num_joints,
                  "finger_position": self._num_fingers, "finger_velocity": self._num_fingers}
@@ -269,4 +286,4 @@ class JacoStatusReceiver(ValidatingReceiver):
 
     def _check(self, message):
         return check_jaco_status(message, num_joints=self._num_joints, num_fingers=self._num_fingers,
-                                 joint_velocity_scale=self._joint_velocity_scale)
+                                 joint_velocity_scale=self._joint_velocity_scale, ranges=self._ranges)

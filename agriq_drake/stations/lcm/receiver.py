@@ -1,7 +1,10 @@
 """The common machinery of the status and target receivers: validate, keep the last valid, age it.
 
-A receiver takes the datagram a tolerant ``LcmSubscriberSystem`` outputs (``bytes``,
-decoded here when it is new) or a decoded message, and applies the contract of docs/safety.md rules 4 and 5: a message
+A receiver takes what a tolerant ``LcmSubscriberSystem`` outputs (a
+:class:`~agriq_drake.stations.lcm.messages.Datagrams` batch: every datagram since the last
+batch, examined one by one in order, so a rejected one never displaces a valid one before
+it), one
+datagram (``bytes``) or a decoded message, and applies the contract of docs/safety.md rules 4 and 5: a message
 is accepted only if it passes its type's check and its ``utime`` is newer than the
 last accepted one; anything else is rejected, counted once, with a reason naming
 the field, and leaves the outputs on the last accepted message. Ordering by ``utime``
@@ -21,7 +24,8 @@ import numbers
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
-from agriq_drake.stations.lcm.messages import LOG_PERIOD, MessageRejected, decode_message, message_key, reject
+from agriq_drake.stations.lcm.messages import (LOG_PERIOD, Datagrams, MessageRejected, decode_message, message_key,
+                                               reject)
 from agriq_drake.timing import TIMING
 from agriq_drake.values import FrozenValue
 
@@ -39,6 +43,7 @@ class ReceiverMemory(FrozenValue):
     accepted_time: float = -math.inf  # context time stamped on the last accepted message, s
     seen_time: float = -math.inf     # context time at which the last accepted message was examined, s
     examined_key: object = None      # message_key of the message last examined
+    examined_batch: int = 0          # Datagrams.serial of the batch last examined
     accepted_key: object = None      # message_key of the last accepted message
     examined_time: float = 0.0       # context time of the last commit of this memory, s
     accepted: int = 0                # messages accepted
@@ -46,6 +51,8 @@ class ReceiverMemory(FrozenValue):
     last_rejection: str = ""         # why the last rejected message was rejected
     pending: tuple | None = None     # (utime, context time when examined) of a held jumped message
     restarts: int = 0                # new streams latched (restarted driver or stepped clock)
+    clock: tuple | None = None       # (utime us, context time s): the accepted message that puts the
+                                     # sender's clock furthest on, read from it (see _accept)
     last_restart: str = ""           # what the last new stream was: the jump's size
 
 
@@ -135,8 +142,9 @@ class ValidatingReceiver(LeafSystem):
         self.DeclareForcedUnrestrictedUpdateEvent(self._commit)  # ExecuteForcedEvents(context): tests, tools
 
     def _declare_status_outputs(self):
-        """Declare ``time_measured``, ``valid``, ``status_age`` and ``sender_time`` (subclasses call it
-        after their own outputs, so the port order reads like the docstrings)."""
+        """Declare ``time_measured``, ``valid``, ``status_age``, ``sender_time`` and ``restarts`` (the
+        new streams latched so far; subclasses call it after their own outputs, so the port order
+        reads like the docstrings)."""
         self.DeclareVectorOutputPort("time_measured", 1, self._output_time_measured,
                                      prerequisites_of_calc={self._memory_ticket})
         self.DeclareVectorOutputPort("valid", 1, self._output_valid, prerequisites_of_calc={self._memory_ticket})
@@ -144,6 +152,8 @@ class ValidatingReceiver(LeafSystem):
                                      prerequisites_of_calc={self._memory_ticket, self.time_ticket()})
         self.DeclareVectorOutputPort("sender_time", 1, self._output_sender_time,
                                      prerequisites_of_calc={self._memory_ticket, self.time_ticket()})
+        self.DeclareVectorOutputPort("restarts", 1, lambda c, o: o.SetAtIndex(0, self.memory(c).restarts),
+                                     prerequisites_of_calc={self._memory_ticket})
 
     # --- queries -------------------------------------------------------------------------
     def memory(self, context):
@@ -233,9 +243,15 @@ class ValidatingReceiver(LeafSystem):
 
     @staticmethod
     def _accept(memory, key, values, utime, now, **changes):
+        # The sender's clock as the stream shows it: the accepted message that puts it furthest
+        # on. A message that waited in a queue (taken in late, after a stall) is behind that
+        # clock and leaves it; a new stream starts it again.
+        clock = memory.clock
+        if clock is None or "restarts" in changes or utime / 1e6 > clock[0] / 1e6 + (memory.examined_time - clock[1]):
+            clock = (utime, memory.examined_time)
         return dataclasses.replace(memory, values=values, utime=utime, accepted_time=memory.examined_time,
                                    seen_time=now, examined_key=key, accepted_key=key, accepted=memory.accepted + 1,
-                                   pending=None, **changes)
+                                   pending=None, clock=clock, **changes)
 
     def _jumped(self, memory, utime, now):
         """None when ``utime`` belongs to the current stream (ordered as usual); else a function
@@ -244,7 +260,7 @@ class ValidatingReceiver(LeafSystem):
         more than ``stream_jump_back`` (a delayed message is not older than the one before
         it). Forward: ahead of the last accepted one by more than the receiver's time since
         plus ``stream_jump_ahead`` (a delay only makes it less ahead)."""
-        if not self._off(utime, memory.utime, memory.accepted_time, now):
+        if not self._off(utime, memory.utime, memory.accepted_time, now, memory.clock):
             return None
         if memory.pending is not None:
             held_utime, held_time = memory.pending
@@ -261,10 +277,13 @@ class ValidatingReceiver(LeafSystem):
         return lambda key, values: dataclasses.replace(memory, examined_key=key, rejections=memory.rejections + 1,
                                                        last_rejection=reason, pending=(utime, now))
 
-    def _off(self, utime, since_utime, since_time, now):
-        """Whether ``utime`` is off the clock that read ``since_utime`` at receiver time ``since_time``."""
-        ahead = (utime - since_utime) / 1e6
-        return ahead < -self._back or ahead - (now - since_time) > self._ahead
+    def _off(self, utime, since_utime, since_time, now, clock=None):
+        """Whether ``utime`` is off the clock that read ``since_utime`` at receiver time ``since_time``
+        (ahead of it: of ``clock``, (utime, time), if given)."""
+        if (utime - since_utime) / 1e6 < -self._back:
+            return True
+        ahead_utime, ahead_time = clock if clock is not None else (since_utime, since_time)
+        return (utime - ahead_utime) / 1e6 - (now - ahead_time) > self._ahead
 
     def _calc_memory(self, context, value):
         memory = context.get_abstract_state(self._memory_index).get_value()
@@ -273,7 +292,15 @@ class ValidatingReceiver(LeafSystem):
             return
         # The context time is read, not declared: a message is examined once, when the input
         # changes to it (a per-step dependency would recompute every output each step).
-        value.set_value(self._examine(memory, self._message.Eval(context), context.get_time()))
+        message, now = self._message.Eval(context), context.get_time()
+        if isinstance(message, Datagrams):
+            if message.serial != memory.examined_batch:
+                for item in message.items:
+                    memory = self._examine(memory, item, now)
+                memory = dataclasses.replace(memory, examined_batch=message.serial)
+            value.set_value(memory)
+            return
+        value.set_value(self._examine(memory, message, now))
 
     def _commit(self, context, state):
         before = context.get_abstract_state(self._memory_index).get_value()

@@ -391,14 +391,17 @@ def _stream_verdict(before, utime, now):
     """docs/lcm_contract.md R6 for a decodable, valid message with ``utime``, from the receiver's
     memory ``before`` at receiver time ``now``: None when it is of the current stream (ordered
     by utime as usual), "reject" when it is off the stream's clock (more than stream_jump_back
-    older than the last accepted utime, or further ahead of it than the time since plus
-    stream_jump_ahead) and held, "accept" when it follows the one held before it and so starts
+    older than the last accepted utime, or further ahead of the stream's clock than the time
+    since plus stream_jump_ahead) and held, "accept" when it follows the one held before it and so starts
     a new stream."""
-    def off(u, since_utime, since_time):
-        ahead = (u - since_utime) / 1e6
-        return ahead < -TIMING.stream_jump_back or ahead - (now - since_time) > TIMING.stream_jump_ahead
+    def off(u, since_utime, since_time, clock=None):
+        if (u - since_utime) / 1e6 < -TIMING.stream_jump_back:
+            return True
+        ahead_utime, ahead_time = clock if clock is not None else (since_utime, since_time)
+        return (u - ahead_utime) / 1e6 - (now - ahead_time) > TIMING.stream_jump_ahead
 
-    if before.utime is None or not off(utime, before.utime, before.accepted_time):
+    # Ahead of the stream's clock: the accepted message that put it furthest on (R6).
+    if before.utime is None or not off(utime, before.utime, before.accepted_time, before.clock):
         return None
     if before.pending is not None:
         held_utime, held_time = before.pending
