@@ -47,6 +47,9 @@ def _add_common(parser, default_name):
                             help="status (default): each tick runs as soon as the status arrives, so a command "
                                  "carries the newest status; clock: Drake's real-time pacing of a free-running "
                                  "100 Hz clock (a status waits up to a tick)")
+        parser.add_argument("--realtime", action="store_true",
+                            help="run the control thread SCHED_FIFO with its memory locked (the scenario's "
+                                 "station.realtime: priority, CPUs); where not permitted, warn and go on")
 
 
 def add_parser(subparsers):
@@ -100,6 +103,8 @@ def run_deploy(args):
     if setup is None:
         return 2
     scenario, files = setup
+    if args.realtime:
+        scenario.station.realtime.enabled = True
     return run_on_robot(scenario, DrakeLcm(scenario.lcm_url()), files=files, loop=args.loop, duration=args.duration,
                         realtime_rate=args.realtime_rate)
 
@@ -161,6 +166,42 @@ def run_estop(args):
         print(f"agriq estop: --lcm_url: expected an LCM URL ({', '.join(p + '://...' for p in LCM_PROVIDERS)}), "
               f"received {url!r}; nothing sent", file=sys.stderr)
         return 2
+    if url.startswith("memq://"):
+        print(f"agriq estop: --lcm_url: expected a bus other processes share (the robot's udpm://...), received "
+              f"{url!r} (a bus inside one process); nothing sent", file=sys.stderr)
+        return 2
+    what = "reset" if args.reset else "STOP"
+    unreachable = unreachable_bus(url)
+    if unreachable is not None:
+        print(f"agriq estop: {what} not sent: {unreachable}", file=sys.stderr)
+        return 1
     publish_estop(DrakeLcm(url), reset=args.reset, repeats=args.repeats)
-    print(f"agriq estop: sent {'reset' if args.reset else 'STOP'} on {url}", file=sys.stderr)
+    print(f"agriq estop: {what} published {args.repeats} time(s) on {url}, which this machine routes; "
+          f"deploy prints when it latches or clears it", file=sys.stderr)
     return 0
+
+
+def unreachable_bus(url):
+    """Why other processes cannot hear what is published on ``url`` (a one-line reason), or None.
+
+    ``memq://`` stays inside this process. For ``udpm://`` the group must be routable: LCM with
+    no multicast route prints a warning and then publishes to no one but itself (its own
+    subscribers still hear it, so hearing oneself proves nothing); the kernel's route is asked
+    the way LCM's own check does, by connecting a UDP socket to the group."""
+    import socket
+    import urllib.parse
+
+    provider = url.split("://", 1)[0] if "://" in url else "udpm"
+    if provider == "memq":
+        return f"{url} is a bus inside one process: no other process can hear it"
+    if provider not in ("udpm", "mpudpm"):
+        return None
+    where = urllib.parse.urlsplit(url if "://" in url else "udpm://239.255.76.67:7667")
+    host, port = where.hostname or "239.255.76.67", where.port or 7667
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        try:
+            probe.connect((host, port))
+        except OSError as error:
+            return (f"no route to the multicast group {host}:{port} ({error.strerror}): nothing would leave "
+                    f"this machine (the README's 'Run it on the robot' adds the route)")
+    return None

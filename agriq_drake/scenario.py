@@ -21,6 +21,7 @@ misspelt key is an error that names it; values are checked against their ranges.
 import dataclasses
 import importlib.resources
 import math
+import os
 import typing
 from pathlib import Path
 
@@ -151,6 +152,21 @@ class BaseSetpointDriver:
 
 
 @dataclasses.dataclass
+class Realtime:
+    """The real-time settings of ``agriq deploy``'s control thread (agriq_drake.runtime.realtime),
+    as ros2_control's real-time guidance sets a controller's thread."""
+
+    # Enter real-time at all (agriq deploy --realtime sets it).
+    enabled: bool = False
+    # SCHED_FIFO priority of the control thread, 1 to 99 (ros2_control's default, 50).
+    priority: int = 50
+    # Lock every page of the process in RAM (mlockall).
+    lock_memory: bool = True
+    # CPUs the control thread may run on; empty: any.
+    cpus: typing.List[int] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
 class Hardware:
     """The real robot (or its emulator) over LCM: the Kinova driver, the base and perception."""
 
@@ -158,6 +174,12 @@ class Hardware:
     lcm_bus: str = DEFAULT_LCM_BUS
     # How the base is driven.
     base_driver: typing.Union[BaseVelocityDriver, BaseSetpointDriver] = _factory(BaseVelocityDriver)
+    # Where agriq deploy keeps a latched e-stop across its own restarts (a path; "" is
+    # $XDG_STATE_HOME/agriq_drake/estop_latched, ~/.local/state/... without it): the file
+    # exists while an e-stop is latched, and a deploy that finds it starts latched.
+    estop_latch_file: str = ""
+    # The control thread's real-time scheduling (off unless enabled).
+    realtime: Realtime = _factory(Realtime)
 
 
 # MultibodyPlantConfig.discrete_contact_approximation values solved by SAP, the only
@@ -319,6 +341,13 @@ def check_scenario(scenario):
         if not is_lcm_url(bus.lcm_url):
             fail(f"lcm_buses[{name!r}].lcm_url", f"an LCM URL ({', '.join(p + '://...' for p in LCM_PROVIDERS)})",
                  bus.lcm_url)
+    if isinstance(station, Hardware):
+        realtime = station.realtime
+        if not 1 <= realtime.priority <= 99:
+            fail("station.realtime.priority", "a SCHED_FIFO priority in [1, 99]", realtime.priority)
+        cpus = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else set()
+        if any(cpu not in cpus for cpu in realtime.cpus):
+            fail("station.realtime.cpus", f"CPUs of this machine (of {sorted(cpus)})", realtime.cpus)
     if isinstance(station, Hardware) and station.lcm_bus not in scenario.lcm_buses:
         fail("station.lcm_bus", f"a key of scenario.lcm_buses {sorted(scenario.lcm_buses)}", station.lcm_bus)
     if DEFAULT_LCM_BUS not in scenario.lcm_buses and not isinstance(station, Hardware):

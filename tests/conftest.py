@@ -13,6 +13,9 @@ the Debian tools some tests need.
   tests are collected (``tests/helpers/debian.py``), so that no worker waits
   idle for apt while there are tests to run; a test that needs a tool waits for that
   install's lock, then finds the tool (or installs it itself and reports apt's error).
+- State: ``XDG_STATE_HOME`` is a fresh folder per test, so a deploy that latches an e-stop
+  (its latch file, agriq_drake/runtime/estop_latch.py) leaves nothing behind for the next
+  test or in the user's home; subprocesses inherit it.
 """
 
 import subprocess
@@ -26,6 +29,11 @@ from hypothesis import HealthCheck, settings
 
 settings.register_profile("ci", deadline=None, suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile("ci")
+
+
+@pytest.fixture(autouse=True)
+def _own_state_folder(tmp_path_factory, monkeypatch):
+    monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path_factory.mktemp("state")))
 
 # The background install this process started (process, its stderr file).
 _INSTALL = pytest.StashKey[tuple]()

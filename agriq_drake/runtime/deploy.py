@@ -7,6 +7,14 @@ Ctrl-C, SIGTERM (what ``systemd`` and ``docker stop`` send) or SIGHUP (a closed 
 the end of the run or on any error publishes zero velocities to the arm and the base
 (:func:`agriq_drake.runtime.stop.publish_stop`) before it returns.
 
+After every tick it also says when and why the robot is held in a safety stop, and when
+that ends; keeps the e-stop's latch in its file across restarts
+(:mod:`agriq_drake.runtime.estop_latch`); and judges the robot's state status after status
+(:class:`agriq_drake.runtime.restarts.RestartWatch`): a state that jumped ends the task,
+each target not placed saying so. With the hardware scenario's ``realtime.enabled``
+(``agriq deploy --realtime``) the control thread runs SCHED_FIFO with its memory locked
+(:mod:`agriq_drake.runtime.realtime`).
+
 Two ways to keep time: ``loop="status"`` (the default) lets the robot's statuses drive it
 (:class:`agriq_drake.runtime.status_loop.StatusDrivenLoop`); ``loop="clock"`` is Drake's
 real-time pacing instead: ticks on a free-running clock, commands published at the end of
@@ -19,13 +27,15 @@ and publishes; the bus is the caller's own ``lcm``, on which it may subscribe to
 """
 
 import gc
+import re
 import signal
 import sys
 import threading
 import time
 
 from agriq_drake.lcmtypes import AGRIQ_BASE_COMMAND, AGRIQ_BASE_STATUS, KINOVA_JACO_COMMAND, KINOVA_JACO_STATUS
-from agriq_drake.runtime.status_loop import StatusDrivenLoop, next_tick
+from agriq_drake.runtime.restarts import RestartWatch
+from agriq_drake.runtime.status_loop import TICK_GRACE, StatusDrivenLoop, next_tick
 from agriq_drake.runtime.stop import publish_stop
 
 __all__ = ["run_on_robot", "LOOPS"]
@@ -63,6 +73,63 @@ def _restore_signals(previous):
         signal.signal(number, handler)
 
 
+class _Latch:
+    """The e-stop's latch file (agriq_drake.runtime.estop_latch) kept in step with the limiter:
+    a latch found at the start is applied, and each latch and clear is written and said."""
+
+    def __init__(self, scenario, limiter, root, prog):
+        from agriq_drake.runtime.estop_latch import EstopLatchFile, latch_path
+        from agriq_drake.scenario import Hardware
+
+        setting = scenario.station.estop_latch_file if isinstance(scenario.station, Hardware) else ""
+        self._file, self._prog = EstopLatchFile(latch_path(setting)), prog
+        self._limiter, self._context = limiter, limiter.GetMyContextFromRoot(root)
+        held = self._file.held()
+        if held is not None:
+            limiter.latch_estop(self._context)
+            print(f"{prog}: the e-stop is latched from an earlier run ({held}; {self._file.path}): the robot stays "
+                  f"stopped until a reset (agriq estop --reset)", file=sys.stderr)
+        self._latched = held is not None
+
+    def follow(self):
+        latched = self._limiter.estop_latched(self._context)
+        if latched == self._latched:
+            return
+        now = self._context.get_time()
+        if latched:
+            trouble = self._file.latch(now)
+            print(f"[{now:7.2f} s] e-stop latched: every velocity zero until a reset (agriq estop --reset)",
+                  file=sys.stderr)
+        else:
+            trouble = self._file.clear()
+            print(f"[{now:7.2f} s] e-stop cleared by a reset", file=sys.stderr)
+        if trouble is not None:
+            print(f"{self._prog}: {trouble}", file=sys.stderr)
+        self._latched = latched
+
+
+def _stop_kinds(reasons):
+    """The reasons of a safety stop without their figures (which change every tick)."""
+    return tuple(re.sub(r"[-+]?\d+(\.\d+)?( s)?", "…", reason) for reason in reasons)
+
+
+def _report_stop(stop, controller, context, prog):
+    """Print when the controller's safety stop starts, changes its reasons or ends; returns the
+    stop now ((start time, kinds), or None when not stopped)."""
+    now = context.get_time()
+    stopped = controller.GetOutputPort("safety.stopped").Eval(context)[0] > 0.5
+    if not stopped:
+        if stop is not None:
+            print(f"[{now:7.2f} s] safety stop cleared after {now - stop[0]:.2f} s", file=sys.stderr)
+        return None
+    reasons = tuple(controller.GetOutputPort("safety.reasons").Eval(context))
+    kinds = _stop_kinds(reasons)
+    if stop is not None and stop[1] == kinds:
+        return stop
+    print(f"[{now:7.2f} s] safety stop: {'; '.join(reasons) or 'no reason given'}", file=sys.stderr)
+    return (now if stop is None else stop[0], kinds)
+
+
 def _stop_stamp(control, status, command, root):
     """Where the stop commands on ``command`` start (s, the clock of the ``status`` channel): the
     sender's clock now, or the last command sent if that is later (a stamp the publisher
@@ -98,7 +165,8 @@ def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, rea
 
     from agriq_drake.builders import MakeHardwareControl
     from agriq_drake.report import print_table, table_rows
-    from agriq_drake.scenario import load_scenario_files
+    from agriq_drake.runtime.realtime import enter_realtime
+    from agriq_drake.scenario import Hardware, load_scenario_files
     from agriq_drake.systems.pick_supervisor import Phase
 
     if loop not in LOOPS:
@@ -123,13 +191,22 @@ def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, rea
     station_context = station.GetMyContextFromRoot(context)
     duration = duration if duration is not None else scenario.simulation_duration
     where = "a worker process" if control.controller.planning.background else "the control loop"
-    code, phase, last = 1, Phase.START, None
+    code, phase, last, stop = 1, Phase.START, None, None
     previous = _handle_stop_signals(_raise_terminated)  # SIGTERM and SIGHUP stop the robot as Ctrl-C does
     try:
         # Printed once the handlers are in place: from here a signal stops the robot.
         print(f"{prog}: controller on {scenario.lcm_url()}, {len(names)} targets, planning in {where}; "
               f"Ctrl-C stops the robot", file=sys.stderr, flush=True)
         simulator.Initialize()
+        realtime = scenario.station.realtime if isinstance(scenario.station, Hardware) else None
+        if realtime is not None and realtime.enabled:
+            done, warnings = enter_realtime(realtime)
+            for warning in warnings:
+                print(f"{prog}: warning: real-time: {warning}; going on without it", file=sys.stderr)
+            if done:
+                print(f"{prog}: real-time: {', '.join(done)} (read back)", file=sys.stderr)
+        latch = _Latch(scenario, control.controller.safety, context, prog)
+        restarts, restarted = RestartWatch(control.station.receivers, station, context, files.parameters), None
         # Everything built so far lives as long as the run: keep it out of the garbage
         # collector's full passes, whose pauses would land inside ticks.
         gc.collect()
@@ -139,12 +216,20 @@ def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, rea
             if loop == "clock":
                 simulator.AdvanceTo(min(context.get_time() + 0.1, duration))
             else:
-                status_loop.wait()
+                status_loop.wait(time.monotonic() + (period + TICK_GRACE) / realtime_rate)
                 until = next_tick((time.monotonic() - started) * realtime_rate, context.get_time(),
                                   period)
                 if until is None:
                     continue
                 status_loop.tick(min(until, duration))
+            latch.follow()
+            verdict = restarts.check()
+            if verdict is not None:
+                print(f"[{context.get_time():7.2f} s] {verdict.message}", file=sys.stderr)
+                if verdict.ends:
+                    restarted = f"not verified: the robot restarted at {context.get_time():.2f} s"
+                    break
+            stop = _report_stop(stop, controller, controller_context, prog)
             phase = Phase(int(controller.GetOutputPort("phase").Eval(controller_context)[0]))
             current = int(controller.GetOutputPort("target").Eval(controller_context)[0])
             if (current, phase) != last:
@@ -155,6 +240,10 @@ def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, rea
             if phase == Phase.DONE:
                 break
         rows = table_rows(names, controller.GetOutputPort("report").Eval(controller_context), {})
+        if restarted is not None:  # what was placed before stays placed; the rest says why not
+            for row in rows:
+                if not row["placed"]:
+                    row["reason"] = f"{restarted}; {row['reason']}" if row["reason"] else restarted
         print_table(rows)
         failed = [r["target"] for r in rows
                   if not (r["reached"] and r["placed"]) and not r["reason"].startswith("infeasible")]

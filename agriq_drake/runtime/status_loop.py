@@ -7,8 +7,9 @@ moves, odometry), while the next status is on its way. So the time from a status
 the command computed from it is the receivers', the SafetyLimiter's and the senders'
 work, not the whole tick's. The controller's clock advances one tick per status burst,
 never more than ``LEAD_LIMIT`` ticks ahead of the wall clock (:func:`next_tick`), and
-catches up with it after a stall; with no status it ticks every two periods at most, so
-the watchdogs still run. The timing values are :data:`agriq_drake.timing.TIMING`'s.
+catches up with it after a stall; with no status it ticks when a period and ``TICK_GRACE``
+have passed since it began to wait, so the watchdogs still run at about the controller's
+rate. The timing values are :data:`agriq_drake.timing.TIMING`'s.
 """
 
 import math
@@ -16,11 +17,12 @@ import time
 
 from agriq_drake.timing import TIMING
 
-__all__ = ["StatusDrivenLoop", "LoopObserver", "next_tick", "LEAD_LIMIT", "PAIR_WAIT", "DRAIN_LIMIT"]
+__all__ = ["StatusDrivenLoop", "LoopObserver", "next_tick", "LEAD_LIMIT", "PAIR_WAIT", "DRAIN_LIMIT", "TICK_GRACE"]
 
 LEAD_LIMIT = TIMING.lead_limit
 PAIR_WAIT = TIMING.pair_wait
 DRAIN_LIMIT = TIMING.drain_limit
+TICK_GRACE = TIMING.tick_grace
 
 
 class LoopObserver:
@@ -87,21 +89,21 @@ class StatusDrivenLoop:
         self._subscriptions = [lcm.Subscribe(channel, lambda _data, channel=channel: self._arrived.add(channel))
                                for channel in self._statuses]
 
-    def wait(self):
-        """Block until a status arrives (at most ``2 * period`` s) and drain the bus. True if one did.
+    def wait(self, deadline=None):
+        """Block until a status arrives (at most until ``deadline``, a ``time.monotonic()``
+        instant; without one, ``2 * period`` s) and drain the bus. True if one did.
 
         Other datagrams on the bus (targets, the e-stop, and on a multicast bus every
         message of every process, this loop's own commands included) are taken by
         their subscribers' buffers but do not end the wait: only a status or the
         deadline starts a tick."""
-        arrived = self._wait()
+        arrived = self._wait(time.monotonic() + 2.0 * self._period if deadline is None else deadline)
         if self._observer is not None:
             self._observer.woke(arrived)
         return arrived
 
-    def _wait(self):
+    def _wait(self, deadline):
         self._arrived.clear()
-        deadline = time.monotonic() + 2.0 * self._period
         while not self._arrived:
             remaining = deadline - time.monotonic()
             if remaining <= 0.0:
@@ -128,7 +130,15 @@ class StatusDrivenLoop:
             self._observer.published(self._simulator.get_context().get_time())
 
     def tick(self, until):
-        """Steps 1-3 above: take the messages in, publish the commands of now, advance to ``until``."""
+        """Steps 1-3 above: take the messages in, publish the commands of now, advance to ``until``.
+
+        A loop that fell behind (``until`` more than a period ahead: a stall) first runs the
+        ticks in between, unpublished, with what it had; the messages are then taken in at
+        the last of them, one period before ``until``, so a receiver sees the sender's clock
+        and its own advance alike across the stall (not a jump of the stream)."""
+        late = until - self._period
+        if late > self._simulator.get_context().get_time() + 1e-9:
+            self._simulator.AdvanceTo(late)
         for subscriber, context in self._subscribers:
             subscriber.ExecuteForcedEvents(context, publish=False)
         self.publish()

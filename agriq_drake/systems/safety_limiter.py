@@ -242,6 +242,16 @@ class SafetyLimiter(LeafSystem):
         """The memory as the last tick committed it (a :class:`_Memory`: what was handed over then)."""
         return context.get_abstract_state(self._memory_index).get_value()
 
+    def estop_latched(self, context):
+        """Whether the e-stop is latched, as the last tick committed it."""
+        return self.committed(context).estop_latched
+
+    def latch_estop(self, context):
+        """Latch the e-stop in ``context`` as a STOP would (a latch carried over from an earlier
+        run of the controller): only a reset clears it."""
+        state = context.get_mutable_abstract_state(self._memory_index)
+        state.set_value(dataclasses.replace(state.get_value(), estop_latched=True))
+
     # --- the rules -------------------------------------------------------------------------
     def _value(self, context, name, default=None):
         port = self._in[name]

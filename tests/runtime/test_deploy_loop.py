@@ -10,10 +10,11 @@ What the latency target of benchmarks/lcm.py rests on:
   the SafetyLimiter commits the very command that went out (its step and
   acceleration limits are relative to it);
 - the loop refuses a station that would also publish on its own;
-- only a status, or the two-period deadline, ends the loop's wait (on udpm every
-  process's datagrams reach it, its own commands included);
-- ``agriq deploy`` with no robot on the bus ticks on and stops the robot at the
-  end, under both ``--loop`` options.
+- only a status, or the deadline, ends the loop's wait (on udpm every
+  process's datagrams reach it, its own commands included); deploy waits a period and
+  ``TICK_GRACE`` at most, so with no status it still ticks about every period;
+- ``agriq deploy`` with no robot on the bus ticks on, says once why the robot is
+  stopped, and stops the robot at the end, under both ``--loop`` options.
 """
 
 import importlib.util
@@ -159,8 +160,31 @@ def test_deploy_with_no_robot_on_the_bus_keeps_ticking_and_stops_the_robot_at_th
     err = capsys.readouterr().err
     assert code == 1, err  # the task was not done
     assert "(waiting for the first valid arm and base status)" in err
+    # Why the robot does not move, said once (not every tick), with the named reasons.
+    assert err.count("safety stop:") == 1 and "arm status not valid" in err and "base status not valid" in err, err
     assert "published zero velocities to the arm and the base" in err
     assert "Error" not in err
+
+
+def test_with_no_status_deploy_waits_a_period_and_the_grace_not_two_periods(monkeypatch):
+    import time
+
+    from agriq_drake.runtime.deploy import run_on_robot
+    from agriq_drake.runtime.status_loop import TICK_GRACE
+
+    calls = []
+    wait = StatusDrivenLoop.wait
+
+    def recording_wait(self, deadline=None):
+        calls.append((deadline, time.monotonic()))
+        return wait(self, deadline)
+
+    monkeypatch.setattr(StatusDrivenLoop, "wait", recording_wait)
+    scenario = load_scenario(hardware_scenario_file(), scenario_text=MEMQ_INLINE)
+    assert run_on_robot(scenario, DrakeLcm("memq://"), duration=0.2) == 1
+    deadlines, called = (np.array(column) for column in zip(*calls))
+    # Each wait ends at most a period and the grace after it began (the old loop waited two periods).
+    assert len(calls) >= 1 and np.all(deadlines - called <= PERIOD + TICK_GRACE), (deadlines - called).max()
 
 
 def test_the_controller_clock_follows_the_statuses_within_the_lead_limit_and_catches_up():

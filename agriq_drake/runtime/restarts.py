@@ -1,0 +1,117 @@
+"""A robot whose state jumped: a restarted robot side the task must not trust.
+
+The controller's plan and its odometry rest on the robot's state as the statuses have shown
+it, tick after tick. A restarted robot side breaks that: a base driver counts its wheel
+angles from 0 again, and a restarted robot (its emulator, a power cycle) stands wherever it
+came up, its arm and panel wherever they start. Its statuses may or may not say so in their
+clock: a driver that stamps with the wall clock (drake-jaco-driver's ``gettimeofday()``)
+resumes its stream as if nothing happened, and one that counts from 0 starts a new stream
+(docs/lcm_contract.md R6), as does a wall clock stepped by NTP, with the robot untouched.
+
+So the state is what is judged. Between two accepted statuses a reading can move at most
+its rated speed over the time between them, and never for longer than ``STOP_BOUND``: with
+no status the watchdogs stop the robot within 50 ms and its drivers within 100 ms, so a
+robot that is still the same one moves no further however long the gap. A reading that
+moved further (beyond ``JUMP_TOLERANCE`` of noise) is a state the plan does not hold: the
+task ends there, and each target not yet placed says why. A new stream whose state is
+continuous is a stepped clock, said once, and the task goes on.
+
+:class:`RestartWatch` is run by ``agriq deploy`` after every tick.
+"""
+
+import dataclasses
+
+import numpy as np
+
+from agriq_drake.lcmtypes import AGRIQ_BASE_STATUS, KINOVA_JACO_STATUS
+
+__all__ = ["RestartWatch", "Verdict", "JUMP_TOLERANCE", "STOP_BOUND", "rated_rates"]
+
+# How far a reading may move beyond its rated speed's reach and still be the same state, per
+# value of a status receiver (rad) [choice: larger than a reading's noise and a stop's
+# overshoot, far smaller than a restarted robot's jump to its start].
+JUMP_TOLERANCE = {"position": 0.05, "finger_position": 0.1, "articulation": 0.05, "pitch": 0.05,
+                  "wheel_angle": 0.2}
+# s: the longest a robot that is still the same one keeps moving without statuses (the
+# status timeout, 50 ms, stops the commands; the drivers stop within 100 ms of the last one;
+# its deceleration) [choice, above their sum].
+STOP_BOUND = 0.5
+
+
+def rated_rates(params):
+    """The fastest each status reading can change (rad/s), from ``params`` (RobotParameters):
+    the joints', the fingers' and the wheels' rated speeds, the pitch rate, and for the
+    articulation twice the yaw rate limit [estimate: delta_dot is the difference of the two
+    modules' yaw rates]."""
+    return {"position": np.array(params.arm.speed_limits_rad_per_s(), float), "finger_position": params.hand.speed_limit,
+            "wheel_angle": params.base.wheel_speed_limit, "articulation": 2.0 * params.base.yaw_rate_limit,
+            "pitch": params.pitch.rate_limit}
+
+
+@dataclasses.dataclass(frozen=True)
+class Verdict:
+    """What a new stream meant: ``ends`` (the task may not go on) and the line to print."""
+
+    ends: bool
+    message: str
+
+
+class RestartWatch:
+    """Watches the arm's and the base's status receivers among the hardware ``station``'s
+    ``receivers`` ({channel: ValidatingReceiver}) in the Diagram context ``root``, against the
+    rates of ``params`` (RobotParameters): :meth:`check` after each tick returns a
+    :class:`Verdict` when a reading jumped (``ends``) or a stream restarted with the state
+    continuous, else None."""
+
+    def __init__(self, receivers, station, root, params):
+        self._rates = rated_rates(params)
+        # The continuous joints' raw angles are compared modulo a turn (a driver may wrap them).
+        self._wrapped = {"position": ~np.isfinite(np.array(params.arm.position_limits_rad()[0], float))}
+        self._watched = []
+        for channel, receiver in receivers.items():
+            if channel not in (KINOVA_JACO_STATUS, AGRIQ_BASE_STATUS):
+                continue
+            context = station.GetSubsystemContext(receiver, station.GetMyContextFromRoot(root))
+            memory = receiver.memory(context)
+            self._watched.append([channel, receiver, context, memory])
+
+    def check(self):
+        verdicts = []
+        for entry in self._watched:
+            channel, receiver, context, before = entry
+            memory = receiver.memory(context)
+            if memory.accepted == before.accepted:
+                continue
+            jumps = self._jumps(before, memory)
+            if jumps:
+                how = (f"a new stream ({memory.last_restart})" if memory.restarts != before.restarts
+                       else "the same stream")
+                verdicts.append(Verdict(True, f"{channel}: the robot's state jumped between two statuses "
+                                              f"({', '.join(jumps)}; {how}): a restarted robot, whose state the "
+                                              f"plan does not hold; the task ends here"))
+            elif memory.restarts != before.restarts:
+                verdicts.append(Verdict(False, f"{channel}: {memory.last_restart}; the robot's state is continuous "
+                                               f"across it (a stepped clock): the task goes on"))
+            entry[3] = memory
+        # One line per tick: a jump before a clock step.
+        return min(verdicts, key=lambda verdict: not verdict.ends, default=None)
+
+    def _jumps(self, before, memory):
+        if before.values is None or memory.values is None:
+            return []
+        elapsed = min(max(memory.seen_time - before.seen_time, 0.0), STOP_BOUND)
+        jumps = []
+        for key, tolerance in JUMP_TOLERANCE.items():
+            if key not in before.values or key not in memory.values:
+                continue
+            change = np.asarray(memory.values[key], float) - np.asarray(before.values[key], float)
+            if key in self._wrapped and change.shape == self._wrapped[key].shape:
+                change = np.where(self._wrapped[key], np.angle(np.exp(1j * change)), change)
+            change = np.abs(change)
+            reach = tolerance + np.asarray(self._rates[key], float) * elapsed
+            beyond = change > reach
+            if change.size and np.any(beyond):
+                k = int(np.argmax(change - reach))
+                bound = float(np.broadcast_to(reach, change.shape)[k])
+                jumps.append(f"{key}[{k}] by {change[k]:.3g} rad in {elapsed:.3g} s, at most {bound:.3g}")
+        return jumps
