@@ -54,10 +54,10 @@ class Timing:
     pair_wait: float = 0.001
     # Bus polls after the first datagram of a tick, before the tick runs (a flood must not stall it).
     drain_limit: int = 20
-    # s beyond a control period that the status-driven loop waits for a status before it runs
-    # a tick without one: with no robot on the bus it still ticks about every period (a period
-    # and this after the end of the last tick; docs/lcm_contract.md: "every 10 ms, never more
-    # than 20 ms apart"), and a status a little late still starts its own tick.
+    # s past a tick's wall-clock instant that the status-driven loop waits for a status before
+    # it runs the tick without one: with no robot on the bus it still ticks every control period
+    # (docs/lcm_contract.md: "every 10 ms, never more than 20 ms apart"), and a status a little
+    # late still starts its own tick.
     tick_grace: float = 0.0025
 
 

@@ -27,6 +27,7 @@ and publishes; the bus is the caller's own ``lcm``, on which it may subscribe to
 """
 
 import gc
+import math
 import re
 import signal
 import sys
@@ -35,7 +36,7 @@ import time
 
 from agriq_drake.lcmtypes import AGRIQ_BASE_COMMAND, AGRIQ_BASE_STATUS, KINOVA_JACO_COMMAND, KINOVA_JACO_STATUS
 from agriq_drake.runtime.restarts import RestartWatch
-from agriq_drake.runtime.status_loop import TICK_GRACE, StatusDrivenLoop, next_tick
+from agriq_drake.runtime.status_loop import StatusDrivenLoop, next_tick, tick_deadline
 from agriq_drake.runtime.stop import publish_stop
 
 __all__ = ["run_on_robot", "LOOPS"]
@@ -106,6 +107,17 @@ class _Latch:
         if trouble is not None:
             print(f"{self._prog}: {trouble}", file=sys.stderr)
         self._latched = latched
+
+
+def _drop_backlog(lcm, station, period):
+    """Take in what queued on the bus while the controller was built, for two periods, and keep
+    only the newest datagram of each channel: the first one LCM kept is as old as the build, and
+    taken in at the controller's time 0 it would read as the robot's clock jumping ahead."""
+    end = time.monotonic() + 2.0 * period
+    while time.monotonic() < end:
+        lcm.HandleSubscriptions(max(1, math.ceil(1000.0 * (end - time.monotonic()))))
+    for serializer in station.serializers.values():
+        serializer.drop_backlog()
 
 
 def _stop_kinds(reasons):
@@ -211,12 +223,14 @@ def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, rea
         # collector's full passes, whose pauses would land inside ticks.
         gc.collect()
         gc.freeze()
+        if status_loop is not None:
+            _drop_backlog(lcm, control.station, period)
         started = time.monotonic()
         while context.get_time() < duration:
             if loop == "clock":
                 simulator.AdvanceTo(min(context.get_time() + 0.1, duration))
             else:
-                status_loop.wait(time.monotonic() + (period + TICK_GRACE) / realtime_rate)
+                status_loop.wait(tick_deadline(started, context.get_time(), period, realtime_rate))
                 until = next_tick((time.monotonic() - started) * realtime_rate, context.get_time(),
                                   period)
                 if until is None:

@@ -7,9 +7,9 @@ moves, odometry), while the next status is on its way. So the time from a status
 the command computed from it is the receivers', the SafetyLimiter's and the senders'
 work, not the whole tick's. The controller's clock advances one tick per status burst,
 never more than ``LEAD_LIMIT`` ticks ahead of the wall clock (:func:`next_tick`), and
-catches up with it after a stall; with no status it ticks when a period and ``TICK_GRACE``
-have passed since it began to wait, so the watchdogs still run at about the controller's
-rate. The timing values are :data:`agriq_drake.timing.TIMING`'s.
+catches up with it after a stall; with no status it ticks on the wall clock, at the next
+tick's instant plus ``TICK_GRACE`` (:func:`tick_deadline`), so the watchdogs still run at
+the controller's rate. A wait whose deadline has passed still takes in what is on the bus. The timing values are :data:`agriq_drake.timing.TIMING`'s.
 """
 
 import math
@@ -17,7 +17,8 @@ import time
 
 from agriq_drake.timing import TIMING
 
-__all__ = ["StatusDrivenLoop", "LoopObserver", "next_tick", "LEAD_LIMIT", "PAIR_WAIT", "DRAIN_LIMIT", "TICK_GRACE"]
+__all__ = ["StatusDrivenLoop", "LoopObserver", "next_tick", "tick_deadline", "LEAD_LIMIT", "PAIR_WAIT",
+           "DRAIN_LIMIT", "TICK_GRACE"]
 
 LEAD_LIMIT = TIMING.lead_limit
 PAIR_WAIT = TIMING.pair_wait
@@ -104,10 +105,16 @@ class StatusDrivenLoop:
 
     def _wait(self, deadline):
         self._arrived.clear()
+        polls = 0
         while not self._arrived:
             remaining = deadline - time.monotonic()
             if remaining <= 0.0:
-                return False
+                # Past the deadline (a late tick): still take what is on the bus, without waiting,
+                # so a loop that runs behind never stops taking its statuses in.
+                polls += 1
+                if polls > DRAIN_LIMIT or self._lcm.HandleSubscriptions(0) == 0:
+                    return bool(self._arrived)
+                continue
             self._lcm.HandleSubscriptions(max(1, math.ceil(1000.0 * remaining)))
         polls = 0
         deadline = time.monotonic() + PAIR_WAIT
@@ -143,6 +150,13 @@ class StatusDrivenLoop:
             subscriber.ExecuteForcedEvents(context, publish=False)
         self.publish()
         self._simulator.AdvanceTo(until)
+
+
+def tick_deadline(started, time_, period, realtime_rate=1.0, grace=TICK_GRACE):
+    """The ``time.monotonic()`` instant until which the loop waits for a status before it runs
+    the tick after ``time_`` without one: that tick's wall-clock instant (the run ``started``
+    at controller time 0, paced at ``realtime_rate``) plus ``grace`` s."""
+    return started + (time_ + period) / realtime_rate + grace
 
 
 def next_tick(now, time_, period, lead_limit=LEAD_LIMIT):

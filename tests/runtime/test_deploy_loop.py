@@ -11,8 +11,9 @@ What the latency target of benchmarks/lcm.py rests on:
   acceleration limits are relative to it);
 - the loop refuses a station that would also publish on its own;
 - only a status, or the deadline, ends the loop's wait (on udpm every
-  process's datagrams reach it, its own commands included); deploy waits a period and
-  ``TICK_GRACE`` at most, so with no status it still ticks about every period;
+  process's datagrams reach it, its own commands included); deploy's deadline is the
+  next tick's wall-clock instant plus ``TICK_GRACE``, so with no status it still ticks
+  every period, and a wait past its deadline still takes in what is on the bus;
 - ``agriq deploy`` with no robot on the bus ticks on, says once why the robot is
   stopped, and stops the robot at the end, under both ``--loop`` options.
 """
@@ -166,7 +167,7 @@ def test_deploy_with_no_robot_on_the_bus_keeps_ticking_and_stops_the_robot_at_th
     assert "Error" not in err
 
 
-def test_with_no_status_deploy_waits_a_period_and_the_grace_not_two_periods(monkeypatch):
+def test_with_no_status_deploy_waits_for_each_tick_until_its_own_instant_not_two_periods(monkeypatch):
     import time
 
     from agriq_drake.runtime.deploy import run_on_robot
@@ -176,15 +177,27 @@ def test_with_no_status_deploy_waits_a_period_and_the_grace_not_two_periods(monk
     wait = StatusDrivenLoop.wait
 
     def recording_wait(self, deadline=None):
-        calls.append((deadline, time.monotonic()))
+        calls.append((deadline, time.monotonic(), self._simulator.get_context().get_time()))
         return wait(self, deadline)
 
     monkeypatch.setattr(StatusDrivenLoop, "wait", recording_wait)
     scenario = load_scenario(hardware_scenario_file(), scenario_text=MEMQ_INLINE)
     assert run_on_robot(scenario, DrakeLcm("memq://"), duration=0.2) == 1
-    deadlines, called = (np.array(column) for column in zip(*calls))
-    # Each wait ends at most a period and the grace after it began (the old loop waited two periods).
-    assert len(calls) >= 1 and np.all(deadlines - called <= PERIOD + TICK_GRACE), (deadlines - called).max()
+    deadlines, called, times = (np.array(column) for column in zip(*calls))
+    # Each deadline is the instant of the tick after the context's time, on one wall clock ...
+    np.testing.assert_allclose(np.diff(deadlines), np.diff(times), atol=1e-9)
+    # ... plus the grace: never more than a period and the grace after the wait began.
+    assert np.all(deadlines - called <= PERIOD + TICK_GRACE + 1e-9), (deadlines - called).max()
+
+
+def test_a_wait_past_its_deadline_still_takes_in_the_status_on_the_bus():
+    import time
+
+    scenario, lcm, station, controller, simulator = deploy_rig()
+    loop = StatusDrivenLoop(simulator, lcm, station, scenario.controller.control_period)
+    lcm.Publish(KINOVA_JACO_STATUS, jaco_status(utime=10_000).encode())
+    assert loop.wait(time.monotonic() - 1.0) is True  # a late tick: the status is not left on the bus
+    assert loop.wait(time.monotonic() - 1.0) is False
 
 
 def test_the_controller_clock_follows_the_statuses_within_the_lead_limit_and_catches_up():

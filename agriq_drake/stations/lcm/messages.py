@@ -358,6 +358,12 @@ class TolerantSerializer(PySerializer):
             self._heard.append(bytes(data))
             self._serial += 1
 
+    def drop_backlog(self):
+        """Forget the datagrams heard so far but the newest (what queued while no one took
+        the bus in: the first arrival after a pause is LCM's, kept however old)."""
+        with self._lock:
+            self._heard = self._heard[-1:]
+
     def Deserialize(self, buffer, abstract_value):
         newest = bytes(buffer)
         with self._lock:
