@@ -75,31 +75,43 @@ def test_noise_after_each_status_never_stops_the_robot_and_never_displaces_a_sta
         assert serializers[channel].failures() == (5 - rejected) * len(stamps), channel
 
 
-def test_the_datagrams_of_one_tick_are_examined_newest_first_and_only_once():
-    lcm = DrakeLcm("memq://")
-    builder = DiagramBuilder()
-    subscription = subscribe(builder, lcm, AGRIQ_BASE_STATUS, lcmt_agriq_base_status, BaseStatusReceiver(RANGES),
-                             name="base_status")
-    diagram = builder.Build()
-    context = diagram.CreateDefaultContext()
-    receiver, subscriber = subscription.receiver, subscription.subscriber
-    receiver_context = receiver.GetMyContextFromRoot(context)
+class BaseStatusRig:
+    """The base status's subscriber and receiver on a memq bus, ticked by hand: :meth:`tick`
+    publishes datagrams, pumps the bus and takes them in at the context's time."""
 
-    def tick(*datagrams):
+    def __init__(self):
+        self.lcm = DrakeLcm("memq://")
+        builder = DiagramBuilder()
+        self.subscription = subscribe(builder, self.lcm, AGRIQ_BASE_STATUS, lcmt_agriq_base_status,
+                                      BaseStatusReceiver(RANGES), name="base_status")
+        self.context = builder.Build().CreateDefaultContext()
+        self.receiver = self.subscription.receiver
+        self.receiver_context = self.receiver.GetMyContextFromRoot(self.context)
+
+    def tick(self, *datagrams, time_=None):
+        if time_ is not None:
+            self.context.SetTime(time_)
         for data in datagrams:
-            lcm.Publish(AGRIQ_BASE_STATUS, data)
-        lcm.HandleSubscriptions(0)
-        subscriber.ExecuteForcedEvents(subscriber.GetMyContextFromRoot(context), publish=False)
-        receiver.ExecuteForcedEvents(receiver_context, publish=False)
+            self.lcm.Publish(AGRIQ_BASE_STATUS, data)
+        self.lcm.HandleSubscriptions(0)
+        subscriber = self.subscription.subscriber
+        subscriber.ExecuteForcedEvents(subscriber.GetMyContextFromRoot(self.context), publish=False)
+        self.receiver.ExecuteForcedEvents(self.receiver_context, publish=False)
 
-    tick(base_status(utime=10_000).encode(), base_status(utime=20_000, pitch_angle=0.3).encode(),
-         base_status(utime=30_000, pitch_angle=1000.0).encode(), b"\x00" * 9)
-    assert receiver.GetOutputPort("base.pitch_measured").Eval(receiver_context)[0] == 0.3
-    assert receiver.accepted(receiver_context) == 2 and receiver.rejections(receiver_context) == 1
-    assert "pitch_angle: expected within" in receiver.last_rejection(receiver_context)
-    assert subscription.serializer.failures() == 1
-    tick()  # nothing new: the batch is not examined again
-    assert receiver.accepted(receiver_context) == 2 and receiver.rejections(receiver_context) == 1
+    def memory(self):
+        return self.receiver.memory(self.receiver_context)
+
+
+def test_the_datagrams_of_one_tick_are_examined_in_order_and_only_once():
+    rig = BaseStatusRig()
+    rig.tick(base_status(utime=10_000).encode(), base_status(utime=20_000, pitch_angle=0.3).encode(),
+             base_status(utime=30_000, pitch_angle=1000.0).encode(), b"\x00" * 9)
+    assert rig.receiver.GetOutputPort("base.pitch_measured").Eval(rig.receiver_context)[0] == 0.3
+    assert (rig.memory().accepted, rig.memory().rejections) == (2, 1)
+    assert "pitch_angle: expected within" in rig.memory().last_rejection
+    assert rig.subscription.serializer.failures() == 1
+    rig.tick()  # nothing new: the batch is not examined again
+    assert (rig.memory().accepted, rig.memory().rejections) == (2, 1)
 
 
 def test_a_status_that_waited_out_a_stall_in_a_queue_is_not_the_stream_s_clock():
@@ -108,30 +120,15 @@ def test_a_status_that_waited_out_a_stall_in_a_queue_is_not_the_stream_s_clock()
     clock. The live statuses after it are not a jump of that clock."""
     from helpers.lcm_controller import EPOCH_US
 
-    lcm = DrakeLcm("memq://")
-    builder = DiagramBuilder()
-    subscription = subscribe(builder, lcm, AGRIQ_BASE_STATUS, lcmt_agriq_base_status, BaseStatusReceiver(RANGES),
-                             name="base_status")
-    diagram = builder.Build()
-    context = diagram.CreateDefaultContext()
-    receiver, subscriber = subscription.receiver, subscription.subscriber
-    receiver_context = receiver.GetMyContextFromRoot(context)
-
-    def tick(time_, utime):
-        context.SetTime(time_)
-        lcm.Publish(AGRIQ_BASE_STATUS, base_status(utime=EPOCH_US + utime).encode())
-        lcm.HandleSubscriptions(0)
-        subscriber.ExecuteForcedEvents(subscriber.GetMyContextFromRoot(context), publish=False)
-        receiver.ExecuteForcedEvents(receiver_context, publish=False)
-
+    rig = BaseStatusRig()
+    status = lambda utime: base_status(utime=EPOCH_US + utime).encode()  # noqa: E731
     for k in range(10):
-        tick(0.01 * k, 10_000 * k)
-    context.SetTime(3.09)  # the loop catches up: the ticks of the stall run, with nothing new
-    receiver.ExecuteForcedEvents(receiver_context, publish=False)
-    tick(3.1, 100_000)  # the queued one, 3 s late
+        rig.tick(status(10_000 * k), time_=0.01 * k)
+    rig.tick(time_=3.09)  # the loop catches up: the ticks of the stall run, with nothing new
+    rig.tick(status(100_000), time_=3.1)  # the queued one, 3 s late
     for k in range(5):
-        tick(3.11 + 0.01 * k, 3_110_000 + 10_000 * k)  # live again
-    memory = receiver.memory(receiver_context)
+        rig.tick(status(3_110_000 + 10_000 * k), time_=3.11 + 0.01 * k)  # live again
+    memory = rig.memory()
     assert (memory.accepted, memory.rejections, memory.restarts) == (16, 0, 0), memory.last_rejection
 
 
