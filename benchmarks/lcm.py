@@ -54,6 +54,10 @@ the row) against the hardware emulator:
       else reads those): status arrival -> echo arrival at the listener is the bus's
       transport plus one Python process's receive, decode, encode and publish. Ratios
       controller / echo.
+    - (1) runs twice (once with ``--quick``): deploy as it is, then ``deploy
+      --realtime`` (SCHED_FIFO, memory locked; what it read back is in the row). For each, status -> command (causal
+      where the depth is known, else raw) against that run's echo: p50 at most the
+      echo's p50 + 1 ms and p99 at most the echo's p99 + 3 ms (issue 17, C13).
 (1b) the pipeline depth ``d`` of each device, in this process, on ``memq://``
     (no real time), driven as deploy drives it: the controller and the hardware
     station on one bus, stepped by deploy's StatusDrivenLoop (wait, take the
@@ -153,6 +157,8 @@ STARTUP_TIMEOUT_S = 120.0
 FULL = dict(realtime_s=60.0, warmup_s=0.5, arm_probes_s=(1.0,), base_probes_s=(1.0, 1.5, 2.0, 2.5, 3.0),
             margin_s=60.0, gaps_s=10.0)
 QUICK = dict(realtime_s=1.5, warmup_s=0.3, arm_probes_s=(0.3,), base_probes_s=(1.8,), margin_s=0.5, gaps_s=0.5)
+# Issue 17 C13: status -> command p50 at most the echo's p50 plus this, p99 the echo's p99 plus that (ms).
+ECHO_MARGIN_P50_MS, ECHO_MARGIN_P99_MS = 1.0, 3.0
 # (0): a clock reading later than the one before by more than this is a gap (the thread did not run).
 GAP_S = 5e-4
 
@@ -357,7 +363,11 @@ def _netns_main(config_json):
                 process.kill()
                 process.wait()
             record["returncodes"][name] = process.returncode
-            record["logs"][name] = (folder / f"{name}.log").read_text()[-3000:]
+            text = (folder / f"{name}.log").read_text()
+            record["logs"][name] = text[-3000:]
+            if name == "deploy":  # what deploy --realtime read back, or why not
+                record["realtime_said"] = "; ".join(line.split("real-time: ", 1)[1] for line in text.splitlines()
+                                                    if "real-time: " in line)
     stamps = {"kernel_stamps": listener.kernel_stamps, "listener_delay": _percentiles(listener.delays)}
     if error is not None:
         return finish(error=error, arrivals=arrivals, **stamps)
@@ -396,6 +406,8 @@ def _deploy_main(out, *argv):
         raise ValueError(f"expected the arguments of agriq deploy, received {argv}")
     scenario = load_scenario(args.scenario_file or deploy_command.hardware_scenario_file(),
                              scenario_name=args.scenario_name, scenario_text=args.scenario_text)
+    if args.realtime:  # as agriq deploy --realtime does
+        scenario.station.realtime.enabled = True
     steps, controls, publishes, woke = [], [], [], [None, None]
     # channel -> [(controller time, us; utime of the command published then)]: the commands carry
     # their status's clock (docs/lcm_contract.md section 1), the analysis labels them by tick
@@ -636,7 +648,8 @@ def bench_realtime(sizes, depths):
     period, url = scenario.controller.control_period, scenario.lcm_url()
     record = run_realtime(sizes, url)
     out = {"url": url, "seconds": record["seconds"], "returncodes": record.get("returncodes", {}),
-           "logs": {k: v[-600:] for k, v in record.get("logs", {}).items()}}
+           "logs": {k: v[-600:] for k, v in record.get("logs", {}).items()},
+           "realtime_said": record.get("realtime_said", "")}
     if "error" in record or not record.get("deploy"):
         out["error"] = record.get("error", "agriq deploy wrote no record") + (
             "" if "logs" not in record else f"; deploy log: {record['logs'].get('deploy', '')[-800:]!r}")
@@ -966,8 +979,14 @@ def run(quick, seed):
         step(f"(1) agriq deploy + agriq emulate + echo + listener over udpm in a network namespace, "
              f"{sizes['realtime_s']:g} s in real time")
         f["realtime"] = bench_realtime(sizes, f["depth"])
+        if quick:  # a smoke run runs (1) once
+            f["realtime_fifo"] = {"skipped": "not in --quick"}
+        else:
+            step(f"(1) the same with agriq deploy --realtime (SCHED_FIFO, memory locked), {sizes['realtime_s']:g} s")
+            f["realtime_fifo"] = bench_realtime(
+                {**sizes, "deploy_args": [*sizes.get("deploy_args", ()), "--realtime"]}, f["depth"])
     else:
-        f["realtime"] = {"skipped": unavailable}
+        f["realtime"] = f["realtime_fifo"] = {"skipped": unavailable}
     step(f"(2) the task's commands, {sizes['margin_s']:g} s, recorded lock-stepped on memq")
     by_tick, f["recording"] = record_commands(sizes["margin_s"])
     for station in ("kinematic", "dynamic"):
@@ -1072,6 +1091,25 @@ def run(quick, seed):
         rows.append(("1", "  emulator's status period (arm) meanwhile, p99", ms(rt["status_interval"]), "-", "-",
                      f"{spread(rt['status_interval'])} intervals; the whole run took {rt['seconds']:.1f} s "
                      f"(start-up included); exits {rt['returncodes']}"))
+        # Issue 17 C13: the latency against the machine's floor, the echo process of the same run.
+        for key, how in (("realtime", "deploy as it is"), ("realtime_fifo", "deploy --realtime")):
+            run_ = f[key]
+            if "skipped" in run_ or "error" in run_:
+                rows.append(("1", f"status -> command against the echo, {how}", "-", "-", "n/a",
+                             f"not run: {run_.get('skipped') or run_.get('error')}"))
+                continue
+            for d in ("arm", "base"):
+                r = run_[d]
+                kind = "causal" if "causal" in r else "raw"
+                lat, echo = r[kind], r["echo"]
+                ok = (lat["p50"] <= echo["p50"] + ECHO_MARGIN_P50_MS and lat["p99"] <= echo["p99"] + ECHO_MARGIN_P99_MS)
+                checks[f"latency_vs_echo_{key}_{d}"] = ok
+                rows.append(("1", f"status -> command ({kind}), {d}, {how}: p50 / p99 against the echo's",
+                             f"{lat['p50']:.2f} / {lat['p99']:.2f} ms",
+                             f"<= echo + {ECHO_MARGIN_P50_MS:g} / + {ECHO_MARGIN_P99_MS:g} ms",
+                             verdict(ok) if full else "n/a",
+                             f"echo p50 {echo['p50']:.2f}, p99 {echo['p99']:.2f} ms, same run"
+                             + (f"; {run_['realtime_said']}" if run_.get("realtime_said") else "")))
     else:
         why = rt.get("skipped") or rt.get("error")
         rows.append(("1", "latency over udpm in real time", "-", f"<= {TARGET_LATENCY_MS:g} ms",
