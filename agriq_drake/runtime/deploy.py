@@ -125,16 +125,17 @@ def _stop_kinds(reasons):
     return tuple(re.sub(r"[-+]?\d+(\.\d+)?( s)?", "…", reason) for reason in reasons)
 
 
-def _report_stop(stop, controller, context, prog):
+def _report_stop(stop, limiter, context, prog):
     """Print when the controller's safety stop starts, changes its reasons or ends; returns the
-    stop now ((start time, kinds), or None when not stopped)."""
+    stop now ((start time, kinds), or None when not stopped). Reads what the SafetyLimiter
+    committed at the last tick (its output would decide the next tick's command once more)."""
     now = context.get_time()
-    stopped = controller.GetOutputPort("safety.stopped").Eval(context)[0] > 0.5
-    if not stopped:
+    memory = limiter.committed(context)
+    if not memory.stopped:
         if stop is not None:
             print(f"[{now:7.2f} s] safety stop cleared after {now - stop[0]:.2f} s", file=sys.stderr)
         return None
-    reasons = tuple(controller.GetOutputPort("safety.reasons").Eval(context))
+    reasons = tuple(memory.reasons)
     kinds = _stop_kinds(reasons)
     if stop is not None and stop[1] == kinds:
         return stop
@@ -218,6 +219,7 @@ def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, rea
             if done:
                 print(f"{prog}: real-time: {', '.join(done)} (read back)", file=sys.stderr)
         latch = _Latch(scenario, control.controller.safety, context, prog)
+        limiter_context = control.controller.safety.GetMyContextFromRoot(context)
         restarts, restarted = RestartWatch(control.station.receivers, station, context, files.parameters), None
         # Everything built so far lives as long as the run: keep it out of the garbage
         # collector's full passes, whose pauses would land inside ticks.
@@ -243,7 +245,7 @@ def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, rea
                 if verdict.ends:
                     restarted = f"not verified: the robot restarted at {context.get_time():.2f} s"
                     break
-            stop = _report_stop(stop, controller, controller_context, prog)
+            stop = _report_stop(stop, control.controller.safety, limiter_context, prog)
             phase = Phase(int(controller.GetOutputPort("phase").Eval(controller_context)[0]))
             current = int(controller.GetOutputPort("target").Eval(controller_context)[0])
             if (current, phase) != last:

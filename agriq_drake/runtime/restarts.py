@@ -72,14 +72,14 @@ class RestartWatch:
             if channel not in (KINOVA_JACO_STATUS, AGRIQ_BASE_STATUS):
                 continue
             context = station.GetSubsystemContext(receiver, station.GetMyContextFromRoot(root))
-            memory = receiver.memory(context)
+            memory = receiver.committed(context)
             self._watched.append([channel, receiver, context, memory])
 
     def check(self):
         verdicts = []
         for entry in self._watched:
             channel, receiver, context, before = entry
-            memory = receiver.memory(context)
+            memory = receiver.committed(context)  # what the tick took in, as committed
             if memory.accepted == before.accepted:
                 continue
             jumps = self._jumps(before, memory)

@@ -160,6 +160,11 @@ class ValidatingReceiver(LeafSystem):
         """The :class:`ReceiverMemory` after examining the current input."""
         return self._memory.Eval(context)
 
+    def committed(self, context):
+        """The :class:`ReceiverMemory` as the last update committed it (reads the state: no
+        examination, nothing recomputed)."""
+        return context.get_abstract_state(self._memory_index).get_value()
+
     def rejections(self, context):
         """How many distinct messages this context has rejected."""
         return self.memory(context).rejections
