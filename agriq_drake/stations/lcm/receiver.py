@@ -263,8 +263,9 @@ class ValidatingReceiver(LeafSystem):
         (key, values) -> the memory after it: held as a candidate new stream, or latched as one
         when it confirms the candidate held before. Back: older than the last accepted utime by
         more than ``stream_jump_back`` (a delayed message is not older than the one before
-        it). Forward: ahead of the last accepted one by more than the receiver's time since
-        plus ``stream_jump_ahead`` (a delay only makes it less ahead)."""
+        it). Forward: ahead of the stream's clock (``memory.clock``: the accepted message that
+        put it furthest on, plus the receiver's time since) by more than ``stream_jump_ahead``
+        (a delay only makes it less ahead)."""
         if not self._off(utime, memory.utime, memory.accepted_time, now, memory.clock):
             return None
         if memory.pending is not None:
