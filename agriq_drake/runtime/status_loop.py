@@ -43,8 +43,8 @@ class StatusDrivenLoop:
     ``simulator``'s Diagram holds the hardware ``station``, built with
     ``publish_commands="forced"``, and the controller wired to it; the station's LCM
     systems are on ``lcm``, which this loop pumps itself. :meth:`wait` blocks
-    until the next status (at most ``2 * period`` s; other datagrams do not end
-    the wait), then takes the rest of the bus's queue without waiting, and waits
+    until the next status (at most until its deadline, deploy's :func:`tick_deadline`;
+    other datagrams do not end the wait), then takes the rest of the bus's queue without waiting, and waits
     (up to ``PAIR_WAIT`` s) only for the other status of the same period (of
     those the station subscribes to) if it has not come yet. :meth:`tick` then, at the context's current instant t (a
     control tick whose updates have not run yet):
