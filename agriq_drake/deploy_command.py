@@ -184,7 +184,7 @@ def run_estop(args):
 def unreachable_bus(url):
     """Why other processes cannot hear what is published on ``url`` (a one-line reason), or None.
 
-    ``memq://`` stays inside this process. For ``udpm://`` the group must be routable: LCM with
+    For ``udpm://`` (and LCM's default, "") the group must be routable: LCM with
     no multicast route prints a warning and then publishes to no one but itself (its own
     subscribers still hear it, so hearing oneself proves nothing); the kernel's route is asked
     the way LCM's own check does, by connecting a UDP socket to the group."""
@@ -192,8 +192,6 @@ def unreachable_bus(url):
     import urllib.parse
 
     provider = url.split("://", 1)[0] if "://" in url else "udpm"
-    if provider == "memq":
-        return f"{url} is a bus inside one process: no other process can hear it"
     if provider not in ("udpm", "mpudpm"):
         return None
     where = urllib.parse.urlsplit(url if "://" in url else "udpm://239.255.76.67:7667")

@@ -12,6 +12,7 @@ from pydrake.systems.framework import LeafSystem
 
 from agriq_drake.lcmtypes import lcmt_agriq_base_command, lcmt_agriq_base_status
 from agriq_drake.stations.lcm.messages import finite_number, finite_or_zero, utime_from_seconds
+from agriq_drake.stations.lcm.ranges import check_range
 from agriq_drake.stations.lcm.receiver import ValidatingReceiver
 
 __all__ = ["BaseCommandSender", "BaseStatusReceiver", "check_base_status"]
@@ -32,11 +33,11 @@ def check_base_status(message, ranges=None):
     """
     value = {field: finite_number(message, field) for field in _STATUS_FIELDS}
     if ranges is not None:
-        ranges.check_value("articulation_angle", value["articulation_angle"], -ranges.articulation,
+        check_range("articulation_angle", value["articulation_angle"], -ranges.articulation,
                            ranges.articulation)
-        ranges.check_value("pitch_angle", value["pitch_angle"], ranges.pitch_lower, ranges.pitch_upper)
+        check_range("pitch_angle", value["pitch_angle"], ranges.pitch_lower, ranges.pitch_upper)
         for field in ("left_wheel_velocity", "right_wheel_velocity"):
-            ranges.check_value(field, value[field], -ranges.wheel_speed, ranges.wheel_speed, "rad/s")
+            check_range(field, value[field], -ranges.wheel_speed, ranges.wheel_speed, "rad/s")
     return {
         "wheel_angle": np.array([value["left_wheel_angle"], value["right_wheel_angle"]]),
         "wheel_velocity": np.array([value["left_wheel_velocity"], value["right_wheel_velocity"]]),

@@ -32,6 +32,7 @@ from pydrake.systems.framework import LeafSystem
 
 from agriq_drake.params import ARM_JOINT_COUNT
 from agriq_drake.stations.lcm.messages import reject, utime_from_seconds
+from agriq_drake.stations.lcm.ranges import check_range
 from agriq_drake.stations.lcm.receiver import ValidatingReceiver
 
 __all__ = ["FINGER_SDK_TO_URDF", "FINGER_URDF_TO_SDK", "JACO_FINGER_COUNT", "JACO_JOINT_COUNT", "JacoCommandSender",
@@ -109,13 +110,13 @@ def check_jaco_status(message, *, num_joints=JACO_JOINT_COUNT, num_fingers=JACO_
                repr(float(joints[1][k])))
     finger_position, finger_velocity = fingers[0] * FINGER_SDK_TO_URDF, fingers[1] * FINGER_SDK_TO_URDF
     if ranges is not None and num_joints == len(ranges.joint_lower):
-        ranges.check_joints("joint_position", joints[0], ranges.joint_lower, ranges.joint_upper)
-        ranges.check_joints("joint_velocity", velocity, -ranges.joint_speed, ranges.joint_speed, "rad/s")
+        check_range("joint_position", joints[0], ranges.joint_lower, ranges.joint_upper)
+        check_range("joint_velocity", velocity, -ranges.joint_speed, ranges.joint_speed, "rad/s")
     if ranges is not None:  # in the wire's units (the driver's), as received
         to_wire = FINGER_URDF_TO_SDK
-        ranges.check_joints("finger_position", fingers[0], ranges.finger_lower * to_wire,
+        check_range("finger_position", fingers[0], ranges.finger_lower * to_wire,
                             ranges.finger_upper * to_wire, "(the driver's units)")
-        ranges.check_joints("finger_velocity", fingers[1], -ranges.finger_speed * to_wire,
+        check_range("finger_velocity", fingers[1], -ranges.finger_speed * to_wire,
                             ranges.finger_speed * to_wire, "(the driver's units)")
     return {
         "position": joints[0],

@@ -21,7 +21,7 @@ import numpy as np
 
 from agriq_drake.stations.lcm.messages import reject
 
-__all__ = ["StatusRanges", "status_ranges", "POSITION_TOLERANCE", "SPEED_FACTOR"]
+__all__ = ["StatusRanges", "check_range", "status_ranges", "POSITION_TOLERANCE", "SPEED_FACTOR"]
 
 # How far past a position limit a reading is still believed (rad; 5 deg) [choice: larger
 # than the Jaco2's and the base's overshoot at their stops, far smaller than any wrap].
@@ -49,18 +49,17 @@ class StatusRanges:
     pitch_upper: float
     wheel_speed: float            # |omega_L|, |omega_R|
 
-    def check_joints(self, field, values, lower, upper, unit="rad"):
-        """Raise MessageRejected naming ``field[k]`` for the first value outside [lower, upper]."""
-        outside = (values < lower) | (values > upper)
-        if np.any(outside):
-            k = int(np.argmax(outside))
-            lo, hi = np.broadcast_to(lower, values.shape)[k], np.broadcast_to(upper, values.shape)[k]
-            reject(f"{field}[{k}]", f"within [{lo:.4g}, {hi:.4g}] {unit} (the robot's range)", repr(float(values[k])))
 
-    def check_value(self, field, value, lower, upper, unit="rad"):
-        """Raise MessageRejected naming ``field`` if ``value`` is outside [lower, upper]."""
-        if not lower <= value <= upper:
-            reject(field, f"within [{lower:.4g}, {upper:.4g}] {unit} (the robot's range)", repr(float(value)))
+def check_range(field, values, lower, upper, unit="rad"):
+    """Raise MessageRejected unless every value lies in [lower, upper] (arrays, or scalars, that
+    broadcast): naming ``field``, or ``field[k]`` for the first value of an array outside."""
+    values = np.asarray(values, dtype=float)
+    outside = (values < lower) | (values > upper)
+    if np.any(outside):
+        k = int(np.argmax(outside))
+        lo, hi = (float(np.broadcast_to(bound, values.shape).flat[k]) for bound in (lower, upper))
+        name = field if values.ndim == 0 else f"{field}[{k}]"
+        reject(name, f"within [{lo:.4g}, {hi:.4g}] {unit} (the robot's range)", repr(float(values.flat[k])))
 
 
 def status_ranges(params):
