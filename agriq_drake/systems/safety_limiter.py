@@ -23,7 +23,8 @@ station (and so published on LCM by the hardware station):
 
 The outputs are direct feedthrough of the requests, so a stop reaches the
 station in the same tick; the periodic update (every ``period``) remembers what
-was handed over, which the next tick's step and acceleration limits start from.
+was handed over, which the next tick's step and acceleration limits start from,
+and the station executes that very command (one decision per tick).
 """
 
 import dataclasses
@@ -82,6 +83,7 @@ class _Memory(FrozenValue):
     last_measured: np.ndarray | None = None  # the last arm pose measured with a valid status
     reasons: tuple = ("waiting for the first valid status",)
     stops: int = 0  # safe stops entered
+    time: float = -math.inf  # the instant these commands were decided for (and committed at)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -158,10 +160,14 @@ class SafetyLimiter(LeafSystem):
 
     The memory of "what was handed over last tick" (the base of the acceleration
     and step limits) is committed at each tick by a periodic update, from the
-    outputs as they are at that instant. So the commands must be handed over
-    from the same inputs as the update of their instant reads: Drake's publish
-    at the end of a step does, and so does ``agriq deploy``'s loop, which takes
-    the statuses in, publishes, and only then runs the updates.
+    outputs as they are at that instant, before any update of the tick. Once
+    the tick of an instant has committed, the outputs at that instant are the
+    committed commands, not a second decision: a station that updates after the
+    commit at the same instant (the simulated stations) executes exactly what
+    was committed, and the limiter decides once per tick. Before the commit,
+    the outputs are the decision the commit then keeps: ``agriq deploy``'s loop
+    takes the statuses in, publishes, and only then runs the updates, so what
+    it sends is what is committed (the same inputs, the cached decision).
 
     Parameters
     ----------
@@ -265,6 +271,12 @@ class SafetyLimiter(LeafSystem):
         return None if value is None else sealed(value)
 
     def _calc_decision(self, context, value):
+        memory = context.get_abstract_state(self._memory_index).get_value()
+        if memory.time == context.get_time():
+            # This instant's tick has committed: its commands are the ones handed over.
+            value.set_value(_Decision(memory.wheels, memory.pitch_rate, memory.arm_position, memory.arm_velocity,
+                                      memory.finger_velocity, memory))
+            return
         try:
             decision = self._decide(context)
         except Exception as error:  # noqa: BLE001 - the limiter itself must fail safe
@@ -272,7 +284,8 @@ class SafetyLimiter(LeafSystem):
             hold = memory.hold if memory.hold is not None else memory.arm_position
             hold = hold if hold is not None else np.zeros(ARM_JOINT_COUNT)
             decision = _decision(memory, np.zeros(2), 0.0, hold, np.zeros(ARM_JOINT_COUNT), _NO_FINGER_MOTION,
-                                 stopped=True, reasons=(f"safety limiter: {type(error).__name__}: {error}",))
+                                 stopped=True, reasons=(f"safety limiter: {type(error).__name__}: {error}",),
+                                 time=context.get_time())
         value.set_value(decision)
 
     def _decide(self, context):
@@ -330,7 +343,7 @@ class SafetyLimiter(LeafSystem):
         # What every outcome of this tick remembers besides its commands.
         kept = dict(base_request=base_request, base_request_time=base_time, arm_request=arm_request,
                     arm_request_time=arm_time, estop_latched=latched, reasons=tuple(reasons),
-                    last_measured=last_measured)
+                    last_measured=last_measured, time=now)
         if stopped:
             hold = memory.hold if memory.stopped and memory.hold is not None else last_measured
             # With no pose to hold yet, the reference is a placeholder (velocity 0 is the command).

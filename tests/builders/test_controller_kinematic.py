@@ -68,3 +68,48 @@ def test_the_task_with_5_mm_perception_noise():
     assert phase == Phase.DONE and all(o.reached for o in report)
     for i in (0, 1):
         assert np.linalg.norm(grasps[i][:3, 3] - targets[i][:3, 3]) <= 0.01
+
+
+def test_the_station_executes_what_the_limiter_committed_and_the_limiter_decides_once_per_tick(monkeypatch):
+    from agriq_drake.systems import safety_limiter
+
+    decisions = {}  # tick -> decisions made for it
+    decide = safety_limiter.SafetyLimiter._decide
+
+    def counted(self, context):
+        tick = round(context.get_time() / 0.01)
+        decisions[tick] = decisions.get(tick, 0) + 1
+        return decide(self, context)
+
+    monkeypatch.setattr(safety_limiter.SafetyLimiter, "_decide", counted)
+    scenario = load_scenario(scenario_name="Kinematic", scenario_text="{controller: {placement: {c_mod_min: 0.3}}}")
+    simulation = MakeSimulation(scenario, [grasp_pose([0.5, -0.6, 0.8])])
+    diagram, limiter = simulation.diagram, simulation.controller.safety
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    limiter_context = limiter.GetMyContextFromRoot(context)
+    times, executed, committed = [], [], []
+
+    def monitor(root):
+        # At the end of the step from t to t + 0.01: the station has run its update of t, the limiter has
+        # committed t. (A step of a few 1e-17 s, between two sums of the period that differ in their
+        # last bit, is left out.)
+        if times and root.get_time() - times[-1] < 1e-9:
+            return
+        times.append(root.get_time())
+        executed.append(diagram.GetOutputPort("state.q").Eval(root).copy())
+        committed.append(limiter.committed(limiter_context))
+
+    simulator.set_monitor(monitor)
+    while diagram.GetOutputPort("phase").Eval(context)[0] != Phase.DONE and context.get_time() < 60.0:
+        simulator.AdvanceTo(context.get_time() + 0.5)
+    assert diagram.GetOutputPort("phase").Eval(context)[0] == Phase.DONE
+    q = np.array(executed)
+    np.testing.assert_allclose(np.diff(times), 0.01, rtol=0, atol=1e-9)
+    np.testing.assert_allclose([memory.time for memory in committed[1:]], times[:-1], rtol=0, atol=1e-9)
+    # The arm's joints moved, over each tick, by exactly the velocity the limiter committed at its start.
+    arm_steps = (q[1:, 5:] - q[:-1, 5:]) / 0.01
+    velocities = np.array([memory.arm_velocity for memory in committed[1:]])
+    assert np.abs(velocities).max() > 0.1  # the arm moved
+    np.testing.assert_allclose(arm_steps, velocities, rtol=0, atol=1e-9)
+    assert set(decisions.values()) == {1}, {k: n for k, n in decisions.items() if n != 1}
