@@ -266,6 +266,21 @@ class BaseModel:
         limited_by = np.where(scale >= 1.0, "", np.where(by_wheels <= by_yaw, "wheel speed", "yaw rate"))
         return WheelSpeeds(omega_L=omega_L * scale, omega_R=omega_R * scale, scale=scale, limited_by=limited_by)
 
+    def wheel_speed_pair(self, speed, yaw_rate):
+        """:meth:`wheel_speeds` of one request on floats: (omega_L, omega_R, scale), the same
+        numbers as its arrays' (the same operations in the same order), for a control tick."""
+        speed, yaw_rate = float(speed), float(yaw_rate)
+        if not (math.isfinite(speed) and math.isfinite(yaw_rate)):
+            self.wheel_speeds(speed, yaw_rate)  # raises, naming the argument
+        R, i = self.wheel_radius, self.track_width
+        omega_L = (speed - 0.5 * i * yaw_rate) / R
+        omega_R = (speed + 0.5 * i * yaw_rate) / R
+        largest = max(abs(omega_L), abs(omega_R))
+        by_wheels = self.wheel_speed_limit / largest if largest > self.wheel_speed_limit else 1.0
+        by_yaw = self.yaw_rate_limit / abs(yaw_rate) if abs(yaw_rate) > self.yaw_rate_limit else 1.0
+        scale = min(by_wheels, by_yaw)
+        return omega_L * scale, omega_R * scale, scale
+
     def drive_straight(self, q_P, distance):
         """The base state after the front module drives ``distance`` metres straight
         ahead (negative: backwards) with the wheels turning together.
