@@ -58,7 +58,8 @@ class BaseMotionController(GuardedLeafSystem):
     and ``base.goal``; the speed ramp starts from the state's last speed), so a
     command sent right after a status is taken in answers that status. The
     periodic update stores what the law gave at the tick (the speed, the
-    settled count and ``base.arrived``, which is state).
+    settled count and ``base.arrived``, which is state): the evaluation the tick's
+    commands were computed from, before any system's update of that tick.
     """
 
     def __init__(self, *, kinematics, speed=DEFAULT_SPEED, acceleration=DEFAULT_ACCELERATION, period=None):
@@ -74,7 +75,9 @@ class BaseMotionController(GuardedLeafSystem):
         # state: omega_L, omega_R, gamma_dot, done, v (the last speed along the heading),
         # ticks settled
         self._state = self.DeclareDiscreteState(np.zeros(6))
-        self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
+        # Unrestricted: the update reads the context as it is before any update of the tick, so it
+        # stores the very law evaluation that the tick's commands were computed from (cached).
+        self.DeclarePeriodicUnrestrictedUpdateEvent(self._period, 0.0, self._update)
         law = {self.xd_ticket(), self._q_P.ticket(), self._goal.ticket()}
         # One evaluation of the law per tick, shared by both command outputs and the update.
         self._law_entry = self.DeclareCacheEntry(
@@ -94,8 +97,8 @@ class BaseMotionController(GuardedLeafSystem):
     def _law_now(self, context):
         return self._law_entry.Eval(context)
 
-    def _update(self, context, discrete_state):
-        discrete_state.set_value(self._state, self._law_now(context))
+    def _update(self, context, state):
+        state.get_mutable_discrete_state(self._state).SetFromVector(self._law_now(context))
 
     def _law(self, context):
         """(omega_L, omega_R, gamma_dot, done, v, settled) from the inputs now and the last tick's state."""
@@ -116,12 +119,12 @@ class BaseMotionController(GuardedLeafSystem):
         step = self._acceleration * self._period
         speed = min(max(wanted, previous_speed - step), previous_speed + step)
         yaw_rate = -HEADING_GAIN * heading_error - LATERAL_GAIN * speed * lateral
-        wheels = self._base.wheel_speeds(speed, yaw_rate)
-        speed *= float(wheels.scale)
-        pitch_rate = float(np.clip(PITCH_GAIN * (gamma_goal - gamma), -self._base.pitch_rate_limit,
-                                   self._base.pitch_rate_limit))
+        omega_L, omega_R, scale = self._base.wheel_speed_pair(speed, yaw_rate)
+        speed *= scale
+        limit = self._base.pitch_rate_limit
+        pitch_rate = min(max(PITCH_GAIN * float(gamma_goal - gamma), -limit), limit)  # np.clip's numbers, on floats
         at_rest = (abs(along) < POSITION_TOLERANCE and abs(lateral) < POSITION_TOLERANCE
                    and abs(gamma_goal - gamma) < PITCH_TOLERANCE and speed == 0.0)
         settled = settled + 1.0 if at_rest else 0.0
         done = settled >= SETTLE_TICKS
-        return np.array([float(wheels.omega_L), float(wheels.omega_R), pitch_rate, float(done), speed, settled])
+        return np.array([omega_L, omega_R, pitch_rate, float(done), speed, settled])

@@ -127,6 +127,17 @@ def test_wheel_speeds_beyond_the_limits_are_scaled_keeping_the_curvature():
     np.testing.assert_allclose(w / v, [0.5 / 2.0, 2.0 / 0.1])  # same path curvature
 
 
+def test_one_request_on_floats_gives_the_array_path_s_numbers_bit_for_bit():
+    rng = np.random.default_rng(7)
+    speed, yaw_rate = rng.normal(0.0, 2.0, 5000), rng.normal(0.0, 3.0, 5000)  # most beyond a limit
+    arrays = BASE.wheel_speeds(speed, yaw_rate)
+    pairs = np.array([BASE.wheel_speed_pair(v, w) for v, w in zip(speed, yaw_rate)])
+    np.testing.assert_array_equal(pairs, np.column_stack([arrays.omega_L, arrays.omega_R, arrays.scale]))
+    assert (arrays.scale < 1.0).sum() > 1000 and (arrays.scale == 1.0).sum() > 100
+    with pytest.raises(ValueError, match=r"yaw_rate: expected finite values, received inf"):
+        BASE.wheel_speed_pair(0.1, math.inf)
+
+
 def test_back_module_pose_is_eq_4_and_5():
     q_P = np.array([1.0, 2.0, 0.7, 0.2, 0.0])
     x2, y2, phi2 = BASE.back_module_pose(q_P)
