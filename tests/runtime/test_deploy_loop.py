@@ -119,6 +119,53 @@ def test_each_tick_publishes_once_right_after_the_take_in_and_the_limiter_keeps_
     assert np.ptp(one_late, axis=0).max() > 1e-4  # a command built from the previous status would show
 
 
+def test_each_tick_examines_each_status_once_and_evaluates_the_base_law_and_the_limiter_once(monkeypatch):
+    """What a status costs: its examination, the base law and the limiter's decision each happen once in
+    the tick that takes it in, not again after the tick's updates have committed them."""
+    from agriq_drake.stations.lcm.receiver import ValidatingReceiver
+    from agriq_drake.systems.base_motion_controller import BaseMotionController
+    from agriq_drake.systems.safety_limiter import SafetyLimiter
+
+    scenario, lcm, station, controller, simulator = deploy_rig()
+    loop = StatusDrivenLoop(simulator, lcm, station, scenario.controller.control_period)
+    context = simulator.get_mutable_context()
+    calls = []  # (what, whose, tick)
+
+    def counting(cls, name, what):
+        method = getattr(cls, name)
+
+        def counted(self, *args, **kwargs):
+            now = args[2] if what == "examination" else args[0].get_time()  # _examine(memory, message, now, ...)
+            calls.append((what, self.get_name(), round(now / PERIOD)))
+            return method(self, *args, **kwargs)
+        monkeypatch.setattr(cls, name, counted)
+
+    counting(ValidatingReceiver, "_examine", "examination")
+    counting(BaseMotionController, "_law", "law")
+    counting(SafetyLimiter, "_decide", "decision")
+    simulator.Initialize()
+    q = np.radians([0.0, 180.0, 0.0, 90.0, 0.0, 180.0, 0.0])
+    for k in range(30):
+        lcm.Publish(KINOVA_JACO_STATUS, jaco_status(utime=k * 10_000, position=q, velocity=np.zeros(7)).encode())
+        lcm.Publish(AGRIQ_BASE_STATUS, base_status(utime=k * 10_000).encode())
+        assert loop.wait()
+        loop.tick((k + 1) * PERIOD)
+        # The tick's updates committed the statuses and left their examination (and so every output
+        # computed from it) up to date: nothing downstream is computed again for them.
+        for channel in (KINOVA_JACO_STATUS, AGRIQ_BASE_STATUS):
+            receiver = station.receivers[channel]
+            assert not receiver._memory.is_out_of_date(receiver.GetMyContextFromRoot(context)), (k, channel)
+    assert context.get_time() == pytest.approx(30 * PERIOD)
+    counts = {}
+    for call in calls:
+        if call[2] >= 1:  # after the initialization's own evaluations
+            counts[call] = counts.get(call, 0) + 1
+    for whose in ("jaco_status_receiver", "base_status_receiver"):
+        assert [counts.get(("examination", whose, k)) for k in range(1, 30)] == [1] * 29, whose
+    assert [counts.get(("law", "base_motion", k)) for k in range(1, 30)] == [1] * 29
+    assert [counts.get(("decision", "safety", k)) for k in range(1, 30)] == [1] * 29
+
+
 def test_the_loop_refuses_a_station_that_publishes_on_its_own():
     scenario, lcm, station, controller, simulator = deploy_rig("periodic")
     with pytest.raises(ValueError, match=r"station: expected a HardwareStation built with "
