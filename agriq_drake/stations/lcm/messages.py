@@ -286,6 +286,14 @@ class Datagrams(typing.NamedTuple):
     serial: int
     items: tuple
 
+    # Immutable (an int and a tuple of bytes): Drake's copies of the subscriber's state (two at
+    # every update) are the batch itself, not a rebuilt one.
+    def __copy__(self):
+        return self
+
+    def __deepcopy__(self, memo):
+        return self
+
 
 class TolerantSerializer(PySerializer):
     """A ``PySerializer`` for ``LcmSubscriberSystem`` whose ``Deserialize`` never raises.
@@ -302,7 +310,8 @@ class TolerantSerializer(PySerializer):
     pumped) makes the batch of those heard since the last one. Without that handler
     (a serializer driven directly) a batch is the one datagram given.
 
-    A datagram that :func:`decode_message` rejects is left out of the batch and
+    A datagram that :func:`decode_message` rejects is left out of the batch (so a
+    receiver decodes a batch's items without checking them again) and
     counted: :meth:`failures` and :meth:`last_failure` (the reason, naming the
     field). A datagram byte-identical to the previous good one is counted as a
     duplicate (:meth:`duplicates`); its content is the same, so the receivers,

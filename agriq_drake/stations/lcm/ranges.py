@@ -53,6 +53,8 @@ class StatusRanges:
 def check_range(field, values, lower, upper, unit="rad"):
     """Raise MessageRejected unless every value lies in [lower, upper] (arrays, or scalars, that
     broadcast): naming ``field``, or ``field[k]`` for the first value of an array outside."""
+    if isinstance(values, float) and isinstance(lower, float) and isinstance(upper, float) and lower <= values <= upper:
+        return  # one reading within its range: plain comparisons (a NaN takes the path below, as before)
     values = np.asarray(values, dtype=float)
     outside = (values < lower) | (values > upper)
     if np.any(outside):
