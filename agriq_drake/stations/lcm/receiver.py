@@ -21,10 +21,8 @@ import logging
 import math
 import numbers
 
-import numpy as np
-
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
+from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from agriq_drake.stations.lcm.messages import (LOG_PERIOD, Datagrams, MessageRejected, decode_message, message_key,
                                                reject)
@@ -47,6 +45,7 @@ class ReceiverMemory(FrozenValue):
     examined_key: object = None      # message_key of the message last examined
     examined_batch: int = 0          # Datagrams.serial of the batch last examined
     accepted_key: object = None      # message_key of the last accepted message
+    examined_time: float = 0.0       # context time of the last commit of this memory, s
     accepted: int = 0                # messages accepted
     rejections: int = 0              # messages rejected
     last_rejection: str = ""         # why the last rejected message was rejected
@@ -81,13 +80,12 @@ class ValidatingReceiver(LeafSystem):
     last valid message persist; when it commits new rejections it logs them on
     the ``agriq_drake.lcm`` logger, at most once per LOG_PERIOD of context time.
     The examination depends on the input alone (its cache entry reads the state without
-    declaring it): the state is what the last commit wrote, and a commit writes the
-    examination of the same input, so the commit leaves the examination, the outputs and
-    everything computed from them as they were, and a message is examined once, when it
-    arrives, not again after it is committed. A commit that brings nothing new writes
-    nothing (``EventStatus.DidNothing``). The time of each step, from which a newly
-    accepted message is stamped, is kept apart, in a discrete state that nothing
-    depends on (a per-step discrete update). Code that writes a receiver's memory by
+    declaring it): the state is what the last commit wrote, the examination of the same
+    input and the commit's time, which only the next message's examination reads. So a
+    commit leaves the examination, the outputs and everything computed from them as they
+    were (Drake applies every update of a step once any system's update did something,
+    so a state prerequisite would make them all be computed again after each step), and a
+    message is examined once, when it arrives. Code that writes a receiver's memory by
     hand must also change its input for the outputs to follow.
 
     A new stream: a message more than ``stream_jump_back`` s older than the last accepted
@@ -146,15 +144,9 @@ class ValidatingReceiver(LeafSystem):
             ValueProducer(allocate=AbstractValue.Make(initial).Clone, calc=self._calc_memory),
             prerequisites_of_calc={self.input_port_ticket(self._message.get_index())})
         self._memory_ticket = self._memory.ticket()
-        # The context time of the last step: read by the examination, not declared (it matters only
-        # when the input brings a new message, which is when the examination runs).
-        self._step_time = self.DeclareDiscreteState(np.zeros(1))
         self.DeclareInitializationUnrestrictedUpdateEvent(self._commit)
         self.DeclarePerStepUnrestrictedUpdateEvent(self._commit)
         self.DeclareForcedUnrestrictedUpdateEvent(self._commit)  # ExecuteForcedEvents(context): tests, tools
-        self.DeclareInitializationDiscreteUpdateEvent(self._stamp_step)
-        self.DeclarePerStepDiscreteUpdateEvent(self._stamp_step)
-        self.DeclareForcedDiscreteUpdateEvent(self._stamp_step)  # after the forced commit, as in a step
 
     def _declare_status_outputs(self):
         """Declare ``time_measured``, ``valid``, ``status_age``, ``sender_time`` and ``restarts`` (the
@@ -224,9 +216,8 @@ class ValidatingReceiver(LeafSystem):
         return calc
 
     # --- machinery -----------------------------------------------------------------------
-    def _examine(self, memory, message, now, since, verified=False, **changes):
-        """The memory after ``message`` (a datagram or a message), examined at ``now``; ``since``:
-        the time of the last step before it, which an accepted message is stamped with;
+    def _examine(self, memory, message, now, verified=False, **changes):
+        """The memory after ``message`` (a datagram or a message), examined at ``now``;
         ``verified``: a datagram :func:`decode_message` has accepted already (a :class:`Datagrams`
         item), decoded without checking it again; ``changes``: more fields of the new memory."""
         key = message_key(message)  # a subscriber gives the datagram itself: its own key
@@ -245,9 +236,9 @@ class ValidatingReceiver(LeafSystem):
             utime = int(utime)
             values = self._check(message)
             if not self._ordered or (self._always_accept is not None and self._always_accept(values)):
-                return self._accept(memory, key, values, utime, now, since, **changes)  # whatever its utime
+                return self._accept(memory, key, values, utime, now, **changes)  # whatever its utime
             if memory.utime is not None:
-                jumped = self._jumped(memory, utime, now, since)
+                jumped = self._jumped(memory, utime, now)
                 if jumped is not None:
                     return jumped(key, values, **changes)
             if memory.utime is not None and utime <= memory.utime:
@@ -264,23 +255,24 @@ class ValidatingReceiver(LeafSystem):
             reason = (f"message: expected a {self._lcm_type.__name__} that can be checked, received one that raised "
                       f"{type(error).__name__}: {error}")
         else:
-            return self._accept(memory, key, values, utime, now, since, **changes)
+            return self._accept(memory, key, values, utime, now, **changes)
         return dataclasses.replace(memory, examined_key=key, rejections=memory.rejections + 1, last_rejection=reason,
                                    **changes)
 
     @staticmethod
-    def _accept(memory, key, values, utime, now, since, **changes):
+    def _accept(memory, key, values, utime, now, **changes):
         # The sender's clock as the stream shows it: the accepted message that puts it furthest
         # on. A message that waited in a queue (taken in late, after a stall) is behind that
         # clock and leaves it; a new stream starts it again.
         clock = memory.clock
+        since = memory.examined_time  # the last commit before the message was seen
         if clock is None or "restarts" in changes or utime / 1e6 > clock[0] / 1e6 + (since - clock[1]):
             clock = (utime, since)
         return dataclasses.replace(memory, values=values, utime=utime, accepted_time=since,
                                    seen_time=now, examined_key=key, accepted_key=key, accepted=memory.accepted + 1,
                                    pending=None, clock=clock, **changes)
 
-    def _jumped(self, memory, utime, now, since):
+    def _jumped(self, memory, utime, now):
         """None when ``utime`` belongs to the current stream (ordered as usual); else a function
         (key, values, **changes) -> the memory after it: held as a candidate new stream, or latched as one
         when it confirms the candidate held before. Back: older than the last accepted utime by
@@ -296,7 +288,7 @@ class ValidatingReceiver(LeafSystem):
                 jump = (held_utime - memory.utime) / 1e6 - (held_time - memory.accepted_time)
                 what = (f"utime jumped {jump:+.6g} s against the last accepted message's clock (from {memory.utime} "
                         f"to {held_utime} us): a restarted sender or a stepped clock; a new stream from {utime} us")
-                return lambda key, values, **changes: self._accept(memory, key, values, utime, now, since,
+                return lambda key, values, **changes: self._accept(memory, key, values, utime, now,
                                                                    restarts=memory.restarts + 1, last_restart=what,
                                                                    **changes)
         jump = (utime - memory.utime) / 1e6 - (now - memory.accepted_time)
@@ -323,27 +315,21 @@ class ValidatingReceiver(LeafSystem):
         # The context time is read, not declared: a message is examined once, when the input
         # changes to it (a per-step dependency would recompute every output each step).
         message, now = self._message.Eval(context), context.get_time()
-        since = context.get_discrete_state(self._step_time).GetAtIndex(0)
         if isinstance(message, Datagrams):
             if message.serial != memory.examined_batch:
                 last = len(message.items) - 1
                 for index, item in enumerate(message.items):
                     more = {"examined_batch": message.serial} if index == last else {}
-                    memory = self._examine(memory, item, now, since, verified=True, **more)
+                    memory = self._examine(memory, item, now, verified=True, **more)
                 if last < 0:
                     memory = dataclasses.replace(memory, examined_batch=message.serial)
             value.set_value(memory)
             return
-        value.set_value(self._examine(memory, message, now, since))
-
-    def _stamp_step(self, context, discrete_state):
-        discrete_state.set_value(self._step_time, [context.get_time()])
+        value.set_value(self._examine(memory, message, now))
 
     def _commit(self, context, state):
         before = context.get_abstract_state(self._memory_index).get_value()
-        memory = self._memory.Eval(context)
-        if memory is before:
-            return EventStatus.DidNothing()
+        memory = dataclasses.replace(self._memory.Eval(context), examined_time=context.get_time())
         state.get_mutable_abstract_state(self._memory_index).set_value(memory)
         if memory.rejections > before.rejections:
             self._log_rejections(context.get_time(), memory)
