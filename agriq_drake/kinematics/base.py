@@ -164,6 +164,9 @@ class BaseModel:
         -------
         StepResult
         """
+        one = self._valid_one(q_P, u_P, dt)
+        if one is not None:  # one state and one command, valid: checked on floats
+            return self._step_one(*one, saturate)
         q_P = self.check_platform(q_P)
         u_P = _checks.check_vectors(u_P, "u_P", COMMAND_COUNT, "commands")
         dt = float(dt)
@@ -192,6 +195,24 @@ class BaseModel:
         q_next = np.stack([x1, y1, phi1, delta, gamma], axis=-1)
         return StepResult(q_P=q_next, u_applied=u, saturated=saturated,
                           at_limit=np.stack([delta_stop, gamma_stop], axis=-1))
+
+    def _valid_one(self, q_P, u_P, dt):
+        """(q_P, u_P, dt) as floats when they are one state and one command that pass
+        :meth:`step`'s checks, else None (the checked path then raises, naming the argument)."""
+        if not (_is_flat(q_P, PLATFORM_COUNT) and _is_flat(u_P, COMMAND_COUNT) and isinstance(dt, (float, int))):
+            return None
+        try:
+            q = [float(value) for value in q_P]
+            u = [float(value) for value in u_P]
+        except (TypeError, ValueError):
+            return None
+        dt = float(dt)
+        finite = math.isfinite
+        if not (all(map(finite, q)) and all(map(finite, u)) and finite(dt) and dt > 0.0
+                and -self.articulation_limit <= q[3] <= self.articulation_limit
+                and self.pitch_lower <= q[4] <= self.pitch_upper):
+            return None
+        return q, u, dt
 
     def _step_one(self, q_P, u_P, dt, saturate):
         """:meth:`step` for one state and one command, on Python floats: the same operations in
@@ -305,6 +326,13 @@ class BaseModel:
         phi2 = q_P[..., 2] - q_P[..., 3]
         b = self.module_distance
         return np.stack([q_P[..., 0] - b * np.cos(phi2), q_P[..., 1] - b * np.sin(phi2), phi2], axis=-1)
+
+
+def _is_flat(x, size):
+    """Whether ``x`` is one vector of ``size`` values (a 1-D array, a list or a tuple)."""
+    if isinstance(x, np.ndarray):
+        return x.shape == (size,)
+    return isinstance(x, (list, tuple)) and len(x) == size
 
 
 def _articulation_rk4(sin, delta, k, w, dt):

@@ -102,10 +102,10 @@ class BaseMotionController(GuardedLeafSystem):
 
     def _law(self, context):
         """(omega_L, omega_R, gamma_dot, done, v, settled) from the inputs now and the last tick's state."""
-        q_P = self._q_P.Eval(context)
-        goal = self._goal.Eval(context)
-        previous_speed, settled = self._x(context)[4:6]
-        if not (np.all(np.isfinite(q_P)) and np.all(np.isfinite(goal))):
+        q_P = self._q_P.Eval(context).tolist()
+        goal = self._goal.Eval(context).tolist()
+        previous_speed, settled = self._x(context)[4:6].tolist()
+        if not (all(map(math.isfinite, q_P)) and all(map(math.isfinite, goal))):
             return np.zeros(6)
         x1, y1, phi1, _, gamma = q_P
         x_row, y_goal, gamma_goal = goal
@@ -122,7 +122,7 @@ class BaseMotionController(GuardedLeafSystem):
         omega_L, omega_R, scale = self._base.wheel_speed_pair(speed, yaw_rate)
         speed *= scale
         limit = self._base.pitch_rate_limit
-        pitch_rate = min(max(PITCH_GAIN * float(gamma_goal - gamma), -limit), limit)  # np.clip's numbers, on floats
+        pitch_rate = min(max(PITCH_GAIN * (gamma_goal - gamma), -limit), limit)  # np.clip's numbers, on floats
         at_rest = (abs(along) < POSITION_TOLERANCE and abs(lateral) < POSITION_TOLERANCE
                    and abs(gamma_goal - gamma) < PITCH_TOLERANCE and speed == 0.0)
         settled = settled + 1.0 if at_rest else 0.0

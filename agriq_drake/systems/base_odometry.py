@@ -1,5 +1,7 @@
 """BaseOdometry: the base's pose by dead reckoning with the kinematic model (paper eq. 11)."""
 
+import math
+
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
@@ -70,9 +72,11 @@ class BaseOdometry(GuardedLeafSystem):
     def _measured_angles(self, context):
         delta = float(self._articulation.Eval(context)[0])
         gamma = float(self._pitch.Eval(context)[0])
-        limit = self._base.articulation_limit
-        return (np.clip(delta, -limit, limit), np.clip(gamma, self._base.pitch_lower, self._base.pitch_upper),
-                np.isfinite(delta) and np.isfinite(gamma))
+        if not (math.isfinite(delta) and math.isfinite(gamma)):
+            return delta, gamma, False
+        limit, lower, upper = self._base.articulation_limit, self._base.pitch_lower, self._base.pitch_upper
+        # np.clip's numbers, on floats
+        return min(max(delta, -limit), limit), min(max(gamma, lower), upper), True
 
     def _latch_angles(self, context, discrete_state):
         x = context.get_discrete_state(self._state).value().copy()
@@ -87,7 +91,7 @@ class BaseOdometry(GuardedLeafSystem):
         x = context.get_discrete_state(self._state).value().copy()
         wheels = self._wheels.Eval(context)
         delta, gamma, finite = self._measured_angles(context)
-        if not (finite and np.all(np.isfinite(wheels))):
+        if not (finite and math.isfinite(wheels[0]) and math.isfinite(wheels[1])):
             x[PLATFORM_COUNT] += 1.0
             discrete_state.set_value(self._state, x)
             return
