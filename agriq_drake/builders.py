@@ -404,7 +404,7 @@ def MakeEmulator(scenario, lcm=None, *, target_poses=None, with_geometry=False, 
                "perception_request", "perception.request")
     from_station(publish(builder, lcm, KINOVA_JACO_STATUS, lcmt_jaco_status, JacoStatusSender(clock_origin=origin),
                          name="jaco_status", period=period), "arm.position_measured", "arm.velocity_measured",
-                 "hand.finger_position_measured")
+                 "hand.finger_position_measured", "arm.torque_measured", "hand.finger_velocity_measured")
     from_station(publish(builder, lcm, AGRIQ_BASE_STATUS, lcmt_agriq_base_status,
                          BaseStatusSender(period=period, clock_origin=origin),
                          name="base_status", period=period),

@@ -40,6 +40,11 @@ STATION_OUTPUTS = {
     "arm.velocity_measured": ARM_JOINT_COUNT,
     # The fingers' angles (rad, 0 open, hand.closed_rad of the parameter file closed on nothing).
     "hand.finger_position_measured": HAND_FINGER_COUNT,
+    # Their rates (rad/s, positive closing), and the arm's joint torques (N m, the actuators'
+    # efforts: drake-jaco-driver's joint_torque, the SDK's AngularForce). The controller reads
+    # neither; they are the status a driver reports (docs/lcm_contract.md).
+    "hand.finger_velocity_measured": HAND_FINGER_COUNT,
+    "arm.torque_measured": ARM_JOINT_COUNT,
     "perception.X_RT": 0,
     "perception.target_id": 1,
     # 1 once the arm's (the base's) measurements are a valid status, 0 before the

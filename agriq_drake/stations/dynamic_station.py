@@ -202,8 +202,9 @@ class DriveCommand(LeafSystem):
 class StationMeasurements(LeafSystem):
     """The measured station outputs and the sim-only ground truth from the plant.
 
-    Inputs: the plant's full ``state`` and its ``body_poses``. Outputs: the contract's
-    measured ports, ``state.q`` (12: x1, y1, phi1 of the front module's pose, yaw
+    Inputs: the plant's full ``state``, its ``body_poses`` and the robot's
+    ``net_actuation`` (the actuators' efforts, their PD controllers' included). Outputs:
+    the contract's measured ports (``arm.torque_measured``: the arm actuators' efforts), ``state.q`` (12: x1, y1, phi1 of the front module's pose, yaw
     from its rotation, then delta, gamma, q1..q7) and ``state.X_OR`` (true pose of
     the arm base {R}).
     """
@@ -211,6 +212,8 @@ class StationMeasurements(LeafSystem):
     def __init__(self, plant, robot):
         super().__init__()
         nq = plant.num_positions()
+        actuated = [plant.get_joint_actuator(index).joint().name() for index in plant.GetJointActuatorIndices(robot)]
+        self._arm_actuators = np.array([actuated.index(name) for name in ARM_JOINT_NAMES])
         joint = lambda name: plant.GetJointByName(name, robot)  # noqa: E731
         self._q_index = np.array([joint(n).position_start()
                                   for n in (ARTICULATION_JOINT, PITCH_JOINT, *ARM_JOINT_NAMES)])
@@ -225,11 +228,15 @@ class StationMeasurements(LeafSystem):
         self._X_BR = frame_R.GetFixedPoseInBodyFrame()
         self._state = self.DeclareVectorInputPort("state", plant.num_multibody_states())
         self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
+        self._actuation = self.DeclareVectorInputPort("net_actuation", len(actuated))
         self.DeclareVectorOutputPort("base.wheel_velocity_measured", 2, self._wheels)
         self.DeclareVectorOutputPort("base.articulation_measured", 1, self._select(self._q_index[0:1]))
         self.DeclareVectorOutputPort("base.pitch_measured", 1, self._select(self._q_index[1:2]))
         self.DeclareVectorOutputPort("arm.position_measured", ARM_JOINT_COUNT, self._select(self._q_index[2:]))
         self.DeclareVectorOutputPort("arm.velocity_measured", ARM_JOINT_COUNT, self._select(self._v_arm))
+        self.DeclareVectorOutputPort(
+            "arm.torque_measured", ARM_JOINT_COUNT,
+            lambda context, output: output.SetFromVector(self._actuation.Eval(context)[self._arm_actuators]))
         self.DeclareVectorOutputPort("state.q", COORDINATE_COUNT, self._output_q)
         self.DeclareAbstractOutputPort("state.X_OR", lambda: AbstractValue.Make(RigidTransform()), self._output_X_OR)
 
@@ -424,6 +431,7 @@ def MakeDynamicStation(initial_q, *, kinematics, parameters, plant_config=None, 
     builder.Connect(stems.GetOutputPort("applied_generalized_force"),
                     plant.get_applied_generalized_force_input_port())
     builder.Connect(plant.get_body_poses_output_port(), measure.GetInputPort("body_poses"))
+    builder.Connect(plant.get_net_actuation_output_port(robot), measure.GetInputPort("net_actuation"))
     builder.Connect(measure.GetOutputPort("state.X_OR"), perception.GetInputPort("state.X_OR"))
     export_station_ports(builder, perception, commands=drive, measurements=measure, hand=hand)
     builder.ExportOutput(measure.GetOutputPort("state.q"), "state.q")

@@ -50,13 +50,15 @@ class KinematicFingers(LeafSystem):
         - hand.finger_stop (optional)
         output_ports:
         - hand.finger_position_measured
+        - hand.finger_velocity_measured
 
     Every ``period`` each finger's angle advances by its commanded velocity (rad/s,
     clipped to ``hand.speed_limit``; a non-finite command is 0) times the period, and is
     kept within [0, ``hand.closed_rad``]. ``hand.finger_stop`` (3, rad; NaN or
     unconnected: none) is the angle at which a finger meets an object: a closing finger
     stops there, an opening one moves freely. The fingers start open (0), or at
-    ``initial``.
+    ``initial``. ``hand.finger_velocity_measured`` is each finger's rate over the last
+    period (0 on a finger stopped by its object or its range).
     """
 
     def __init__(self, *, parameters, period=TIMING.control_period, initial=None):
@@ -68,8 +70,10 @@ class KinematicFingers(LeafSystem):
         self._command = self.DeclareVectorInputPort("hand.finger_velocity_commanded", HAND_FINGER_COUNT)
         self._stop = self.DeclareVectorInputPort("hand.finger_stop", HAND_FINGER_COUNT)
         self._position = self.DeclareDiscreteState(start)
+        self._velocity = self.DeclareDiscreteState(np.zeros(HAND_FINGER_COUNT))
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._advance)
         self.DeclareStateOutputPort("hand.finger_position_measured", self._position)
+        self.DeclareStateOutputPort("hand.finger_velocity_measured", self._velocity)
 
     def _advance(self, context, discrete_state):
         q = context.get_discrete_state(self._position).value()
@@ -82,8 +86,9 @@ class KinematicFingers(LeafSystem):
             met = np.isfinite(stop)
             # A finger already past its object stays where it is (it cannot be pushed open).
             upper[met] = np.clip(np.maximum(stop[met], q[met]), 0.0, self._closed)
-        discrete_state.get_mutable_vector(self._position).SetFromVector(
-            np.clip(q + v * self._period, 0.0, upper))
+        q_next = np.clip(q + v * self._period, 0.0, upper)
+        discrete_state.get_mutable_vector(self._position).SetFromVector(q_next)
+        discrete_state.get_mutable_vector(self._velocity).SetFromVector((q_next - q) / self._period)
 
 
 # FingerDrive's discrete state: the desired angles where the current ramp started, their
@@ -104,11 +109,12 @@ class FingerDrive(LeafSystem):
         - state
         output_ports:
         - hand.finger_position_measured
+        - hand.finger_velocity_measured
         - x_desired
         - ramp
 
     ``state`` is the plant's state; ``hand.finger_position_measured`` (3, rad) its finger
-    joints' angles. Every ``period`` the command (rad/s; clipped to ``hand.speed_limit``;
+    joints' angles, ``hand.finger_velocity_measured`` (3, rad/s) their rates. Every ``period`` the command (rad/s; clipped to ``hand.speed_limit``;
     non-finite as 0) is read and held: over the period the desired angle ramps at that
     rate from where the last ramp ended, its end point kept within [0,
     ``hand.closed_rad``] and within ``lead`` of the measured angle; a command that turns
@@ -151,6 +157,7 @@ class FingerDrive(LeafSystem):
         self._speed = float(parameters.hand.speed_limit)
         start = _initial_angles(initial, self._closed)
         self._q_index = np.array([joint.position_start() for joint in finger_joints])
+        self._v_index = plant.num_positions() + np.array([joint.velocity_start() for joint in finger_joints])
         self._command = self.DeclareVectorInputPort("hand.finger_velocity_commanded", HAND_FINGER_COUNT)
         self._state = self.DeclareVectorInputPort("state", plant.num_multibody_states())
         x0 = np.zeros(2 * HAND_FINGER_COUNT + 1)
@@ -159,6 +166,10 @@ class FingerDrive(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._step)
         self.DeclareVectorOutputPort("hand.finger_position_measured", HAND_FINGER_COUNT, self._measured,
                                      prerequisites_of_calc={self._state.ticket()})
+        self.DeclareVectorOutputPort(
+            "hand.finger_velocity_measured", HAND_FINGER_COUNT,
+            lambda context, output: output.SetFromVector(self._state.Eval(context)[self._v_index]),
+            prerequisites_of_calc={self._state.ticket()})
         self.DeclareVectorOutputPort("x_desired", 2 * HAND_FINGER_COUNT, self._desired,
                                      prerequisites_of_calc={self.xd_ticket(), self.time_ticket()})
         self.DeclareStateOutputPort("ramp", self._drive)

@@ -13,7 +13,8 @@ hand.finger_velocity_commanded  KINOVA_JACO_COMMAND        (the same message's f
 base.*_commanded                AGRIQ_BASE_COMMAND         BaseCommandSender, publisher
 perception.request              AGRIQ_PERCEPTION_REQUEST   PerceptionRequestSender, publisher
 arm.*_measured, arm.status_valid KINOVA_JACO_STATUS        tolerant subscriber, JacoStatusReceiver
-hand.finger_position_measured   KINOVA_JACO_STATUS         (the same message's fingers)
+hand.finger_*_measured          KINOVA_JACO_STATUS         (the same message's fingers)
+arm.torque_measured             KINOVA_JACO_STATUS         (the same message's joint_torque)
 base.*_measured, base.status_valid AGRIQ_BASE_STATUS       tolerant subscriber, BaseStatusReceiver
 perception.X_RT, .target_id     AGRIQ_TARGET               tolerant subscriber, TargetReceiver
 safety.estop                    AGRIQ_ESTOP                tolerant subscriber, EstopReceiver
@@ -302,6 +303,8 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic", para
     builder.ExportOutput(arm.GetOutputPort("position_measured"), "arm.position_measured")
     builder.ExportOutput(arm.GetOutputPort("velocity_measured"), "arm.velocity_measured")
     builder.ExportOutput(arm.GetOutputPort("finger_position_measured"), "hand.finger_position_measured")
+    builder.ExportOutput(arm.GetOutputPort("finger_velocity_measured"), "hand.finger_velocity_measured")
+    builder.ExportOutput(arm.GetOutputPort("torque_measured"), "arm.torque_measured")
     # The fingers' position reference is where they are: a driver that servoes positions holds them.
     builder.Connect(arm.GetOutputPort("finger_position_measured"), jaco.GetInputPort("finger_position"))
     _export_validity(builder, arm, "arm")

@@ -27,6 +27,7 @@ from agriq_drake.stations.contract import export_station_ports
 from agriq_drake.stations.fingers import add_kinematic_hand
 from agriq_drake.timing import TIMING
 from agriq_drake.stations.perception import SimulatedPerception, vineyard_grasp_poses
+from agriq_drake.stations.torques import GravityHoldingTorques
 from agriq_drake.world import add_vineyard
 
 COORDINATE_COUNT = PLATFORM_COUNT + ARM_JOINT_COUNT
@@ -55,6 +56,7 @@ class KinematicStation(LeafSystem):
         - base.pitch_measured
         - arm.position_measured
         - arm.velocity_measured
+        - arm.torque_measured
         - state.q
         - state.X_OR
 
@@ -78,7 +80,10 @@ class KinematicStation(LeafSystem):
     (zero on a joint held at its limit). ``state.q`` (12) and ``state.X_OR``
     (RigidTransform of the arm base {R} in {O}) are SIM-ONLY ground truth for
     tests, perception and visualization: the controller must not read them (the
-    hardware station has no such ports). No output has direct feedthrough.
+    hardware station has no such ports). ``arm.torque_measured`` is the torque that
+    holds the arm against gravity at the current pose
+    (:class:`~agriq_drake.stations.torques.GravityHoldingTorques`: there are no
+    dynamics to measure). No output has direct feedthrough.
     """
 
     def __init__(self, initial_q, *, kinematics, period=None):
@@ -115,6 +120,12 @@ class KinematicStation(LeafSystem):
             self.DeclareVectorOutputPort(name, size, self._copier(part), prerequisites_of_calc=state_only)
         self.DeclareAbstractOutputPort("state.X_OR", lambda: AbstractValue.Make(RigidTransform()),
                                        self._output_X_OR, prerequisites_of_calc=state_only)
+        self._holding = GravityHoldingTorques()
+        self.DeclareVectorOutputPort(
+            "arm.torque_measured", ARM_JOINT_COUNT,
+            lambda context, output: output.SetFromVector(
+                self._holding(context.get_discrete_state(self._state).value()[_Q])),
+            prerequisites_of_calc=state_only)
 
     @property
     def period(self):

@@ -54,3 +54,29 @@ def test_a_bad_driver_or_origin_is_named():
         stamps(driver="fast")
     with pytest.raises(ValueError, match=r"clock_origin: expected a finite time >= 0 s, received -1.0"):
         stamps(clock_origin=-1.0)
+
+
+@pytest.mark.parametrize("name", ["KinematicEmulator", "Emulator"])
+def test_the_arm_s_statuses_carry_its_torques_as_the_driver_does(name):
+    """drake-jaco-driver fills joint_torque from the SDK (src/kinova_driver.cc, PublishStatus); the
+    emulator from its station: the holding torques of the kinematic robot, the actuators' efforts of
+    the dynamic one. Both hold the same arm at the same pose: the same load, within what the dynamic
+    plant adds (at the start pose, q2 = pi, its stiff PD lets joints 1 and 3 turn against each other at
+    2.5e-4 rad/s: 0.27 N m of damping on each)."""
+    import numpy as np
+
+    from agriq_drake.stations.torques import GravityHoldingTorques
+
+    scenario = load_scenario(hardware_scenario_file(), scenario_name=name,
+                             scenario_text='{lcm_buses: {default: {lcm_url: "memq://"}}}')
+    lcm = DrakeLcm("memq://")
+    heard = []
+    lcm.Subscribe(KINOVA_JACO_STATUS, lambda data: heard.append(lcmt_jaco_status.decode(data)))
+    emulator = MakeEmulator(scenario, lcm)
+    simulator = Simulator(emulator.diagram)
+    simulator.AdvanceTo(0.5)
+    lcm.HandleSubscriptions(0)
+    q = emulator.diagram.GetOutputPort("state.q").Eval(simulator.get_context())
+    holding = GravityHoldingTorques()(q)
+    assert np.abs(holding).max() > 1.0
+    np.testing.assert_allclose(heard[-1].joint_torque, holding, rtol=0.05, atol=0.3)

@@ -135,14 +135,14 @@ def test_make_simulation_builds_the_dynamic_station_for_a_dynamic_scenario():
                                [0.0, 0.0, np.pi / 2], atol=1e-12)
 
 
-def held_station():
-    """The station with every command zero (the arm held at Q0); (station, simulator, context)."""
-    station = MakeDynamicStation(Q0, kinematics=KIN, parameters=PARAMS)
+def held_station(q0=Q0):
+    """The station with every command zero (the arm held at q0); (station, simulator, context)."""
+    station = MakeDynamicStation(q0, kinematics=KIN, parameters=PARAMS)
     simulator = Simulator(station)
     context = simulator.get_mutable_context()
     for name, size in STATION_INPUTS.items():
         station.GetInputPort(name).FixValue(context, np.zeros(size))
-    station.GetInputPort("arm.position_commanded").FixValue(context, Q0[5:])
+    station.GetInputPort("arm.position_commanded").FixValue(context, q0[5:])
     return station, simulator, context
 
 
@@ -194,3 +194,35 @@ def test_a_target_named_after_its_bunch_keeps_that_bunch_s_truth_where_perceptio
         with pytest.raises(ValueError, match=r"target_names: expected one bunch of the world \(\['grape_0'.*\) per "
                                              r"target pose, received \["):
             MakeDynamicStation(Q0, kinematics=KIN, parameters=PARAMS, target_poses=[seen], target_names=bad)
+
+
+def test_a_held_arm_s_actuator_torques_are_the_torques_that_hold_it_against_gravity():
+    """The plant's PD efforts on a held arm are its gravity load -g(q), within what the rover's
+    settling on its tyres adds (the joints still move at ~1e-4 rad/s after 2 s: kd times that, 0.1 N m);
+    the kinematic station's planar model (GravityHoldingTorques) gives the same load on the joints
+    across the arm."""
+    from agriq_drake.description import ARM_JOINT_NAMES
+    from agriq_drake.stations.torques import GravityHoldingTorques
+
+    # Away from q2 = pi (Q0's), where joints 1 and 3 share an axis and the stiff PD lets them turn
+    # against each other at a few 1e-4 rad/s.
+    q0 = np.concatenate([Q0[:5], np.radians([30.0, 170.0, 0.0, 100.0, 0.0, 180.0, 0.0])])
+    station, simulator, context = held_station(q0)
+    simulator.AdvanceTo(2.0)
+    measured = station.GetOutputPort("arm.torque_measured").Eval(context)
+    plant = station.GetSubsystemByName("plant")
+    plant_context = plant.GetMyContextFromRoot(context)
+    arm = [plant.GetJointByName(name).velocity_start() for name in ARM_JOINT_NAMES]
+    gravity_load = -plant.CalcGravityGeneralizedForces(plant_context)[arm]
+    assert np.abs(gravity_load).max() > 5.0  # the arm's own weight, not a pose with no load
+    np.testing.assert_allclose(measured, gravity_load, rtol=0, atol=0.15)
+    holding = GravityHoldingTorques()(station.GetOutputPort("state.q").Eval(context))
+    np.testing.assert_allclose(measured[[1, 3, 5]], holding[[1, 3, 5]], rtol=0.03, atol=0.05)
+
+
+def test_the_finger_velocities_are_the_plant_s_finger_rates():
+    station, simulator, context = held_station()
+    station.GetInputPort("hand.finger_velocity_commanded").FixValue(context, [0.5, 0.0, -0.5])
+    simulator.AdvanceTo(0.3)
+    rates = station.GetOutputPort("hand.finger_velocity_measured").Eval(context)
+    np.testing.assert_allclose(rates, [0.5, 0.0, 0.0], atol=0.05)  # the third is open already: it cannot open

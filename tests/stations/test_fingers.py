@@ -29,6 +29,20 @@ def test_the_fingers_follow_their_velocity_within_the_speed_limit_and_the_range(
     np.testing.assert_allclose(run([np.nan, 0.2, 0.0], 1.0), [0.0, 0.2, 0.0], atol=1e-9)
 
 
+def test_the_finger_velocities_are_each_finger_s_rate_over_the_last_period():
+    fingers = KinematicFingers(parameters=PARAMS)
+    simulator = Simulator(fingers)
+    context = simulator.get_mutable_context()
+    fingers.GetInputPort("hand.finger_velocity_commanded").FixValue(context, np.array([0.5, 5.0, 0.4]))
+    fingers.GetInputPort("hand.finger_stop").FixValue(context, np.array([np.nan, np.nan, 0.2]))
+    rate = fingers.GetOutputPort("hand.finger_velocity_measured")
+    simulator.AdvanceTo(0.7)
+    # 5 rad/s is the speed limit, 1 rad/s; the third finger met its object at 0.2 rad (0.5 s) and stands.
+    np.testing.assert_allclose(rate.Eval(context), [0.5, 1.0, 0.0], atol=1e-9)
+    simulator.AdvanceTo(1.5)  # the second finger closed at 1.34 rad
+    np.testing.assert_allclose(rate.Eval(context), [0.5, 0.0, 0.0], atol=1e-9)
+
+
 def test_a_closing_finger_stops_at_its_object_and_opens_freely():
     np.testing.assert_allclose(run([1.0, 1.0, 1.0], 2.0, stop=[0.6, np.nan, 0.8]), [0.6, 1.34, 0.8], atol=1e-9)
     np.testing.assert_allclose(run([-1.0, -1.0, -1.0], 0.3, stop=[0.6, 0.6, 0.6], initial=[1.0, 1.0, 1.0]),

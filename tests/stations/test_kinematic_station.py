@@ -75,6 +75,28 @@ def test_station_arm_stops_at_joint_limits_and_on_a_zero_command():
     np.testing.assert_array_equal(dut.GetOutputPort("state.q").Eval(context), q)
 
 
+def test_the_station_s_arm_torques_hold_the_arm_against_gravity_at_its_pose():
+    from agriq_drake.stations.torques import GravityHoldingTorques
+
+    def torques(q):
+        dut = mut.KinematicStation(q, kinematics=KIN)
+        context = station_context(dut, [0.0, 0.0], 0.0, np.zeros(7))
+        return dut.GetOutputPort("arm.torque_measured").Eval(context)
+
+    candle = Q0.copy()
+    candle[4] = 0.0  # the panel level: the arm straight up
+    np.testing.assert_allclose(torques(candle), 0.0, atol=0.05)  # its weight on its axes
+    assert np.abs(torques(Q0)).max() > 1.0  # the panel pitched 0.2 rad tilts it
+    forearm_level = candle.copy()
+    forearm_level[5:] = np.radians([0.0, 180.0, 0.0, 90.0, 0.0, 180.0, 0.0])
+    level = torques(forearm_level)
+    np.testing.assert_allclose(level, GravityHoldingTorques()(forearm_level))
+    assert level[3] > 5.0 and level[1] < -5.0  # the elbow holds the forearm up; the shoulder the rest
+    pitched = forearm_level.copy()
+    pitched[4] += 0.3  # the panel tilts the arm: the load moves to the axes it tilted
+    assert abs(torques(pitched)[0]) > 0.05 and not np.allclose(torques(pitched), level, atol=0.1)
+
+
 def test_station_bad_arguments_are_named():
     with pytest.raises(ValueError, match=r"initial_q\[6\] \(q2\): expected within"):
         mut.KinematicStation(np.concatenate([np.zeros(5), np.zeros(7)]), kinematics=KIN)

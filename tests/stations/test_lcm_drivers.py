@@ -120,6 +120,24 @@ def test_jaco_status_round_trip():
     assert dut.GetOutputPort("valid").Eval(context)[0] == 1.0
 
 
+def test_jaco_status_carries_the_torques_and_finger_rates_as_the_driver_does():
+    tau, rates = np.linspace(-6.0, 6.0, 7), np.array([0.5, 0.0, -1.0])
+    message = evaluated(JacoStatusSender(), "lcmt_jaco_status",
+                        **{"arm.position_measured": Q, "arm.velocity_measured": V,
+                           "hand.finger_position_measured": np.zeros(3), "arm.torque_measured": tau,
+                           "hand.finger_velocity_measured": rates})
+    np.testing.assert_allclose(message.joint_torque, tau)
+    np.testing.assert_allclose(message.finger_velocity, rates * 118.68 / 1.34)  # the driver's units, as positions
+    # What the emulation does not simulate goes as 0, as before.
+    assert not any(message.joint_torque_external) and not any(message.joint_current)
+    assert not any(message.finger_torque) and not any(message.finger_current)
+    dut = JacoStatusReceiver()
+    context = dut.CreateDefaultContext()
+    dut.get_input_port(0).FixValue(context, message)
+    np.testing.assert_allclose(dut.GetOutputPort("torque_measured").Eval(context), tau)
+    np.testing.assert_allclose(dut.GetOutputPort("finger_velocity_measured").Eval(context), rates)
+
+
 def test_base_status_integrates_wheel_angles_and_round_trips():
     sender = BaseStatusSender(period=0.01)
     context = sender.CreateDefaultContext()

@@ -234,14 +234,21 @@ class JacoStatusSender(LeafSystem):
         - arm.position_measured
         - arm.velocity_measured
         - hand.finger_position_measured
+        - arm.torque_measured (optional)
+        - hand.finger_velocity_measured (optional)
         output_ports:
         - lcmt_jaco_status
 
-    Joint positions (rad) and velocities (rad/s, the true rate: docs/lcm_contract.md),
-    the 3 finger positions (rad, sent times ``FINGER_URDF_TO_SDK``: the driver's
-    units, 0-118.68), finger velocities, torques and currents 0 (not simulated); ``utime``
-    is ``clock_origin`` plus the context time (drake-jaco-driver stamps with
-    ``gettimeofday()``: give the Unix time at the start). Stateless, direct feedthrough.
+    What drake-jaco-driver's ``PublishStatus`` (``src/kinova_driver.cc``) fills, from the
+    station: joint positions (rad) and velocities (rad/s, the true rate:
+    docs/lcm_contract.md), ``joint_torque`` (N m, the SDK's AngularForce: the station's
+    ``arm.torque_measured``), the 3 finger positions and velocities (rad, rad/s, sent
+    times ``FINGER_URDF_TO_SDK`` as Drake's JacoStatusSender does: the driver's units,
+    0-118.68 for positions). Not simulated, sent as 0: ``joint_torque_external`` (the
+    SDK's gravity-free AngularForce), currents and the fingers' torques. An optional
+    input left unconnected is sent as 0. ``utime`` is ``clock_origin`` plus the context
+    time (drake-jaco-driver stamps with ``gettimeofday()``: give the Unix time at the
+    start). Stateless, direct feedthrough.
     """
 
     def __init__(self, *, clock_origin=0.0):
@@ -250,6 +257,8 @@ class JacoStatusSender(LeafSystem):
         self._position = self.DeclareVectorInputPort("arm.position_measured", JACO_JOINT_COUNT)
         self._velocity = self.DeclareVectorInputPort("arm.velocity_measured", JACO_JOINT_COUNT)
         self._fingers = self.DeclareVectorInputPort("hand.finger_position_measured", JACO_FINGER_COUNT)
+        self._torque = self.DeclareVectorInputPort("arm.torque_measured", JACO_JOINT_COUNT)
+        self._finger_velocity = self.DeclareVectorInputPort("hand.finger_velocity_measured", JACO_FINGER_COUNT)
         self.DeclareAbstractOutputPort("lcmt_jaco_status", lambda: AbstractValue.Make(lcmt_jaco_status()),
                                        self._calc)
 
@@ -260,12 +269,15 @@ class JacoStatusSender(LeafSystem):
         message.joint_position = finite_or_zero(self._position.Eval(context)).tolist()
         message.joint_velocity = finite_or_zero(self._velocity.Eval(context)).tolist()
         zeros = [0.0] * JACO_JOINT_COUNT
-        message.joint_torque = message.joint_torque_external = message.joint_current = zeros
+        message.joint_torque = (finite_or_zero(self._torque.Eval(context)).tolist() if self._torque.HasValue(context)
+                                else zeros)
+        message.joint_torque_external = message.joint_current = zeros
         message.num_fingers = JACO_FINGER_COUNT
         message.finger_position = (finite_or_zero(self._fingers.Eval(context)) * FINGER_URDF_TO_SDK).tolist()
         fingers = [0.0] * JACO_FINGER_COUNT
-        message.finger_velocity = message.finger_torque = fingers
-        message.finger_torque_external = message.finger_current = fingers
+        message.finger_velocity = ((finite_or_zero(self._finger_velocity.Eval(context)) * FINGER_URDF_TO_SDK).tolist()
+                                   if self._finger_velocity.HasValue(context) else fingers)
+        message.finger_torque = message.finger_torque_external = message.finger_current = fingers
         output.set_value(message)
 
 
