@@ -204,9 +204,9 @@ class StationMeasurements(LeafSystem):
 
     Inputs: the plant's full ``state``, its ``body_poses`` and the robot's
     ``net_actuation`` (the actuators' efforts, their PD controllers' included). Outputs:
-    the contract's measured ports (``arm.torque_measured``: the arm actuators' efforts), ``state.q`` (12: x1, y1, phi1 of the front module's pose, yaw
-    from its rotation, then delta, gamma, q1..q7) and ``state.X_OR`` (true pose of
-    the arm base {R}).
+    the contract's measured ports (``arm.torque_measured``: the arm actuators' efforts),
+    ``state.q`` (12: x1, y1, phi1 of the front module's pose, yaw from its rotation,
+    then delta, gamma, q1..q7) and ``state.X_OR`` (true pose of the arm base {R}).
     """
 
     def __init__(self, plant, robot):

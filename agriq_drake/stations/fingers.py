@@ -114,8 +114,9 @@ class FingerDrive(LeafSystem):
         - ramp
 
     ``state`` is the plant's state; ``hand.finger_position_measured`` (3, rad) its finger
-    joints' angles, ``hand.finger_velocity_measured`` (3, rad/s) their rates. Every ``period`` the command (rad/s; clipped to ``hand.speed_limit``;
-    non-finite as 0) is read and held: over the period the desired angle ramps at that
+    joints' angles, ``hand.finger_velocity_measured`` (3, rad/s) their rates. Every
+    ``period`` the command (rad/s; clipped to ``hand.speed_limit``; non-finite as 0) is
+    read and held: over the period the desired angle ramps at that
     rate from where the last ramp ended, its end point kept within [0,
     ``hand.closed_rad``] and within ``lead`` of the measured angle; a command that turns
     a finger back (opening while the desired angle leads, closing while it lags, after a
