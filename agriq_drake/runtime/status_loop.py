@@ -49,8 +49,8 @@ class StatusDrivenLoop:
     those the station subscribes to) if it has not come yet. :meth:`tick` then, at the context's current instant t (a
     control tick whose updates have not run yet):
 
-    1. takes the new messages into the station's subscribers (their forced
-       updates), so that everything evaluated at t reads them;
+    1. takes the new statuses and e-stop messages into the station's subscribers
+       (their forced updates), so that everything evaluated at t reads them;
     2. publishes the arm's and the base's commands of t (:meth:`publish`): the
        controller's outputs at t, computed from its state and the statuses just
        taken in. The arm's velocity command closes on the measured position
@@ -58,7 +58,9 @@ class StatusDrivenLoop:
        pitch and articulation through the odometry, both by direct feedthrough,
        so the status is in the command that leaves right after it (pipeline
        depth 0, benchmarks/lcm.py (1b));
-    3. advances the Diagram to ``until``: the updates at t (the SafetyLimiter
+    3. takes the other messages in (the perception's target, which no command of t
+       reads: the planners do, in the updates), and advances the Diagram to
+       ``until``: the updates at t (the SafetyLimiter
        commits the very decision that was published, since no input changed
        in between; the planners, the supervisor, the moves and the odometry
        step), which prepare the state of the next tick while the robot's next
@@ -72,7 +74,7 @@ class StatusDrivenLoop:
     """
 
     def __init__(self, simulator, lcm, station, period, *, observer=None):
-        from agriq_drake.lcmtypes import AGRIQ_BASE_STATUS, KINOVA_JACO_STATUS
+        from agriq_drake.lcmtypes import AGRIQ_BASE_STATUS, AGRIQ_ESTOP, KINOVA_JACO_STATUS
 
         if getattr(station, "publish_commands", None) != "forced":
             raise ValueError("station: expected a HardwareStation built with publish_commands='forced' (this "
@@ -81,7 +83,13 @@ class StatusDrivenLoop:
         self._simulator, self._lcm, self._period = simulator, lcm, float(period)
         self._observer = observer
         context = simulator.get_mutable_context()
-        self._subscribers = [(system, system.GetMyContextFromRoot(context)) for _, system in station.subscribers]
+        # The messages a command of this tick answers (the statuses, the e-stop) are taken in before
+        # the publish; the others (the target) after it.
+        answered = {KINOVA_JACO_STATUS, AGRIQ_BASE_STATUS, AGRIQ_ESTOP}
+        self._subscribers = [(system, system.GetMyContextFromRoot(context))
+                             for channel, system in station.subscribers if channel in answered]
+        self._later = [(system, system.GetMyContextFromRoot(context))
+                       for channel, system in station.subscribers if channel not in answered]
         self._publishers = [(system, system.GetMyContextFromRoot(context)) for system in station.command_publishers]
         # Which statuses came in since the last wait (our own handlers, on the same bus).
         self._arrived = set()
@@ -149,6 +157,8 @@ class StatusDrivenLoop:
         for subscriber, context in self._subscribers:
             subscriber.ExecuteForcedEvents(context, publish=False)
         self.publish()
+        for subscriber, context in self._later:
+            subscriber.ExecuteForcedEvents(context, publish=False)
         self._simulator.AdvanceTo(until)
 
 

@@ -9,6 +9,8 @@ What the latency target of benchmarks/lcm.py rests on:
 - the loop publishes each tick's commands once, before the tick's updates, and
   the SafetyLimiter commits the very command that went out (its step and
   acceleration limits are relative to it);
+- the perception's target, which no command reads, is taken in after the publish,
+  before the tick's updates;
 - the loop refuses a station that would also publish on its own;
 - only a status, or the deadline, ends the loop's wait (on udpm every
   process's datagrams reach it, its own commands included); deploy's deadline is the
@@ -164,6 +166,38 @@ def test_each_tick_examines_each_status_once_and_evaluates_the_base_law_and_the_
         assert [counts.get(("examination", whose, k)) for k in range(1, 30)] == [1] * 29, whose
     assert [counts.get(("law", "base_motion", k)) for k in range(1, 30)] == [1] * 29
     assert [counts.get(("decision", "safety", k)) for k in range(1, 30)] == [1] * 29
+
+
+def test_a_target_is_taken_in_after_the_publish_and_before_the_tick_s_updates():
+    """No command of a tick reads the perception's target (the planners do, in the updates), so its
+    take-in is off the status -> command path; the updates of the same tick still see it."""
+    from agriq_drake.lcmtypes import AGRIQ_TARGET, lcmt_agriq_target
+    from agriq_drake.runtime.status_loop import LoopObserver
+
+    scenario, lcm, station, controller, simulator = deploy_rig()
+    context = simulator.get_mutable_context()
+    receiver = station.receivers[AGRIQ_TARGET]
+    receiver_context = receiver.GetMyContextFromRoot(context)
+    at_publish = []
+
+    class Observer(LoopObserver):
+        def published(self, time):
+            at_publish.append(receiver.accepted(receiver_context))
+
+    loop = StatusDrivenLoop(simulator, lcm, station, scenario.controller.control_period, observer=Observer())
+    simulator.Initialize()
+    target = lcmt_agriq_target()
+    target.utime, target.target_id, target.frame_name = 10_000, 0, "arm_base"
+    target.position, target.quaternion = [0.5, -0.3, 0.3], [1.0, 0.0, 0.0, 0.0]
+    lcm.Publish(AGRIQ_TARGET, target.encode())
+    lcm.Publish(KINOVA_JACO_STATUS, jaco_status(utime=10_000).encode())
+    lcm.Publish(AGRIQ_BASE_STATUS, base_status(utime=10_000).encode())
+    assert loop.wait()
+    loop.tick(PERIOD)
+    assert at_publish == [0]  # not yet taken in when the commands went out
+    assert receiver.committed(receiver_context).accepted == 1  # committed by the tick's updates
+    assert station.receivers[KINOVA_JACO_STATUS].committed(
+        station.receivers[KINOVA_JACO_STATUS].GetMyContextFromRoot(context)).accepted == 1
 
 
 def test_the_loop_refuses_a_station_that_publishes_on_its_own():
