@@ -196,6 +196,12 @@ def test_a_target_is_taken_in_after_the_publish_and_before_the_tick_s_updates():
     loop.tick(PERIOD)
     assert at_publish == [0]  # not yet taken in when the commands went out
     assert receiver.committed(receiver_context).accepted == 1  # committed by the tick's updates
+    # What makes the order safe: no command depends on the target within a tick, so taking it in
+    # after the publish leaves the limiter's decision (cached at the publish) as it was.
+    diagram = controller.diagram
+    for name in ("perception.X_RT", "perception.target_id"):
+        index = diagram.GetInputPort(name).get_index()
+        assert not any(diagram.HasDirectFeedthrough(index, k) for k in range(diagram.num_output_ports())), name
     assert station.receivers[KINOVA_JACO_STATUS].committed(
         station.receivers[KINOVA_JACO_STATUS].GetMyContextFromRoot(context)).accepted == 1
 
