@@ -104,9 +104,12 @@ _NO_FINGER_MOTION = sealed(np.zeros(HAND_FINGER_COUNT))
 def _decision(memory, wheels, pitch_rate, arm_position, arm_velocity, finger_velocity, **changes):
     """The _Decision of these commands, whose memory is ``memory`` with ``changes`` and the
     commands themselves (what the tick hands over is what the next one starts from)."""
-    memory = dataclasses.replace(memory, wheels=wheels, pitch_rate=pitch_rate, arm_position=arm_position,
-                                 arm_velocity=arm_velocity, finger_velocity=finger_velocity, **changes)
-    # The memory's fields are the frozen commands: the decision shares them.
+    return _handed_over(dataclasses.replace(memory, wheels=wheels, pitch_rate=pitch_rate, arm_position=arm_position,
+                                            arm_velocity=arm_velocity, finger_velocity=finger_velocity, **changes))
+
+
+def _handed_over(memory):
+    """The _Decision whose commands are the ones ``memory`` holds (it shares their frozen arrays)."""
     return _Decision(memory.wheels, memory.pitch_rate, memory.arm_position, memory.arm_velocity,
                      memory.finger_velocity, memory)
 
@@ -275,8 +278,7 @@ class SafetyLimiter(LeafSystem):
         memory = context.get_abstract_state(self._memory_index).get_value()
         if memory.time == context.get_time():
             # This instant's tick has committed: its commands are the ones handed over.
-            value.set_value(_Decision(memory.wheels, memory.pitch_rate, memory.arm_position, memory.arm_velocity,
-                                      memory.finger_velocity, memory))
+            value.set_value(_handed_over(memory))
             return
         try:
             decision = self._decide(context)
