@@ -216,13 +216,13 @@ class ValidatingReceiver(LeafSystem):
         return calc
 
     # --- machinery -----------------------------------------------------------------------
-    def _examine(self, memory, message, now, verified=False, **changes):
+    def _examine(self, memory, message, now, verified=False):
         """The memory after ``message`` (a datagram or a message), examined at ``now``;
         ``verified``: a datagram :func:`decode_message` has accepted already (a :class:`Datagrams`
-        item), decoded without checking it again; ``changes``: more fields of the new memory."""
+        item), decoded without checking it again."""
         key = message_key(message)  # a subscriber gives the datagram itself: its own key
         if key == memory.examined_key or key == b"":  # the same message again, or an empty (default) datagram
-            return dataclasses.replace(memory, **changes) if changes else memory
+            return memory
         try:
             if verified:
                 message = self._lcm_type.decode(message)
@@ -236,11 +236,11 @@ class ValidatingReceiver(LeafSystem):
             utime = int(utime)
             values = self._check(message)
             if not self._ordered or (self._always_accept is not None and self._always_accept(values)):
-                return self._accept(memory, key, values, utime, now, **changes)  # whatever its utime
+                return self._accept(memory, key, values, utime, now)  # whatever its utime
             if memory.utime is not None:
                 jumped = self._jumped(memory, utime, now)
                 if jumped is not None:
-                    return jumped(key, values, **changes)
+                    return jumped(key, values)
             if memory.utime is not None and utime <= memory.utime:
                 if utime < memory.utime:
                     kind = "an older message"
@@ -255,9 +255,8 @@ class ValidatingReceiver(LeafSystem):
             reason = (f"message: expected a {self._lcm_type.__name__} that can be checked, received one that raised "
                       f"{type(error).__name__}: {error}")
         else:
-            return self._accept(memory, key, values, utime, now, **changes)
-        return dataclasses.replace(memory, examined_key=key, rejections=memory.rejections + 1, last_rejection=reason,
-                                   **changes)
+            return self._accept(memory, key, values, utime, now)
+        return dataclasses.replace(memory, examined_key=key, rejections=memory.rejections + 1, last_rejection=reason)
 
     @staticmethod
     def _accept(memory, key, values, utime, now, **changes):
@@ -274,7 +273,7 @@ class ValidatingReceiver(LeafSystem):
 
     def _jumped(self, memory, utime, now):
         """None when ``utime`` belongs to the current stream (ordered as usual); else a function
-        (key, values, **changes) -> the memory after it: held as a candidate new stream, or latched as one
+        (key, values) -> the memory after it: held as a candidate new stream, or latched as one
         when it confirms the candidate held before. Back: older than the last accepted utime by
         more than ``stream_jump_back`` (a delayed message is not older than the one before
         it). Forward: ahead of the stream's clock (``memory.clock``: the accepted message that
@@ -288,16 +287,14 @@ class ValidatingReceiver(LeafSystem):
                 jump = (held_utime - memory.utime) / 1e6 - (held_time - memory.accepted_time)
                 what = (f"utime jumped {jump:+.6g} s against the last accepted message's clock (from {memory.utime} "
                         f"to {held_utime} us): a restarted sender or a stepped clock; a new stream from {utime} us")
-                return lambda key, values, **changes: self._accept(memory, key, values, utime, now,
-                                                                   restarts=memory.restarts + 1, last_restart=what,
-                                                                   **changes)
+                return lambda key, values: self._accept(memory, key, values, utime, now,
+                                                        restarts=memory.restarts + 1, last_restart=what)
         jump = (utime - memory.utime) / 1e6 - (now - memory.accepted_time)
         reason = (f"utime: expected at most {self._back:g} s before and {self._ahead:g} s ahead of the stream's "
                   f"clock ({memory.utime} us plus the time since), received {utime} ({jump:+.6g} s off: held until "
                   f"a second message confirms a new stream)")
-        return lambda key, values, **changes: dataclasses.replace(
-            memory, examined_key=key, rejections=memory.rejections + 1, last_rejection=reason, pending=(utime, now),
-            **changes)
+        return lambda key, values: dataclasses.replace(memory, examined_key=key, rejections=memory.rejections + 1,
+                                                       last_rejection=reason, pending=(utime, now))
 
     def _off(self, utime, since_utime, since_time, now, clock=None):
         """Whether ``utime`` is off the clock that read ``since_utime`` at receiver time ``since_time``
@@ -317,12 +314,9 @@ class ValidatingReceiver(LeafSystem):
         message, now = self._message.Eval(context), context.get_time()
         if isinstance(message, Datagrams):
             if message.serial != memory.examined_batch:
-                last = len(message.items) - 1
-                for index, item in enumerate(message.items):
-                    more = {"examined_batch": message.serial} if index == last else {}
-                    memory = self._examine(memory, item, now, verified=True, **more)
-                if last < 0:
-                    memory = dataclasses.replace(memory, examined_batch=message.serial)
+                for item in message.items:
+                    memory = self._examine(memory, item, now, verified=True)
+                memory = dataclasses.replace(memory, examined_batch=message.serial)
             value.set_value(memory)
             return
         value.set_value(self._examine(memory, message, now))
