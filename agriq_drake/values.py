@@ -13,7 +13,9 @@ A FrozenValue is that value, and the immutability is enforced, not promised:
   a copy, their items frozen the same way; writing into one raises;
 - so a copy of it, shallow or deep, is the value itself.
 
-A callback that wants a different memory builds a new value (``dataclasses.replace``).
+A callback that wants a different memory builds a new value: :meth:`FrozenValue.replace`
+(what ``dataclasses.replace`` gives, without running ``__init__`` again: only the changed
+fields are frozen, the others are the old value's own, already frozen).
 A value held in a field must itself be immutable (a number, a str, bytes, a RigidTransform
 never changed in place, another FrozenValue); ``tests/parameters/test_values.py`` checks
 the rules.
@@ -88,6 +90,22 @@ class FrozenValue:
                 frozen = freeze(value)
                 if frozen is not value:
                     object.__setattr__(self, name, frozen)
+
+    def replace(self, **changes):
+        """A copy of this value with ``changes`` (field name -> value), each frozen as when made;
+        for a subclass with a ``__post_init__`` of its own, ``dataclasses.replace`` (which runs it)."""
+        cls = type(self)
+        if cls.__post_init__ is not FrozenValue.__post_init__ or cls not in _FIELDS:
+            return dataclasses.replace(self, **changes)
+        fields = _FIELDS[cls]
+        new = object.__new__(cls)
+        held = new.__dict__
+        held.update(self.__dict__)
+        for name, value in changes.items():
+            if name not in fields:
+                raise TypeError(f"{cls.__name__}.replace: expected a field name of {fields}, received {name!r}")
+            held[name] = value if type(value) in _ATOMS else freeze(value)
+        return new
 
     def __copy__(self):
         return self

@@ -117,7 +117,7 @@ def _restart(limits, reference, activity, inputs, time):
     except ValueError:  # no usable measurement: go on from where the reference was held
         held = reference.position.copy()
         move = JointMove(held, activity.move.q_end, limits.speed, limits.acceleration, limits.continuous)
-    return dataclasses.replace(activity, move=move, start_time=time, interrupted=False)
+    return activity.replace(move=move, start_time=time, interrupted=False)
 
 
 def update(limits, reference, activity, inputs, time):
@@ -127,7 +127,7 @@ def update(limits, reference, activity, inputs, time):
     if inputs.stopped:
         if (activity.move is not None and not activity.interrupted
                 and time - activity.start_time < activity.move.duration):
-            activity = dataclasses.replace(activity, interrupted=True)
+            activity = activity.replace(interrupted=True)
         return reference._replace(velocity=np.zeros(ARM_JOINT_COUNT), closing=False), activity
     if activity.interrupted:
         activity = _restart(limits, reference, activity, inputs, time)
@@ -139,7 +139,7 @@ def update(limits, reference, activity, inputs, time):
                 check_goal(limits, goal)
                 move = JointMove(inputs.measured, goal, limits.speed, limits.acceleration, limits.continuous)
             except ValueError as error:
-                activity = dataclasses.replace(activity, refused=goal, refusal=str(error))
+                activity = activity.replace(refused=goal, refusal=str(error))
             else:
                 activity = Activity(goal=goal, move=move, start_time=time, latched=True)
     if activity.move is None:  # holding the latched measurement

@@ -102,30 +102,30 @@ def step(limits, grip, command, fingers, now):
     command = HandCommand(command)
     fingers = np.asarray(fingers, dtype=float)
     if not np.all(np.isfinite(fingers)):
-        return dataclasses.replace(grip, velocity=_STILL) if np.any(grip.velocity) else grip
+        return grip.replace(velocity=_STILL) if np.any(grip.velocity) else grip
     if command != grip.command:  # a new command starts from nothing known
         grip = Grip(command=command, verdict=Verdict.IDLE if command == HandCommand.HOLD else Verdict.MOVING,
                     progress=fingers, progress_time=np.full(HAND_FINGER_COUNT, now))
     speed = CLOSING_SPEED_FRACTION * limits.speed_limit
     if command == HandCommand.HOLD:
-        return grip if not np.any(grip.velocity) else dataclasses.replace(grip, velocity=_STILL)
+        return grip if not np.any(grip.velocity) else grip.replace(velocity=_STILL)
     if command == HandCommand.OPEN:
         opened = bool(np.all(fingers <= OPEN_TOLERANCE))
         verdict = Verdict.OPENED if opened else Verdict.MOVING
         velocity = np.where(fingers > 0.0, -speed, 0.0)
         if verdict == grip.verdict and np.array_equal(velocity, grip.velocity):
             return grip  # nothing new: the same memory (no copy made each tick)
-        return dataclasses.replace(grip, verdict=verdict, velocity=velocity)
+        return grip.replace(verdict=verdict, velocity=velocity)
     # CLOSE: keep closing (a stalled finger keeps pressing), and judge once the fingers stop.
     velocity = np.full(HAND_FINGER_COUNT, speed)
     moved = fingers - grip.progress >= STALL_STEP
     if moved.any() or not np.array_equal(velocity, grip.velocity):
-        grip = dataclasses.replace(grip, velocity=velocity, progress=np.where(moved, fingers, grip.progress),
+        grip = grip.replace(velocity=velocity, progress=np.where(moved, fingers, grip.progress),
                                    progress_time=np.where(moved, now, grip.progress_time))
     progress_time = grip.progress_time
     if grip.verdict == Verdict.GRASPED:
         if np.count_nonzero(_holding(limits, fingers, grip.grasp)) < HOLDING_FINGERS:
-            return dataclasses.replace(grip, verdict=Verdict.LOST)
+            return grip.replace(verdict=Verdict.LOST)
         return grip
     if grip.verdict != Verdict.MOVING:  # MISSED or LOST: final until the next command
         return grip
@@ -134,5 +134,5 @@ def step(limits, grip, command, fingers, now):
     if not np.all(stalled):
         return grip
     if np.count_nonzero(~closed) >= HOLDING_FINGERS:
-        return dataclasses.replace(grip, verdict=Verdict.GRASPED, grasp=fingers)
-    return dataclasses.replace(grip, verdict=Verdict.MISSED)
+        return grip.replace(verdict=Verdict.GRASPED, grasp=fingers)
+    return grip.replace(verdict=Verdict.MISSED)

@@ -104,7 +104,7 @@ _NO_FINGER_MOTION = sealed(np.zeros(HAND_FINGER_COUNT))
 def _decision(memory, wheels, pitch_rate, arm_position, arm_velocity, finger_velocity, **changes):
     """The _Decision of these commands, whose memory is ``memory`` with ``changes`` and the
     commands themselves (what the tick hands over is what the next one starts from)."""
-    return _handed_over(dataclasses.replace(memory, wheels=wheels, pitch_rate=pitch_rate, arm_position=arm_position,
+    return _handed_over(memory.replace(wheels=wheels, pitch_rate=pitch_rate, arm_position=arm_position,
                                             arm_velocity=arm_velocity, finger_velocity=finger_velocity, **changes))
 
 
@@ -260,7 +260,7 @@ class SafetyLimiter(LeafSystem):
         """Latch the e-stop in ``context`` as a STOP would (a latch carried over from an earlier
         run of the controller): only a reset clears it."""
         state = context.get_mutable_abstract_state(self._memory_index)
-        state.set_value(dataclasses.replace(state.get_value(), estop_latched=True))
+        state.set_value(state.get_value().replace(estop_latched=True))
 
     # --- the rules -------------------------------------------------------------------------
     def _value(self, context, name, default=None):

@@ -77,3 +77,32 @@ def test_the_controllers_memories_are_frozen_values():
         assert isinstance(value, FrozenValue) and copy.deepcopy(value) is value
     with pytest.raises(ValueError, match="read-only"):
         State(stow=np.zeros(7)).stow[0] = 1.0
+
+
+def test_replace_gives_what_dataclasses_replace_gives_freezing_only_the_changed_fields():
+    memory = Memory(q=np.arange(3.0), history=(1, 2), name="a")
+    history = [np.ones(2)]
+    again = memory.replace(history=history, name="b")
+    expected = dataclasses.replace(memory, history=history, name="b")
+    assert np.array_equal(again.history[0], expected.history[0]) and (again.name, again.table) == ("b", expected.table)
+    assert again.q is memory.q and memory.history == (1, 2) and memory.name == "a"
+    assert isinstance(again.history, tuple) and not again.history[0].flags.writeable
+    assert history[0].flags.writeable  # the caller's array is its own
+    with pytest.raises(TypeError, match="expected a field name"):
+        memory.replace(nmae="c")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        again.name = "changed"
+
+
+@dataclasses.dataclass(frozen=True)
+class Defaulted(FrozenValue):
+    q: np.ndarray = None
+
+    def __post_init__(self):
+        if self.q is None:
+            object.__setattr__(self, "q", np.zeros(2))
+        super().__post_init__()
+
+
+def test_replace_runs_a_subclass_own_post_init():
+    assert np.array_equal(Defaulted(q=np.ones(2)).replace(q=None).q, np.zeros(2))
