@@ -64,41 +64,14 @@ from agriq_drake.stations.lcm.messages import finite_or_zero, utime_from_seconds
 from agriq_drake.stations.lcm.ranges import status_ranges
 from agriq_drake.stations.lcm.target import TargetReceiver
 from agriq_drake.stations.lcm.wiring import publish, subscribe
-from agriq_drake.timing import TIMING, expired
+from agriq_drake.timing import TIMING
 
-__all__ = ["MakeHardwareStation", "PUBLISH_COMMANDS", "STATUS_TIMEOUT", "SetpointBase", "StatusValidity",
-           "HardwareStation"]
+__all__ = ["MakeHardwareStation", "PUBLISH_COMMANDS", "STATUS_TIMEOUT", "SetpointBase", "HardwareStation"]
 
 # s: a status older than this is not valid (docs/safety.md rule 3; agriq_drake.timing).
 STATUS_TIMEOUT = TIMING.status_timeout
 # MakeHardwareStation's publish_commands: when the arm's and the base's commands go out.
 PUBLISH_COMMANDS = ("periodic", "forced")
-
-
-class StatusValidity(LeafSystem):
-    """1 when a receiver holds a valid status younger than ``timeout``, else 0.
-
-    .. pydrake_system::
-
-        name: StatusValidity
-        input_ports:
-        - valid
-        - status_age
-        output_ports:
-        - status_valid
-    """
-
-    def __init__(self, timeout=STATUS_TIMEOUT):
-        super().__init__()
-        timeout = check_time("timeout", timeout)
-        self._timeout = timeout
-        self._valid = self.DeclareVectorInputPort("valid", 1)
-        self._age = self.DeclareVectorInputPort("status_age", 1)
-        self.DeclareVectorOutputPort("status_valid", 1, self._calc)
-
-    def _calc(self, context, output):
-        valid = self._valid.Eval(context)[0] > 0.5 and not expired(self._age.Eval(context)[0], self._timeout)
-        output.SetAtIndex(0, 1.0 if valid else 0.0)
 
 
 class SetpointBase(LeafSystem):
@@ -183,13 +156,6 @@ class SetpointBase(LeafSystem):
         self._lcm.Publish(AGRIQ_BASE_SETPOINT, message.encode())
 
 
-def _export_validity(builder, receiver, name):
-    validity = builder.AddNamedSystem(f"{name}_status_validity", StatusValidity())
-    builder.Connect(receiver.GetOutputPort("valid"), validity.GetInputPort("valid"))
-    builder.Connect(receiver.GetOutputPort("status_age"), validity.GetInputPort("status_age"))
-    builder.ExportOutput(validity.get_output_port(), f"{name}.status_valid")
-
-
 @dataclasses.dataclass(frozen=True)
 class HardwareStation:
     """What :func:`MakeHardwareStation` builds: the station Diagram and what a real-time loop needs of it."""
@@ -268,8 +234,8 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic", para
 
     # The statuses first: each command is stamped in its status's clock and sent only once
     # there is a status to answer.
-    arm = take_in(KINOVA_JACO_STATUS, lcmt_jaco_status, JacoStatusReceiver(ranges=ranges), "jaco_status")
-    base_status = None if setpoint else take_in(AGRIQ_BASE_STATUS, lcmt_agriq_base_status, BaseStatusReceiver(ranges),
+    arm = take_in(KINOVA_JACO_STATUS, lcmt_jaco_status, JacoStatusReceiver(ranges=ranges, status_timeout=STATUS_TIMEOUT), "jaco_status")
+    base_status = None if setpoint else take_in(AGRIQ_BASE_STATUS, lcmt_agriq_base_status, BaseStatusReceiver(ranges, status_timeout=STATUS_TIMEOUT),
                                                 "base_status")
     jaco, jaco_publisher = publish(builder, lcm, KINOVA_JACO_COMMAND, lcmt_jaco_command, JacoCommandSender(),
                                    name="jaco_command", period=period, forced_only=forced,
@@ -307,7 +273,7 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic", para
     builder.ExportOutput(arm.GetOutputPort("torque_measured"), "arm.torque_measured")
     # The fingers' position reference is where they are: a driver that servoes positions holds them.
     builder.Connect(arm.GetOutputPort("finger_position_measured"), jaco.GetInputPort("finger_position"))
-    _export_validity(builder, arm, "arm")
+    builder.ExportOutput(arm.GetOutputPort("status_valid"), "arm.status_valid")
     if setpoint:
         for port in ("base.wheel_velocity_measured", "base.articulation_measured", "base.pitch_measured",
                      "base.status_valid"):
@@ -315,7 +281,7 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic", para
     else:
         for port in ("base.wheel_velocity_measured", "base.articulation_measured", "base.pitch_measured"):
             builder.ExportOutput(base_status.GetOutputPort(port), port)
-        _export_validity(builder, base_status, "base")
+        builder.ExportOutput(base_status.GetOutputPort("status_valid"), "base.status_valid")
     estop = take_in(AGRIQ_ESTOP, lcmt_agriq_estop, EstopReceiver(), "estop")
     builder.ExportOutput(estop.GetOutputPort("safety.estop"), "safety.estop")
     target = take_in(AGRIQ_TARGET, lcmt_agriq_target, TargetReceiver(), "target")

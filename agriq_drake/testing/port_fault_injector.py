@@ -32,13 +32,13 @@ datagrams of the LCM link, with the same :class:`LinkFaults` and the same draw
     (the firmware's stop, B4; ``BaseCommandReceiver``);
   - ``arm.status_valid`` and ``base.status_valid`` are the station's own flag
     while the last accepted status is at most ``TIMING.status_timeout`` (50 ms) old, 0
-    after (and before the first): the hardware station's ``StatusValidity``, R5;
+    after (and before the first): the status receivers' ``status_valid`` (``ValidatingReceiver``), R5;
   - every other port holds the last accepted value; before the first message
     each port gives what its receiver gives before one (zeros; no target
     ``NO_TARGET`` and the identity pose; a NaN ``base.goal``, no goal).
 
   "After" is :func:`agriq_drake.timing.expired`'s rule, to within ``TIME_TOLERANCE``: the
-  rule the drivers and the hardware station's ``StatusValidity`` apply.
+  rule the drivers and the status receivers' ``status_valid`` apply.
 
 Timing. A message sampled at tick t_k and released at r is seen by the systems
 that read the injector at the first tick at or after r, and never before t_k+1:

@@ -18,8 +18,9 @@ def test_driven_directly_the_serializer_keeps_each_good_datagram_and_leaves_its_
     assert value.get_value() == Datagrams(0, ())  # before any: nothing
     serializer.Deserialize(target(7), value)
     stored = value.get_value()
-    assert stored == Datagrams(1, (target(7),)) and lcmt_agriq_target.decode(stored.items[0]).utime == 7
-    assert value.Clone().get_value() == stored  # a state copy holds the same, immutable batch
+    assert stored[:2] == (1, (target(7),)) and lcmt_agriq_target.decode(stored.items[0]).utime == 7
+    assert [m.utime for m in stored.decoded] == [7]  # each item decoded once, by the serializer
+    assert value.Clone().get_value() is stored  # a state copy holds the same, immutable batch
     serializer.Deserialize(b"not a message", value)
     assert value.get_value() is stored and serializer.failures() == 1
     serializer.Deserialize(target(7), value)
@@ -33,8 +34,9 @@ def test_heard_datagrams_make_one_batch_in_order_without_the_undecodable_ones():
     for data in (target(1), b"garbage", target(2), target(3)):
         serializer.hear(data)
     serializer.Deserialize(target(3), value)  # the subscriber's newest: the last one heard
-    assert value.get_value() == Datagrams(4, (target(1), target(2), target(3)))
+    batch = value.get_value()
+    assert batch[:2] == (4, (target(1), target(2), target(3))) and [m.utime for m in batch.decoded] == [1, 2, 3]
     assert serializer.failures() == 1
     serializer.hear(b"garbage again")
     serializer.Deserialize(b"garbage again", value)
-    assert value.get_value() == Datagrams(4, (target(1), target(2), target(3))) and serializer.failures() == 2
+    assert value.get_value() is batch and serializer.failures() == 2

@@ -154,6 +154,23 @@ def test_jaco_status_receiver_unpacks_a_valid_status_with_drakes_units():
                                2.0 * np.array(message.joint_velocity))
 
 
+@pytest.mark.parametrize("make, message", [(lambda: mut.JacoStatusReceiver(status_timeout=0.05), jaco_status),
+                                            (lambda: mut.BaseStatusReceiver(status_timeout=0.05), base_status)])
+def test_status_valid_holds_while_the_last_status_is_at_most_the_timeout_old(make, message):
+    dut = make()
+    context = dut.CreateDefaultContext()
+    assert value(dut, context, "status_valid")[0] == 0.0  # before the first: not valid
+    receive(dut, context, message(utime=1_000_000), time=0.01)  # stamped at the commit before it: t = 0
+    for time, valid in ((0.01, 1.0), (0.05, 1.0), (0.0501, 0.0), (1.0, 0.0)):
+        context.SetTime(time)
+        assert value(dut, context, "status_valid")[0] == valid, time
+    dut.ExecuteForcedEvents(context)  # a step's commit at 1 s, with nothing new
+    receive(dut, context, message(utime=2_000_000), time=1.01)  # a new status: valid again
+    assert value(dut, context, "status_valid")[0] == 1.0
+    with pytest.raises(ValueError, match="status_timeout: expected a finite time > 0 s, received 0.0"):
+        mut.JacoStatusReceiver(status_timeout=0.0)
+
+
 def test_jaco_status_receiver_outputs_follow_the_input_without_an_event():
     dut = mut.JacoStatusReceiver()
     context = dut.CreateDefaultContext()

@@ -14,6 +14,7 @@ from agriq_drake.lcmtypes import lcmt_agriq_base_command, lcmt_agriq_base_status
 from agriq_drake.stations.lcm.messages import finite_number, finite_or_zero, utime_from_seconds
 from agriq_drake.stations.lcm.ranges import check_range
 from agriq_drake.stations.lcm.receiver import ValidatingReceiver
+from agriq_drake.timing import TIMING
 
 __all__ = ["BaseCommandSender", "BaseStatusReceiver", "check_base_status"]
 
@@ -108,6 +109,8 @@ class BaseStatusReceiver(ValidatingReceiver):
         - valid
         - status_age
         - sender_time
+        - restarts
+        - status_valid
 
     ``base.wheel_velocity_measured`` (2, rad/s) and ``base.wheel_angle_measured``
     (2, rad) are left then right; ``base.articulation_measured`` (1) is delta and
@@ -123,9 +126,11 @@ class BaseStatusReceiver(ValidatingReceiver):
 
     ``ranges`` (a :class:`~agriq_drake.stations.lcm.ranges.StatusRanges`, optional): a
     status outside the robot's physical ranges is rejected as well, naming the field.
+    ``status_valid`` is 1 while the last accepted status is younger than ``status_timeout``
+    s (default ``TIMING.status_timeout``), else 0.
     """
 
-    def __init__(self, ranges=None):
+    def __init__(self, ranges=None, *, status_timeout=TIMING.status_timeout):
         super().__init__(lcmt_agriq_base_status, "lcmt_agriq_base_status")
         self._ranges = ranges
         for port, key, size in (("base.wheel_velocity_measured", "wheel_velocity", 2),
@@ -134,6 +139,7 @@ class BaseStatusReceiver(ValidatingReceiver):
                                 ("base.pitch_measured", "pitch", 1)):
             self.DeclareVectorOutputPort(port, size, self._vector_copier(key), prerequisites_of_calc={self._memory_ticket})
         self._declare_status_outputs()
+        self._declare_status_valid(status_timeout)
 
     def _check(self, message):
         return check_base_status(message, self._ranges)

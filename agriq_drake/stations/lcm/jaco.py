@@ -34,6 +34,7 @@ from agriq_drake.params import ARM_JOINT_COUNT
 from agriq_drake.stations.lcm.messages import reject, utime_from_seconds
 from agriq_drake.stations.lcm.ranges import check_range
 from agriq_drake.stations.lcm.receiver import ValidatingReceiver
+from agriq_drake.timing import TIMING
 
 __all__ = ["FINGER_SDK_TO_URDF", "FINGER_URDF_TO_SDK", "JACO_FINGER_COUNT", "JACO_JOINT_COUNT", "JacoCommandSender",
            "JacoStatusReceiver", "check_count", "check_jaco_status"]
@@ -232,6 +233,8 @@ class JacoStatusReceiver(ValidatingReceiver):
         - valid
         - status_age
         - sender_time
+        - restarts
+        - status_valid
 
     Connect the input to an ``LcmSubscriberSystem`` of ``lcmt_jaco_status``
     (preferably :func:`~agriq_drake.stations.lcm.messages.MakeTolerantLcmSubscriber`),
@@ -247,7 +250,8 @@ class JacoStatusReceiver(ValidatingReceiver):
     accepted message. Before any is accepted, ``valid`` is 0, ``status_age`` is
     inf and the measured outputs are zeros that are not a measurement (Drake's
     receiver outputs the same zeros with no flag). See :class:`ValidatingReceiver`
-    for ``status_age``, ``time_measured`` and ``sender_time``.
+    for ``status_age``, ``time_measured`` and ``sender_time``; ``status_valid`` is 1 while
+    the last accepted status is younger than ``status_timeout``.
 
     Parameters
     ----------
@@ -259,10 +263,12 @@ class JacoStatusReceiver(ValidatingReceiver):
     ranges : StatusRanges, optional
         The robot's physical ranges (:func:`~agriq_drake.stations.lcm.ranges.status_ranges`):
         a status outside them is rejected, naming the field.
+    status_timeout : float
+        s (default ``TIMING.status_timeout``): how long an accepted status keeps ``status_valid`` at 1.
     """
 
     def __init__(self, num_joints=JACO_JOINT_COUNT, num_fingers=JACO_FINGER_COUNT, *, joint_velocity_scale=1.0,
-                 ranges=None):
+                 ranges=None, status_timeout=TIMING.status_timeout):
         for name, value in (("num_joints", num_joints), ("num_fingers", num_fingers)):
             if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 0:
                 raise ValueError(f"{name}: expected an integer >= 0, received {value!r}")
@@ -284,6 +290,7 @@ class JacoStatusReceiver(ValidatingReceiver):
             self.DeclareVectorOutputPort(port, sizes[key], self._vector_copier(key),
                                          prerequisites_of_calc={self._memory_ticket})
         self._declare_status_outputs()
+        self._declare_status_valid(status_timeout)
 
     def _check(self, message):
         return check_jaco_status(message, num_joints=self._num_joints, num_fingers=self._num_fingers,

@@ -279,15 +279,18 @@ def _bounded_repr(value):
 
 class Datagrams(typing.NamedTuple):
     """What a tolerant subscriber outputs: the decodable datagrams of its channel since the
-    batch before (``items``, bytes, oldest first) and the number of the last one heard on
-    the channel (``serial``, 1 for the first; 0 before any): a receiver examines a batch
-    once, by its serial, and each datagram in it in order."""
+    batch before (``items``, bytes, oldest first), the number of the last one heard on
+    the channel (``serial``, 1 for the first; 0 before any), and each item as
+    :func:`decode_message` decoded it (``decoded``, the same order; a reader never changes
+    them): a receiver examines a batch once, by its serial, and each datagram in it in
+    order, without decoding it again."""
 
     serial: int
     items: tuple
+    decoded: tuple = ()
 
-    # Immutable (an int and a tuple of bytes): Drake's copies of the subscriber's state (two at
-    # every update) are the batch itself, not a rebuilt one.
+    # Immutable by contract (an int, a tuple of bytes and the messages no reader changes):
+    # Drake's copies of the subscriber's state (two at every update) are the batch itself.
     def __copy__(self):
         return self
 
@@ -381,10 +384,10 @@ class TolerantSerializer(PySerializer):
                 heard.append(newest)
                 self._serial += 1
             serial = self._serial
-        items = []
+        items, decoded = [], []
         for data in heard:
             try:
-                decode_message(self._lcm_type, data)  # only a datagram that decodes is kept
+                message = decode_message(self._lcm_type, data)  # only a datagram that decodes is kept
             except MessageRejected as error:
                 self._count_failure(str(error))
                 continue
@@ -397,8 +400,9 @@ class TolerantSerializer(PySerializer):
                     self._duplicates += 1
                 self._last_good = data
             items.append(data)
+            decoded.append(message)
         if items:
-            abstract_value.set_value(Datagrams(serial, tuple(items)))
+            abstract_value.set_value(Datagrams(serial, tuple(items), tuple(decoded)))
 
     def _count_failure(self, reason):
         with self._lock:

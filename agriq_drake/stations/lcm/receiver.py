@@ -26,7 +26,7 @@ from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from agriq_drake.stations.lcm.messages import (LOG_PERIOD, Datagrams, MessageRejected, decode_message, message_key,
                                                reject)
-from agriq_drake.timing import TIMING
+from agriq_drake.timing import TIMING, expired
 from agriq_drake.values import FrozenValue
 
 __all__ = ["ReceiverMemory", "ValidatingReceiver"]
@@ -162,6 +162,17 @@ class ValidatingReceiver(LeafSystem):
         self.DeclareVectorOutputPort("restarts", 1, lambda c, o: o.SetAtIndex(0, self.memory(c).restarts),
                                      prerequisites_of_calc={self._memory_ticket})
 
+    def _declare_status_valid(self, timeout):
+        """Declare ``status_valid``: 1 while a message has been accepted and is younger than
+        ``timeout`` s (:func:`~agriq_drake.timing.expired`), else 0 (the status watchdog of
+        docs/safety.md rule 3; the status receivers call it)."""
+        timeout = float(timeout)
+        if not (math.isfinite(timeout) and timeout > 0.0):
+            raise ValueError(f"status_timeout: expected a finite time > 0 s, received {timeout!r}")
+        self._status_timeout = timeout
+        self.DeclareVectorOutputPort("status_valid", 1, self._output_status_valid,
+                                     prerequisites_of_calc={self._memory_ticket, self.time_ticket()})
+
     # --- queries -------------------------------------------------------------------------
     def memory(self, context):
         """The :class:`ReceiverMemory` after examining the current input."""
@@ -216,16 +227,16 @@ class ValidatingReceiver(LeafSystem):
         return calc
 
     # --- machinery -----------------------------------------------------------------------
-    def _examine(self, memory, message, now, verified=False):
+    def _examine(self, memory, message, now, decoded=None):
         """The memory after ``message`` (a datagram or a message), examined at ``now``;
-        ``verified``: a datagram :func:`decode_message` has accepted already (a :class:`Datagrams`
-        item), decoded without checking it again."""
+        ``decoded``: the message a datagram decodes to, as :func:`decode_message` verified it
+        (a :class:`Datagrams` item's), used as it is."""
         key = message_key(message)  # a subscriber gives the datagram itself: its own key
         if key == memory.examined_key or key == b"":  # the same message again, or an empty (default) datagram
             return memory
         try:
-            if verified:
-                message = self._lcm_type.decode(message)
+            if decoded is not None:
+                message = decoded
             elif isinstance(message, (bytes, bytearray, memoryview)):
                 message = decode_message(self._lcm_type, message)
             if not isinstance(message, self._lcm_type):
@@ -256,7 +267,7 @@ class ValidatingReceiver(LeafSystem):
                       f"{type(error).__name__}: {error}")
         else:
             return self._accept(memory, key, values, utime, now)
-        return dataclasses.replace(memory, examined_key=key, rejections=memory.rejections + 1, last_rejection=reason)
+        return memory.replace(examined_key=key, rejections=memory.rejections + 1, last_rejection=reason)
 
     @staticmethod
     def _accept(memory, key, values, utime, now, **changes):
@@ -267,7 +278,7 @@ class ValidatingReceiver(LeafSystem):
         since = memory.examined_time  # the last commit before the message was seen
         if clock is None or "restarts" in changes or utime / 1e6 > clock[0] / 1e6 + (since - clock[1]):
             clock = (utime, since)
-        return dataclasses.replace(memory, values=values, utime=utime, accepted_time=since,
+        return memory.replace(values=values, utime=utime, accepted_time=since,
                                    seen_time=now, examined_key=key, accepted_key=key, accepted=memory.accepted + 1,
                                    pending=None, clock=clock, **changes)
 
@@ -293,7 +304,7 @@ class ValidatingReceiver(LeafSystem):
         reason = (f"utime: expected at most {self._back:g} s before and {self._ahead:g} s ahead of the stream's "
                   f"clock ({memory.utime} us plus the time since), received {utime} ({jump:+.6g} s off: held until "
                   f"a second message confirms a new stream)")
-        return lambda key, values: dataclasses.replace(memory, examined_key=key, rejections=memory.rejections + 1,
+        return lambda key, values: memory.replace(examined_key=key, rejections=memory.rejections + 1,
                                                        last_rejection=reason, pending=(utime, now))
 
     def _off(self, utime, since_utime, since_time, now, clock=None):
@@ -314,16 +325,16 @@ class ValidatingReceiver(LeafSystem):
         message, now = self._message.Eval(context), context.get_time()
         if isinstance(message, Datagrams):
             if message.serial != memory.examined_batch:
-                for item in message.items:
-                    memory = self._examine(memory, item, now, verified=True)
-                memory = dataclasses.replace(memory, examined_batch=message.serial)
+                for item, decoded in zip(message.items, message.decoded):
+                    memory = self._examine(memory, item, now, decoded)
+                memory = memory.replace(examined_batch=message.serial)
             value.set_value(memory)
             return
         value.set_value(self._examine(memory, message, now))
 
     def _commit(self, context, state):
         before = context.get_abstract_state(self._memory_index).get_value()
-        memory = dataclasses.replace(self._memory.Eval(context), examined_time=context.get_time())
+        memory = self._memory.Eval(context).replace(examined_time=context.get_time())
         state.get_mutable_abstract_state(self._memory_index).set_value(memory)
         if memory.rejections > before.rejections:
             self._log_rejections(context.get_time(), memory)
@@ -344,6 +355,12 @@ class ValidatingReceiver(LeafSystem):
 
     def _output_valid(self, context, output):
         output.SetAtIndex(0, 0.0 if self.memory(context).values is None else 1.0)
+
+    def _output_status_valid(self, context, output):
+        memory = self.memory(context)
+        fresh = memory.values is not None and not expired(context.get_time() - memory.accepted_time,
+                                                          self._status_timeout)
+        output.SetAtIndex(0, 1.0 if fresh else 0.0)
 
     def _output_status_age(self, context, output):
         memory = self.memory(context)
