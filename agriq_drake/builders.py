@@ -99,8 +99,9 @@ class Emulator:
     # channel -> the driver's ValidatingReceiver of every message the emulator takes in (the commands,
     # the perception request): its accepted and rejected counts, its memory of the last message.
     receivers: dict
-    # channel -> the TolerantSerializer of that channel's subscriber (its decode-failure counts).
-    serializers: dict
+    # channel -> the DatagramQueue of that channel's subscriber (its TolerantSerializer's: the
+    # decode-failure counts), as the hardware station's queues.
+    queues: dict
 
 
 @dataclasses.dataclass(frozen=True)
@@ -112,7 +113,7 @@ class LcmSimulation:
     # The hardware station (agriq_drake.stations.hardware_station.HardwareStation).
     station: typing.Any
     controller: Controller
-    # The emulator (an Emulator: its Diagram, receivers and serializers).
+    # The emulator (an Emulator: its Diagram, receivers and queues).
     emulator: Emulator
     # The LcmFaultInjector between the two buses, or None without faults.
     fault_injector: typing.Any = None
@@ -123,7 +124,7 @@ class HardwareControl:
     """What :func:`MakeHardwareControl` builds."""
 
     diagram: Diagram
-    # The hardware station (HardwareStation: its Diagram, publishers and subscribers).
+    # The hardware station (HardwareStation: its Diagram, publishers, receivers and queues).
     station: typing.Any
     controller: Controller
 
@@ -382,11 +383,11 @@ def MakeEmulator(scenario, lcm=None, *, target_poses=None, with_geometry=False, 
                                                             with_geometry=with_geometry, files=files))
     period = scenario.controller.control_period
 
-    receivers, serializers = {}, {}
+    receivers, queues = {}, {}
 
     def to_station(channel, lcm_type, receiver, name, *ports):
         subscription = subscribe(builder, lcm, channel, lcm_type, receiver, name=name)
-        receivers[channel], serializers[channel] = subscription.receiver, subscription.serializer
+        receivers[channel], queues[channel] = subscription.receiver, subscription.serializer.queue
         for port in ports:
             builder.Connect(subscription.receiver.GetOutputPort(port), station.GetInputPort(port))
 
@@ -417,7 +418,7 @@ def MakeEmulator(scenario, lcm=None, *, target_poses=None, with_geometry=False, 
             builder.ExportOutput(station.GetOutputPort(name), name)
     diagram = builder.Build()
     diagram.set_name("emulator")
-    return Emulator(diagram, receivers, serializers)
+    return Emulator(diagram, receivers, queues)
 
 
 # s: the lock-stepped emulator's clock at t = 0 (2025-12-21 00:00 UTC): stamps like a real

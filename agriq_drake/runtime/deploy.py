@@ -116,8 +116,8 @@ def _drop_backlog(lcm, station, period):
     end = time.monotonic() + 2.0 * period
     while time.monotonic() < end:
         lcm.HandleSubscriptions(max(1, math.ceil(1000.0 * (end - time.monotonic()))))
-    for serializer in station.serializers.values():
-        serializer.drop_backlog()
+    for queue in station.queues.values():
+        queue.drop_backlog()
 
 
 def _stop_kinds(reasons):

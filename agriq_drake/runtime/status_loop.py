@@ -1,7 +1,7 @@
 """The status-driven real-time loop: the robot's statuses set the controller's pace.
 
 When a status arrives the bus is drained, the statuses are taken into the station's
-subscribers, and the arm's and the base's commands of the current tick are published at
+receivers, and the arm's and the base's commands of the current tick are published at
 once, computed from them; only then do the tick's updates run (planners, supervisor,
 moves, odometry), while the next status is on its way. So the time from a status in to
 the command computed from it is the receivers', the SafetyLimiter's and the senders'
@@ -49,8 +49,8 @@ class StatusDrivenLoop:
     those the station subscribes to) if it has not come yet. :meth:`tick` then, at the context's current instant t (a
     control tick whose updates have not run yet):
 
-    1. takes the new statuses and e-stop messages into the station's subscribers
-       (their forced updates), so that everything evaluated at t reads them;
+    1. takes the new statuses and e-stop messages into the station's receivers
+       (their ``take_in``), so that everything evaluated at t reads them;
     2. publishes the arm's and the base's commands of t (:meth:`publish`): the
        controller's outputs at t, computed from its state and the statuses just
        taken in. The arm's velocity command closes on the measured position
@@ -86,14 +86,14 @@ class StatusDrivenLoop:
         # The messages a command of this tick answers (the statuses, the e-stop) are taken in before
         # the publish; the others (the target) after it.
         answered = {KINOVA_JACO_STATUS, AGRIQ_BASE_STATUS, AGRIQ_ESTOP}
-        self._subscribers = [(system, system.GetMyContextFromRoot(context))
-                             for channel, system in station.subscribers if channel in answered]
+        self._receivers = [(system, system.GetMyContextFromRoot(context))
+                           for channel, system in station.receivers.items() if channel in answered]
         self._later = [(system, system.GetMyContextFromRoot(context))
-                       for channel, system in station.subscribers if channel not in answered]
+                       for channel, system in station.receivers.items() if channel not in answered]
         self._publishers = [(system, system.GetMyContextFromRoot(context)) for system in station.command_publishers]
         # Which statuses came in since the last wait (our own handlers, on the same bus).
         self._arrived = set()
-        channels = {channel for channel, _ in station.subscribers}
+        channels = set(station.receivers)
         self._statuses = tuple(channel for channel in (KINOVA_JACO_STATUS, AGRIQ_BASE_STATUS) if channel in channels)
         self._subscriptions = [lcm.Subscribe(channel, lambda _data, channel=channel: self._arrived.add(channel))
                                for channel in self._statuses]
@@ -104,7 +104,7 @@ class StatusDrivenLoop:
 
         Other datagrams on the bus (targets, the e-stop, and on a multicast bus every
         message of every process, this loop's own commands included) are taken by
-        their subscribers' buffers but do not end the wait: only a status or the
+        their receivers' queues but do not end the wait: only a status or the
         deadline starts a tick."""
         arrived = self._wait(time.monotonic() + 2.0 * self._period if deadline is None else deadline)
         if self._observer is not None:
@@ -154,11 +154,11 @@ class StatusDrivenLoop:
         late = until - self._period
         if late > self._simulator.get_context().get_time() + 1e-9:
             self._simulator.AdvanceTo(late)
-        for subscriber, context in self._subscribers:
-            subscriber.ExecuteForcedEvents(context, publish=False)
+        for receiver, context in self._receivers:
+            receiver.take_in(context)
         self.publish()
-        for subscriber, context in self._later:
-            subscriber.ExecuteForcedEvents(context, publish=False)
+        for receiver, context in self._later:
+            receiver.take_in(context)
         self._simulator.AdvanceTo(until)
 
 

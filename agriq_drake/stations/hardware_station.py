@@ -12,13 +12,18 @@ arm.position/velocity_commanded KINOVA_JACO_COMMAND        JacoCommandSender, pu
 hand.finger_velocity_commanded  KINOVA_JACO_COMMAND        (the same message's fingers)
 base.*_commanded                AGRIQ_BASE_COMMAND         BaseCommandSender, publisher
 perception.request              AGRIQ_PERCEPTION_REQUEST   PerceptionRequestSender, publisher
-arm.*_measured, arm.status_valid KINOVA_JACO_STATUS        tolerant subscriber, JacoStatusReceiver
+arm.*_measured, arm.status_valid KINOVA_JACO_STATUS        queue, JacoStatusReceiver
 hand.finger_*_measured          KINOVA_JACO_STATUS         (the same message's fingers)
 arm.torque_measured             KINOVA_JACO_STATUS         (the same message's joint_torque)
-base.*_measured, base.status_valid AGRIQ_BASE_STATUS       tolerant subscriber, BaseStatusReceiver
-perception.X_RT, .target_id     AGRIQ_TARGET               tolerant subscriber, TargetReceiver
-safety.estop                    AGRIQ_ESTOP                tolerant subscriber, EstopReceiver
+base.*_measured, base.status_valid AGRIQ_BASE_STATUS       queue, BaseStatusReceiver
+perception.X_RT, .target_id     AGRIQ_TARGET               queue, TargetReceiver
+safety.estop                    AGRIQ_ESTOP                queue, EstopReceiver
 ==============================  =========================  ============================
+
+Each channel taken in has a :class:`~agriq_drake.stations.lcm.messages.DatagramQueue`
+subscribed on the bus (it keeps every datagram, decodes and verifies it) and a
+validating receiver that takes its batches itself, at each step's commit or when a loop
+calls its ``take_in`` (no subscriber system in between: one Python system per channel).
 
 The arm's and the base's commands are stamped in their status's clock (the receiver's
 ``sender_time``: the stamp of the last status plus the time since, as Drake's own Jaco
@@ -60,10 +65,10 @@ from agriq_drake.stations.lcm.base import BaseCommandSender, BaseStatusReceiver
 from agriq_drake.stations.lcm.drivers import PerceptionRequestSender
 from agriq_drake.stations.lcm.estop import EstopReceiver
 from agriq_drake.stations.lcm.jaco import JacoCommandSender, JacoStatusReceiver
-from agriq_drake.stations.lcm.messages import finite_or_zero, utime_from_seconds
+from agriq_drake.stations.lcm.messages import DatagramQueue, finite_or_zero, utime_from_seconds
 from agriq_drake.stations.lcm.ranges import status_ranges
 from agriq_drake.stations.lcm.target import TargetReceiver
-from agriq_drake.stations.lcm.wiring import publish, subscribe
+from agriq_drake.stations.lcm.wiring import publish
 from agriq_drake.timing import TIMING
 
 __all__ = ["MakeHardwareStation", "PUBLISH_COMMANDS", "STATUS_TIMEOUT", "SetpointBase", "HardwareStation"]
@@ -166,13 +171,11 @@ class HardwareStation:
     publish_commands: str
     # The publishers of the arm's and (velocity interface) the base's commands: a loop forces their publish.
     command_publishers: tuple
-    # (channel, LcmSubscriberSystem) of every message the station takes in: a loop takes them in each tick.
-    subscribers: tuple
     # channel -> the ValidatingReceiver of every message the station takes in (its accepted and
-    # rejected counts, its memory of the last message).
+    # rejected counts, its memory of the last message; a loop takes them in with take_in).
     receivers: dict
-    # channel -> the TolerantSerializer of that channel's subscriber (its decode-failure counts).
-    serializers: dict
+    # channel -> the DatagramQueue each receiver takes in from (its decode-failure counts).
+    queues: dict
 
 
 def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic", parameters=None):
@@ -224,19 +227,22 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic", para
 
         parameters = load_robot_parameters(resolve_file("robot_parameters", scenario.robot_parameters))
     ranges = status_ranges(parameters)
-    subscribers, receivers, serializers = [], {}, {}
+    receivers, queues = {}, {}
 
-    def take_in(channel, lcm_type, receiver, name):
-        subscription = subscribe(builder, lcm, channel, lcm_type, receiver, name=name)
-        subscribers.append((channel, subscription.subscriber))
-        receivers[channel], serializers[channel] = subscription.receiver, subscription.serializer
-        return subscription.receiver
+    def take_in(channel, lcm_type, make_receiver, name):
+        queue = DatagramQueue(lcm_type)
+        queue.subscription = lcm.Subscribe(channel, queue.hear)
+        receiver = builder.AddNamedSystem(f"{name}_receiver", make_receiver(queue))
+        receivers[channel], queues[channel] = receiver, queue
+        return receiver
 
     # The statuses first: each command is stamped in its status's clock and sent only once
     # there is a status to answer.
-    arm = take_in(KINOVA_JACO_STATUS, lcmt_jaco_status, JacoStatusReceiver(ranges=ranges, status_timeout=STATUS_TIMEOUT), "jaco_status")
-    base_status = None if setpoint else take_in(AGRIQ_BASE_STATUS, lcmt_agriq_base_status, BaseStatusReceiver(ranges, status_timeout=STATUS_TIMEOUT),
-                                                "base_status")
+    arm = take_in(KINOVA_JACO_STATUS, lcmt_jaco_status, lambda queue: JacoStatusReceiver(
+        ranges=ranges, status_timeout=STATUS_TIMEOUT, queue=queue), "jaco_status")
+    base_status = None if setpoint else take_in(
+        AGRIQ_BASE_STATUS, lcmt_agriq_base_status,
+        lambda queue: BaseStatusReceiver(ranges, status_timeout=STATUS_TIMEOUT, queue=queue), "base_status")
     jaco, jaco_publisher = publish(builder, lcm, KINOVA_JACO_COMMAND, lcmt_jaco_command, JacoCommandSender(),
                                    name="jaco_command", period=period, forced_only=forced,
                                    gate=arm.GetOutputPort("valid"), stream=arm.GetOutputPort("restarts"))
@@ -282,12 +288,11 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic", para
         for port in ("base.wheel_velocity_measured", "base.articulation_measured", "base.pitch_measured"):
             builder.ExportOutput(base_status.GetOutputPort(port), port)
         builder.ExportOutput(base_status.GetOutputPort("status_valid"), "base.status_valid")
-    estop = take_in(AGRIQ_ESTOP, lcmt_agriq_estop, EstopReceiver(), "estop")
+    estop = take_in(AGRIQ_ESTOP, lcmt_agriq_estop, lambda queue: EstopReceiver(queue=queue), "estop")
     builder.ExportOutput(estop.GetOutputPort("safety.estop"), "safety.estop")
-    target = take_in(AGRIQ_TARGET, lcmt_agriq_target, TargetReceiver(), "target")
+    target = take_in(AGRIQ_TARGET, lcmt_agriq_target, lambda queue: TargetReceiver(queue=queue), "target")
     builder.ExportOutput(target.GetOutputPort("perception.X_RT"), "perception.X_RT")
     builder.ExportOutput(target.GetOutputPort("perception.target_id"), "perception.target_id")
     diagram = builder.Build()
     diagram.set_name("hardware_station")
-    return HardwareStation(diagram, publish_commands, tuple(command_publishers), tuple(subscribers), receivers,
-                           serializers)
+    return HardwareStation(diagram, publish_commands, tuple(command_publishers), receivers, queues)

@@ -123,7 +123,7 @@ def test_each_tick_publishes_once_right_after_the_take_in_and_the_limiter_keeps_
 
 def test_each_tick_examines_each_status_once_and_evaluates_the_base_law_and_the_limiter_once(monkeypatch):
     """What a status costs: its examination, the base law and the limiter's decision each happen once in
-    the tick that takes it in, not again after the tick's updates have committed them."""
+    the tick that takes it in, not again in the tick's updates that commit them."""
     from agriq_drake.stations.lcm.receiver import ValidatingReceiver
     from agriq_drake.systems.base_motion_controller import BaseMotionController
     from agriq_drake.systems.safety_limiter import SafetyLimiter
@@ -152,11 +152,10 @@ def test_each_tick_examines_each_status_once_and_evaluates_the_base_law_and_the_
         lcm.Publish(AGRIQ_BASE_STATUS, base_status(utime=k * 10_000).encode())
         assert loop.wait()
         loop.tick((k + 1) * PERIOD)
-        # The tick's updates committed the statuses and left their examination (and so every output
-        # computed from it) up to date: nothing downstream is computed again for them.
+        # The take-in wrote each status into its receiver's memory, and the tick's commit kept it.
         for channel in (KINOVA_JACO_STATUS, AGRIQ_BASE_STATUS):
             receiver = station.receivers[channel]
-            assert not receiver._memory.is_out_of_date(receiver.GetMyContextFromRoot(context)), (k, channel)
+            assert receiver.committed(receiver.GetMyContextFromRoot(context)).utime == k * 10_000, (k, channel)
     assert context.get_time() == pytest.approx(30 * PERIOD)
     counts = {}
     for call in calls:

@@ -1,7 +1,7 @@
 """Noise on the bus: a status that is rejected never displaces a valid one, and an impossible
 status is never believed.
 
-LcmSubscriberSystem keeps only the newest datagram of its channel; the station's subscribers
+LcmSubscriberSystem keeps only the newest datagram of its channel; the station's queues
 hand the receivers every datagram since the last tick (``Datagrams``), so a bad datagram
 arriving right after a good status in the same tick costs nothing. And a status that decodes
 but reads outside the robot's physical ranges (agriq_drake.stations.lcm.ranges) is rejected
@@ -55,7 +55,7 @@ def test_noise_after_each_status_never_stops_the_robot_and_never_displaces_a_sta
     stamps = clock(150)
     bus = Bus()
     rows, receivers, station, context = run(stamps, bus, after_statuses=after_statuses)
-    serializers = bus.control.station.serializers
+    queues = bus.control.station.queues
     running = rows[3:]
     assert not running[:, 0].any(), f"safe stops at ticks {3 + np.flatnonzero(running[:, 0])}"
     assert running[:, 1:].all()
@@ -72,7 +72,7 @@ def test_noise_after_each_status_never_stops_the_robot_and_never_displaces_a_sta
         assert receiver.restarts(receiver_context) == 0, channel
         # ... and every bad one was rejected, by the receiver or the serializer.
         assert receiver.rejections(receiver_context) == rejected * len(stamps), channel
-        assert serializers[channel].failures() == (5 - rejected) * len(stamps), channel
+        assert queues[channel].failures() == (5 - rejected) * len(stamps), channel
 
 
 class BaseStatusRig:
@@ -179,16 +179,17 @@ def test_the_station_s_receivers_check_the_robot_s_ranges():
     from agriq_drake.scenario import Hardware, Scenario
     from agriq_drake.stations.hardware_station import MakeHardwareStation
 
-    station = MakeHardwareStation(Scenario(station=Hardware()), DrakeLcm("memq://"))
+    lcm = DrakeLcm("memq://")
+    station = MakeHardwareStation(Scenario(station=Hardware()), lcm)
     base, arm = station.receivers[AGRIQ_BASE_STATUS], station.receivers[KINOVA_JACO_STATUS]
     context = station.diagram.CreateDefaultContext()
     base_context, arm_context = (station.diagram.GetSubsystemContext(r, context) for r in (base, arm))
-    base.get_input_port(0).FixValue(base_context, base_status(utime=10_000, pitch_angle=1000.0).encode())
+    lcm.Publish(AGRIQ_BASE_STATUS, base_status(utime=10_000, pitch_angle=1000.0).encode())
     pose = STOW.copy()
     pose[1] = 0.2  # joint 2 below its 47 deg stop
-    arm.get_input_port(0).FixValue(arm_context, jaco_status(utime=10_000, position=pose).encode())
-    base.ExecuteForcedEvents(base_context, publish=False)
-    arm.ExecuteForcedEvents(arm_context, publish=False)
+    lcm.Publish(KINOVA_JACO_STATUS, jaco_status(utime=10_000, position=pose).encode())
+    lcm.HandleSubscriptions(0)
+    assert base.take_in(base_context) and arm.take_in(arm_context)
     assert base.GetOutputPort("valid").Eval(base_context)[0] == 0.0
     assert arm.GetOutputPort("valid").Eval(arm_context)[0] == 0.0
     assert base.last_rejection(base_context).startswith("pitch_angle: expected within")

@@ -1,5 +1,6 @@
 """The tolerant serializer's value is a batch of the decodable datagrams since the last one."""
 
+import pytest
 from pydrake.common.value import AbstractValue
 
 from agriq_drake.lcmtypes import lcmt_agriq_target
@@ -40,3 +41,33 @@ def test_heard_datagrams_make_one_batch_in_order_without_the_undecodable_ones():
     serializer.hear(b"garbage again")
     serializer.Deserialize(b"garbage again", value)
     assert value.get_value() is batch and serializer.failures() == 2
+
+
+def test_a_receiver_on_a_queue_takes_its_batches_itself_at_a_take_in_or_a_commit():
+    from pydrake.lcm import DrakeLcm
+
+    from agriq_drake.lcmtypes import AGRIQ_TARGET
+    from agriq_drake.stations.lcm import TargetReceiver
+    from agriq_drake.stations.lcm.messages import DatagramQueue
+
+    lcm = DrakeLcm("memq://")
+    queue = DatagramQueue(lcmt_agriq_target)
+    queue.subscription = lcm.Subscribe(AGRIQ_TARGET, queue.hear)
+    receiver = TargetReceiver(frame_name="world", queue=queue)  # target() is in "world"
+    assert receiver.num_input_ports() == 0  # nothing to feed that it would not read
+    context = receiver.CreateDefaultContext()
+    assert not receiver.take_in(context)  # nothing heard
+    for data in (target(1), b"garbage", target(2)):
+        lcm.Publish(AGRIQ_TARGET, data)
+    lcm.HandleSubscriptions(0)
+    assert receiver.take_in(context)  # both good ones examined in order, the bad one counted by the queue
+    assert receiver.accepted(context) == 2 and receiver.committed(context).utime == 2 and queue.failures() == 1
+    assert receiver.GetOutputPort("time_measured").Eval(context)[0] == 2e-6
+    lcm.Publish(AGRIQ_TARGET, target(3))
+    lcm.HandleSubscriptions(0)
+    context.SetTime(0.01)
+    receiver.ExecuteForcedEvents(context)  # a step's commit takes in what came since, and stamps its time
+    assert receiver.committed(context).utime == 3 and receiver.committed(context).examined_time == 0.01
+    assert receiver.GetOutputPort("time_measured").Eval(context)[0] == 3e-6
+    with pytest.raises(ValueError, match="queue: expected a DatagramQueue of lcmt_agriq_target"):
+        TargetReceiver(queue=DatagramQueue(bytes))

@@ -1,15 +1,16 @@
-"""LCM adapters of the hardware station: senders, validating receivers and a tolerant subscriber.
+"""LCM adapters of the stations: senders, validating receivers, datagram queues and a tolerant subscriber.
 
-Wiring (the station's job), for each channel of docs/lcm_contract.md::
+Wiring, for each channel of docs/lcm_contract.md::
 
     command:  controller -> JacoCommandSender / BaseCommandSender
-              -> LcmPublisherSystem.Make(channel, type, lcm, use_cpp_serializer=False)
-    status:   MakeTolerantLcmSubscriber(channel, type, lcm)
-              -> JacoStatusReceiver / BaseStatusReceiver / TargetReceiver -> controller
+              -> GatedLcmPublisher (wiring.publish): sent once there is a status to answer
+    status:   DatagramQueue(type) heard on the bus (lcm.Subscribe(channel, queue.hear))
+              -> JacoStatusReceiver / BaseStatusReceiver / TargetReceiver(queue=queue) -> controller
+    driver:   MakeTolerantLcmSubscriber(channel, type, lcm) -> a driver's receiver (the emulator)
 
-The senders give decoded message objects, like Drake's C++ Jaco systems. The tolerant
-subscriber outputs the last good datagram itself (``bytes``), which the receivers take, as
-they take decoded message objects.
+The senders give decoded message objects, like Drake's C++ Jaco systems. A receiver takes a
+:class:`~agriq_drake.stations.lcm.messages.Datagrams` batch (from its queue, or a tolerant
+subscriber's output), a datagram (``bytes``) or a decoded message.
 """
 
 from agriq_drake.stations.lcm.base import BaseCommandSender, BaseStatusReceiver, check_base_status
@@ -23,6 +24,7 @@ from agriq_drake.stations.lcm.jaco import (
     check_jaco_status,
 )
 from agriq_drake.stations.lcm.messages import (
+    DatagramQueue,
     MakeTolerantLcmSubscriber,
     MessageRejected,
     TolerantSerializer,
@@ -38,6 +40,7 @@ __all__ = [
     "JACO_JOINT_COUNT",
     "BaseCommandSender",
     "BaseStatusReceiver",
+    "DatagramQueue",
     "JacoCommandSender",
     "JacoStatusReceiver",
     "MakeTolerantLcmSubscriber",

@@ -127,11 +127,12 @@ class BaseStatusReceiver(ValidatingReceiver):
     ``ranges`` (a :class:`~agriq_drake.stations.lcm.ranges.StatusRanges`, optional): a
     status outside the robot's physical ranges is rejected as well, naming the field.
     ``status_valid`` is 1 while the last accepted status is younger than ``status_timeout``
-    s (default ``TIMING.status_timeout``), else 0.
+    s (default ``TIMING.status_timeout``), else 0. With ``queue`` (a DatagramQueue) the
+    statuses come from it instead of the input port (:class:`ValidatingReceiver`).
     """
 
-    def __init__(self, ranges=None, *, status_timeout=TIMING.status_timeout):
-        super().__init__(lcmt_agriq_base_status, "lcmt_agriq_base_status")
+    def __init__(self, ranges=None, *, status_timeout=TIMING.status_timeout, queue=None):
+        super().__init__(lcmt_agriq_base_status, "lcmt_agriq_base_status", queue=queue)
         self._ranges = ranges
         for port, key, size in (("base.wheel_velocity_measured", "wheel_velocity", 2),
                                 ("base.wheel_angle_measured", "wheel_angle", 2),

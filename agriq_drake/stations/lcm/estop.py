@@ -49,11 +49,13 @@ class EstopReceiver(ValidatingReceiver):
     before the first. The SafetyLimiter latches on 1 and clears only on 2. A stop is
     taken whatever its ``utime`` (never held as the start of a new stream, never refused
     as older: an e-stop may come from several senders, each on its own clock, one press
-    at a time); a reset is ordered as every message is.
+    at a time); a reset is ordered as every message is. With ``queue`` (a DatagramQueue) the
+    messages come from it instead of the input port (:class:`ValidatingReceiver`).
     """
 
-    def __init__(self):
-        super().__init__(lcmt_agriq_estop, "lcmt_agriq_estop", always_accept=lambda values: values["command"][0] == 1)
+    def __init__(self, *, queue=None):
+        super().__init__(lcmt_agriq_estop, "lcmt_agriq_estop", always_accept=lambda values: values["command"][0] == 1,
+                         queue=queue)
         self.DeclareVectorOutputPort("safety.estop", 1, self._vector_copier("command"),
                                      prerequisites_of_calc={self._memory_ticket})
         self._declare_status_outputs()

@@ -265,17 +265,19 @@ class JacoStatusReceiver(ValidatingReceiver):
         a status outside them is rejected, naming the field.
     status_timeout : float
         s (default ``TIMING.status_timeout``): how long an accepted status keeps ``status_valid`` at 1.
+    queue : DatagramQueue, optional
+        Take the statuses from this queue instead of the input port (:class:`ValidatingReceiver`).
     """
 
     def __init__(self, num_joints=JACO_JOINT_COUNT, num_fingers=JACO_FINGER_COUNT, *, joint_velocity_scale=1.0,
-                 ranges=None, status_timeout=TIMING.status_timeout):
+                 ranges=None, status_timeout=TIMING.status_timeout, queue=None):
         for name, value in (("num_joints", num_joints), ("num_fingers", num_fingers)):
             if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 0:
                 raise ValueError(f"{name}: expected an integer >= 0, received {value!r}")
         scale = float(joint_velocity_scale)
         if not (np.isfinite(scale) and scale > 0.0):
             raise ValueError(f"joint_velocity_scale: expected a finite factor > 0, received {joint_velocity_scale!r}")
-        super().__init__(lcmt_jaco_status, "lcmt_jaco_status")
+        super().__init__(lcmt_jaco_status, "lcmt_jaco_status", queue=queue)
         self._num_joints = int(num_joints)
         self._num_fingers = int(num_fingers)
         self._joint_velocity_scale = scale

@@ -14,7 +14,8 @@ that arrives after a good one in the same tick would displace it. The tolerant s
 therefore also hears every datagram of its channel (a second handler on the same bus) and
 its value is a :class:`Datagrams` batch: every decodable datagram since the last one, in
 order, which the receivers examine one by one. A rejected message never displaces a
-valid one.
+valid one. The hardware station's receivers skip the subscriber: each takes its batches
+from a :class:`DatagramQueue` on the channel itself.
 """
 
 import logging
@@ -28,7 +29,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.lcm import LcmSubscriberSystem, PySerializer
 
-__all__ = ["Datagrams", "MakeTolerantLcmSubscriber", "MessageRejected", "TolerantSerializer", "decode_message",
+__all__ = ["DatagramQueue", "Datagrams", "MakeTolerantLcmSubscriber", "MessageRejected", "TolerantSerializer", "decode_message",
            "message_key", "reject", "utime_from_seconds"]
 
 
@@ -298,38 +299,27 @@ class Datagrams(typing.NamedTuple):
         return self
 
 
-class TolerantSerializer(PySerializer):
-    """A ``PySerializer`` for ``LcmSubscriberSystem`` whose ``Deserialize`` never raises.
+class DatagramQueue:
+    """The datagrams of one channel, kept as they arrive until a receiver takes them in.
 
-    The subscriber's value (its abstract state and its output) is a :class:`Datagrams`
-    batch: immutable, so Drake's copies of the state share it and a cloned Context cannot
-    change it under its source. The receivers
-    (:class:`~agriq_drake.stations.lcm.receiver.ValidatingReceiver`) decode and examine
-    each datagram in it; before any, the batch is empty.
+    :meth:`hear` is an LCM handler of the channel (``lcm.Subscribe(channel, queue.hear)``): it
+    keeps every datagram, in order. :meth:`take` gives those heard since the last take as one
+    :class:`Datagrams` batch, each decoded and verified by :func:`decode_message`: a datagram
+    it rejects is left out (so a receiver examines a batch's items without checking them
+    again) and counted (:meth:`failures`, and :meth:`last_failure`: the reason, naming the
+    field, logged at most once per ``LOG_PERIOD``). A datagram byte-identical to the previous
+    good one is counted as a duplicate (:meth:`duplicates`); its content is the same, so the
+    receivers, which key freshness on ``utime``, see nothing new. Counts are per queue (one
+    per channel taken in), not per Context, like a subscriber's receive buffer; the receivers
+    count their rejections per Context.
 
-    :meth:`hear` is the handler of a second subscription to the channel
-    (:func:`MakeTolerantLcmSubscriber`): it keeps every datagram, where the subscriber
-    keeps the newest only; ``Deserialize`` (the subscriber's update, after the bus was
-    pumped) makes the batch of those heard since the last one. Without that handler
-    (a serializer driven directly) a batch is the one datagram given.
-
-    A datagram that :func:`decode_message` rejects is left out of the batch (so a
-    receiver decodes a batch's items without checking them again) and
-    counted: :meth:`failures` and :meth:`last_failure` (the reason, naming the
-    field). A datagram byte-identical to the previous good one is counted as a
-    duplicate (:meth:`duplicates`); its content is the same, so the receivers,
-    which key freshness on ``utime``, see nothing new. Counts are per serializer
-    (one per subscriber), not per Context, like the subscriber's own receive
-    buffer; the receivers count their rejections per Context.
-
-    ``LcmSubscriberSystem`` calls ``Deserialize`` with its state already holding
-    the current batch (an unrestricted update); a batch with no decodable datagram
-    leaves it as it was. ``LcmSubscriberSystem.WaitForMessage`` passes its own value
-    instead; after a rejected datagram that value is left untouched.
+    The hardware station's receivers take from their queue themselves
+    (:class:`~agriq_drake.stations.lcm.receiver.ValidatingReceiver`'s ``queue``); a
+    :class:`TolerantSerializer` keeps one for its ``LcmSubscriberSystem``.
     """
 
     def __init__(self, lcm_type):
-        super().__init__(lcm_type)
+        self._lcm_type = lcm_type
         self._logged_at, self._logged_failures = -math.inf, 0
         self._lock = threading.Lock()
         self._failures = 0
@@ -339,11 +329,8 @@ class TolerantSerializer(PySerializer):
         self._heard = []      # datagrams heard since the last batch
         self._serial = 0      # datagrams heard (or given) so far
 
-    def CreateDefaultValue(self):
-        return AbstractValue.Make(Datagrams(0, ()))
-
     def __repr__(self):
-        return f"TolerantSerializer({self._lcm_type.__name__})"
+        return f"DatagramQueue({self._lcm_type.__name__})"
 
     @property
     def lcm_type(self):
@@ -372,18 +359,22 @@ class TolerantSerializer(PySerializer):
 
     def drop_backlog(self):
         """Forget the datagrams heard so far but the newest (what queued while no one took
-        the bus in: the first arrival after a pause is LCM's, kept however old)."""
+        the bus in: the first arrival after a pause is kept, however old)."""
         with self._lock:
             self._heard = self._heard[-1:]
 
-    def Deserialize(self, buffer, abstract_value):
-        newest = bytes(buffer)
+    def take(self, newest=None):
+        """The :class:`Datagrams` batch of the datagrams heard since the last take, or None if
+        none of them decodes (or none came). ``newest``: the datagram a subscriber holds, added
+        if it is not the last one heard (a queue driven directly, without :meth:`hear`)."""
         with self._lock:
             heard, self._heard = self._heard, []
-            if not heard or heard[-1] != newest:  # driven directly, not through the handler
+            if newest is not None and (not heard or heard[-1] != newest):
                 heard.append(newest)
                 self._serial += 1
             serial = self._serial
+        if not heard:
+            return None
         items, decoded = [], []
         for data in heard:
             try:
@@ -401,8 +392,7 @@ class TolerantSerializer(PySerializer):
                 self._last_good = data
             items.append(data)
             decoded.append(message)
-        if items:
-            abstract_value.set_value(Datagrams(serial, tuple(items), tuple(decoded)))
+        return Datagrams(serial, tuple(items), tuple(decoded)) if items else None
 
     def _count_failure(self, reason):
         with self._lock:
@@ -415,6 +405,69 @@ class TolerantSerializer(PySerializer):
                                                             self._failures)
         _LOGGER.warning("%s subscriber: %d undecodable datagram(s) since the last report; the latest: %s",
                         self._lcm_type.__name__, count, reason)
+
+
+class TolerantSerializer(PySerializer):
+    """A ``PySerializer`` for ``LcmSubscriberSystem`` whose ``Deserialize`` never raises.
+
+    The subscriber's value (its abstract state and its output) is a :class:`Datagrams`
+    batch: immutable, so Drake's copies of the state share it and a cloned Context cannot
+    change it under its source. The receivers
+    (:class:`~agriq_drake.stations.lcm.receiver.ValidatingReceiver`) examine each datagram
+    in it; before any, the batch is empty.
+
+    The datagrams are kept by a :class:`DatagramQueue` (:attr:`queue`), whose
+    :meth:`~DatagramQueue.hear` is the handler of a second subscription to the channel
+    (:func:`MakeTolerantLcmSubscriber`): it keeps every datagram, where the subscriber
+    keeps the newest only; ``Deserialize`` (the subscriber's update, after the bus was
+    pumped) makes the batch of those heard since the last one. Without that handler
+    (a serializer driven directly) a batch is the one datagram given. The queue decodes,
+    verifies and counts (:meth:`failures`, :meth:`duplicates`, :meth:`last_failure`).
+
+    ``LcmSubscriberSystem`` calls ``Deserialize`` with its state already holding
+    the current batch (an unrestricted update); a batch with no decodable datagram
+    leaves it as it was. ``LcmSubscriberSystem.WaitForMessage`` passes its own value
+    instead; after a rejected datagram that value is left untouched.
+    """
+
+    def __init__(self, lcm_type):
+        super().__init__(lcm_type)
+        self.queue = DatagramQueue(lcm_type)
+
+    def CreateDefaultValue(self):
+        return AbstractValue.Make(Datagrams(0, ()))
+
+    def __repr__(self):
+        return f"TolerantSerializer({self.queue.lcm_type.__name__})"
+
+    @property
+    def lcm_type(self):
+        return self.queue.lcm_type
+
+    def failures(self):
+        """How many datagrams could not be decoded."""
+        return self.queue.failures()
+
+    def duplicates(self):
+        """How many datagrams repeated the previous good one byte for byte."""
+        return self.queue.duplicates()
+
+    def last_failure(self):
+        """Why the last undecodable datagram was rejected ("" if none was)."""
+        return self.queue.last_failure()
+
+    def hear(self, data):
+        """Keep ``data``, a datagram of the channel, for the next batch (an LCM handler)."""
+        self.queue.hear(data)
+
+    def drop_backlog(self):
+        """Forget the datagrams heard so far but the newest."""
+        self.queue.drop_backlog()
+
+    def Deserialize(self, buffer, abstract_value):
+        batch = self.queue.take(bytes(buffer))
+        if batch is not None:
+            abstract_value.set_value(batch)
 
 
 def MakeTolerantLcmSubscriber(channel, lcm_type, lcm, *, wait_for_message_on_initialization_timeout=0.0):

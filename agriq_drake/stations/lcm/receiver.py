@@ -110,6 +110,13 @@ class ValidatingReceiver(LeafSystem):
     ``utime`` (drake-jaco-driver executes every command it receives: ``HandleCommandMessage``
     in ``src/kinova_driver.cc`` reads neither ``utime`` nor ``joint_position``).
 
+    With a ``queue`` (a :class:`~agriq_drake.stations.lcm.messages.DatagramQueue` heard on the
+    bus; the hardware station's receivers) there is no input port: the receiver takes
+    the queue's batches itself, with no subscriber system in between. Then the memory is
+    the state alone, and the outputs follow it: :meth:`take_in` (a loop taking the
+    statuses in by hand) examines what the queue holds and writes the memory at once;
+    the per-step commit takes in what came since as well, and stamps its time.
+
     ``status_age`` = context time - the stamp of the last accepted message, or inf
     before one. A newly accepted message is stamped with the time of the last
     commit before it was seen: the latest instant it is known to have been absent,
@@ -125,8 +132,11 @@ class ValidatingReceiver(LeafSystem):
     """
 
     def __init__(self, lcm_type, input_name, *, stream_jump_back=TIMING.stream_jump_back,
-                 stream_jump_ahead=TIMING.stream_jump_ahead, ordered=True, always_accept=None):
+                 stream_jump_ahead=TIMING.stream_jump_ahead, ordered=True, always_accept=None, queue=None):
         super().__init__()
+        if queue is not None and getattr(queue, "lcm_type", None) is not lcm_type:
+            raise ValueError(f"queue: expected a DatagramQueue of {lcm_type.__name__}, received {queue!r}")
+        self._queue = queue
         self._lcm_type = lcm_type
         self._ordered = bool(ordered)
         self._always_accept = always_accept
@@ -134,15 +144,23 @@ class ValidatingReceiver(LeafSystem):
             if not (math.isfinite(float(value)) and float(value) > 0.0):
                 raise ValueError(f"{name}: expected a finite time > 0 s, received {value!r}")
         self._back, self._ahead = float(stream_jump_back), float(stream_jump_ahead)
-        self._message = self.DeclareAbstractInputPort(input_name, AbstractValue.Make(lcm_type()))
+        # With a queue there is no input: nothing could be fed to it that the receiver would read.
+        self._message = (None if queue is not None
+                         else self.DeclareAbstractInputPort(input_name, AbstractValue.Make(lcm_type())))
         # Before any message the subscriber outputs a default-constructed one: that is
         # "nothing received", not a rejection.
         initial = ReceiverMemory(examined_key=message_key(lcm_type()))
         self._memory_index = self.DeclareAbstractState(AbstractValue.Make(initial))
-        self._memory = self.DeclareCacheEntry(
-            "the receiver memory after examining the current input",
-            ValueProducer(allocate=AbstractValue.Make(initial).Clone, calc=self._calc_memory),
-            prerequisites_of_calc={self.input_port_ticket(self._message.get_index())})
+        if queue is None:
+            self._memory = self.DeclareCacheEntry(
+                "the receiver memory after examining the current input",
+                ValueProducer(allocate=AbstractValue.Make(initial).Clone, calc=self._calc_memory),
+                prerequisites_of_calc={self.input_port_ticket(self._message.get_index())})
+        else:
+            self._memory = self.DeclareCacheEntry(
+                "the receiver memory, as the last take-in or commit wrote it",
+                ValueProducer(allocate=AbstractValue.Make(initial).Clone, calc=self._calc_held),
+                prerequisites_of_calc={self.abstract_state_ticket(self._memory_index)})
         self._memory_ticket = self._memory.ticket()
         self.DeclareInitializationUnrestrictedUpdateEvent(self._commit)
         self.DeclarePerStepUnrestrictedUpdateEvent(self._commit)
@@ -194,6 +212,24 @@ class ValidatingReceiver(LeafSystem):
     def accepted(self, context):
         """How many messages this context has accepted."""
         return self.memory(context).accepted
+
+    @property
+    def queue(self):
+        """The DatagramQueue this receiver takes in from, or None (it reads its input port)."""
+        return self._queue
+
+    def take_in(self, context):
+        """Examine what the queue holds (at the context's time) and write the memory at once, so
+        that everything evaluated next reads it; True if anything came. Only with a ``queue``."""
+        batch = self._queue.take()
+        if batch is None:
+            return False
+        state = context.get_mutable_abstract_state(self._memory_index)
+        before = state.get_value()
+        memory = self._examine_batch(before, batch, context.get_time())
+        state.set_value(memory)
+        self._report(context.get_time(), before, memory)
+        return True
 
     @property
     def ordered(self):
@@ -325,19 +361,36 @@ class ValidatingReceiver(LeafSystem):
         message, now = self._message.Eval(context), context.get_time()
         if isinstance(message, Datagrams):
             if message.serial != memory.examined_batch:
-                for item, decoded in zip(message.items, message.decoded):
-                    memory = self._examine(memory, item, now, decoded)
-                memory = memory.replace(examined_batch=message.serial)
+                memory = self._examine_batch(memory, message, now)
             value.set_value(memory)
             return
         value.set_value(self._examine(memory, message, now))
 
+    def _examine_batch(self, memory, batch, now):
+        """The memory after each datagram of ``batch`` (a :class:`Datagrams`), in order."""
+        for item, decoded in zip(batch.items, batch.decoded):
+            memory = self._examine(memory, item, now, decoded)
+        return memory.replace(examined_batch=batch.serial)
+
+    def _calc_held(self, context, value):
+        value.set_value(context.get_abstract_state(self._memory_index).get_value())
+
     def _commit(self, context, state):
         before = context.get_abstract_state(self._memory_index).get_value()
-        memory = self._memory.Eval(context).replace(examined_time=context.get_time())
+        now = context.get_time()
+        if self._queue is None:
+            memory = self._memory.Eval(context)
+        else:
+            batch = self._queue.take()
+            memory = before if batch is None else self._examine_batch(before, batch, now)
+        memory = memory.replace(examined_time=now)
         state.get_mutable_abstract_state(self._memory_index).set_value(memory)
+        self._report(now, before, memory)
+
+    def _report(self, now, before, memory):
+        """Log what ``memory`` holds new against ``before``: rejections (at a bounded rate), a new stream."""
         if memory.rejections > before.rejections:
-            self._log_rejections(context.get_time(), memory)
+            self._log_rejections(now, memory)
         if memory.restarts > before.restarts:
             logging.getLogger("agriq_drake.lcm").warning("%s: a new stream: %s", self.get_name() or type(self).__name__,
                                                          memory.last_restart)

@@ -89,15 +89,17 @@ class TargetReceiver(ValidatingReceiver):
         The only frame accepted (default ``"arm_base"``, {R}).
     quaternion_tolerance : float
         Largest accepted | |q| - 1 | (default :data:`DEFAULT_QUATERNION_TOLERANCE`).
+    queue : DatagramQueue, optional
+        Take the targets from this queue instead of the input port (:class:`ValidatingReceiver`).
     """
 
-    def __init__(self, *, frame_name=ARM_BASE_FRAME, quaternion_tolerance=DEFAULT_QUATERNION_TOLERANCE):
+    def __init__(self, *, frame_name=ARM_BASE_FRAME, quaternion_tolerance=DEFAULT_QUATERNION_TOLERANCE, queue=None):
         if not isinstance(frame_name, str) or not frame_name:
             raise ValueError(f"frame_name: expected a frame name, received {frame_name!r}")
         tolerance = float(quaternion_tolerance)
         if not (np.isfinite(tolerance) and 0.0 < tolerance < 1.0):
             raise ValueError(f"quaternion_tolerance: expected a number in (0, 1), received {quaternion_tolerance!r}")
-        super().__init__(lcmt_agriq_target, "lcmt_agriq_target")
+        super().__init__(lcmt_agriq_target, "lcmt_agriq_target", queue=queue)
         self._frame_name = frame_name
         self._tolerance = tolerance
         self.DeclareAbstractOutputPort("perception.X_RT", lambda: AbstractValue.Make(RigidTransform()),

@@ -43,7 +43,7 @@ class Monitor:
 
 
 def _loop_receivers(simulation, channels):
-    """(channel, receiver, serializer) of every channel of ``channels`` that a receiver of
+    """(channel, receiver, queue) of every channel of ``channels`` that a receiver of
     ``simulation`` (a :class:`~agriq_drake.builders.LcmSimulation`) takes in: the hardware
     station's for the controller's side, the emulator's for the emulator's."""
     sides = {"controller": simulation.station, "emulator": simulation.emulator}
@@ -51,7 +51,7 @@ def _loop_receivers(simulation, channels):
     for ch in channels:
         holder = sides.get(ch.side)
         if ch.in_loop and holder is not None and ch.name in holder.receivers:
-            loop.append((ch, holder.receivers[ch.name], holder.serializers[ch.name]))
+            loop.append((ch, holder.receivers[ch.name], holder.queues[ch.name]))
     return loop
 
 
@@ -169,11 +169,11 @@ def run_loop(channels, *, m, seed, duration=None, end_time=None, expected_ticks=
     except Exception:  # noqa: BLE001
         run.phase = "?"
     run.real = monitor.real
-    for ch, receiver, serializer in loop:
+    for ch, receiver, queue in loop:
         context = contexts[ch.name]
         run.receiver_names[ch.name] = receiver.get_name()
         run.counts[ch.name] = {"accepted": receiver.accepted(context), "rejections": receiver.rejections(context),
-                               "decode_failures": serializer.failures(), "duplicates": serializer.duplicates()}
+                               "decode_failures": queue.failures(), "duplicates": queue.duplicates()}
         run.last_rejection[ch.name] = receiver.last_rejection(context)
     return run
 
