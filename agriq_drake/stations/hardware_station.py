@@ -24,6 +24,8 @@ Each channel taken in has a :class:`~agriq_drake.stations.lcm.messages.DatagramQ
 subscribed on the bus (it keeps every datagram, decodes and verifies it) and a
 validating receiver that takes its batches itself, at each step's commit or when a loop
 calls its ``take_in`` (no subscriber system in between: one Python system per channel).
+With ``publish_commands="forced"`` the receivers have no per-step commit: the loop that
+forces the publishes takes every channel in at each tick, and that take-in is the commit.
 
 The arm's and the base's commands are stamped in their status's clock (the receiver's
 ``sender_time``: the stamp of the last status plus the time since, as Drake's own Jaco
@@ -196,7 +198,8 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic", para
         "periodic" (default): the arm's and the base's commands are published every
         control period, at the end of each Simulator step that reaches a tick.
         "forced": only on ``ForcedPublish`` of ``command_publishers``, so the
-        loop chooses the moment (the perception request still goes out periodically).
+        loop chooses the moment (the perception request still goes out periodically),
+        and the receivers commit only when the loop takes them in (``take_in``, each tick).
     parameters : RobotParameters, optional
         The robot's parameters (the scenario's ``robot_parameters``, read here when not
         given): the status receivers reject a status outside its physical ranges
@@ -239,10 +242,11 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic", para
     # The statuses first: each command is stamped in its status's clock and sent only once
     # there is a status to answer.
     arm = take_in(KINOVA_JACO_STATUS, lcmt_jaco_status, lambda queue: JacoStatusReceiver(
-        ranges=ranges, status_timeout=STATUS_TIMEOUT, queue=queue), "jaco_status")
+        ranges=ranges, status_timeout=STATUS_TIMEOUT, queue=queue, commit_each_step=not forced), "jaco_status")
     base_status = None if setpoint else take_in(
         AGRIQ_BASE_STATUS, lcmt_agriq_base_status,
-        lambda queue: BaseStatusReceiver(ranges, status_timeout=STATUS_TIMEOUT, queue=queue), "base_status")
+        lambda queue: BaseStatusReceiver(ranges, status_timeout=STATUS_TIMEOUT, queue=queue,
+                                         commit_each_step=not forced), "base_status")
     jaco, jaco_publisher = publish(builder, lcm, KINOVA_JACO_COMMAND, lcmt_jaco_command, JacoCommandSender(),
                                    name="jaco_command", period=period, forced_only=forced,
                                    gate=arm.GetOutputPort("valid"), stream=arm.GetOutputPort("restarts"))
@@ -288,9 +292,9 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic", para
         for port in ("base.wheel_velocity_measured", "base.articulation_measured", "base.pitch_measured"):
             builder.ExportOutput(base_status.GetOutputPort(port), port)
         builder.ExportOutput(base_status.GetOutputPort("status_valid"), "base.status_valid")
-    estop = take_in(AGRIQ_ESTOP, lcmt_agriq_estop, lambda queue: EstopReceiver(queue=queue), "estop")
+    estop = take_in(AGRIQ_ESTOP, lcmt_agriq_estop, lambda queue: EstopReceiver(queue=queue, commit_each_step=not forced), "estop")
     builder.ExportOutput(estop.GetOutputPort("safety.estop"), "safety.estop")
-    target = take_in(AGRIQ_TARGET, lcmt_agriq_target, lambda queue: TargetReceiver(queue=queue), "target")
+    target = take_in(AGRIQ_TARGET, lcmt_agriq_target, lambda queue: TargetReceiver(queue=queue, commit_each_step=not forced), "target")
     builder.ExportOutput(target.GetOutputPort("perception.X_RT"), "perception.X_RT")
     builder.ExportOutput(target.GetOutputPort("perception.target_id"), "perception.target_id")
     diagram = builder.Build()

@@ -71,3 +71,31 @@ def test_a_receiver_on_a_queue_takes_its_batches_itself_at_a_take_in_or_a_commit
     assert receiver.GetOutputPort("time_measured").Eval(context)[0] == 3e-6
     with pytest.raises(ValueError, match="queue: expected a DatagramQueue of lcmt_agriq_target"):
         TargetReceiver(queue=DatagramQueue(bytes))
+
+
+def test_a_receiver_taken_in_by_a_loop_commits_at_each_take_in_and_never_on_its_own():
+    from pydrake.lcm import DrakeLcm
+    from pydrake.systems.analysis import Simulator
+
+    from agriq_drake.lcmtypes import AGRIQ_TARGET
+    from agriq_drake.stations.lcm import TargetReceiver
+    from agriq_drake.stations.lcm.messages import DatagramQueue
+
+    lcm = DrakeLcm("memq://")
+    queue = DatagramQueue(lcmt_agriq_target)
+    queue.subscription = lcm.Subscribe(AGRIQ_TARGET, queue.hear)
+    receiver = TargetReceiver(frame_name="world", queue=queue, commit_each_step=False)
+    simulator = Simulator(receiver)
+    context = simulator.get_mutable_context()
+    simulator.Initialize()
+    lcm.Publish(AGRIQ_TARGET, target(1))
+    lcm.HandleSubscriptions(0)
+    simulator.AdvanceTo(0.05)  # steps, but no commit of its own: the datagram waits in the queue
+    assert receiver.committed(context).utime is None
+    assert receiver.take_in(context) and receiver.committed(context).utime == 1
+    assert receiver.committed(context).examined_time == 0.05
+    context.SetTime(0.06)
+    assert not receiver.take_in(context)  # nothing new, and still a commit: absent at 0.06
+    assert receiver.committed(context).examined_time == 0.06 and receiver.accepted(context) == 1
+    with pytest.raises(ValueError, match="commit_each_step: expected True for a receiver that reads its input"):
+        TargetReceiver(commit_each_step=False)

@@ -128,11 +128,13 @@ class BaseStatusReceiver(ValidatingReceiver):
     status outside the robot's physical ranges is rejected as well, naming the field.
     ``status_valid`` is 1 while the last accepted status is younger than ``status_timeout``
     s (default ``TIMING.status_timeout``), else 0. With ``queue`` (a DatagramQueue) the
-    statuses come from it instead of the input port (:class:`ValidatingReceiver`).
+    statuses come from it instead of the input port, and ``commit_each_step`` False leaves the
+    commits to the loop's take-ins (:class:`ValidatingReceiver`).
     """
 
-    def __init__(self, ranges=None, *, status_timeout=TIMING.status_timeout, queue=None):
-        super().__init__(lcmt_agriq_base_status, "lcmt_agriq_base_status", queue=queue)
+    def __init__(self, ranges=None, *, status_timeout=TIMING.status_timeout, queue=None, commit_each_step=True):
+        super().__init__(lcmt_agriq_base_status, "lcmt_agriq_base_status", queue=queue,
+                         commit_each_step=commit_each_step)
         self._ranges = ranges
         for port, key, size in (("base.wheel_velocity_measured", "wheel_velocity", 2),
                                 ("base.wheel_angle_measured", "wheel_angle", 2),

@@ -50,12 +50,13 @@ class EstopReceiver(ValidatingReceiver):
     taken whatever its ``utime`` (never held as the start of a new stream, never refused
     as older: an e-stop may come from several senders, each on its own clock, one press
     at a time); a reset is ordered as every message is. With ``queue`` (a DatagramQueue) the
-    messages come from it instead of the input port (:class:`ValidatingReceiver`).
+    messages come from it instead of the input port, and ``commit_each_step`` False leaves the
+    commits to the loop's take-ins (:class:`ValidatingReceiver`).
     """
 
-    def __init__(self, *, queue=None):
+    def __init__(self, *, queue=None, commit_each_step=True):
         super().__init__(lcmt_agriq_estop, "lcmt_agriq_estop", always_accept=lambda values: values["command"][0] == 1,
-                         queue=queue)
+                         queue=queue, commit_each_step=commit_each_step)
         self.DeclareVectorOutputPort("safety.estop", 1, self._vector_copier("command"),
                                      prerequisites_of_calc={self._memory_ticket})
         self._declare_status_outputs()

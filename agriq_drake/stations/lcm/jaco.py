@@ -267,17 +267,19 @@ class JacoStatusReceiver(ValidatingReceiver):
         s (default ``TIMING.status_timeout``): how long an accepted status keeps ``status_valid`` at 1.
     queue : DatagramQueue, optional
         Take the statuses from this queue instead of the input port (:class:`ValidatingReceiver`).
+    commit_each_step : bool
+        False: no per-step commit, the loop's ``take_in`` at each tick commits (with a ``queue`` only).
     """
 
     def __init__(self, num_joints=JACO_JOINT_COUNT, num_fingers=JACO_FINGER_COUNT, *, joint_velocity_scale=1.0,
-                 ranges=None, status_timeout=TIMING.status_timeout, queue=None):
+                 ranges=None, status_timeout=TIMING.status_timeout, queue=None, commit_each_step=True):
         for name, value in (("num_joints", num_joints), ("num_fingers", num_fingers)):
             if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 0:
                 raise ValueError(f"{name}: expected an integer >= 0, received {value!r}")
         scale = float(joint_velocity_scale)
         if not (np.isfinite(scale) and scale > 0.0):
             raise ValueError(f"joint_velocity_scale: expected a finite factor > 0, received {joint_velocity_scale!r}")
-        super().__init__(lcmt_jaco_status, "lcmt_jaco_status", queue=queue)
+        super().__init__(lcmt_jaco_status, "lcmt_jaco_status", queue=queue, commit_each_step=commit_each_step)
         self._num_joints = int(num_joints)
         self._num_fingers = int(num_fingers)
         self._joint_velocity_scale = scale

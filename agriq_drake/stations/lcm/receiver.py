@@ -114,8 +114,10 @@ class ValidatingReceiver(LeafSystem):
     bus; the hardware station's receivers) there is no input port: the receiver takes
     the queue's batches itself, with no subscriber system in between. Then the memory is
     the state alone, and the outputs follow it: :meth:`take_in` (a loop taking the
-    statuses in by hand) examines what the queue holds and writes the memory at once;
-    the per-step commit takes in what came since as well, and stamps its time.
+    statuses in by hand) examines what the queue holds and commits at once; the per-step
+    commit takes in what came since as well. With ``commit_each_step=False`` there is no
+    per-step commit: the loop's take-in at each tick is the commit (the hardware station
+    built for a status-driven loop, ``publish_commands="forced"``).
 
     ``status_age`` = context time - the stamp of the last accepted message, or inf
     before one. A newly accepted message is stamped with the time of the last
@@ -132,10 +134,14 @@ class ValidatingReceiver(LeafSystem):
     """
 
     def __init__(self, lcm_type, input_name, *, stream_jump_back=TIMING.stream_jump_back,
-                 stream_jump_ahead=TIMING.stream_jump_ahead, ordered=True, always_accept=None, queue=None):
+                 stream_jump_ahead=TIMING.stream_jump_ahead, ordered=True, always_accept=None, queue=None,
+                 commit_each_step=True):
         super().__init__()
         if queue is not None and getattr(queue, "lcm_type", None) is not lcm_type:
             raise ValueError(f"queue: expected a DatagramQueue of {lcm_type.__name__}, received {queue!r}")
+        if queue is None and not commit_each_step:
+            raise ValueError("commit_each_step: expected True for a receiver that reads its input port (only a "
+                             "receiver on a queue is taken in by hand), received False")
         self._queue = queue
         self._lcm_type = lcm_type
         self._ordered = bool(ordered)
@@ -163,7 +169,8 @@ class ValidatingReceiver(LeafSystem):
                 prerequisites_of_calc={self.abstract_state_ticket(self._memory_index)})
         self._memory_ticket = self._memory.ticket()
         self.DeclareInitializationUnrestrictedUpdateEvent(self._commit)
-        self.DeclarePerStepUnrestrictedUpdateEvent(self._commit)
+        if commit_each_step:
+            self.DeclarePerStepUnrestrictedUpdateEvent(self._commit)
         self.DeclareForcedUnrestrictedUpdateEvent(self._commit)  # ExecuteForcedEvents(context): tests, tools
 
     def _declare_status_outputs(self):
@@ -220,16 +227,20 @@ class ValidatingReceiver(LeafSystem):
 
     def take_in(self, context):
         """Examine what the queue holds (at the context's time) and write the memory at once, so
-        that everything evaluated next reads it; True if anything came. Only with a ``queue``."""
+        that everything evaluated next reads it; True if anything came. Only with a ``queue``.
+
+        A take-in is a commit: everything that came so far has been examined, so what comes
+        next was absent at this instant (its ``examined_time``). A receiver built with
+        ``commit_each_step=False`` is committed by its take-ins alone (and at initialization
+        and a forced event): the loop that runs it takes it in at every tick."""
         batch = self._queue.take()
-        if batch is None:
-            return False
         state = context.get_mutable_abstract_state(self._memory_index)
-        before = state.get_value()
-        memory = self._examine_batch(before, batch, context.get_time())
-        state.set_value(memory)
-        self._report(context.get_time(), before, memory)
-        return True
+        before, now = state.get_value(), context.get_time()
+        memory = before if batch is None else self._examine_batch(before, batch, now)
+        state.set_value(memory.replace(examined_time=now))
+        if batch is not None:
+            self._report(now, before, memory)
+        return batch is not None
 
     @property
     def ordered(self):

@@ -91,15 +91,18 @@ class TargetReceiver(ValidatingReceiver):
         Largest accepted | |q| - 1 | (default :data:`DEFAULT_QUATERNION_TOLERANCE`).
     queue : DatagramQueue, optional
         Take the targets from this queue instead of the input port (:class:`ValidatingReceiver`).
+    commit_each_step : bool
+        False: no per-step commit, the loop's ``take_in`` at each tick commits (with a ``queue`` only).
     """
 
-    def __init__(self, *, frame_name=ARM_BASE_FRAME, quaternion_tolerance=DEFAULT_QUATERNION_TOLERANCE, queue=None):
+    def __init__(self, *, frame_name=ARM_BASE_FRAME, quaternion_tolerance=DEFAULT_QUATERNION_TOLERANCE, queue=None,
+                 commit_each_step=True):
         if not isinstance(frame_name, str) or not frame_name:
             raise ValueError(f"frame_name: expected a frame name, received {frame_name!r}")
         tolerance = float(quaternion_tolerance)
         if not (np.isfinite(tolerance) and 0.0 < tolerance < 1.0):
             raise ValueError(f"quaternion_tolerance: expected a number in (0, 1), received {quaternion_tolerance!r}")
-        super().__init__(lcmt_agriq_target, "lcmt_agriq_target", queue=queue)
+        super().__init__(lcmt_agriq_target, "lcmt_agriq_target", queue=queue, commit_each_step=commit_each_step)
         self._frame_name = frame_name
         self._tolerance = tolerance
         self.DeclareAbstractOutputPort("perception.X_RT", lambda: AbstractValue.Make(RigidTransform()),
