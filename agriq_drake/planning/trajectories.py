@@ -70,6 +70,10 @@ def _check_limits(value, name, size):
     return x
 
 
+# rad: a displacement below this binds no limit (far under any joint encoder's resolution).
+_STILL = 1e-12
+
+
 class JointMove:
     """A synchronized rest-to-rest joint move with a trapezoidal time scaling.
 
@@ -119,9 +123,10 @@ class JointMove:
         self.delta = self.q_end - q_start
         self.continuous_mask = continuous
 
-        # Limits of the shared scaling s in [0, 1]: joints that do not move do not bind.
+        # Limits of the shared scaling s in [0, 1]: joints that do not move do not bind, nor does
+        # one that moves less than _STILL (its limit over its distance would overflow).
         distance = np.abs(self.delta)
-        moving = distance > 0.0
+        moving = distance > _STILL
         if not np.any(moving):
             self._s_speed = self._s_acceleration = math.inf
             self._t_accelerate = self.duration = 0.0

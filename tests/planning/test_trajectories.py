@@ -164,3 +164,19 @@ def test_one_instant_gives_the_same_bits_as_the_array_path():
             assert move.velocity(t).tobytes() == move.velocity(np.array(t)).tobytes()
     with pytest.raises(ValueError, match="NaN"):
         move.position(float("nan"))
+
+
+def test_a_displacement_too_small_to_bind_a_limit_is_a_zero_length_move_without_overflow():
+    import warnings
+
+    q_goal = Q_START.copy()
+    q_goal[1] += 1e-310  # subnormal: a limit over it overflows
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        move = mut.JointMove(Q_START, q_goal, SPEED, ACCELERATION, CONTINUOUS)
+        assert move.duration == 0.0
+        np.testing.assert_array_equal(move.position(np.array([0.0, 1.0]))[-1], move.q_end)
+    # Below the threshold on one joint, the others still set the timing.
+    q_goal = Q_GOAL.copy()
+    q_goal[1] = Q_START[1] + 1e-310
+    assert mut.JointMove(Q_START, q_goal, SPEED, ACCELERATION, CONTINUOUS).duration > 0.5
