@@ -509,6 +509,31 @@ def test_decoding_any_datagram_gives_a_message_or_a_named_rejection(data):
         assert isinstance(message, lcmt_jaco_status)
 
 
+@settings(max_examples=500, deadline=None)
+@given(datagrams(), st.sampled_from([lcmt_jaco_status, "base_status", "estop"]))
+def test_a_datagram_of_integers_and_doubles_is_accepted_exactly_when_it_is_the_canonical_encoding(data, lcm_type):
+    """decode_message reads such a type once, without encoding it again: it must accept exactly the
+    datagrams that decode and encode back to themselves (the rule of every other type)."""
+    from agriq_drake.lcmtypes import lcmt_agriq_base_status, lcmt_agriq_estop
+    from agriq_drake.stations.lcm.messages import _round_trips
+
+    if lcm_type == "base_status":
+        lcm_type, data = lcmt_agriq_base_status, lcmt_agriq_base_status._get_packed_fingerprint() + data[8:][:48]
+    elif lcm_type == "estop":
+        lcm_type, data = lcmt_agriq_estop, lcmt_agriq_estop._get_packed_fingerprint() + data[8:][:9]
+    assert _round_trips(lcm_type)
+    try:
+        canonical = lcm_type.decode(data).encode() == data
+    except Exception:  # noqa: BLE001 - not decodable at all
+        canonical = False
+    try:
+        message = mut.decode_message(lcm_type, data)
+    except mut.MessageRejected:
+        assert not canonical
+    else:
+        assert canonical and message.encode() == data
+
+
 @settings(max_examples=100, deadline=None)
 @given(st.lists(datagrams(), min_size=1, max_size=5))
 def test_the_receiver_never_raises_and_never_outputs_nan(stream):
@@ -545,3 +570,37 @@ def test_rejections_are_logged_at_a_bounded_rate(caplog):
     assert dut.rejections(context) == 300
     assert 1 <= len(lines) <= 3.0 / LOG_PERIOD + 1
     assert "base_status_receiver" in lines[0].getMessage() and "expected" in lines[0].getMessage()
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.data())
+def test_a_status_checked_on_floats_gives_what_the_named_checks_give(data):
+    """check_jaco_status's float path and checked_jaco_status agree bit for bit, or reject alike."""
+    from agriq_drake.params import load_robot_parameters
+    from agriq_drake.stations.lcm.jaco import checked_jaco_status
+    from agriq_drake.stations.lcm.ranges import status_ranges
+
+    ranges = status_ranges(load_robot_parameters())
+    lower, upper = ranges.joint_lower, ranges.joint_upper
+    position = [data.draw(st.floats(float(max(lo, -7.0)), float(min(hi, 7.0)))) for lo, hi in zip(lower, upper)]
+    message = lcmt_jaco_status.decode(jaco_status(position=position).encode())
+    field = data.draw(st.sampled_from(["joint_position", "joint_velocity", "finger_position", "finger_velocity",
+                                       "joint_torque", None]))
+    if field is not None:  # one value anywhere, finite or not, in or out of range
+        values = list(getattr(message, field))
+        values[data.draw(st.integers(0, len(values) - 1))] = data.draw(st.floats(allow_nan=True, allow_infinity=True))
+        setattr(message, field, values)
+    scale = data.draw(st.sampled_from([1.0, 2.0, 1e300]))
+    outcomes = []
+    for check in (mut.check_jaco_status, checked_jaco_status):
+        try:
+            outcomes.append(check(message, joint_velocity_scale=scale, ranges=ranges))
+        except mut.MessageRejected as error:
+            outcomes.append(str(error))
+    fast, checked = outcomes
+    if isinstance(checked, str):
+        assert fast == checked
+    else:
+        assert sorted(fast) == sorted(checked)
+        for key in checked:
+            assert fast[key].tobytes() == checked[key].tobytes() and fast[key].dtype == checked[key].dtype, key

@@ -25,6 +25,8 @@ Conventions kept from Drake:
   publisher that halves, like Drake's C++ JacoStatusSender.
 """
 
+import math
+
 import numpy as np
 from drake import lcmt_jaco_command, lcmt_jaco_status
 from pydrake.common.value import AbstractValue
@@ -35,9 +37,10 @@ from agriq_drake.stations.lcm.messages import reject, utime_from_seconds
 from agriq_drake.stations.lcm.ranges import check_range
 from agriq_drake.stations.lcm.receiver import ValidatingReceiver
 from agriq_drake.timing import TIMING
+from agriq_drake.values import sealed
 
 __all__ = ["FINGER_SDK_TO_URDF", "FINGER_URDF_TO_SDK", "JACO_FINGER_COUNT", "JACO_JOINT_COUNT", "JacoCommandSender",
-           "JacoStatusReceiver", "check_count", "check_jaco_status"]
+           "JacoStatusReceiver", "check_count", "check_jaco_status", "checked_jaco_status"]
 
 # drake/manipulation/kinova_jaco/jaco_constants.h: kJacoDefaultArmNumJoints (the arm's joint
 # count), kJacoDefaultArmNumFingers, kFingerSdkToUrdf, kFingerUrdfToSdk.
@@ -86,6 +89,60 @@ def _finite_arrays(message, fields, size, counted_by):
     return arrays
 
 
+def _plain_rows(message, fields, size):
+    """The ``fields`` of ``message`` as lists of ``size`` finite floats, or None if any is not
+    exactly that (then the checked path of :func:`check_jaco_status` decides, and names why)."""
+    rows = []
+    for field in fields:
+        row = getattr(message, field)
+        if type(row) not in (tuple, list) or len(row) != size:
+            return None
+        for value in row:
+            if type(value) is not float or not math.isfinite(value):
+                return None
+        rows.append(row)
+    return rows
+
+
+def _within(values, lower, upper):
+    return all(lo <= value <= hi for value, lo, hi in zip(values, lower, upper))
+
+
+def _jaco_status_on_floats(message, num_joints, num_fingers, joint_velocity_scale, ranges):
+    """:func:`check_jaco_status`'s values for a status whose every check passes, computed on
+    floats (the same numbers, bit for bit); None as soon as one does not: the checked path
+    then rejects it with its reason."""
+    if type(message.num_joints) is not int or message.num_joints != num_joints or \
+            type(message.num_fingers) is not int or message.num_fingers != num_fingers:
+        return None
+    joints = _plain_rows(message, _JOINT_FIELDS, num_joints)
+    fingers = _plain_rows(message, _FINGER_FIELDS, num_fingers)
+    if joints is None or fingers is None:
+        return None
+    velocity = [value * joint_velocity_scale for value in joints[1]]
+    if not all(map(math.isfinite, velocity)):
+        return None
+    if ranges is not None:
+        if num_joints == len(ranges.joint_lower) and not (
+                _within(joints[0], ranges.joint_lower_values, ranges.joint_upper_values)
+                and _within(velocity, ranges.joint_speed_negated, ranges.joint_speed_values)):
+            return None
+        to_wire = FINGER_URDF_TO_SDK
+        lower, upper, speed = ranges.finger_lower * to_wire, ranges.finger_upper * to_wire, ranges.finger_speed * to_wire
+        if not (all(lower <= value <= upper for value in fingers[0])
+                and all(-speed <= value <= speed for value in fingers[1])):
+            return None
+    return {
+        "position": sealed(np.array(joints[0])),
+        "velocity": sealed(np.array(velocity)),
+        "torque": sealed(np.array(joints[2])),
+        "torque_external": sealed(np.array(joints[3])),
+        "current": sealed(np.array(joints[4])),
+        "finger_position": sealed(np.array([value * FINGER_SDK_TO_URDF for value in fingers[0]])),
+        "finger_velocity": sealed(np.array([value * FINGER_SDK_TO_URDF for value in fingers[1]])),
+    }
+
+
 def check_jaco_status(message, *, num_joints=JACO_JOINT_COUNT, num_fingers=JACO_FINGER_COUNT,
                       joint_velocity_scale=1.0, ranges=None):
     """The measured values of a ``drake.lcmt_jaco_status``, or :class:`MessageRejected`.
@@ -98,13 +155,26 @@ def check_jaco_status(message, *, num_joints=JACO_JOINT_COUNT, num_fingers=JACO_
     converted from the SDK's units with :data:`FINGER_SDK_TO_URDF`. With ``ranges``
     (a :class:`~agriq_drake.stations.lcm.ranges.StatusRanges`) the joints' and the
     fingers' positions and speeds must also lie within the robot's ranges. ``utime`` is
-    not checked here (the receiver orders messages).
+    not checked here (the receiver orders messages). A status as a decoder gives it (every
+    number a float) that passes is checked and converted on floats; any other goes through
+    the checks that name what is wrong (:func:`checked_jaco_status`), with the same result.
     """
+    values = _jaco_status_on_floats(message, num_joints, num_fingers, joint_velocity_scale, ranges)
+    if values is not None:
+        return values
+    return checked_jaco_status(message, num_joints=num_joints, num_fingers=num_fingers,
+                               joint_velocity_scale=joint_velocity_scale, ranges=ranges)
+
+
+def checked_jaco_status(message, *, num_joints=JACO_JOINT_COUNT, num_fingers=JACO_FINGER_COUNT,
+                        joint_velocity_scale=1.0, ranges=None):
+    """:func:`check_jaco_status` through its vectorized checks, each naming the field it rejects."""
     check_count(message, "num_joints", num_joints)
     check_count(message, "num_fingers", num_fingers)
     joints = _finite_arrays(message, _JOINT_FIELDS, num_joints, "num_joints")
     fingers = _finite_arrays(message, _FINGER_FIELDS, num_fingers, "num_fingers")
-    velocity = joints[1] * joint_velocity_scale
+    with np.errstate(over="ignore"):  # an overflow is a rejection, just below
+        velocity = joints[1] * joint_velocity_scale
     if not np.all(np.isfinite(velocity)):  # finite on the wire, but not once scaled
         k = int(np.argmax(~np.isfinite(velocity)))
         reject(f"joint_velocity[{k}]", f"a number that stays finite times {joint_velocity_scale:g}",

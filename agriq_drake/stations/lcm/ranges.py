@@ -15,6 +15,7 @@ reading slightly past a limit (an overshoot, an encoder offset) is still a readi
 """
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -48,6 +49,23 @@ class StatusRanges:
     pitch_lower: float
     pitch_upper: float
     wheel_speed: float            # |omega_L|, |omega_R|
+
+    # The joints' bounds as tuples of floats, for the checks on floats (computed once).
+    @functools.cached_property
+    def joint_lower_values(self):
+        return tuple(self.joint_lower.tolist())
+
+    @functools.cached_property
+    def joint_upper_values(self):
+        return tuple(self.joint_upper.tolist())
+
+    @functools.cached_property
+    def joint_speed_values(self):
+        return tuple(self.joint_speed.tolist())
+
+    @functools.cached_property
+    def joint_speed_negated(self):
+        return tuple((-self.joint_speed).tolist())
 
 
 def check_range(field, values, lower, upper, unit="rad"):
