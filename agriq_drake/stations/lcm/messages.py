@@ -18,6 +18,8 @@ valid one. The hardware station's receivers skip the subscriber: each takes its 
 from a :class:`DatagramQueue` on the channel itself.
 """
 
+import functools
+import io
 import logging
 import math
 import struct
@@ -180,6 +182,21 @@ def _diagnose(lcm_type, data):
     return None
 
 
+# LCM field types whose decoding and encoding are exact inverses: every byte pattern of the
+# field decodes to a value that encodes to the same bytes (struct's 'd' copies the 8 bytes of a
+# double, NaN payloads included). Not float (a float32 NaN widened to a double may change),
+# boolean (any nonzero byte decodes to True, which encodes as 1) or string (see decode_message).
+_EXACT = frozenset({"int8_t", "int16_t", "int32_t", "int64_t", "byte", "double"})
+
+
+@functools.lru_cache(maxsize=None)
+def _round_trips(lcm_type):
+    """Whether every field of ``lcm_type`` is of an exact type (so decoding a datagram whole
+    proves it canonical)."""
+    names = getattr(lcm_type, "__typenames__", None)
+    return bool(names) and all(name in _EXACT for name in names)
+
+
 def decode_message(lcm_type, data):
     """Decode ``data`` (one datagram) as ``lcm_type``, or raise :class:`MessageRejected`.
 
@@ -204,6 +221,18 @@ def decode_message(lcm_type, data):
         reject("fingerprint", f"{len(fingerprint)} bytes", f"a datagram of {len(data)} bytes")
     if data[:len(fingerprint)] != fingerprint:
         reject("fingerprint", f"0x{fingerprint.hex()} ({lcm_type.__name__})", f"0x{data[:len(fingerprint)].hex()}")
+    if _round_trips(lcm_type):
+        # Integers, bytes and doubles only: a datagram the decoder reads to its last byte is the
+        # canonical encoding of what it decodes to, with no need to encode it again. Anything
+        # else (a short read, bytes left over) takes the checks below, which name it.
+        buffer = io.BytesIO(data)
+        buffer.seek(len(fingerprint))
+        try:
+            message = lcm_type._decode_one(buffer)
+        except Exception:  # noqa: BLE001 - judged below
+            message = None
+        if message is not None and buffer.tell() == len(data):
+            return message
     try:
         message = lcm_type.decode(data)
     except Exception as error:  # noqa: BLE001 - a decoder of untrusted bytes may raise anything
