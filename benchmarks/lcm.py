@@ -414,7 +414,7 @@ def _deploy_main(out, *argv):
     command_times = {}
     takein = {KINOVA_JACO_STATUS: [], AGRIQ_BASE_STATUS: []}
     lcm = DrakeLcm(scenario.lcm_url())
-    for channel, log in takein.items():  # first on the bus: called from the poll before the station's subscribers
+    for channel, log in takein.items():  # first on the bus: called from the poll before the station's queues hear
         lcm.Subscribe(channel, functools.partial(_stamp, log))
 
     def monitor(context):  # called at the end of every step, right after its publishes
