@@ -99,7 +99,8 @@ def run(baseline, seconds):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--baseline", default=DEFAULT_BASELINE, help=f"commit to compare with (default {DEFAULT_BASELINE})")
+    parser.add_argument("--baseline", default=DEFAULT_BASELINE,
+                        help=f"commit to compare with (default {DEFAULT_BASELINE})")
     parser.add_argument("--seconds", type=float, default=10.0, help="seconds of the task each tree runs (default 10)")
     parser.add_argument("--json", help="also write the figures as JSON to this path")
     args = parser.parse_args(argv)

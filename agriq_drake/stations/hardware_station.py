@@ -292,9 +292,11 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic", para
         for port in ("base.wheel_velocity_measured", "base.articulation_measured", "base.pitch_measured"):
             builder.ExportOutput(base_status.GetOutputPort(port), port)
         builder.ExportOutput(base_status.GetOutputPort("status_valid"), "base.status_valid")
-    estop = take_in(AGRIQ_ESTOP, lcmt_agriq_estop, lambda queue: EstopReceiver(queue=queue, commit_each_step=not forced), "estop")
+    estop = take_in(AGRIQ_ESTOP, lcmt_agriq_estop,
+                    lambda queue: EstopReceiver(queue=queue, commit_each_step=not forced), "estop")
     builder.ExportOutput(estop.GetOutputPort("safety.estop"), "safety.estop")
-    target = take_in(AGRIQ_TARGET, lcmt_agriq_target, lambda queue: TargetReceiver(queue=queue, commit_each_step=not forced), "target")
+    target = take_in(AGRIQ_TARGET, lcmt_agriq_target,
+                     lambda queue: TargetReceiver(queue=queue, commit_each_step=not forced), "target")
     builder.ExportOutput(target.GetOutputPort("perception.X_RT"), "perception.X_RT")
     builder.ExportOutput(target.GetOutputPort("perception.target_id"), "perception.target_id")
     diagram = builder.Build()

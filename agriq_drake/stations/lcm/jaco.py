@@ -128,7 +128,8 @@ def _jaco_status_on_floats(message, num_joints, num_fingers, joint_velocity_scal
                 and _within(velocity, ranges.joint_speed_negated, ranges.joint_speed_values)):
             return None
         to_wire = FINGER_URDF_TO_SDK
-        lower, upper, speed = ranges.finger_lower * to_wire, ranges.finger_upper * to_wire, ranges.finger_speed * to_wire
+        lower, upper = ranges.finger_lower * to_wire, ranges.finger_upper * to_wire
+        speed = ranges.finger_speed * to_wire
         if not (all(lower <= value <= upper for value in fingers[0])
                 and all(-speed <= value <= speed for value in fingers[1])):
             return None

@@ -31,8 +31,8 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.lcm import LcmSubscriberSystem, PySerializer
 
-__all__ = ["DatagramQueue", "Datagrams", "MakeTolerantLcmSubscriber", "MessageRejected", "TolerantSerializer", "decode_message",
-           "message_key", "reject", "utime_from_seconds"]
+__all__ = ["DatagramQueue", "Datagrams", "MakeTolerantLcmSubscriber", "MessageRejected", "TolerantSerializer",
+           "decode_message", "message_key", "reject", "utime_from_seconds"]
 
 
 # Characters of the received value kept in a rejection's text.

@@ -200,7 +200,8 @@ class ValidatingReceiver(LeafSystem):
 
     # --- queries -------------------------------------------------------------------------
     def memory(self, context):
-        """The :class:`ReceiverMemory` after examining the current input."""
+        """The :class:`ReceiverMemory` after examining the current input (with a queue: as the last
+        take-in or commit wrote it)."""
         return self._memory.Eval(context)
 
     def committed(self, context):
@@ -325,9 +326,8 @@ class ValidatingReceiver(LeafSystem):
         since = memory.examined_time  # the last commit before the message was seen
         if clock is None or "restarts" in changes or utime / 1e6 > clock[0] / 1e6 + (since - clock[1]):
             clock = (utime, since)
-        return memory.replace(values=values, utime=utime, accepted_time=since,
-                                   seen_time=now, examined_key=key, accepted_key=key, accepted=memory.accepted + 1,
-                                   pending=None, clock=clock, **changes)
+        return memory.replace(values=values, utime=utime, accepted_time=since, seen_time=now, examined_key=key,
+                              accepted_key=key, accepted=memory.accepted + 1, pending=None, clock=clock, **changes)
 
     def _jumped(self, memory, utime, now):
         """None when ``utime`` belongs to the current stream (ordered as usual); else a function
@@ -352,7 +352,7 @@ class ValidatingReceiver(LeafSystem):
                   f"clock ({memory.utime} us plus the time since), received {utime} ({jump:+.6g} s off: held until "
                   f"a second message confirms a new stream)")
         return lambda key, values: memory.replace(examined_key=key, rejections=memory.rejections + 1,
-                                                       last_rejection=reason, pending=(utime, now))
+                                                  last_rejection=reason, pending=(utime, now))
 
     def _off(self, utime, since_utime, since_time, now, clock=None):
         """Whether ``utime`` is off the clock that read ``since_utime`` at receiver time ``since_time``
