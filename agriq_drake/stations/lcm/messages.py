@@ -340,7 +340,8 @@ class DatagramQueue:
     good one is counted as a duplicate (:meth:`duplicates`); its content is the same, so the
     receivers, which key freshness on ``utime``, see nothing new. Counts are per queue (one
     per channel taken in), not per Context, like a subscriber's receive buffer; the receivers
-    count their rejections per Context.
+    count their rejections per Context. A datagram is taken once: of two Contexts of one
+    receiver (a Context and its clone), the first to take in gets it.
 
     The hardware station's receivers take from their queue themselves
     (:class:`~agriq_drake.stations.lcm.receiver.ValidatingReceiver`'s ``queue``); a
