@@ -11,9 +11,11 @@ valid-but-unusual messages: extreme finite values, quaternions at the tolerance,
 utime jumps) go three ways:
 
 - pure: ``decode_message`` + the channel's ``check_*`` function;
-- as the running code does: the subscriber's ``TolerantSerializer.Deserialize``
-  into the subscriber's value, ``FixValue`` on the receiver's input, ``Eval`` of
-  every output, ``ExecuteForcedEvents`` (the per-step commit);
+- as the running code does: on the controller's side the datagram heard by the
+  receiver's ``DatagramQueue`` and taken in (``take_in``, as the hardware station's
+  receivers are), on the emulator's the subscriber's ``TolerantSerializer.Deserialize``
+  into the subscriber's value and ``FixValue`` on the receiver's input; then ``Eval`` of
+  every output and ``ExecuteForcedEvents`` (the per-step commit);
 - raw: the datagram itself ``FixValue``'d on a second receiver (which decodes it).
 
 ``AGRIQ_BASE_SETPOINT`` goes through ``BaseBridge.handle_datagram`` of the base
@@ -92,7 +94,7 @@ def format_tally(t):
                 f"{e['log_bound']} over {e['elapsed_s']:.0f} s of clock; {e['refusals_mentioned_in_log']} more "
                 "counted in them")
     else:
-        row("decode failures (TolerantSerializer)", sum(t.decode_failures.values()), _fields_text(t.decode_failures))
+        row("decode failures (DatagramQueue)", sum(t.decode_failures.values()), _fields_text(t.decode_failures))
         row("rejections (receiver)", sum(t.rejections.values()), _fields_text(t.rejections))
         row("accepted", t.accepted, f"of which valid-but-unusual {t.accepted_unusual}")
         row("unchanged (same message held)", t.unchanged)

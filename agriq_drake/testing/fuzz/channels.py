@@ -418,7 +418,7 @@ def make_channels():
         Channel("KINOVA_JACO_STATUS", "KINOVA_JACO_STATUS (joint_velocity_scale=2)", "controller", lcmt_jaco_status,
                 JACO_STATUS, _jaco_status_valid, _counts_and_finite(JACO_STATUS, velocity_scale=2.0),
                 check=lambda m: check_jaco_status(m, joint_velocity_scale=2.0),
-                make_receiver=lambda: JacoStatusReceiver(joint_velocity_scale=2.0),
+                make_receiver=lambda **kwargs: JacoStatusReceiver(joint_velocity_scale=2.0, **kwargs),
                 expected=_jaco_status_expected(2.0), unusual=_doubles_unusual(JACO_STATUS, velocity_scale=2.0),
                 specials=_count_specials(JACO_STATUS, None), in_loop=False),
         Channel("AGRIQ_BASE_STATUS", "AGRIQ_BASE_STATUS", "controller", lcmtypes.lcmt_agriq_base_status, BASE_STATUS,

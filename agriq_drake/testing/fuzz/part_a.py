@@ -223,24 +223,30 @@ def _safe_repr(value):
 # Part A: decode and validation.
 
 class Feed:
-    """One receiver, fed the way the running code feeds it (``mode`` "serializer": a
-    TolerantSerializer decodes into the subscriber's value, which is fixed on the input) or
-    with raw datagrams (``mode`` "raw")."""
+    """One receiver, fed the way the running code feeds it (``mode`` "serializer": on the
+    controller's side the receiver takes each datagram from its DatagramQueue, as the hardware
+    station's do; on the emulator's a TolerantSerializer decodes into the subscriber's value,
+    which is fixed on the input) or with raw datagrams (``mode`` "raw")."""
 
     def __init__(self, channel, mode):
         from pydrake.common.value import AbstractValue
         from pydrake.systems.framework import PortDataType
 
-        from agriq_drake.stations.lcm.messages import TolerantSerializer
+        from agriq_drake.stations.lcm.messages import DatagramQueue, TolerantSerializer
 
         self.channel, self.mode, self._make_value = channel, mode, AbstractValue.Make
-        self.receiver = channel.make_receiver()
+        self.queue = DatagramQueue(channel.lcm_type) if mode == "serializer" and channel.side == "controller" else None
+        self.receiver = channel.make_receiver() if self.queue is None else channel.make_receiver(queue=self.queue)
         self.receiver.set_name(f"fuzz_{mode}_receiver")
         self.context = self.receiver.CreateDefaultContext()
-        self.port = self.receiver.get_input_port(0)
-        self.serializer = TolerantSerializer(channel.lcm_type) if mode == "serializer" else None
+        self.serializer = (TolerantSerializer(channel.lcm_type) if mode == "serializer" and self.queue is None
+                           else None)
+        # What counts the datagrams that do not decode: the queue, the serializer's queue, or nothing (raw).
+        self.decoder = self.queue if self.queue is not None else self.serializer
+        self.port = None if self.queue is not None else self.receiver.get_input_port(0)
         self.value = AbstractValue.Make(channel.lcm_type())
-        self.port.FixValue(self.context, self.value)
+        if self.port is not None:
+            self.port.FixValue(self.context, self.value)
         self.outputs = [(self.receiver.get_output_port(i).get_name(), self.receiver.get_output_port(i),
                          self.receiver.get_output_port(i).get_data_type() == PortDataType.kAbstractValued)
                         for i in range(self.receiver.num_output_ports())]
@@ -252,14 +258,18 @@ class Feed:
     def step(self, payload, parsed, violations, ambiguous, kind, t, tally):
         """Present one payload, evaluate every output, commit; check all against the oracle.
         Returns True if the receiver accepted it."""
-        path = "receiver via TolerantSerializer" if self.mode == "serializer" else "receiver fed raw datagrams"
+        path = ("receiver via its DatagramQueue" if self.queue is not None else "receiver via TolerantSerializer"
+                if self.mode == "serializer" else "receiver fed raw datagrams")
         counter = None if self.mode == "serializer" else tally.raw
         context = self.context
         context.SetTime(t)
         before = self.memory()
-        failures = self.serializer.failures() if self.serializer else 0
+        failures = self.decoder.failures() if self.decoder else 0
         try:
-            if self.serializer:
+            if self.queue is not None:
+                self.queue.hear(payload)
+                self.receiver.take_in(context)
+            elif self.serializer:
                 self.serializer.Deserialize(payload, self.value)
                 self.port.FixValue(context, self.value)
             else:
@@ -275,7 +285,7 @@ class Feed:
             tally.extra.setdefault(f"resets_{self.mode}", []).append(t)
             self.__init__(self.channel, self.mode)
             return False
-        decode_failed = bool(self.serializer) and self.serializer.failures() > failures
+        decode_failed = bool(self.decoder) and self.decoder.failures() > failures
         accepted = after.accepted > before.accepted
         rejected = after.rejections > before.rejections
         actual = "decode_failure" if decode_failed else "accept" if accepted else "reject" if rejected else "unchanged"
@@ -291,7 +301,7 @@ class Feed:
                   else None)
         if stream is not None:  # off the stream's clock (docs/lcm_contract.md R6): held, or a new stream confirmed
             stale = stream == "reject"
-        if self.serializer:
+        if self.decoder:
             if not parsed.ok:
                 expected = "decode_failure"
             elif payload == before.examined_key:
@@ -311,14 +321,14 @@ class Feed:
             tally.problem("malformed_accepted", path, kind, payload,
                           f"accepted; the oracle expected {expected} ({signature})", signature=signature)
         elif expected == "accept" and actual != "accept" and not ambiguous:
-            reason = self.serializer.last_failure() if decode_failed else after.last_rejection
+            reason = self.decoder.last_failure() if decode_failed else after.last_rejection
             tally.problem("valid_rejected", path, kind, payload, f"{actual}: {reason}", signature=reason[:80])
         elif actual != expected and not ambiguous:
             tally.note("classification", path, kind, payload, f"{actual}, the oracle expected {expected} "
                        f"({signature})")
         # The reason of a rejection.
         if actual in ("decode_failure", "reject"):
-            reason = self.serializer.last_failure() if decode_failed else after.last_rejection
+            reason = self.decoder.last_failure() if decode_failed else after.last_rejection
             self._check_reason(reason, actual, parsed, violations, stale, kind, payload, path, tally)
             field, _ = field_of(reason)
             bucket = tally.decode_failures if actual == "decode_failure" else tally.rejections
