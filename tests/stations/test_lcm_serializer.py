@@ -71,6 +71,9 @@ def test_a_receiver_on_a_queue_takes_its_batches_itself_at_a_take_in_or_a_commit
     assert receiver.GetOutputPort("time_measured").Eval(context)[0] == 3e-6
     with pytest.raises(ValueError, match="queue: expected a DatagramQueue of lcmt_agriq_target"):
         TargetReceiver(queue=DatagramQueue(bytes))
+    plain = TargetReceiver()
+    with pytest.raises(ValueError, match="expected a receiver built with a queue to take in"):
+        plain.take_in(plain.CreateDefaultContext())
 
 
 def test_a_receiver_taken_in_by_a_loop_commits_at_each_take_in_and_never_on_its_own():

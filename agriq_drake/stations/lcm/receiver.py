@@ -221,11 +221,6 @@ class ValidatingReceiver(LeafSystem):
         """How many messages this context has accepted."""
         return self.memory(context).accepted
 
-    @property
-    def queue(self):
-        """The DatagramQueue this receiver takes in from, or None (it reads its input port)."""
-        return self._queue
-
     def take_in(self, context):
         """Examine what the queue holds (at the context's time) and write the memory at once, so
         that everything evaluated next reads it; True if anything came. Only with a ``queue``.
@@ -234,6 +229,9 @@ class ValidatingReceiver(LeafSystem):
         next was absent at this instant (its ``examined_time``). A receiver built with
         ``commit_each_step=False`` is committed by its take-ins alone (and at initialization
         and a forced event): the loop that runs it takes it in at every tick."""
+        if self._queue is None:
+            raise ValueError(f"{self.get_name() or type(self).__name__}: expected a receiver built with a queue to "
+                             "take in, received one that reads its input port")
         batch = self._queue.take()
         state = context.get_mutable_abstract_state(self._memory_index)
         before, now = state.get_value(), context.get_time()
