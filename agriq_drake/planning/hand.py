@@ -121,7 +121,7 @@ def step(limits, grip, command, fingers, now):
     moved = fingers - grip.progress >= STALL_STEP
     if moved.any() or not np.array_equal(velocity, grip.velocity):
         grip = grip.replace(velocity=velocity, progress=np.where(moved, fingers, grip.progress),
-                                   progress_time=np.where(moved, now, grip.progress_time))
+                            progress_time=np.where(moved, now, grip.progress_time))
     progress_time = grip.progress_time
     if grip.verdict == Verdict.GRASPED:
         if np.count_nonzero(_holding(limits, fingers, grip.grasp)) < HOLDING_FINGERS:

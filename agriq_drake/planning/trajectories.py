@@ -71,7 +71,7 @@ def _check_limits(value, name, size):
 
 
 # rad: a displacement below this binds no limit (far under any joint encoder's resolution).
-_STILL = 1e-12
+_NEGLIGIBLE_DISTANCE = 1e-12
 
 
 class JointMove:
@@ -124,9 +124,9 @@ class JointMove:
         self.continuous_mask = continuous
 
         # Limits of the shared scaling s in [0, 1]: joints that do not move do not bind, nor does
-        # one that moves less than _STILL (its limit over its distance would overflow).
+        # one that moves less than _NEGLIGIBLE_DISTANCE (its limit over its distance would overflow).
         distance = np.abs(self.delta)
-        moving = distance > _STILL
+        moving = distance > _NEGLIGIBLE_DISTANCE
         if not np.any(moving):
             self._s_speed = self._s_acceleration = math.inf
             self._t_accelerate = self.duration = 0.0

@@ -105,7 +105,7 @@ def _decision(memory, wheels, pitch_rate, arm_position, arm_velocity, finger_vel
     """The _Decision of these commands, whose memory is ``memory`` with ``changes`` and the
     commands themselves (what the tick hands over is what the next one starts from)."""
     return _handed_over(memory.replace(wheels=wheels, pitch_rate=pitch_rate, arm_position=arm_position,
-                                            arm_velocity=arm_velocity, finger_velocity=finger_velocity, **changes))
+                                       arm_velocity=arm_velocity, finger_velocity=finger_velocity, **changes))
 
 
 def _handed_over(memory):
@@ -283,7 +283,6 @@ class SafetyLimiter(LeafSystem):
         try:
             decision = self._decide(context)
         except Exception as error:  # noqa: BLE001 - the limiter itself must fail safe
-            memory = context.get_abstract_state(self._memory_index).get_value()
             hold = memory.hold if memory.hold is not None else memory.arm_position
             hold = hold if hold is not None else np.zeros(ARM_JOINT_COUNT)
             decision = _decision(memory, np.zeros(2), 0.0, hold, np.zeros(ARM_JOINT_COUNT), _NO_FINGER_MOTION,

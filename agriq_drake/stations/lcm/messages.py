@@ -490,10 +490,6 @@ class TolerantSerializer(PySerializer):
         """Keep ``data``, a datagram of the channel, for the next batch (an LCM handler)."""
         self.queue.hear(data)
 
-    def drop_backlog(self):
-        """Forget the datagrams heard so far but the newest."""
-        self.queue.drop_backlog()
-
     def Deserialize(self, buffer, abstract_value):
         batch = self.queue.take(bytes(buffer))
         if batch is not None:
