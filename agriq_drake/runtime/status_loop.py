@@ -17,7 +17,7 @@ import time
 
 from agriq_drake.timing import TIMING
 
-__all__ = ["StatusDrivenLoop", "LoopObserver", "next_tick", "tick_deadline", "LEAD_LIMIT", "PAIR_WAIT",
+__all__ = ["StatusDrivenLoop", "LoopObserver", "next_tick", "on_grid", "tick_deadline", "LEAD_LIMIT", "PAIR_WAIT",
            "DRAIN_LIMIT", "TICK_GRACE"]
 
 LEAD_LIMIT = TIMING.lead_limit
@@ -151,7 +151,7 @@ class StatusDrivenLoop:
         ticks in between, unpublished, with what it had; the messages are then taken in at
         the last of them, one period before ``until``, so a receiver sees the sender's clock
         and its own advance alike across the stall (not a jump of the stream)."""
-        late = until - self._period
+        late = on_grid(until - self._period, self._period)
         if late > self._simulator.get_context().get_time() + 1e-9:
             self._simulator.AdvanceTo(late)
         for receiver, context in self._receivers:
@@ -169,12 +169,21 @@ def tick_deadline(started, time_, period, realtime_rate=1.0, grace=TICK_GRACE):
     return started + (time_ + period) / realtime_rate + grace
 
 
+def on_grid(time_, period):
+    """The tick instant nearest ``time_``: ``k * period`` for an integer k, the very float at which
+    Drake schedules a periodic event of that period (``LeafSystem``'s next update time is
+    ``offset + k * period``). A sum of periods drifts off it (0.01 added six times is not
+    ``6 * 0.01``), and a context a few ulps before an event's instant runs that event's updates at
+    another time than its publish, invalidating every cache the publish filled."""
+    return round(time_ / period) * period
+
+
 def next_tick(now, time_, period, lead_limit=LEAD_LIMIT):
     """Where a tick at ``time_`` advances to, the wall clock being at ``now`` (both in the
     controller's seconds): None if the controller is more than ``lead_limit`` ticks ahead of the
     wall clock (a burst of statuses: what came waits for its tick), else the next tick, or, if
     the loop has fallen behind, the last tick time not after the wall clock (the ticks in
-    between run their updates unpublished)."""
+    between run their updates unpublished); always a tick instant (:func:`on_grid`)."""
     if time_ > now + lead_limit * period + 1e-9:
         return None
-    return max(time_ + period, math.floor(now / period + 1e-9) * period)
+    return max(round(time_ / period) + 1, math.floor(now / period + 1e-9)) * period

@@ -121,9 +121,14 @@ def test_each_tick_publishes_once_right_after_the_take_in_and_the_limiter_keeps_
     assert np.ptp(one_late, axis=0).max() > 1e-4  # a command built from the previous status would show
 
 
-def test_each_tick_examines_each_status_once_and_evaluates_the_base_law_and_the_limiter_once(monkeypatch):
+@pytest.mark.parametrize("clock", ["grid", "deploy"])
+def test_each_tick_examines_each_status_once_and_evaluates_the_base_law_and_the_limiter_once(clock, monkeypatch):
     """What a status costs: its examination, the base law and the limiter's decision each happen once in
-    the tick that takes it in, not again in the tick's updates that commit them."""
+    the tick that takes it in, not again in the tick's updates that commit them. ``deploy``: each
+    tick's end from :func:`next_tick`, as deploy's loop computes it (a sum of periods would drift off
+    the instants of Drake's periodic events, and the updates would then run at another time than the
+    publish, deciding again)."""
+    from agriq_drake.runtime.status_loop import next_tick
     from agriq_drake.stations.lcm.receiver import ValidatingReceiver
     from agriq_drake.systems.base_motion_controller import BaseMotionController
     from agriq_drake.systems.safety_limiter import SafetyLimiter
@@ -151,12 +156,13 @@ def test_each_tick_examines_each_status_once_and_evaluates_the_base_law_and_the_
         lcm.Publish(KINOVA_JACO_STATUS, jaco_status(utime=k * 10_000, position=q, velocity=np.zeros(7)).encode())
         lcm.Publish(AGRIQ_BASE_STATUS, base_status(utime=k * 10_000).encode())
         assert loop.wait()
-        loop.tick((k + 1) * PERIOD)
+        now = context.get_time()
+        loop.tick((k + 1) * PERIOD if clock == "grid" else next_tick(now=now, time_=now, period=PERIOD))
+        assert context.get_time() == (k + 1) * PERIOD  # exactly an instant of the periodic events
         # The take-in wrote each status into its receiver's memory, and the tick's commit kept it.
         for channel in (KINOVA_JACO_STATUS, AGRIQ_BASE_STATUS):
             receiver = station.receivers[channel]
             assert receiver.committed(receiver.GetMyContextFromRoot(context)).utime == k * 10_000, (k, channel)
-    assert context.get_time() == pytest.approx(30 * PERIOD)
     counts = {}
     for call in calls:
         if call[2] >= 1:  # after the initialization's own evaluations
@@ -297,6 +303,18 @@ def test_the_controller_clock_follows_the_statuses_within_the_lead_limit_and_cat
     assert next_tick(now=0.50, time_=0.50 + (LEAD_LIMIT + 1) * h, period=h) is None
     # Behind (a stall): straight to the last tick time not after the wall clock.
     assert next_tick(now=0.567, time_=0.50, period=h) == pytest.approx(0.56)
+
+
+def test_every_tick_lands_exactly_on_an_instant_of_drake_s_periodic_events():
+    from agriq_drake.runtime.status_loop import next_tick, on_grid
+
+    h = PERIOD
+    time_ = 0.0
+    for k in range(1, 20_001):  # 200 s of ticks, each from the last, as deploy's loop goes
+        time_ = next_tick(now=time_, time_=time_, period=h)
+        assert time_ == k * h, k  # not approximately: the float Drake schedules the k-th event at
+    assert next_tick(now=0.567, time_=0.50, period=h) == 56 * h
+    assert on_grid(57 * h - h, h) == 56 * h and on_grid(0.1 + 0.2, 0.1) == 3 * 0.1
 
 
 def test_the_stop_path_sends_zero_velocities_packed_by_the_senders_each_newer_than_the_last():
