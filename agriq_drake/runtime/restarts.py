@@ -20,6 +20,7 @@ continuous is a stepped clock, said once, and the task goes on.
 """
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -67,6 +68,10 @@ class RestartWatch:
         self._rates = rated_rates(params)
         # The continuous joints' raw angles are compared modulo a turn (a driver may wrap them).
         self._wrapped = {"position": ~np.isfinite(np.array(params.arm.position_limits_rad()[0], float))}
+        # The same as Python floats, for the check of a tick whose state is continuous (_continuous).
+        self._float_rates = {key: (rate.tolist() if isinstance(rate, np.ndarray) else float(rate))
+                             for key, rate in self._rates.items()}
+        self._float_wrapped = {key: mask.tolist() for key, mask in self._wrapped.items()}
         self._watched = []
         for channel, receiver in receivers.items():
             if channel not in (KINOVA_JACO_STATUS, AGRIQ_BASE_STATUS):
@@ -100,11 +105,17 @@ class RestartWatch:
         if before.values is None or memory.values is None:
             return []
         elapsed = min(max(memory.seen_time - before.seen_time, 0.0), STOP_BOUND)
+        if self._continuous(before.values, memory.values, elapsed):
+            return []
+        return self._array_jumps(before.values, memory.values, elapsed)
+
+    def _array_jumps(self, before, after, elapsed):
+        """Each reading of ``after`` further from ``before`` than its reach in ``elapsed`` s, described."""
         jumps = []
         for key, tolerance in JUMP_TOLERANCE.items():
-            if key not in before.values or key not in memory.values:
+            if key not in before or key not in after:
                 continue
-            change = np.asarray(memory.values[key], float) - np.asarray(before.values[key], float)
+            change = np.asarray(after[key], float) - np.asarray(before[key], float)
             if key in self._wrapped and change.shape == self._wrapped[key].shape:
                 change = np.where(self._wrapped[key], np.angle(np.exp(1j * change)), change)
             change = np.abs(change)
@@ -115,3 +126,41 @@ class RestartWatch:
                 bound = float(np.broadcast_to(reach, change.shape)[k])
                 jumps.append(f"{key}[{k}] by {change[k]:.3g} rad in {elapsed:.3g} s, at most {bound:.3g}")
         return jumps
+
+    def _continuous(self, before, after, elapsed):
+        """True if every reading of ``after`` lies within its reach of ``before`` by at least
+        ``_MARGIN`` (so :meth:`_jumps`'s arrays would find no jump), on Python floats: a
+        tick's usual case at a fraction of the arrays' cost. False decides nothing: the arrays judge."""
+        for key, tolerance in JUMP_TOLERANCE.items():
+            old, new = before.get(key), after.get(key)
+            if old is None or new is None:
+                continue
+            old, new = _floats(old), _floats(new)
+            rate, wrapped = self._float_rates[key], self._float_wrapped.get(key)
+            if (old is None or new is None or len(old) != len(new) or (wrapped is not None and len(wrapped) != len(old))
+                    or (type(rate) is not float and len(rate) != len(old))):
+                return False
+            for i, (a, b) in enumerate(zip(old, new)):
+                change = b - a
+                if wrapped is not None and wrapped[i]:
+                    change = math.remainder(change, math.tau)
+                reach = tolerance + (rate if type(rate) is float else rate[i]) * elapsed
+                if not abs(change) < reach - _MARGIN:  # NaN is not continuous either
+                    return False
+        return True
+
+
+# rad: how far inside its reach a reading must be for _continuous to decide without the arrays
+# (the two compute a wrapped angle's change with different roundings).
+_MARGIN = 1e-9
+
+
+def _floats(value):
+    """A reading as a sequence of floats: an array's list, a number as one; None for anything else."""
+    if type(value) is np.ndarray:
+        return value.tolist() if value.ndim == 1 else None
+    if isinstance(value, (float, int)):
+        return (float(value),)
+    if isinstance(value, (list, tuple)):
+        return value
+    return None

@@ -2,8 +2,12 @@
 robot (its state jumped further than its speed allows) ends the task, whether or not its
 clock said so (agriq_drake/runtime/restarts.py, used by deploy)."""
 
+import functools
+
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from agriq_drake.params import load_robot_parameters
 from agriq_drake.runtime.restarts import RestartWatch
@@ -65,3 +69,48 @@ def test_motion_at_the_rated_speed_and_a_continuous_joint_s_wrap_are_not_jumps()
         return q
 
     assert watched(clock(60), arm_position=moving) == []
+
+
+@functools.lru_cache(maxsize=1)
+def _watch_alone():
+    """A RestartWatch with nothing to watch: its judgement of two readings, on their own."""
+    return RestartWatch({}, None, None, load_robot_parameters())
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data())
+def test_the_float_check_of_a_continuous_state_never_clears_a_jump_the_arrays_would_find(data):
+    """RestartWatch._continuous, the per-tick check on floats, says "continuous" only where the arrays'
+    judgement finds no jump; moves near the bounds, wraps of the continuous joints and NaN included."""
+    from types import SimpleNamespace
+
+    watch = _watch_alone()
+    rates = watch._rates
+    elapsed = data.draw(st.floats(0.0, 0.6), label="elapsed")
+    reading = st.floats(-20.0, 20.0)
+    before, after = {}, {}
+    for key in ("position", "finger_position", "articulation", "pitch", "wheel_angle"):
+        size = {"position": 7, "finger_position": 3, "wheel_angle": 2}.get(key, 1)  # as the receivers hold them
+        old = np.array(data.draw(st.lists(reading, min_size=size, max_size=size), label=f"{key} before"))
+        reach = 0.05 + np.asarray(rates[key], float) * min(elapsed, 0.5)  # around the bounds, both sides
+        scale = data.draw(st.lists(st.sampled_from([0.0, 0.5, 0.999, 1.0, 1.001, 2.0]), min_size=size,
+                                   max_size=size), label=f"{key} scale")
+        turns = data.draw(st.lists(st.integers(-3, 3), min_size=size, max_size=size), label=f"{key} turns")
+        new = old + np.asarray(scale) * reach + 2.0 * np.pi * np.asarray(turns)
+        if data.draw(st.booleans(), label=f"{key} nan"):
+            new[0] = np.nan
+        before[key], after[key] = old, new
+    memories = SimpleNamespace(values=before, seen_time=0.0), SimpleNamespace(values=after, seen_time=elapsed)
+    assert watch._jumps(*memories) == watch._array_jumps(before, after, min(elapsed, 0.5)), (before, after)
+
+
+def test_a_tick_s_small_move_is_judged_continuous_on_floats_alone():
+    watch = _watch_alone()
+    before = {"position": np.linspace(0.1, 0.7, 7), "finger_position": np.zeros(3), "pitch": np.array([0.1]),
+              "articulation": np.zeros(1), "wheel_angle": np.array([3.0, -1.0])}
+    after = {key: np.asarray(value) + 1e-3 for key, value in before.items()}
+    after["position"][4] += 2.0 * np.pi  # a continuous joint's wrap
+    assert watch._continuous(before, after, 0.01)
+    after["pitch"] += 0.2
+    assert not watch._continuous(before, after, 0.01)
+    assert watch._array_jumps(before, after, 0.01) == ["pitch[0] by 0.201 rad in 0.01 s, at most 0.051"]
