@@ -274,12 +274,15 @@ def MakeController(scenario, target_count=None, *, planning=None, files=None):
 
 
 def MakeSimulation(scenario, target_poses=None, *, target_names=None, with_geometry=False, meshcat=None, faults=None,
-                   planning=None, files=None):
+                   planning=None, files=None, station_files=None):
     """The controller wired to the scenario's simulated station (a :class:`Simulation`).
 
     The station's perception observes ``target_poses`` (X_OT, (N, 4, 4)), by default
     the scenario's targets; ``target_names`` as for :func:`MakeStation`. The scenario's
-    files are read once, here, unless ``files`` gives them.
+    files are read once, here, unless ``files`` gives them. ``station_files`` (a
+    ScenarioFiles, ``files`` by default) is the simulated robot's and world's, when they
+    are not what the controller knows: a robot whose dimensions differ from the
+    parameters the controller plans with (a campaign's model mismatch).
 
     With a ``meshcat``, a MeshcatVisualizer of the station's geometry is added
     (``Simulation.visualizer``), publishing every REPLAY_PERIOD seconds. With
@@ -297,7 +300,8 @@ def MakeSimulation(scenario, target_poses=None, *, target_names=None, with_geome
         injector = PortFaultInjector(faults, period=scenario.controller.control_period)
     files = _files(scenario, files)
     station = MakeStation(scenario, target_poses=target_poses, target_names=target_names,
-                          with_geometry=with_geometry or meshcat is not None, files=files)
+                          with_geometry=with_geometry or meshcat is not None,
+                          files=files if station_files is None else station_files)
     station = builder.AddNamedSystem("station", station)
     count = len(files.target_poses if target_poses is None else target_poses)
     controller = MakeController(scenario, count, planning=planning, files=files)

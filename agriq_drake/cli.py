@@ -19,7 +19,7 @@ import typing
 
 import numpy as np
 
-from agriq_drake import base_bridge_command, deploy_command, sim_command
+from agriq_drake import base_bridge_command, campaign_command, deploy_command, sim_command
 from agriq_drake._argtypes import finite_float
 
 from agriq_drake.poses import (PLAN_BASE, PLAN_C_MOD_MIN, PLAN_POSITION, PLAN_RPY_DEG, base_state_from_degrees,
@@ -324,6 +324,7 @@ def main(argv=None):
     sim_command.add_parser(subparsers)
     base_bridge_command.add_parser(subparsers)
     deploy_command.add_parser(subparsers)
+    campaign_command.add_parser(subparsers)
     args = parser.parse_args(argv)
     return args.run(args)
 

@@ -351,8 +351,10 @@ def stem_hang_point(grapes: GrapeParameters, target: GrapeTarget):
     return [x, y, z + grapes.radius + grapes.stem.length]
 
 
-def add_vineyard(plant, *, bunches="welded"):
-    """Add ``models/vineyard_row.sdf`` to ``plant`` (not finalized).
+def add_vineyard(plant, *, bunches="welded", vineyard=None):
+    """Add ``models/vineyard_row.sdf`` to ``plant`` (not finalized); with ``vineyard`` (a
+    VineyardParameters), the model generated from it (:func:`vineyard_sdf`) instead, as that
+    file is from ``models/vineyard.yaml`` (a campaign's drawn row).
 
     Parameters
     ----------
@@ -372,7 +374,10 @@ def add_vineyard(plant, *, bunches="welded"):
         raise ValueError(f"bunches: expected one of {BUNCHES}, received {bunches!r}")
     parser = make_parser(plant)
     parser.SetStrictParsing()  # the generated file parses without a warning; keep it so
-    (instance,) = parser.AddModels(url=VINEYARD_SDF_URL)
+    if vineyard is None:
+        (instance,) = parser.AddModels(url=VINEYARD_SDF_URL)
+    else:
+        (instance,) = parser.AddModelsFromString(vineyard_sdf(vineyard), "sdf")
     if bunches == "welded":
         for body in bunch_bodies(plant, instance):
             plant.WeldFrames(plant.world_frame(), body.body_frame(), plant.GetDefaultFloatingBaseBodyPose(body))

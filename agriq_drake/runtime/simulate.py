@@ -11,7 +11,7 @@ import dataclasses
 
 import numpy as np
 
-__all__ = ["make_simulator", "simulate_task", "sample_truth", "SampleTruth", "TASK_STEP", "AT_REST_SPEED"]
+__all__ = ["make_simulator", "simulate_task", "TaskTimeout", "sample_truth", "SampleTruth", "TASK_STEP", "AT_REST_SPEED"]
 
 # m/s: a sample slower than this is at rest.
 AT_REST_SPEED = 0.01
@@ -29,7 +29,12 @@ def make_simulator(scenario, diagram):
     return simulator
 
 
-def simulate_task(diagram, poses, duration, progress=None, step=TASK_STEP, *, simulator=None, kinematics=None):
+class TaskTimeout(RuntimeError):
+    """The task's wall-clock deadline passed before it was done (:func:`simulate_task`)."""
+
+
+def simulate_task(diagram, poses, duration, progress=None, step=TASK_STEP, *, simulator=None, kinematics=None,
+                  deadline=None):
     """Run the task of a MakeSimulation ``diagram`` over the targets ``poses`` (X_OT).
 
     Advances in ``step`` s until the supervisor is done or ``duration`` s passed,
@@ -39,8 +44,11 @@ def simulate_task(diagram, poses, duration, progress=None, step=TASK_STEP, *, si
     given) places the true end effector. Returns ``(report, truth, phase, simulated time)``: the supervisor's list of
     TargetOutcome, {target index: (position error m, orientation error deg)} of the true
     end effector against the true target at the end of its grasp (the simulation's
-    ground truth), and the last phase.
+    ground truth), and the last phase. ``deadline``: a ``time.monotonic()`` instant after
+    which the next step raises :class:`TaskTimeout` (a campaign's bound on one run).
     """
+    import time
+
     from pydrake.systems.analysis import Simulator
 
     from agriq_drake.kinematics.whole_body import default_kinematics
@@ -51,6 +59,9 @@ def simulate_task(diagram, poses, duration, progress=None, step=TASK_STEP, *, si
     kinematics = kinematics if kinematics is not None else default_kinematics()
     truth, last = {}, None
     while context.get_time() < duration:
+        if deadline is not None and time.monotonic() > deadline:
+            raise TaskTimeout(f"the task was not done after its wall-clock bound, at {context.get_time():.1f} s "
+                              f"of simulated time")
         simulator.AdvanceTo(min(context.get_time() + step, duration))
         phase = Phase(int(diagram.GetOutputPort("phase").Eval(context)[0]))
         current = int(diagram.GetOutputPort("target").Eval(context)[0])

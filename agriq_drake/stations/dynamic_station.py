@@ -370,7 +370,7 @@ def MakeDynamicStation(initial_q, *, kinematics, parameters, plant_config=None, 
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(plant_config, builder)
     robot = add_robot(plant, base_joint=None)
-    world = add_vineyard(plant, bunches="free")
+    world = add_vineyard(plant, bunches="free", vineyard=vineyard)  # the model of these bunches
 
     # Actuators: gains before Finalize (the no-argument index list works then).
     front_wheels = {wheel_joint_name(w): ("left" if "_left_" in w else "right") for w in wheel_names("front")}

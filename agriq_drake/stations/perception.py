@@ -25,11 +25,11 @@ _R_OE_ACROSS_ROW = np.array([[0.0, 0.0, 1.0],
                              [-1.0, 0.0, 0.0]])
 
 
-def grasp_pose(position):
+def grasp_pose(position, approach_yaw=0.0):
     """Grasp pose X_OT (4, 4) of a bunch at ``position`` (3, in {O}, m).
 
     The gripper points across the row toward +i_O (z_E = i_O) with x_E down
-    (x_E = -k_O, y_E = j_O).
+    (x_E = -k_O, y_E = j_O); with ``approach_yaw`` (rad), that approach turned about k_O.
 
     >>> grasp_pose([1.0, 2.0, 0.8])[:3].tolist()
     [[0.0, 0.0, 1.0, 1.0], [0.0, 1.0, 0.0, 2.0], [-1.0, 0.0, 0.0, 0.8]]
@@ -37,8 +37,13 @@ def grasp_pose(position):
     position = np.asarray(position, dtype=float)
     if position.shape != (3,) or not np.all(np.isfinite(position)):
         raise ValueError(f"position: expected 3 finite numbers (m, in {{O}}), received {position.tolist()}")
+    approach_yaw = float(approach_yaw)
+    if not np.isfinite(approach_yaw):
+        raise ValueError(f"approach_yaw: expected a finite angle (rad), received {approach_yaw!r}")
+    c, s = np.cos(approach_yaw), np.sin(approach_yaw)
     X_OT = np.eye(4)
-    X_OT[:3, :3] = _R_OE_ACROSS_ROW
+    X_OT[:3, :3] = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ _R_OE_ACROSS_ROW if approach_yaw \
+        else _R_OE_ACROSS_ROW
     X_OT[:3, 3] = position
     return X_OT
 

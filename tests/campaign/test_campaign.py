@@ -1,0 +1,201 @@
+"""``agriq campaign`` (agriq_drake/campaign): randomized rows on a Dask cluster, recorded run by run.
+
+A campaign of four one-bunch rows runs once for the module on a two-worker
+``LocalCluster``, with run 2 made to raise and the worker that runs run 1 killed the
+first time: the campaign records run 2's error, runs run 1 again on a worker that lives,
+and writes every record, the table, the summary and the pictures. Started again it runs
+nothing finished; with one worker it gives the same records.
+"""
+
+import csv
+import json
+import os
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from agriq_drake import cli
+from agriq_drake.campaign.config import CampaignError, load_campaign
+from agriq_drake.campaign.draws import draw_run, true_parameters
+from agriq_drake.campaign.engine import CampaignFolder, run_campaign
+from agriq_drake.campaign.pictures import PICTURES
+from agriq_drake.campaign.run import FAIL_ENV, KILL_ENV, TIMING_KEYS
+from agriq_drake.campaign.statistics import TABLE_COLUMNS, summarize, wilson_interval
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def campaign(tmp_path_factory):
+    """The Smoke campaign (4 runs) through ``agriq campaign`` on 2 workers: (folder, exit code, marker)."""
+    folder = tmp_path_factory.mktemp("campaign") / "smoke"
+    marker = tmp_path_factory.mktemp("kill") / "killed"
+    before = {name: os.environ.get(name) for name in (FAIL_ENV, KILL_ENV)}
+    os.environ[FAIL_ENV], os.environ[KILL_ENV] = "2", f"1:{marker}"  # inherited by the cluster's workers
+    try:
+        code = cli.main(["campaign", "--campaign_name", "Smoke", "--output", str(folder), "--workers", "2"])
+    finally:
+        for name, value in before.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+    return folder, code, marker
+
+
+def _without_timing(record):
+    return {key: value for key, value in record.items() if key not in TIMING_KEYS}
+
+
+@pytest.mark.slow
+def test_a_campaign_writes_a_record_per_run_the_table_the_summary_and_the_pictures(campaign):
+    folder, code, _ = campaign
+    records = CampaignFolder(folder).finished()
+    assert sorted(records) == [0, 1, 2, 3]
+    assert code == 1  # run 2 did not finish, and said so
+    for index in (0, 1, 3):
+        record = records[index]
+        assert record["status"] == "ok", record["error"]
+        (target,) = record["targets"]
+        assert target["outcome"] == "placed" and target["sample_in_container"] is True, target
+        assert target["true_position_error_m"] < 0.01  # the mismatch (5 mm module distance) shows, a little
+    with open(folder / "targets.csv", newline="") as stream:
+        rows = list(csv.DictReader(stream))
+    assert [row["run"] for row in rows] == ["0", "1", "2", "3"] and list(rows[0]) == list(TABLE_COLUMNS)
+    assert [row["sampled"] for row in rows] == ["True", "True", "False", "True"]
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["sampled"] == 3 and summary["bunches"] == 4 and summary["run_status"] == {"ok": 3, "error": 1}
+    low, high = summary["sampled_rate_95"]
+    assert low < 0.75 < high
+    for name in PICTURES:
+        assert (folder / name).read_bytes().startswith(PNG), name
+
+
+@pytest.mark.slow
+def test_a_run_that_raises_is_recorded_with_its_error_and_the_others_complete(campaign):
+    folder, _, _ = campaign
+    record = CampaignFolder(folder).finished()[2]
+    assert record["status"] == "error" and record["targets"] == []
+    assert record["error"].startswith(f"RuntimeError: run 2 made to fail ({FAIL_ENV})"), record["error"]
+    assert record["draw"]["index"] == 2 and len(record["draw"]["bunches"]) == 1  # what it drew, kept
+
+
+@pytest.mark.slow
+def test_the_run_of_a_killed_worker_is_run_again_on_another(campaign):
+    folder, _, marker = campaign
+    assert marker.exists()  # the worker running run 1 died once
+    assert CampaignFolder(folder).finished()[1]["status"] == "ok"
+
+
+@pytest.mark.slow
+def test_a_campaign_started_again_runs_nothing_finished_and_an_extended_one_only_what_is_new(campaign):
+    folder, _, _ = campaign
+    config = load_campaign(campaign_name="Smoke")
+    files = {path.name: path.stat().st_mtime_ns for path in (folder / "runs").iterdir()}
+    again = run_campaign(config, folder, workers=1, progress=False)
+    assert {path.name: path.stat().st_mtime_ns for path in (folder / "runs").iterdir()} == files
+    assert sorted(again) == [0, 1, 2, 3]
+    config.runs = 5  # the same campaign, one run more: only run 4 runs
+    extended = run_campaign(config, folder, workers=1, progress=False, only=[4])
+    assert sorted(extended) == [0, 1, 2, 3, 4] and extended[4]["status"] == "ok"
+    assert {name: (folder / "runs" / name).stat().st_mtime_ns for name in files} == files
+
+
+@pytest.mark.slow
+def test_one_worker_gives_the_same_records_as_two(campaign, tmp_path):
+    folder, _, _ = campaign
+    two = CampaignFolder(folder).finished()
+    one = run_campaign(load_campaign(campaign_name="Smoke"), tmp_path / "one", workers=1, progress=False,
+                       only=[0, 1, 3])
+    for index in (0, 1, 3):
+        assert _without_timing(one[index]) == _without_timing(two[index]), index
+
+
+def test_a_folder_of_another_campaign_is_refused_and_nothing_in_it_moves(tmp_path, capsys):
+    (tmp_path / "campaign.yaml").write_text("runs: 4\nseed: 99\n")
+    code = cli.main(["campaign", "--campaign_name", "Smoke", "--output", str(tmp_path)])
+    assert code == 2
+    error = capsys.readouterr().err.strip().splitlines()[-1]
+    assert error.startswith("agriq campaign: --output: expected an empty folder or one of this campaign, received")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["campaign.yaml"]
+    assert (tmp_path / "campaign.yaml").read_text() == "runs: 4\nseed: 99\n"
+
+
+def test_a_record_cut_short_is_not_a_finished_run(tmp_path):
+    folder = CampaignFolder(tmp_path)
+    folder.runs.mkdir(parents=True)
+    folder.record_path(0).write_text('{"version": 1, "run": 0, "sta')
+    assert folder.finished() == {}
+
+
+@pytest.mark.parametrize("text, field", [
+    ("{row: {height: [1.0, 0.5]}}", "campaign.row.height: expected [low, high]"),
+    ("{runs: 0}", "campaign.runs: expected an integer >= 1, received 0"),
+    ("{mismatch: {module_distance: -0.1}}", "campaign.mismatch.module_distance: expected a finite standard"),
+    ("{row: {bunches: [12, 12], along: [0.0, 1.0]}}", "campaign.row: expected room for 12 bunches"),
+    ("{row: {heigth: [0.5, 0.9]}}", "heigth"),
+])
+def test_a_bad_campaign_is_one_line_naming_the_field_and_exit_2(text, field, capsys):
+    with pytest.raises(CampaignError) as raised:
+        load_campaign(campaign_name="Smoke", campaign_text=text)
+    assert field in str(raised.value) and "\n" not in str(raised.value)
+    assert cli.main(["campaign", "--campaign_name", "Smoke", "--campaign_text", text]) == 2
+    assert field in capsys.readouterr().err
+
+
+def test_the_wilson_interval_matches_its_published_values():
+    # Newcombe (1998), Table I: 8/10 -> 0.490-0.943 (method 3, the score interval without correction).
+    assert wilson_interval(8, 10) == pytest.approx((0.4902, 0.9433), abs=1e-4)
+    assert wilson_interval(0, 10) == pytest.approx((0.0, 0.2775), abs=1e-4)
+    assert wilson_interval(10, 10) == pytest.approx((0.7225, 1.0), abs=1e-4)
+
+
+@settings(max_examples=60)
+@given(seed=st.integers(0, 2**20), index=st.integers(0, 10_000))
+def test_a_draw_is_its_seed_s_and_index_s_alone_and_keeps_its_ranges(seed, index):
+    config = load_campaign(campaign_name="Field")
+    config.seed = seed
+    draw = draw_run(config, index)
+    assert draw == draw_run(config, index)
+    row = config.row
+    assert row.bunches[0] <= len(draw.bunches) <= row.bunches[1]
+    along = [b.position[1] for b in draw.bunches]
+    assert along == sorted(along) and np.all(np.diff(along) >= row.min_spacing - 1e-12)
+    for bunch in draw.bunches:
+        x, y, z = bunch.position
+        assert row.distance[0] <= x <= row.distance[1] and row.along[0] <= y <= row.along[1]
+        assert row.height[0] <= z <= row.height[1]
+        assert row.approach_yaw_deg[0] <= bunch.approach_yaw_deg <= row.approach_yaw_deg[1]
+    assert config.perception_noise[0] <= draw.perception_noise <= config.perception_noise[1]
+    assert set(draw.mismatch) == {"module_distance", "hinge_position", "mount_offset", "wheel_radius"}
+
+
+def test_the_simulated_robot_carries_the_mismatch_and_the_nominal_one_is_untouched():
+    from agriq_drake.kinematics.whole_body import AgriQKinematics
+    from agriq_drake.params import load_robot_parameters
+
+    nominal = load_robot_parameters()
+    config = load_campaign(campaign_name="Field")
+    draw = draw_run(config, 3)
+    true = true_parameters(nominal, draw)
+    assert true.base.module_distance == pytest.approx(nominal.base.module_distance + draw.mismatch["module_distance"])
+    assert load_robot_parameters().base.module_distance == nominal.base.module_distance
+    q = np.radians([0.0, 0.0, 90.0, 10.0, 5.0, 0.0, 180.0, 0.0, 90.0, 0.0, 180.0, 0.0])
+    moved = AgriQKinematics(true).X_OE(q)[:3, 3] - AgriQKinematics(nominal).X_OE(q)[:3, 3]
+    assert 1e-4 < np.linalg.norm(moved) < 0.1  # the end effector is elsewhere, by about the mismatch
+
+
+def test_a_summary_counts_the_reasons_without_their_figures():
+    records = {0: {"status": "ok", "draw": {"bunches": [{"name": "b", "position": [0.5, 0.0, 0.7],
+                                                          "approach_yaw_deg": 0.0}], "perception_noise": 0.0},
+                   "targets": [{"target": "b", "outcome": "not", "hand": "", "true_position_error_m": None,
+                                "true_orientation_error_deg": None, "c_mod": 0.1, "s_m": 0.0, "gamma_deg": 0.0,
+                                "bunch_time_s": 1.0, "reason": "infeasible: c_mod 0.100 < 0.25",
+                                "phase_times_s": {}}]}}
+    records[1] = json.loads(json.dumps(records[0]))
+    records[1]["targets"][0]["reason"] = "infeasible: c_mod 0.120 < 0.25"
+    summary = summarize(records)
+    assert summary["not_sampled"] == {"not: infeasible: c_mod … < …": 2}
+    assert summary["sampled"] == 0 and summary["sampled_rate_95"][0] == 0.0
