@@ -3,13 +3,16 @@
     python benchmarks/safety_campaign.py            # everything: 46 CPU-min, about 25 min on 2 free cores
     python benchmarks/safety_campaign.py --quick    # the CI sizes (what `pytest` runs), about 2 min
     python benchmarks/safety_campaign.py --jobs 1   # one process at a time (about 47 min)
+    python benchmarks/safety_campaign.py --scheduler tcp://HOST:8786   # on a running Dask cluster
 
 (Measured on the 2-core Xeon, 2026-12-12: 36.5 min wall at nice 19 beside other
 work, load average 2.3-4.0; 2,785 CPU-s in all, 2,012 of them the hypothesis
 shards. benchmarks/SAFETY_RESULTS.md has the run.)
 
-Runs, each as its own process, ``--jobs`` at a time (default: one per core), and
-prints a table of what passed and how long it took, then the figures the tests
+Runs, each as its own process, on the campaign engine's Dask cluster
+(agriq_drake.campaign.engine: a LocalCluster of ``--jobs`` single-threaded workers, one per
+core by default, or the running cluster at ``--scheduler``, whose workers need a checkout of
+this commit at the same path), and prints a table of what passed and how long it took, then the figures the tests
 measured:
 
 1. the malformed-input campaign (benchmarks/safety_fuzz.py): 100,000 generated
@@ -45,10 +48,8 @@ import math
 import os
 import platform
 import re
-import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -78,34 +79,35 @@ def jobs(quick, shards):
     return listed
 
 
-RUNNING = set()  # the job processes running now (stopped with this script)
-
-
-def run(title, command, env, done):
+def run_job(title, command, env, root, out):
+    """One job, as a campaign worker runs it (agriq_drake.campaign.engine's cluster): its process
+    in ``root``, its log and figures in ``out`` (both the worker's paths: on a cluster, a shared
+    filesystem or a checkout of the same commit). Returns (title, exit code, wall s, CPU s, last
+    line, the figures' JSON lines, the log's lines)."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
     slug = re.sub(r"[^a-z0-9]+", "_", title.lower()).strip("_")
-    log, report = OUT / f"{slug}.log", OUT / f"{slug}.jsonl"
-    env = {**env, "AGRIQ_SAFETY_REPORT": str(report)}
+    log, report = out / f"{slug}.log", out / f"{slug}.jsonl"
+    if report.exists():
+        report.unlink()
+    env = {**os.environ, **env, "AGRIQ_SAFETY_REPORT": str(report)}
     started = time.perf_counter()
     with open(log, "w", encoding="utf-8") as output:
-        process = subprocess.Popen(command, cwd=ROOT, env=env, stdout=output, stderr=subprocess.STDOUT, text=True)
-        RUNNING.add(process)
+        process = subprocess.Popen(command, cwd=root, env=env, stdout=output, stderr=subprocess.STDOUT, text=True)
         _, status, usage = os.wait4(process.pid, 0)
-        RUNNING.discard(process)
-    process.returncode = code = os.waitstatus_to_exitcode(status)
+    code = os.waitstatus_to_exitcode(status)
     seconds = time.perf_counter() - started
     lines = log.read_text(encoding="utf-8", errors="replace").strip().splitlines()
-    done.append((title, code, seconds, usage.ru_utime + usage.ru_stime, lines[-1] if lines else "", report, lines))
-    print(f"== {title}: {'PASS' if code == 0 else 'FAIL'} in {seconds:.1f} s ({' '.join(command[1:])})\n"
-          + "\n".join(lines[-12:]), flush=True)
+    figures = report.read_text(encoding="utf-8") if report.exists() else ""
+    return title, code, seconds, usage.ru_utime + usage.ru_stime, lines[-1] if lines else "", figures, lines
 
 
 def summarize(reports):
-    """The figures per campaign: counts summed, max_* the largest, min_* the smallest, counts{} added."""
+    """The figures per campaign (each report: the JSON lines of one job): counts summed, max_* the
+    largest, min_* the smallest, counts{} added."""
     campaigns = {}
-    for path in reports:
-        if not path.exists():
-            continue
-        for line in path.read_text(encoding="utf-8").splitlines():
+    for text in reports:
+        for line in text.splitlines():
             figures = json.loads(line)
             total = campaigns.setdefault(figures.pop("campaign"), {})
             for name, value in figures.items():
@@ -145,47 +147,50 @@ def machine():
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="the CI sizes instead of the full ones")
-    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="processes at a time (default: cores)")
+    parser.add_argument("--jobs", type=int, default=None,
+                        help="worker processes of the local cluster, jobs at a time (default: one per core)")
+    parser.add_argument("--scheduler", default=None,
+                        help="a running Dask scheduler (tcp://HOST:PORT) instead; its workers need this checkout")
     parser.add_argument("--shards", type=int, default=10, help="processes for the 100,000 hypothesis examples")
     args = parser.parse_args(argv)
-    env = dict(os.environ)
-    if not args.quick:
-        env.update(FULL_SIZES)
+    if args.jobs is not None and args.jobs < 1:
+        parser.error(f"--jobs: expected at least 1, received {args.jobs}")
+    from agriq_drake.campaign.engine import campaign_client, default_workers
+
+    extra_env = {} if args.quick else dict(FULL_SIZES)
     OUT.mkdir(parents=True, exist_ok=True)
-    for stale in OUT.glob("*.jsonl"):
-        stale.unlink()
     record = machine()
+    workers = args.jobs or default_workers()
+    where = args.scheduler or f"a local cluster of {workers} workers"
     print(f"{record['date']}; commit {record['commit']}"
           + (f" + uncommitted changes in {', '.join(record['uncommitted'])}" if record["uncommitted"] else "")
           + f"\n{record['cores']} cores, Python {record['python']}, {record['versions']}; load average "
-          f"{' '.join(f'{x:.2f}' for x in record['load before'])}; {args.jobs} jobs at a time\n", flush=True)
-    queue, done, lock = list(jobs(args.quick, args.shards)), [], threading.Lock()
+          f"{' '.join(f'{x:.2f}' for x in record['load before'])}; jobs on {where}\n", flush=True)
+    done = []
     started = time.perf_counter()
-
-    def worker():
-        while True:
-            with lock:
-                if not queue:
-                    return
-                title, command, extra = queue.pop(0)
-            run(title, command, {**env, **extra}, done)
-
-    threads = [threading.Thread(target=worker, daemon=True) for _ in range(max(1, args.jobs))]
-    signal.signal(signal.SIGTERM, signal.default_int_handler)  # a kill stops the jobs too
+    client, cluster = campaign_client(workers, args.scheduler, warm=False)
     try:
-        for thread in threads:
-            thread.start()
-        for thread in threads:
-            thread.join()
+        from distributed import as_completed
+
+        # Each job is one process: a worker runs one at a time (its single thread waits on it).
+        futures = [client.submit(run_job, title, command, {**extra_env, **extra}, str(ROOT), str(OUT),
+                                 key=f"safety-{k}-{os.getpid()}", pure=False)
+                   for k, (title, command, extra) in enumerate(jobs(args.quick, args.shards))]
+        for future in as_completed(futures):
+            row = future.result()
+            done.append(row)
+            title, code, seconds, _, _, _, lines = row
+            print(f"== {title}: {'PASS' if code == 0 else 'FAIL'} in {seconds:.1f} s\n" + "\n".join(lines[-12:]),
+                  flush=True)
     except KeyboardInterrupt:
-        with lock:
-            queue.clear()
-        for process in list(RUNNING):
-            process.terminate()
         print("stopped", file=sys.stderr)
         return 130
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
     wall = time.perf_counter() - started
-    record.update({"load after": os.getloadavg(), "wall s": wall, "jobs": args.jobs,
+    record.update({"load after": os.getloadavg(), "wall s": wall, "jobs": where,
                    "sizes": "CI" if args.quick else FULL_SIZES})
 
     print(f"\n{'job':40} {'result':7} {'wall s':>8} {'cpu s':>8}  last line")

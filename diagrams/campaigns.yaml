@@ -30,7 +30,7 @@ Field:
   scenario_text: "{station: !Kinematic {}}"
   run_timeout: 900.0
   row:
-    bunches: [2, 4]
+    bunches: [2, 3]
     along: [-2.0, 2.0]
     height: [0.50, 1.00]
     distance: [0.45, 0.58]

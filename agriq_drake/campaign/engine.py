@@ -26,7 +26,7 @@ import sys
 import time
 from pathlib import Path
 
-__all__ = ["run_campaign", "CampaignFolder", "FolderError", "Progress"]
+__all__ = ["run_campaign", "campaign_client", "default_workers", "CampaignFolder", "FolderError", "Progress"]
 
 CONFIG_FILE = "campaign.yaml"
 RUNS_FOLDER = "runs"
@@ -209,15 +209,31 @@ def _lost(text, index, error):
             "finished": False, "targets": [], "worker": "", "wall_time_s": None}
 
 
-def _client(workers, scheduler):
-    """(a distributed.Client, the LocalCluster it made or None)."""
+def campaign_client(workers=None, scheduler=None, *, warm=True):
+    """(a distributed.Client, the LocalCluster it made or None): on the running cluster at
+    ``scheduler``, else on a LocalCluster of ``workers`` single-threaded worker processes (one
+    per core by default). ``warm``: each worker imports what a run needs before the first one."""
     from distributed import Client, LocalCluster
 
+    cluster = None
     if scheduler:
-        return Client(scheduler), None
-    count = workers or default_workers()
-    # One single-threaded worker process per core: each run is Python and Drake, which hold the
-    # GIL; no dashboard (no port of its own, and bokeh is not a dependency); quiet logs.
-    cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True, dashboard_address=None,
-                           silence_logs=logging.ERROR)
-    return Client(cluster), cluster
+        client = Client(scheduler)
+    else:
+        # One single-threaded worker process per core: each run is Python and Drake, which hold the
+        # GIL; no dashboard (no port of its own, and bokeh is not a dependency); quiet logs.
+        cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR)
+        client = Client(cluster)
+    if warm:
+        client.run(_warm_up)
+    return client, cluster
+
+
+_client = campaign_client  # what run_campaign calls (a benchmark times it)
+
+
+def _warm_up():
+    """Import what a run needs, once per worker process, before the first run's clock starts."""
+    import agriq_drake.builders  # noqa: F401 - pydrake's systems, the stations, the controller
+    import agriq_drake.campaign.run  # noqa: F401
+    import agriq_drake.runtime.simulate  # noqa: F401
