@@ -9,11 +9,13 @@ default), or on the running cluster at ``--scheduler tcp://HOST:PORT``. Writes i
 ``histograms.png`` and ``success.png``, and prints the summary. Started again on the same
 folder it runs only the runs not there yet. ``--compare A B`` prints two campaign
 folders side by side instead. Exits 0 when every run finished, 1 when one raised or timed
-out (each is recorded, and the rest ran), 2 on a bad argument or campaign.
+out (each is recorded, and the rest ran), 2 on a bad argument or campaign, 130 on Ctrl-C or
+SIGTERM (the runs finished are kept).
 """
 
 import argparse
 import json
+import signal
 import sys
 from pathlib import Path
 
@@ -28,6 +30,10 @@ def _workers(text):
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected an integer >= 1, received {text!r}")
     return value
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
 def add_parser(subparsers):
@@ -93,19 +99,29 @@ def run(args):
     count = args.workers or default_workers()
     where = args.scheduler or f"a local cluster of {count} worker process{'es' if count > 1 else ''}"
     print(f"agriq campaign: {config.runs} runs of {args.campaign_name!r} on {where}, into {output}", file=sys.stderr)
+    previous = signal.signal(signal.SIGTERM, _interrupt)  # a batch system's stop, as Ctrl-C
     try:
         records = run_campaign(config, output, workers=args.workers, scheduler=args.scheduler)
     except FolderError as error:
         print(f"agriq campaign: {error}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        from agriq_drake.campaign.engine import CampaignFolder
+
+        done = len(CampaignFolder(output).finished())
+        print(f"agriq campaign: interrupted; the {done} runs finished are in {output / 'runs'}; the same command "
+              f"runs the rest", file=sys.stderr)
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     statistics.write_table(records, output / "targets.csv")
     summary = statistics.summarize(records)
     (output / "summary.json").write_text(json.dumps(summary, indent=1))
     pictures = write_pictures(records, output)
     for line in statistics.format_summary(summary, args.campaign_name):
         print(line)
-    print(f"table: {output / 'targets.csv'}; summary: {output / 'summary.json'}; pictures: "
-          f"{', '.join(str(p) for p in pictures)}")
+    print(f"wrote {output}: {len(records)} runs in runs/, targets.csv, summary.json, "
+          f"{', '.join(p.name for p in pictures)}")
     failed = sorted(i for i, r in records.items() if r["status"] != "ok")
     if failed:
         print(f"agriq campaign: {len(failed)} runs did not finish (recorded with their errors): runs {failed[:20]}",

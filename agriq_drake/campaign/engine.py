@@ -220,9 +220,10 @@ def campaign_client(workers=None, scheduler=None, *, warm=True):
         client = Client(scheduler)
     else:
         # One single-threaded worker process per core: each run is Python and Drake, which hold the
-        # GIL; no dashboard (no port of its own, and bokeh is not a dependency); quiet logs.
+        # GIL; the scheduler's HTTP server on a free port (its default, 8787, may be taken by another
+        # cluster; bokeh, for a dashboard there, is not a dependency); quiet logs.
         cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+                               dashboard_address=":0", silence_logs=logging.ERROR)
         client = Client(cluster)
     if warm:
         client.run(_warm_up)

@@ -124,7 +124,7 @@ def format_summary(summary, name=""):
         if not stats.get("count"):
             return "none"
         return (f"p5 {stats['p5']:.{digits}f}, p50 {stats['p50']:.{digits}f}, p95 {stats['p95']:.{digits}f}, "
-                f"max {stats['max']:.{digits}f} {unit} (n = {stats['count']})")
+                f"max {stats['max']:.{digits}f}{' ' + unit if unit else ''} (n = {stats['count']})")
     low, high = summary["sampled_rate_95"]
     statuses = ", ".join(f"{count} {status}" for status, count in sorted(summary["run_status"].items()))
     lines = [f"campaign {name}: {summary['runs']} runs ({statuses}), {summary['bunches']} bunches".replace(" :", ":"),

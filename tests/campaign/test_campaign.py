@@ -199,3 +199,31 @@ def test_a_summary_counts_the_reasons_without_their_figures():
     summary = summarize(records)
     assert summary["not_sampled"] == {"not: infeasible: c_mod … < …": 2}
     assert summary["sampled"] == 0 and summary["sampled_rate_95"][0] == 0.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("stop", ["SIGINT", "SIGTERM"])
+def test_an_interrupted_campaign_keeps_what_it_finished_and_the_same_command_runs_only_the_rest(stop, tmp_path):
+    import signal
+    import subprocess
+    import sys
+
+    folder = tmp_path / "campaign"
+    command = [sys.executable, "-m", "agriq_drake.cli", "campaign", "--campaign_name", "Smoke", "--workers", "1",
+               "--output", str(folder)]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        for line in process.stderr:  # the progress line of the first finished run (stderr is not a terminal)
+            if line.startswith("campaign: 1/4 runs done"):
+                break
+        process.send_signal(getattr(signal, stop))
+        _, error = process.communicate(timeout=300)
+    finally:
+        process.kill()
+    assert process.returncode == 130, error
+    assert "Traceback" not in error and "agriq campaign: interrupted; the " in error, error
+    kept = {path.name: path.stat().st_mtime_ns for path in (folder / "runs").glob("run_*.json")}
+    assert 1 <= len(kept) < 4, kept
+    records = run_campaign(load_campaign(campaign_name="Smoke"), folder, workers=1, progress=False)
+    assert sorted(records) == [0, 1, 2, 3] and all(r["status"] == "ok" for r in records.values())
+    assert {name: (folder / "runs" / name).stat().st_mtime_ns for name in kept} == kept
