@@ -7,12 +7,14 @@ scheduler's address (``tcp://HOST:PORT``). What Dask gives, and what is on top o
 
 - a worker that dies (killed, out of memory, its machine gone) loses no run: the scheduler
   runs its tasks again on another worker (Dask's ``allowed-failures``); a run that kills
-  every worker it meets is recorded as failed with Dask's ``KilledWorker``;
+  every worker it meets is recorded as failed with Dask's ``KilledWorker``; a lost scheduler
+  ends the campaign, the runs it did not finish unrecorded;
 - a run that raises, or outlasts ``run_timeout``, is recorded as such by the run itself,
   and the campaign goes on;
 - each finished run is written at once (``runs/run_NNNNNN.json``, written to a temporary
   name and renamed, so a file there is whole), so an interrupted campaign loses nothing
-  finished, and a campaign started again on its folder runs only what is missing;
+  finished, and a campaign started again on its folder runs only what is missing (a run
+  recorded as failed is finished too: delete its file to run it again);
 - a run's record depends on the campaign's seed and the run's index only (the draw is
   seeded with both, the planner runs inline), so the records are the same whatever the
   number of workers, their order or the machines.
@@ -172,6 +174,7 @@ def run_campaign(config, folder, *, workers=None, scheduler=None, progress=None,
     client, cluster = _client(workers, scheduler)
     try:
         from distributed import as_completed
+        from distributed.scheduler import KilledWorker
 
         # pure=False: a run is never taken from another campaign's cache; the key names it.
         futures = {client.submit(run_one, text, index, key=f"agriq-run-{config.seed}-{index}-{os.getpid()}",
@@ -180,8 +183,10 @@ def run_campaign(config, folder, *, workers=None, scheduler=None, progress=None,
             index = futures[future]
             try:
                 record = future.result()
-            except Exception as error:  # noqa: BLE001 - KilledWorker, a lost connection: recorded, go on
+            except KilledWorker as error:  # every worker it ran on died: the run's own doing, recorded
                 record = _lost(text, index, error)
+            # Anything else (the scheduler gone, the connection lost) ends the campaign here, with
+            # nothing recorded for the runs it did not finish: started again, it runs them.
             campaign.write(record)
             records[index] = record
             if shown is not None:

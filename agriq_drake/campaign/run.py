@@ -27,8 +27,6 @@ TIMING_KEYS = ("wall_time_s", "worker")
 
 
 def _scenario(config, draw):
-    from pydrake.common.yaml import yaml_load_typed
-
     from agriq_drake.scenario import Dynamic, Inline, Kinematic, ScenarioError, check_scenario, load_scenario
 
     scenario = load_scenario(config.scenario_file or None, scenario_name=config.scenario_name,
@@ -40,7 +38,6 @@ def _scenario(config, draw):
         raise ScenarioError("campaign.mismatch: expected no mismatch with the dynamic station (its plant is the "
                             "shipped robot model, models/agriq.sdf), received "
                             f"{sorted(draw.mismatch)}")
-    scenario = yaml_load_typed(schema=type(scenario), data="{}", defaults=scenario)  # a copy of its own
     scenario.controller.planning = Inline()
     scenario.random_seed = draw.scenario_seed
     scenario.station.perception_noise = draw.perception_noise

@@ -113,7 +113,7 @@ def summarize(records):
             "true_orientation_error_deg": _percentiles(row["true_orientation_error_deg"] for row in attempted),
             "c_mod": _percentiles(row["c_mod"] for row in rows if row["outcome"] != "error"),
             "bunch_time_s": _percentiles(row["bunch_time_s"] for row in rows if row["sampled"]),
-            "phase_time_s": {phase: _percentiles(v) for phase, v in sorted(phases.items())},
+            "phase_time_s": {phase: _percentiles(v) for phase, v in phases.items()},  # in the task's order
             "run_wall_time_s": _percentiles(wall),
             "not_sampled": dict(sorted(reasons.items(), key=lambda item: (-item[1], item[0])))}
 
@@ -134,6 +134,9 @@ def format_summary(summary, name=""):
              f"  true grasp orientation error: {figure(summary['true_orientation_error_deg'], 'deg')}",
              f"  c_mod at the placement: {figure(summary['c_mod'], '', 3)}",
              f"  time per sampled bunch: {figure(summary['bunch_time_s'], 's', 1)}"]
+    phases = [f"{phase} {stats['p50']:.1f}" for phase, stats in summary["phase_time_s"].items() if stats.get("count")]
+    if phases:
+        lines.append(f"  per phase, p50 s: {', '.join(phases)}")
     if summary["not_sampled"]:
         lines.append("  not sampled, by reason:")
         lines += [f"    {count:5d}  {reason}" for reason, count in list(summary["not_sampled"].items())[:8]]
