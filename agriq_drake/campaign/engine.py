@@ -169,7 +169,9 @@ def run_campaign(config, folder, *, workers=None, scheduler=None, progress=None,
     wanted = range(config.runs) if only is None else only
     todo = [index for index in wanted if index not in records]
     shown = Progress(len(wanted), len(wanted) - len(todo), stream=progress or None) if progress is not False else None
-    if not todo:
+    if not todo:  # nothing to run: no cluster either
+        if shown is not None:
+            shown.show(final=True)
         return records
     client, cluster = _client(workers, scheduler)
     try:

@@ -4,22 +4,27 @@ A campaign of four one-bunch rows runs once for the module on a two-worker
 ``LocalCluster``, with run 2 made to raise and the worker that runs run 1 killed the
 first time: the campaign records run 2's error, runs run 1 again on a worker that lives,
 and writes every record, the table, the summary and the pictures. Started again it runs
-nothing finished; with one worker it gives the same records.
+nothing finished; with one worker it gives the same records; interrupted, it keeps what it
+finished. The cluster's processes talk over TCP on loopback, so every campaign here runs
+inside a network namespace of its own (``unshare -n``, lo up).
 """
 
 import csv
 import json
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
+from helpers.debian import debian_tool
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from agriq_drake import cli
 from agriq_drake.campaign.config import CampaignError, load_campaign
 from agriq_drake.campaign.draws import draw_run, true_parameters
-from agriq_drake.campaign.engine import CampaignFolder, run_campaign
+from agriq_drake.campaign.engine import CampaignFolder
 from agriq_drake.campaign.pictures import PICTURES
 from agriq_drake.campaign.run import FAIL_ENV, KILL_ENV, TIMING_KEYS
 from agriq_drake.campaign.statistics import TABLE_COLUMNS, summarize, wilson_interval
@@ -27,22 +32,26 @@ from agriq_drake.campaign.statistics import TABLE_COLUMNS, summarize, wilson_int
 PNG = b"\x89PNG\r\n\x1a\n"
 
 
+def campaign_command(*args):
+    """``agriq campaign ARGS`` in a network namespace of its own, lo up (a command line)."""
+    unshare, ip = debian_tool("unshare", "util-linux"), debian_tool("ip", "iproute2")
+    return [unshare, "-n", "sh", "-c", f'{ip} link set lo up && exec "$@"', "sh", sys.executable, "-m",
+            "agriq_drake.cli", "campaign", *args]
+
+
+def run_campaign_command(*args, env=None):
+    return subprocess.run(campaign_command(*args), capture_output=True, text=True, env={**os.environ, **(env or {})},
+                          timeout=1800)
+
+
 @pytest.fixture(scope="module")
 def campaign(tmp_path_factory):
-    """The Smoke campaign (4 runs) through ``agriq campaign`` on 2 workers: (folder, exit code, marker)."""
+    """The Smoke campaign (4 runs) through ``agriq campaign`` on 2 workers: (folder, its run, marker)."""
     folder = tmp_path_factory.mktemp("campaign") / "smoke"
     marker = tmp_path_factory.mktemp("kill") / "killed"
-    before = {name: os.environ.get(name) for name in (FAIL_ENV, KILL_ENV)}
-    os.environ[FAIL_ENV], os.environ[KILL_ENV] = "2", f"1:{marker}"  # inherited by the cluster's workers
-    try:
-        code = cli.main(["campaign", "--campaign_name", "Smoke", "--output", str(folder), "--workers", "2"])
-    finally:
-        for name, value in before.items():
-            if value is None:
-                os.environ.pop(name, None)
-            else:
-                os.environ[name] = value
-    return folder, code, marker
+    done = run_campaign_command("--campaign_name", "Smoke", "--output", str(folder), "--workers", "2",
+                                env={FAIL_ENV: "2", KILL_ENV: f"1:{marker}"})  # inherited by the cluster's workers
+    return folder, done, marker
 
 
 def _without_timing(record):
@@ -51,10 +60,11 @@ def _without_timing(record):
 
 @pytest.mark.slow
 def test_a_campaign_writes_a_record_per_run_the_table_the_summary_and_the_pictures(campaign):
-    folder, code, _ = campaign
+    folder, done, _ = campaign
     records = CampaignFolder(folder).finished()
-    assert sorted(records) == [0, 1, 2, 3]
-    assert code == 1  # run 2 did not finish, and said so
+    assert sorted(records) == [0, 1, 2, 3], done.stderr
+    assert done.returncode == 1, done.stderr  # run 2 did not finish, and said so
+    assert "1 runs did not finish (recorded with their errors): runs [2]" in done.stderr
     for index in (0, 1, 3):
         record = records[index]
         assert record["status"] == "ok", record["error"]
@@ -92,14 +102,15 @@ def test_the_run_of_a_killed_worker_is_run_again_on_another(campaign):
 @pytest.mark.slow
 def test_a_campaign_started_again_runs_nothing_finished_and_an_extended_one_only_what_is_new(campaign):
     folder, _, _ = campaign
-    config = load_campaign(campaign_name="Smoke")
     files = {path.name: path.stat().st_mtime_ns for path in (folder / "runs").iterdir()}
-    again = run_campaign(config, folder, workers=1, progress=False)
+    again = run_campaign_command("--campaign_name", "Smoke", "--output", str(folder), "--workers", "1")
+    assert again.returncode == 1, again.stderr  # run 2's error is a finished run: kept, not run again
     assert {path.name: path.stat().st_mtime_ns for path in (folder / "runs").iterdir()} == files
-    assert sorted(again) == [0, 1, 2, 3]
-    config.runs = 5  # the same campaign, one run more: only run 4 runs
-    extended = run_campaign(config, folder, workers=1, progress=False, only=[4])
-    assert sorted(extended) == [0, 1, 2, 3, 4] and extended[4]["status"] == "ok"
+    assert "campaign: 4/4 runs done" in again.stderr
+    extended = run_campaign_command("--campaign_name", "Smoke", "--campaign_text", "{runs: 5}", "--output",
+                                    str(folder), "--workers", "1")  # the same campaign, one run more
+    records = CampaignFolder(folder).finished()
+    assert sorted(records) == [0, 1, 2, 3, 4] and records[4]["status"] == "ok", extended.stderr
     assert {name: (folder / "runs" / name).stat().st_mtime_ns for name in files} == files
 
 
@@ -107,9 +118,10 @@ def test_a_campaign_started_again_runs_nothing_finished_and_an_extended_one_only
 def test_one_worker_gives_the_same_records_as_two(campaign, tmp_path):
     folder, _, _ = campaign
     two = CampaignFolder(folder).finished()
-    one = run_campaign(load_campaign(campaign_name="Smoke"), tmp_path / "one", workers=1, progress=False,
-                       only=[0, 1, 3])
-    for index in (0, 1, 3):
+    done = run_campaign_command("--campaign_name", "Smoke", "--output", str(tmp_path / "one"), "--workers", "1")
+    assert done.returncode == 0, done.stderr
+    one = CampaignFolder(tmp_path / "one").finished()
+    for index in (0, 1, 3):  # run 2 was made to fail in the two workers' campaign
         assert _without_timing(one[index]) == _without_timing(two[index]), index
 
 
@@ -205,13 +217,11 @@ def test_a_summary_counts_the_reasons_without_their_figures():
 @pytest.mark.parametrize("stop", ["SIGINT", "SIGTERM"])
 def test_an_interrupted_campaign_keeps_what_it_finished_and_the_same_command_runs_only_the_rest(stop, tmp_path):
     import signal
-    import subprocess
-    import sys
 
     folder = tmp_path / "campaign"
-    command = [sys.executable, "-m", "agriq_drake.cli", "campaign", "--campaign_name", "Smoke", "--workers", "1",
-               "--output", str(folder)]
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    arguments = ("--campaign_name", "Smoke", "--workers", "1", "--output", str(folder))
+    # unshare execs the shell, which execs agriq: the signal reaches agriq itself
+    process = subprocess.Popen(campaign_command(*arguments), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         for line in process.stderr:  # the progress line of the first finished run (stderr is not a terminal)
             if line.startswith("campaign: 1/4 runs done"):
@@ -224,6 +234,8 @@ def test_an_interrupted_campaign_keeps_what_it_finished_and_the_same_command_run
     assert "Traceback" not in error and "agriq campaign: interrupted; the " in error, error
     kept = {path.name: path.stat().st_mtime_ns for path in (folder / "runs").glob("run_*.json")}
     assert 1 <= len(kept) < 4, kept
-    records = run_campaign(load_campaign(campaign_name="Smoke"), folder, workers=1, progress=False)
+    done = run_campaign_command(*arguments)
+    assert done.returncode == 0, done.stderr
+    records = CampaignFolder(folder).finished()
     assert sorted(records) == [0, 1, 2, 3] and all(r["status"] == "ok" for r in records.values())
     assert {name: (folder / "runs" / name).stat().st_mtime_ns for name in kept} == kept
