@@ -13,11 +13,10 @@ import csv
 import json
 import os
 import subprocess
-import sys
 
 import numpy as np
 import pytest
-from helpers.debian import debian_tool
+from helpers.commands import agriq_command, run_command
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -33,15 +32,12 @@ PNG = b"\x89PNG\r\n\x1a\n"
 
 
 def campaign_command(*args):
-    """``agriq campaign ARGS`` in a network namespace of its own, lo up (a command line)."""
-    unshare, ip = debian_tool("unshare", "util-linux"), debian_tool("ip", "iproute2")
-    return [unshare, "-n", "sh", "-c", f'{ip} link set lo up && exec "$@"', "sh", sys.executable, "-m",
-            "agriq_drake.cli", "campaign", *args]
+    """``agriq campaign ARGS`` in a network namespace of its own (a command line)."""
+    return agriq_command("campaign", *args)
 
 
 def run_campaign_command(*args, env=None):
-    return subprocess.run(campaign_command(*args), capture_output=True, text=True, env={**os.environ, **(env or {})},
-                          timeout=1800)
+    return run_command(campaign_command(*args), env={**os.environ, **(env or {})})
 
 
 @pytest.fixture(scope="module")

@@ -21,6 +21,28 @@ def run_command(command, *, guard=HANG_GUARD, **options):
                     f"{said[-2000:]}")
 
 
+def in_network_namespace(command):
+    """``command`` (a list) run inside a network namespace of its own, lo up: for a command whose
+    processes talk to each other over loopback (a Dask cluster's), so that no test opens a port
+    on the machine's own network."""
+    from helpers.debian import debian_tool
+
+    unshare, ip = debian_tool("unshare", "util-linux"), debian_tool("ip", "iproute2")
+    # unshare execs the shell and the shell execs the command: a signal sent to the process reaches it
+    return [unshare, "-n", "sh", "-c", f'{ip} link set lo up && exec "$@"', "sh", *command]
+
+
+# The agriq subcommands that start processes talking over loopback (agriq campaign's cluster).
+LOOPBACK_COMMANDS = ("campaign",)
+
+
+def agriq_command(*args):
+    """``python -m agriq_drake.cli ARGS`` of this interpreter, in a network namespace of its own for
+    LOOPBACK_COMMANDS."""
+    command = [sys.executable, "-m", "agriq_drake.cli", *args]
+    return in_network_namespace(command) if args and args[0] in LOOPBACK_COMMANDS else command
+
+
 def run_agriq(*args, **options):
-    """``python -m agriq_drake.cli ARGS`` of this interpreter, as :func:`run_command`."""
-    return run_command([sys.executable, "-m", "agriq_drake.cli", *args], **options)
+    """:func:`agriq_command` ARGS, as :func:`run_command`."""
+    return run_command(agriq_command(*args), **options)
