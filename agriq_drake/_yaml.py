@@ -110,3 +110,30 @@ def load_checked(schema, data, where):
         return yaml_load_typed(schema=schema, data=data, allow_schema_with_no_yaml=False)
     except RuntimeError as error:  # e.g. a value of the wrong type
         raise ParameterError(f"{where}: {error}") from None
+
+
+def load_named(schema, text, path, name, override, *, kind, error):
+    """The entry ``name`` of ``text``, the YAML file ``path`` (a mapping of names to ``schema``s,
+    e.g. ``diagrams/scenarios.yaml``), with the YAML mapping ``override`` applied over it, loaded
+    with ``yaml_load_typed`` and every key checked; ``error`` (a ParameterError subclass) naming
+    what is wrong otherwise: the file, ``{kind}_name`` or ``{kind}_text``. ``kind``: "scenario",
+    "campaign"."""
+    from pydrake.common.yaml import yaml_load_typed
+
+    try:
+        names = parse_mapping(text, f"{kind} file {path}", f"a mapping of {kind} names to {kind}s")
+        if name not in names:
+            raise error(f"{kind}_name: expected one of {sorted(names)} in {path}, received {name!r}")
+        check_values(schema, names[name], f"{kind} {name!r}")
+        check_values(schema, parse_mapping(override, f"{kind}_text", f"a YAML mapping of {kind} fields"),
+                     f"{kind}_text")
+    except ParameterError as failure:
+        raise error(str(failure)) from None
+    try:
+        loaded = yaml_load_typed(schema=schema, data=text, child_name=name)
+    except (RuntimeError, ValueError, TypeError) as failure:  # an unknown key or tag: pydrake names it
+        raise error(f"{kind} {name!r}: {failure}") from None
+    try:
+        return yaml_load_typed(schema=schema, data=override, defaults=loaded)
+    except (RuntimeError, ValueError, TypeError) as failure:
+        raise error(f"{kind}_text: {failure}") from None

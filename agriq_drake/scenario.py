@@ -29,7 +29,7 @@ from pydrake.lcm import DrakeLcmParams
 from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import SimulatorConfig
 
-from agriq_drake._yaml import ParameterError, check_values, parse_mapping
+from agriq_drake._yaml import ParameterError, load_named
 from agriq_drake.checks import check_time
 from agriq_drake.params import ARM_JOINT_COUNT
 from agriq_drake.timing import TIMING
@@ -262,31 +262,12 @@ def load_scenario(filename=None, *, scenario_name="Default", scenario_text="{}")
     ScenarioError
         Unknown scenario name, unknown or misspelt key, or a value out of range.
     """
-    from pydrake.common.yaml import yaml_load_typed
-
     path = Path(filename) if filename is not None else default_scenario_file()
     try:
         text = path.read_text()
     except UnicodeDecodeError:
         raise ScenarioError(f"scenario file {path}: expected YAML text, received bytes that are not UTF-8") from None
-    try:
-        names = parse_mapping(text, f"scenario file {path}", "a mapping of scenario names to scenarios")
-        if scenario_name not in names:
-            raise ScenarioError(f"scenario_name: expected one of {sorted(names)} in {path}, "
-                                f"received {scenario_name!r}")
-        check_values(Scenario, names[scenario_name], f"scenario {scenario_name!r}")
-        override = parse_mapping(scenario_text, "scenario_text", "a YAML mapping of scenario fields")
-        check_values(Scenario, override, "scenario_text")
-    except ParameterError as error:
-        raise ScenarioError(str(error)) from None
-    try:
-        scenario = yaml_load_typed(schema=Scenario, data=text, child_name=scenario_name)
-    except (RuntimeError, ValueError, TypeError) as error:  # an unknown key or tag: pydrake names it
-        raise ScenarioError(f"scenario {scenario_name!r}: {error}") from None
-    try:
-        scenario = yaml_load_typed(schema=Scenario, data=scenario_text, defaults=scenario)
-    except (RuntimeError, ValueError, TypeError) as error:
-        raise ScenarioError(f"scenario_text: {error}") from None
+    scenario = load_named(Scenario, text, path, scenario_name, scenario_text, kind="scenario", error=ScenarioError)
     check_scenario(scenario)
     return scenario
 

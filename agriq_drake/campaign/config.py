@@ -24,7 +24,7 @@ import math
 import typing
 from pathlib import Path
 
-from agriq_drake._yaml import ParameterError, check_values, parse_mapping
+from agriq_drake._yaml import ParameterError, load_named
 
 __all__ = ["CampaignConfig", "RowDistribution", "Mismatch", "CampaignError", "load_campaign",
            "default_campaign_file", "check_campaign"]
@@ -103,29 +103,14 @@ def default_campaign_file() -> Path:
 def load_campaign(filename=None, *, campaign_name="Default", campaign_text="{}"):
     """The campaign ``campaign_name`` of ``filename`` (``diagrams/campaigns.yaml`` by default),
     ``campaign_text`` (YAML) applied over it; CampaignError naming the field otherwise."""
-    from pydrake.common.yaml import yaml_load_typed
-
     path = Path(filename) if filename is not None else default_campaign_file()
     try:
         text = path.read_text()
     except (OSError, UnicodeDecodeError) as error:
         raise CampaignError(f"campaign file {path}: expected a readable YAML file, received "
                             f"{type(error).__name__}: {error}") from None
-    try:
-        names = parse_mapping(text, f"campaign file {path}", "a mapping of campaign names to campaigns")
-        if campaign_name not in names:
-            raise CampaignError(f"campaign_name: expected one of {sorted(names)} in {path}, "
-                                f"received {campaign_name!r}")
-        check_values(CampaignConfig, names[campaign_name], f"campaign {campaign_name!r}")
-        override = parse_mapping(campaign_text, "campaign_text", "a YAML mapping of campaign fields")
-        check_values(CampaignConfig, override, "campaign_text")
-    except ParameterError as error:
-        raise CampaignError(str(error)) from None
-    try:
-        config = yaml_load_typed(schema=CampaignConfig, data=text, child_name=campaign_name)
-        config = yaml_load_typed(schema=CampaignConfig, data=campaign_text, defaults=config)
-    except (RuntimeError, ValueError, TypeError) as error:  # an unknown key or tag: pydrake names it
-        raise CampaignError(f"campaign {campaign_name!r}: {error}") from None
+    config = load_named(CampaignConfig, text, path, campaign_name, campaign_text, kind="campaign",
+                        error=CampaignError)
     check_campaign(config)
     return config
 
