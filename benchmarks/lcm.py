@@ -153,10 +153,16 @@ STARTUP_TIMEOUT_S = 120.0
 
 # realtime_s: the controller's run in (1) (deploy --duration); warmup_s: its first
 # seconds, left out (initialization, and the Simulator catching up after it);
+# publishes: with it, deploy stops (as on Ctrl-C) once it has published that many ticks after
+# warmup_s, realtime_s then only its bound: a smoke run that holds commands to measure however
+# slowly a busy machine runs it (a starved deploy catches up on the wall clock, its ticks
+# unpublished, and 1.5 s of its clock could hold none);
 # arm_probes_s / base_probes_s: times tried in (1b); margin_s: simulated time of (2).
 FULL = dict(realtime_s=60.0, warmup_s=0.5, arm_probes_s=(1.0,), base_probes_s=(1.0, 1.5, 2.0, 2.5, 3.0),
             margin_s=60.0, gaps_s=10.0)
-QUICK = dict(realtime_s=1.5, warmup_s=0.3, arm_probes_s=(0.3,), base_probes_s=(1.8,), margin_s=0.5, gaps_s=0.5)
+QUICK = dict(realtime_s=60.0, publishes=100, warmup_s=0.3, arm_probes_s=(0.3,), base_probes_s=(1.8,), margin_s=0.5,
+             gaps_s=0.5)
+STOP_AFTER_ENV = "AGRIQ_LCM_STOP_AFTER"  # "N@T": deploy stops once it has published N ticks after T s
 # Issue 17 C13: status -> command p50 at most the echo's p50 plus this, p99 the echo's p99 plus that (ms).
 ECHO_MARGIN_P50_MS, ECHO_MARGIN_P99_MS = 1.0, 3.0
 # (0): a clock reading later than the one before by more than this is a gap (the thread did not run).
@@ -335,9 +341,12 @@ def _netns_main(config_json):
     }
     processes = {}
 
+    environments = {"deploy": {**os.environ, STOP_AFTER_ENV: config["stop_after"]}} if config.get("stop_after") else {}
+
     def start(name):
         log = open(folder / f"{name}.log", "w")
-        processes[name] = subprocess.Popen(commands[name], cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
+        processes[name] = subprocess.Popen(commands[name], cwd=ROOT, stdout=log, stderr=subprocess.STDOUT,
+                                           env=environments.get(name))
         log.close()
 
     error = None
@@ -409,6 +418,8 @@ def _deploy_main(out, *argv):
     if args.realtime:  # as agriq deploy --realtime does
         scenario.station.realtime.enabled = True
     steps, controls, publishes, woke = [], [], [], [None, None]
+    count, _, after = os.environ.get(STOP_AFTER_ENV, "").partition("@")
+    stop_after = (int(count), float(after)) if count else None
     # channel -> [(controller time, us; utime of the command published then)]: the commands carry
     # their status's clock (docs/lcm_contract.md section 1), the analysis labels them by tick
     command_times = {}
@@ -434,6 +445,8 @@ def _deploy_main(out, *argv):
             for publisher in controls[0].station.command_publishers:  # the utime each has just sent
                 if publisher.last_utime is not None:
                     command_times.setdefault(publisher.channel, []).append((round(time_ * 1e6), publisher.last_utime))
+            if stop_after is not None and sum(t >= stop_after[1] for t, *_ in publishes) >= stop_after[0]:
+                raise KeyboardInterrupt("enough ticks published")  # deploy's own stop path, as on Ctrl-C
 
     try:
         code = run_on_robot(scenario, lcm, files=load_scenario_files(scenario), loop=args.loop,
@@ -518,8 +531,9 @@ def netns_unavailable():
 def run_realtime(sizes, url):
     """Runs (1) in a new network namespace; the listener's record (see _netns_main), and the wall time."""
     with tempfile.TemporaryDirectory(prefix="agriq_lcm_benchmark_") as folder:
+        stop_after = f"{sizes['publishes']}@{sizes['warmup_s']}" if sizes.get("publishes") else ""
         config = json.dumps({"folder": folder, "url": url, "duration": sizes["realtime_s"],
-                             "deploy_args": list(sizes.get("deploy_args", ()))})
+                             "deploy_args": list(sizes.get("deploy_args", ())), "stop_after": stop_after})
         command = ["unshare", "-n", "--", sys.executable, os.path.abspath(__file__), ROLE, "netns", config]
         start = time.perf_counter()
         try:
@@ -965,8 +979,10 @@ def run(quick, seed):
     del seed  # nothing random: the task has no perception noise, and (1) is what the clock gives
     sizes = QUICK if quick else FULL
     unavailable = netns_unavailable()
+    length = (f"{sizes['publishes']} ticks published after {sizes['warmup_s']:g} s (at most {sizes['realtime_s']:g} s)"
+              if sizes.get("publishes") else f"{sizes['realtime_s']:g} s")
     print("setup:   agriq deploy (Default) against agriq emulate (KinematicEmulator), every grape target; (1) "
-          + (f"{sizes['realtime_s']:g} s in real time over udpm in a network namespace, the first "
+          + (f"{length} in real time over udpm in a network namespace, the first "
              f"{sizes['warmup_s']:g} s left out" if unavailable is None else f"SKIPPED: {unavailable}")
           + f"; (2) {sizes['margin_s']:g} s of the task's commands replayed on memq")
     step = Steps()
@@ -977,12 +993,12 @@ def run(quick, seed):
     f["depth"] = bench_depth(sizes)
     if unavailable is None:
         step(f"(1) agriq deploy + agriq emulate + echo + listener over udpm in a network namespace, "
-             f"{sizes['realtime_s']:g} s in real time")
+             f"{length} in real time")
         f["realtime"] = bench_realtime(sizes, f["depth"])
         if quick:  # a smoke run runs (1) once
             f["realtime_fifo"] = {"skipped": "not in --quick"}
         else:
-            step(f"(1) the same with agriq deploy --realtime (SCHED_FIFO, memory locked), {sizes['realtime_s']:g} s")
+            step(f"(1) the same with agriq deploy --realtime (SCHED_FIFO, memory locked), {length}")
             f["realtime_fifo"] = bench_realtime(
                 {**sizes, "deploy_args": [*sizes.get("deploy_args", ()), "--realtime"]}, f["depth"])
     else:
@@ -1143,7 +1159,7 @@ def run(quick, seed):
     print(f"targets: {sum(checks.values())}/{len(checks)} met: "
           + ", ".join(f"{k} {verdict(v)}" for k, v in checks.items()))
     if not full:
-        print(f"NOTE: sizes below the required minimums ((1) {sizes['realtime_s']:g} s, (2) {sizes['margin_s']:g} s): "
+        print(f"NOTE: sizes below the required minimums ((1) {FULL['realtime_s']:g} s, (2) {FULL['margin_s']:g} s): "
               f"smoke run only, not a measurement.")
     if ok_rt and rt["callbacks"] and (rt["callbacks"]["systems_timed"] < rt["callbacks"]["systems"]
                                       or (rt["callbacks"]["planning_events"] == 0

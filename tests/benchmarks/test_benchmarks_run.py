@@ -141,4 +141,5 @@ def check_lcm_suite(out, figures):
     assert realtime["listener"]["kernel_stamps"] is True and realtime["listener"]["delay"]["n"] > 0
     # (ms; the two clocks' offset is known to a few microseconds, so a lag can come out a hair below 0)
     assert realtime["listener"]["delay"]["min"] >= -0.1 and "listener: kernel receive stamp" in out
-    assert realtime["returncodes"]["echo"] == 0 and realtime["returncodes"]["deploy"] in (0, 1)
+    # deploy stops on its own once it has published the smoke run's ticks, as on Ctrl-C (130)
+    assert realtime["returncodes"]["echo"] == 0 and realtime["returncodes"]["deploy"] == 130
