@@ -10,7 +10,7 @@
 
 import numpy as np
 
-from agriq_drake.campaign.statistics import table_rows, wilson_interval
+from agriq_drake.campaign.statistics import placed_base, table_rows, wilson_interval
 
 __all__ = ["write_pictures", "PICTURES"]
 
@@ -73,7 +73,7 @@ def write_pictures(records, folder):
     folder = Path(folder)
     figure, axes = _figure(3)
     _histogram(axes[0], [r["true_position_error_mm"] for r in rows], "true grasp position error (mm)")
-    _histogram(axes[1], [r["c_mod"] for r in rows if r["outcome"] != "error"], "c_mod at the placement")
+    _histogram(axes[1], [r["c_mod"] for r in rows if placed_base(r)], "c_mod at the placement")
     _histogram(axes[2], [r["bunch_time_s"] for r in rows if r["sampled"]], "time per sampled bunch (s)")
     figure.savefig(folder / PICTURES[0], dpi=100)
     figure, axes = _figure(2)

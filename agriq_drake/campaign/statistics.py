@@ -17,7 +17,7 @@ import re
 
 import numpy as np
 
-__all__ = ["wilson_interval", "table_rows", "write_table", "summarize", "format_summary", "compare",
+__all__ = ["wilson_interval", "placed_base", "table_rows", "write_table", "summarize", "format_summary", "compare",
            "format_comparison", "TABLE_COLUMNS", "SIGNIFICANCE"]
 
 # p below which a difference is called significant.
@@ -74,6 +74,12 @@ def write_table(records, path):
             writer.writerow({k: "" if v is None else v for k, v in row.items()})
 
 
+def placed_base(row):
+    """Whether the planner placed the base for this bunch (a table row): not refused as
+    infeasible, and its run did not fail first. Only those have a c_mod at a placement."""
+    return row["outcome"] != "error" and not (row["reason"] or "").startswith("infeasible")
+
+
 def _kind(reason):
     """A reason without its figures, so that reasons of one kind count together."""
     return re.sub(r"[-+]?\d+(\.\d+)?(e[-+]?\d+)?", "…", reason or "").strip() or "(none given)"
@@ -111,7 +117,7 @@ def summarize(records):
             "sampled_rate": sampled / len(rows) if rows else math.nan, "sampled_rate_95": [low, high],
             "true_position_error_mm": _percentiles(row["true_position_error_mm"] for row in attempted),
             "true_orientation_error_deg": _percentiles(row["true_orientation_error_deg"] for row in attempted),
-            "c_mod": _percentiles(row["c_mod"] for row in rows if row["outcome"] != "error"),
+            "c_mod": _percentiles(row["c_mod"] for row in rows if placed_base(row)),
             "bunch_time_s": _percentiles(row["bunch_time_s"] for row in rows if row["sampled"]),
             "phase_time_s": {phase: _percentiles(v) for phase, v in phases.items()},  # in the task's order
             "run_wall_time_s": _percentiles(wall),
@@ -157,7 +163,7 @@ def compare(a, b):
         out["sampled rate"] = (sa / na, sb / nb, sb / nb - sa / na, p, p < SIGNIFICANCE)
     for key, label, keep in (("true_position_error_mm", "true position error, mm", lambda r: True),
                              ("true_orientation_error_deg", "true orientation error, deg", lambda r: True),
-                             ("c_mod", "c_mod", lambda r: r["outcome"] != "error"),
+                             ("c_mod", "c_mod", placed_base),
                              ("bunch_time_s", "time per sampled bunch, s", lambda r: r["sampled"])):
         va = [r[key] for r in rows_a if keep(r) and r[key] is not None]
         vb = [r[key] for r in rows_b if keep(r) and r[key] is not None]

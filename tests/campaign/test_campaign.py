@@ -207,6 +207,7 @@ def test_a_summary_counts_the_reasons_without_their_figures():
     summary = summarize(records)
     assert summary["not_sampled"] == {"not: infeasible: c_mod … < …": 2}
     assert summary["sampled"] == 0 and summary["sampled_rate_95"][0] == 0.0
+    assert summary["c_mod"] == {"count": 0}  # a refused bunch has no placement, so no c_mod at one
 
 
 @pytest.mark.slow
