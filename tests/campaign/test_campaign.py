@@ -114,10 +114,11 @@ def test_a_campaign_started_again_runs_nothing_finished_and_an_extended_one_only
 def test_one_worker_gives_the_same_records_as_two(campaign, tmp_path):
     folder, _, _ = campaign
     two = CampaignFolder(folder).finished()
-    done = run_campaign_command("--campaign_name", "Smoke", "--output", str(tmp_path / "one"), "--workers", "1")
+    done = run_campaign_command("--campaign_name", "Smoke", "--campaign_text", "{runs: 2}", "--output",
+                                str(tmp_path / "one"), "--workers", "1")
     assert done.returncode == 0, done.stderr
     one = CampaignFolder(tmp_path / "one").finished()
-    for index in (0, 1, 3):  # run 2 was made to fail in the two workers' campaign
+    for index in (0, 1):  # run 1 was run again after its worker died, in the two workers' campaign
         assert _without_timing(one[index]) == _without_timing(two[index]), index
 
 
@@ -216,12 +217,12 @@ def test_an_interrupted_campaign_keeps_what_it_finished_and_the_same_command_run
     import signal
 
     folder = tmp_path / "campaign"
-    arguments = ("--campaign_name", "Smoke", "--workers", "1", "--output", str(folder))
+    arguments = ("--campaign_name", "Smoke", "--campaign_text", "{runs: 2}", "--workers", "1", "--output", str(folder))
     # unshare execs the shell, which execs agriq: the signal reaches agriq itself
     process = subprocess.Popen(campaign_command(*arguments), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         for line in process.stderr:  # the progress line of the first finished run (stderr is not a terminal)
-            if line.startswith("campaign: 1/4 runs done"):
+            if line.startswith("campaign: 1/2 runs done"):
                 break
         process.send_signal(getattr(signal, stop))
         _, error = process.communicate(timeout=300)
@@ -230,9 +231,9 @@ def test_an_interrupted_campaign_keeps_what_it_finished_and_the_same_command_run
     assert process.returncode == 130, error
     assert "Traceback" not in error and "agriq campaign: interrupted; the " in error, error
     kept = {path.name: path.stat().st_mtime_ns for path in (folder / "runs").glob("run_*.json")}
-    assert 1 <= len(kept) < 4, kept
+    assert len(kept) == 1, kept  # one worker: the second run was under way, and is not kept
     done = run_campaign_command(*arguments)
     assert done.returncode == 0, done.stderr
     records = CampaignFolder(folder).finished()
-    assert sorted(records) == [0, 1, 2, 3] and all(r["status"] == "ok" for r in records.values())
+    assert sorted(records) == [0, 1] and all(r["status"] == "ok" for r in records.values())
     assert {name: (folder / "runs" / name).stat().st_mtime_ns for name in kept} == kept
