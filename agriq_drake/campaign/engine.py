@@ -151,7 +151,8 @@ def default_workers():
 
 def run_campaign(config, folder, *, workers=None, scheduler=None, progress=None, only=None):
     """Run every run of ``config`` (a CampaignConfig) not yet finished in ``folder``; the
-    records of all its runs, by index.
+    records of its runs (indices below ``config.runs``: a folder may hold more, of the same
+    campaign run longer), by index.
 
     ``workers``: the LocalCluster's worker processes (one per core by default); ``scheduler``:
     the address of a running Dask scheduler instead (``workers`` is then the cluster's).
@@ -165,7 +166,7 @@ def run_campaign(config, folder, *, workers=None, scheduler=None, progress=None,
     text = yaml_dump_typed(config)
     campaign = CampaignFolder(folder)
     campaign.claim(text)
-    records = campaign.finished()
+    records = {index: record for index, record in campaign.finished().items() if index < config.runs}
     wanted = range(config.runs) if only is None else only
     todo = [index for index in wanted if index not in records]
     shown = Progress(len(wanted), len(wanted) - len(todo), stream=progress or None) if progress is not False else None

@@ -237,3 +237,20 @@ def test_an_interrupted_campaign_keeps_what_it_finished_and_the_same_command_run
     records = CampaignFolder(folder).finished()
     assert sorted(records) == [0, 1] and all(r["status"] == "ok" for r in records.values())
     assert {name: (folder / "runs" / name).stat().st_mtime_ns for name in kept} == kept
+
+
+def test_a_campaign_cut_short_on_a_longer_one_s_folder_counts_only_its_own_runs(tmp_path):
+    from pydrake.common.yaml import yaml_dump_typed
+
+    from agriq_drake.campaign.engine import run_campaign
+    from agriq_drake.campaign.run import RECORD_VERSION
+
+    longer = load_campaign(campaign_name="Smoke")
+    folder = CampaignFolder(tmp_path)
+    folder.claim(yaml_dump_typed(longer))
+    for index in range(longer.runs):  # the longer campaign's four runs, finished
+        folder.write({"version": RECORD_VERSION, "run": index, "status": "ok", "targets": []})
+    records = run_campaign(load_campaign(campaign_name="Smoke", campaign_text="{runs: 2}"), tmp_path,
+                           progress=False)  # runs 0 and 1 are there: nothing runs, no cluster starts
+    assert sorted(records) == [0, 1]
+    assert sorted(folder.finished()) == [0, 1, 2, 3]  # nothing of the longer campaign is lost
