@@ -104,7 +104,13 @@ class RestartWatch:
     def _jumps(self, before, memory):
         if before.values is None or memory.values is None:
             return []
-        elapsed = min(max(memory.seen_time - before.seen_time, 0.0), STOP_BOUND)
+        elapsed = memory.seen_time - before.seen_time
+        if memory.restarts == before.restarts and memory.utime is not None and before.utime is not None:
+            # One stream: its own clock says how long the robot moved between the two readings.
+            # A busy controller takes statuses in late and bunched, and its clock alone would see
+            # a robot moving at its rated speed as faster than it can.
+            elapsed = max(elapsed, (memory.utime - before.utime) / 1e6)
+        elapsed = min(max(elapsed, 0.0), STOP_BOUND)
         if self._continuous(before.values, memory.values, elapsed):
             return []
         return self._array_jumps(before.values, memory.values, elapsed)

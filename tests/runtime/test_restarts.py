@@ -100,7 +100,8 @@ def test_the_float_check_of_a_continuous_state_never_clears_a_jump_the_arrays_wo
         if data.draw(st.booleans(), label=f"{key} nan"):
             new[0] = np.nan
         before[key], after[key] = old, new
-    memories = SimpleNamespace(values=before, seen_time=0.0), SimpleNamespace(values=after, seen_time=elapsed)
+    memories = (SimpleNamespace(values=before, seen_time=0.0, utime=None, restarts=0),
+                SimpleNamespace(values=after, seen_time=elapsed, utime=None, restarts=0))
     assert watch._jumps(*memories) == watch._array_jumps(before, after, min(elapsed, 0.5)), (before, after)
 
 
@@ -114,3 +115,24 @@ def test_a_tick_s_small_move_is_judged_continuous_on_floats_alone():
     after["pitch"] += 0.2
     assert not watch._continuous(before, after, 0.01)
     assert watch._array_jumps(before, after, 0.01) == ["pitch[0] by 0.201 rad in 0.01 s, at most 0.051"]
+
+
+def test_a_robot_at_its_rated_speed_taken_in_late_and_bunched_is_not_a_jump():
+    """The statuses' own clock bounds the move: two statuses 50 ms apart on the robot, taken in one
+    tick apart by a busy controller (10 ms of its clock), with a joint that moved at its rated
+    speed for the 50 ms."""
+    from types import SimpleNamespace
+
+    watch = _watch_alone()
+    rate = float(np.asarray(watch._rates["position"])[3])
+    before = {"position": np.linspace(0.1, 0.7, 7)}
+    after = {"position": before["position"].copy()}
+    after["position"][3] += 0.05 + rate * 0.05 - 1e-4  # the tolerance and 50 ms at the rated speed, just inside
+
+    def memory(values, seen, utime):
+        return SimpleNamespace(values=values, seen_time=seen, utime=utime, restarts=0)
+
+    assert watch._jumps(memory(before, 1.00, 1_000_000), memory(after, 1.01, 1_050_000)) == []
+    # On the controller's clock alone (a new stream: its stamps say nothing of the old one's) it would be one.
+    moved = SimpleNamespace(values=after, seen_time=1.01, utime=5, restarts=1)
+    assert watch._jumps(memory(before, 1.00, 1_000_000), moved) != []
