@@ -83,9 +83,12 @@ def run(args):
     from agriq_drake.campaign.engine import FolderError, run_campaign
     from agriq_drake.campaign.pictures import write_pictures
 
+    from agriq_drake.campaign.run import check_scenario_of
+
     try:
         config = load_campaign(args.campaign_file, campaign_name=args.campaign_name,
                                campaign_text=args.campaign_text)
+        check_scenario_of(config)
     except CampaignError as error:
         print(f"agriq campaign: {error}", file=sys.stderr)
         return 2

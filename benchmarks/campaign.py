@@ -38,7 +38,7 @@ def timed_campaign(config, folder, workers):
     from agriq_drake.campaign import engine
 
     marks = {}
-    client = engine._client
+    client = engine.campaign_client
 
     def timed_client(*args, **kwargs):
         started = time.perf_counter()
@@ -47,12 +47,12 @@ def timed_campaign(config, folder, workers):
         marks["submit"] = time.perf_counter()
         return made
 
-    engine._client = timed_client
+    engine.campaign_client = timed_client
     try:
         records = engine.run_campaign(config, folder, workers=workers, progress=False)
         marks["end"] = time.perf_counter()
     finally:
-        engine._client = client
+        engine.campaign_client = client
     return records, marks["end"] - marks["submit"], marks["cluster"]
 
 

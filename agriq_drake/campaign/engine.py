@@ -174,7 +174,7 @@ def run_campaign(config, folder, *, workers=None, scheduler=None, progress=None,
         if shown is not None:
             shown.show(final=True)
         return records
-    client, cluster = _client(workers, scheduler)
+    client, cluster = campaign_client(workers, scheduler)
     try:
         from distributed import as_completed
         from distributed.scheduler import KilledWorker
@@ -237,8 +237,6 @@ def campaign_client(workers=None, scheduler=None, *, warm=True):
         client.run(_warm_up)
     return client, cluster
 
-
-_client = campaign_client  # what run_campaign calls (a benchmark times it)
 
 
 def _warm_up():

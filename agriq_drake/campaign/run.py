@@ -17,7 +17,7 @@ import os
 import time
 import traceback
 
-__all__ = ["run_one", "RECORD_VERSION", "TIMING_KEYS", "FAIL_ENV", "KILL_ENV"]
+__all__ = ["run_one", "check_scenario_of", "RECORD_VERSION", "TIMING_KEYS", "FAIL_ENV", "KILL_ENV"]
 
 # The version of a run's record: a campaign folder written by another one is not resumed.
 RECORD_VERSION = 1
@@ -44,6 +44,20 @@ def _scenario(config, draw):
     scenario.task.targets = []
     check_scenario(scenario)
     return scenario
+
+
+def check_scenario_of(config):
+    """CampaignError (one line) if the runs of ``config`` cannot start from its scenario: one that
+    does not load, a station that is not simulated, a mismatch on the dynamic station. Checked
+    once, before any run, on run 0's draw (the others differ only in drawn numbers)."""
+    from agriq_drake.campaign.config import CampaignError
+    from agriq_drake.campaign.draws import draw_run
+    from agriq_drake.scenario import ScenarioError
+
+    try:
+        _scenario(config, draw_run(config, 0))
+    except ScenarioError as error:
+        raise CampaignError(str(error)) from None
 
 
 def _files(scenario, draw):

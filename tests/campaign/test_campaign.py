@@ -154,6 +154,19 @@ def test_a_bad_campaign_is_one_line_naming_the_field_and_exit_2(text, field, cap
     assert field in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("text, said", [
+    ("{scenario_text: '{station: !Hardware {}}'}", "campaign.scenario_text: expected a simulated station"),
+    ("{scenario_text: '{station: !Dynamic {}}'}", "campaign.mismatch: expected no mismatch with the dynamic station"),
+    ("{scenario_name: Nowhere}", "scenario_name: expected one of"),
+])
+def test_a_scenario_its_runs_cannot_start_from_is_refused_before_any_run(text, said, tmp_path, capsys):
+    code = cli.main(["campaign", "--campaign_name", "Smoke", "--campaign_text", text, "--output", str(tmp_path / "c")])
+    assert code == 2
+    error = capsys.readouterr().err.strip().splitlines()
+    assert len(error) == 1 and said in error[0], error
+    assert not (tmp_path / "c").exists()  # nothing written, no cluster started
+
+
 def test_the_wilson_interval_matches_its_published_values():
     # Newcombe (1998), Table I: 8/10 -> 0.490-0.943 (method 3, the score interval without correction).
     assert wilson_interval(8, 10) == pytest.approx((0.4902, 0.9433), abs=1e-4)
