@@ -14,9 +14,6 @@ import numpy as np
 
 __all__ = ["RunDraw", "Bunch", "draw_run", "true_parameters", "drawn_vineyard", "drawn_poses"]
 
-# Draws of the bunches' places along the row before a row that keeps min_spacing is given up.
-_PLACEMENT_TRIES = 1000
-
 
 @dataclasses.dataclass(frozen=True)
 class Bunch:
