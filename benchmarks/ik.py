@@ -141,22 +141,17 @@ def bench_best_batch(X, variant, repeats):
 def one_branch_optimize(X, grid, variant="authors_code"):
     """Max c_mod of branch 0 over the grid, computing branch 0 only.
 
-    This is what a one-branch numpy rebuild of the authors' 'optimize' needs: the
-    geometry of the pose, the primary branch at every grid angle, its limits check,
-    penalties and c_mod. It uses the package's private IK core (the same functions
-    swivel_ik runs), so it may break if the core is reorganised; the caller checks
-    it against branch 0 of the public swivel_ik.
+    This is what a one-branch rebuild of the authors' 'optimize' needs: the geometry
+    of the pose once, then the primary branch at every grid angle, its limits check,
+    penalties and c_mod (``_core.branch_scores``, the kernel best_swivel_ik samples
+    with); the caller checks it against branch 0 of the public swivel_ik.
     """
-    from agriq_drake.kinematics import _ops
+    from agriq_drake.kinematics import _core
 
-    model = jaco2.default_model()
-    g = model._array_geometry(X)  # (4, 4): 0-d components
-    q, linear, angular = model._solve(_ops.ARRAY, g, np.cos(grid), np.sin(grid), 1.0, jacobian=True)
-    q = model._wrap(np.stack(np.broadcast_arrays(*q), axis=-1))
-    valid = model._within_limits(q) & (g.reason == jaco2.REACHABLE)
-    penalty = model._penalties(_ops.ARRAY, np.moveaxis(q, -1, 0), jaco2._manip.DEFAULT_ALPHA, variant)
-    c = np.where(valid, model._c_mod(_ops.ARRAY, penalty, linear, angular, variant), 0.0)
-    return float(c.max())
+    out = np.empty(len(grid))
+    _core.branch_scores(jaco2.default_model()._packed, np.ascontiguousarray(X, dtype=float), grid, 0,
+                        jaco2._manip.DEFAULT_ALPHA, variant == "paper", out)
+    return float(out.max())
 
 
 def bench_dense_and_baseline_a(X, variant, with_one_branch):
@@ -434,7 +429,7 @@ def run(quick, seed):
 
 SUITE = Suite("ik", "IK benchmark",
               ("agriq_drake/kinematics/jaco2.py", "agriq_drake/kinematics/manipulability.py",
-               "agriq_drake/kinematics/_ops.py"), run)
+               "agriq_drake/kinematics/_core.py"), run)
 
 
 def main(argv=None):

@@ -28,12 +28,14 @@ Only joints with finite limits are penalised; at or beyond a limit p_j = 0.
 
 import numpy as np
 
-from agriq_drake.kinematics import _ops
+from agriq_drake.kinematics import _core
 
 VARIANTS = ("paper", "authors_code")
 DEFAULT_VARIANT = "authors_code"
 # alpha = 4 as chosen in the paper after Vahrenkamp et al. [25] (sec. 3.1).
 DEFAULT_ALPHA = 4.0
+# Rows per thread below which a batch runs on one thread.
+_ROWS = 4096
 
 
 def check_variant(variant):
@@ -65,35 +67,23 @@ def penalty_factors(q, lower, upper, *, alpha=DEFAULT_ALPHA, variant=DEFAULT_VAR
     """
     check_variant(variant)
     alpha = _check_alpha(alpha)
-    return _penalty(np.asarray(q, dtype=float), np.asarray(lower, float), np.asarray(upper, float),
-                    alpha, variant)
-
-
-def _penalty(q, lower, upper, alpha, variant):
-    limited = np.isfinite(lower) & np.isfinite(upper)
-    p = np.ones(q.shape)
-    for j in np.flatnonzero(limited):
-        p[..., j] = penalty_of(_ops.ARRAY, q[..., j], lower[j], upper[j], alpha, variant)
-    return p
-
-
-def penalty_of(ops, x, lo, hi, alpha, variant):
-    """p_j of one limited joint at position x (float or array, per ``ops``)."""
-    to_hi = hi - x
-    to_lo = x - lo
-    inside = (to_hi > 0.0) & (to_lo > 0.0) if ops is _ops.ARRAY else (to_hi > 0.0 and to_lo > 0.0)
-    span = hi - lo
-    product = ops.select(inside, to_hi * to_lo, 1.0)
-    middle = 2.0 * x - hi - lo
-    if variant == "paper":
-        gradient = span * span * middle * middle / (alpha * product * product)
-    else:
-        gradient = span * span * abs(middle) / (alpha * product * product)
-    return ops.select(inside, 1.0 / ops.sqrt(1.0 + gradient), 0.0)
+    q = np.asarray(q, dtype=float)
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    flat = np.ascontiguousarray(q.reshape(-1, q.shape[-1]))
+    out = np.empty(flat.shape)
+    _core.run(_core.penalty_batch, flat.shape[0], _ROWS, flat, np.ascontiguousarray(lower),
+              np.ascontiguousarray(upper), alpha, variant == "paper", out)
+    return out.reshape(q.shape)
 
 
 def inverse_condition_number(J):
     """c = 1/kappa = sigma_min / sigma_max of each matrix (eq. 21-22), in [0, 1].
+
+    Computed from the eigenvalues of the m x m Gram matrix J J^T: for m = 3 (the
+    linear rows) in closed form (the trigonometric solution of the characteristic
+    cubic, Smith 1961), otherwise by Jacobi rotations; both are several times
+    faster than an SVD of J. The price is an absolute error of about sqrt(eps)
+    in c where c itself is near 0, which no use of c in this project can see.
 
     Parameters
     ----------
@@ -104,59 +94,10 @@ def inverse_condition_number(J):
         raise ValueError(f"J: expected shape (..., m, n) with m <= n, received {J.shape}")
     if not np.all(np.isfinite(J)):
         raise ValueError("J: expected finite entries, received NaN or Inf")
-    return _inverse_condition(J)
-
-
-def _inverse_condition(J):
-    """sigma_min/sigma_max from the eigenvalues of the m x m Gram matrix J J^T.
-
-    For m = 3 (the linear rows) the eigenvalues come in closed form (the
-    trigonometric solution of the characteristic cubic), otherwise from
-    ``eigvalsh``; both are several times faster than an SVD of J. The price is an
-    absolute error of about sqrt(eps) in c where c itself is near 0, which no use
-    of c in this project can see.
-    """
-    gram = J @ np.swapaxes(J, -1, -2)
-    if gram.shape[-1] == 3:
-        largest, smallest = _extreme_eigenvalues_3x3(gram)
-    else:
-        eigenvalues = np.linalg.eigvalsh(gram)
-        largest, smallest = eigenvalues[..., -1], eigenvalues[..., 0]
-    smallest = np.maximum(smallest, 0.0)
-    positive = largest > 0.0
-    return np.where(positive, np.sqrt(smallest / np.where(positive, largest, 1.0)), 0.0)
-
-
-def _extreme_eigenvalues_3x3(A):
-    """Largest and smallest eigenvalue of symmetric 3 x 3 matrices (..., 3, 3)."""
-    return extreme_eigenvalues_sym3(_ops.ARRAY, A[..., 0, 0], A[..., 1, 1], A[..., 2, 2],
-                                    A[..., 0, 1], A[..., 0, 2], A[..., 1, 2])
-
-
-def extreme_eigenvalues_sym3(ops, a00, a11, a22, a01, a02, a12):
-    """Largest and smallest eigenvalue of a symmetric 3 x 3 matrix given by entries.
-
-    The trigonometric solution of the characteristic cubic (Smith 1961).
-    """
-    mean = (a00 + a11 + a22) / 3.0
-    b00, b11, b22 = a00 - mean, a11 - mean, a22 - mean
-    off = a01 * a01 + a02 * a02 + a12 * a12
-    scale = ops.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * off) / 6.0)
-    safe = ops.select(scale > 0.0, scale, 1.0)
-    det = (b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02)
-           + a02 * (a01 * a12 - b11 * a02))
-    r = ops.clip(det / (2.0 * safe * safe * safe), -1.0, 1.0)
-    angle = ops.acos(r) / 3.0
-    largest = mean + 2.0 * scale * ops.cos(angle)
-    smallest = mean + 2.0 * scale * ops.cos(angle + 2.0 * np.pi / 3.0)
-    return largest, smallest
-
-
-def inverse_condition_sym3(ops, a00, a11, a22, a01, a02, a12):
-    """sqrt(lambda_min / lambda_max) of a 3 x 3 Gram matrix given by entries."""
-    largest, smallest = extreme_eigenvalues_sym3(ops, a00, a11, a22, a01, a02, a12)
-    positive = largest > 0.0
-    return ops.select(positive, ops.sqrt(ops.nonnegative(smallest) / ops.select(positive, largest, 1.0)), 0.0)
+    flat = np.ascontiguousarray(J.reshape((-1,) + J.shape[-2:]))
+    out = np.empty(flat.shape[0])
+    _core.run(_core.inverse_condition_batch, flat.shape[0], _ROWS, flat, out)
+    return out.reshape(J.shape[:-2])
 
 
 def rows_for(variant):

@@ -25,12 +25,14 @@ import functools
 
 import numpy as np
 
-from agriq_drake.kinematics import _checks
+from agriq_drake.kinematics import _checks, _core
 from agriq_drake.kinematics.base import BaseModel
 from agriq_drake.kinematics.jaco2 import Jaco2Model
 
 COORDINATE_COUNT = 12  # q = (x1, y1, phi1, delta, gamma, q1..q7)
 PLATFORM_COUNT = 5
+# Rows per thread below which a batch runs on one thread.
+_ROWS = 4096
 
 
 def _rotation_z(angle):
@@ -72,12 +74,17 @@ class AgriQKinematics:
         self.module_distance = params.base.module_distance
         self.hinge = np.array(params.pitch.hinge_position, dtype=float)  # p_BH in {B}
         self.mount = np.array(params.mount.offset, dtype=float)  # {R} from the hinge, panel frame
+        self._packed = _core.pack_model(self.arm, (self.module_distance, self.hinge, self.mount))
 
     # ------------------------------------------------------------------------------
     # Validation.
 
     def check_coordinates(self, q, name="q"):
         """q as (..., 12) floats with delta and gamma inside their ranges."""
+        if (type(q) is np.ndarray and q.shape == (COORDINATE_COUNT,) and q.dtype == np.float64
+                and _core.coordinates_ok(q, self.base.articulation_limit, self.base.pitch_lower,
+                                         self.base.pitch_upper)):
+            return q  # one valid q: checked in compiled code; otherwise the messages below
         q = _checks.check_vectors(q, name, COORDINATE_COUNT, "coordinates")
         self.base.check_articulation(q[..., 3], f"{name}[3] (delta)")
         self.base.check_pitch(q[..., 4], f"{name}[4] (gamma)")
@@ -159,73 +166,21 @@ class AgriQKinematics:
     def _chain(self, q, jacobian=False):
         """X_OE (..., 4, 4) and, with ``jacobian``, (X_OE, J (..., 6, 12)).
 
-        Works on components (each an array of the batch shape, contiguous): one
-        pass over the base, the hinge and the seven DH frames, already expressed
-        in {O}, with no per-pose matrix products. The outputs are filled with the
-        batch axes last and returned as views with the batch axes first.
+        One pass per q over the base, the hinge and the seven DH frames, already
+        expressed in {O} (``_core.whole_body_pose``, compiled).
         """
+        if q.ndim == 1:
+            X, J = np.empty((4, 4)), np.empty((6, COORDINATE_COUNT))
+            _core.whole_body_pose(self._packed, np.ascontiguousarray(q), X, J, jacobian)
+            return (X, J) if jacobian else X
         batch = q.shape[:-1]
-        q = np.ascontiguousarray(np.moveaxis(q, -1, 0))  # (12, ...)
-        x1, y1, phi1, delta, gamma = q[:PLATFORM_COUNT]
-        b = self.module_distance
-        hx, hy, hz = self.hinge
-        mx, my, mz = self.mount
-        c2, s2 = np.cos(phi1 - delta), np.sin(phi1 - delta)  # phi2 = phi1 - delta (eq. 2)
-        cos, sin = np.cos(q[4:]), np.sin(q[4:])  # gamma, q1..q7: one call each
-        cg, sg = cos[0], sin[0]
-        # Hinge point H and the panel axes (= axes of {R}) in {O}.
-        Hx = x1 - b * c2 + c2 * hx - s2 * hy
-        Hy = y1 - b * s2 + s2 * hx + c2 * hy
-        xR = (c2 * cg, s2 * cg, -sg)
-        yR = (-s2, c2, 0.0)  # the hinge axis j_B
-        zR = (c2 * sg, s2 * sg, cg)
-        pR = (Hx + mx * xR[0] + my * yR[0] + mz * zR[0],
-              Hy + mx * xR[1] + my * yR[1] + mz * zR[1],
-              hz + mx * xR[2] + mz * zR[2])
-        # DH frame 0 = {R} turned by pi about x; then frames 1..7.
-        x, y, z = xR, (-yR[0], -yR[1], 0.0), (-zR[0], -zR[1], -zR[2])
-        d = self.arm.d
-        axes, origins = [z], [pR]
-        o = pR
-        for i in range(6):  # alpha_i = -pi/2
-            o = (o[0] + d[i] * z[0], o[1] + d[i] * z[1], o[2] + d[i] * z[2])
-            c, s = cos[1 + i], sin[1 + i]
-            x, y, z = (c * x[0] + s * y[0], c * x[1] + s * y[1], c * x[2] + s * y[2]), \
-                (-z[0], -z[1], -z[2]), (c * y[0] - s * x[0], c * y[1] - s * x[1], c * y[2] - s * x[2])
-            axes.append(z)
-            origins.append(o)
-        pE = (o[0] + d[6] * z[0], o[1] + d[6] * z[1], o[2] + d[6] * z[2])
-        c, s = cos[7], sin[7]  # alpha_7 = -pi
-        xE = (c * x[0] + s * y[0], c * x[1] + s * y[1], c * x[2] + s * y[2])
-        yE = (s * x[0] - c * y[0], s * x[1] - c * y[1], s * x[2] - c * y[2])
-        zE = (-z[0], -z[1], -z[2])
-        X = np.zeros((4, 4) + batch)
-        for r in range(3):
-            X[r, 0], X[r, 1], X[r, 2], X[r, 3] = xE[r], yE[r], zE[r], pE[r]
-        X[3, 3] = 1.0
-        X = np.moveaxis(X, (0, 1), (-2, -1))
-        if not jacobian:
-            return X
-        J = np.zeros((6, COORDINATE_COUNT) + batch)
-        # x1, y1: translation in the ground plane. phi1 turns everything about k
-        # through the origin of {F}; delta turns the back module the other way.
-        J[0, 0] = 1.0
-        J[1, 1] = 1.0
-        rx, ry = pE[0] - x1, pE[1] - y1
-        J[0, 2], J[1, 2], J[5, 2] = -ry, rx, 1.0
-        J[0, 3], J[1, 3], J[5, 3] = ry, -rx, -1.0
-        # gamma turns the panel about j_B through the hinge.
-        columns = [(yR, (pE[0] - Hx, pE[1] - Hy, pE[2] - hz))]
-        columns += [(axes[j], (pE[0] - origins[j][0], pE[1] - origins[j][1], pE[2] - origins[j][2]))
-                    for j in range(6)]  # the arm's joints 1..6 (joint 7 moves no point of z6)
-        for k, (a, r) in enumerate(columns):
-            col = PLATFORM_COUNT - 1 + k
-            J[0, col] = a[1] * r[2] - a[2] * r[1]
-            J[1, col] = a[2] * r[0] - a[0] * r[2]
-            J[2, col] = a[0] * r[1] - a[1] * r[0]
-            J[3, col], J[4, col], J[5, col] = a[0], a[1], a[2]
-        J[3, -1], J[4, -1], J[5, -1] = axes[6][0], axes[6][1], axes[6][2]
-        return X, np.moveaxis(J, (0, 1), (-2, -1))
+        flat = np.ascontiguousarray(q.reshape(-1, COORDINATE_COUNT), dtype=float)
+        count = flat.shape[0]
+        X = np.empty((count, 4, 4))
+        J = np.empty((count if jacobian else 1, 6, COORDINATE_COUNT))
+        _core.run(_core.whole_body_batch, count, _ROWS, self._packed, flat, X, J, jacobian)
+        X = X.reshape(batch + (4, 4))
+        return (X, J.reshape(batch + (6, COORDINATE_COUNT))) if jacobian else X
 
     def jacobian_split(self, q):
         """(J_P (..., 6, 5), J_R (..., 6, 7)) of eq. 20."""

@@ -12,8 +12,6 @@ manipulability barycenter is eq. 29:
 
 import dataclasses
 import math
-import multiprocessing
-import os
 
 import numpy as np
 
@@ -25,10 +23,6 @@ from agriq_drake.kinematics.whole_body import default_kinematics
 DEFAULT_C_MOD_MIN = 0.4
 DEFAULT_STEP = 0.01  # m
 DEFAULT_EXTENT = (1.2, 1.2)  # m along j_O and k_O
-# Maps of at least this many cells are shared between processes (below, the
-# cost of forking outweighs the gain).
-PARALLEL_MIN_CELLS = 4000
-MAX_WORKERS = 8
 
 
 @dataclasses.dataclass
@@ -101,8 +95,8 @@ def slice_map(X_OT, q_P, *, step=DEFAULT_STEP, extent=DEFAULT_EXTENT, center=Non
     with_c : bool
         Also compute the best unpenalised c (doubles the cost).
     workers : int, optional
-        Processes to share the cells between; by default all cores (at most
-        MAX_WORKERS) for maps of PARALLEL_MIN_CELLS cells or more, else 1.
+        Threads to share the cells between; by default one per core (a map of
+        a few cells runs on one).
     """
     kinematics = kinematics or default_kinematics()
     X_OT = check_pose(X_OT, "X_OT")
@@ -134,36 +128,18 @@ def slice_map(X_OT, q_P, *, step=DEFAULT_STEP, extent=DEFAULT_EXTENT, center=Non
     return result
 
 
-def _best_chunk(arm, X_RE, variant, alpha, objective):
-    best = arm.best_swivel_ik(X_RE, variant=variant, alpha=alpha, objective=objective)
-    return best.success, best.c_mod
-
-
 def _best_over_cells(arm, X_RE, variant, alpha, objectives, workers):
-    """{objective: (success, best index)} over the cells (nz, ny, 4, 4).
-
-    Python runs one core at a time; a large map is split between ``workers``
-    forked processes (each cell is independent), a small one is not worth it.
-    """
-    shape = X_RE.shape[:-2]
-    cells = int(np.prod(shape))
-    if workers is None:
-        workers = min(os.cpu_count() or 1, MAX_WORKERS) if cells >= PARALLEL_MIN_CELLS else 1
-    workers = int(workers)
-    if workers < 1:
-        raise ValueError(f"workers: expected a count >= 1, received {workers}")
-    flat = X_RE.reshape(-1, 4, 4)
-    jobs = [(objective, chunk) for objective in objectives for chunk in np.array_split(flat, workers)]
-    if workers == 1 or "fork" not in multiprocessing.get_all_start_methods():
-        parts = [_best_chunk(arm, chunk, variant, alpha, objective) for objective, chunk in jobs]
-    else:
-        with multiprocessing.get_context("fork").Pool(workers) as pool:
-            parts = pool.starmap(_best_chunk, [(arm, chunk, variant, alpha, objective) for objective, chunk in jobs])
+    """{objective: (success, best index)} over the cells (nz, ny, 4, 4); each cell is
+    independent, and the compiled search shares them between ``workers`` threads."""
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, (int, np.integer))
+                                or workers < 1):
+        raise ValueError(f"workers: expected a count >= 1, received {workers!r}")
+    _manip.check_variant(variant)
+    alpha = _manip._check_alpha(alpha)
     out = {}
-    for k, objective in enumerate(objectives):
-        mine = parts[k * workers:(k + 1) * workers]
-        out[objective] = (np.concatenate([p[0] for p in mine]).reshape(shape),
-                          np.concatenate([p[1] for p in mine]).reshape(shape))
+    for objective in objectives:
+        best = arm._best_swivel(X_RE, variant, alpha, objective, threads=None if workers is None else int(workers))
+        out[objective] = (best.success, best.c_mod)
     return out
 
 

@@ -8,6 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from agriq_drake.kinematics import jaco2 as mut
+from agriq_drake.kinematics import manipulability
 from agriq_drake.params import load_robot_parameters
 
 MODEL = mut.default_model()
@@ -200,8 +201,6 @@ def test_per_pose_swivel_angles_broadcast():
 
 
 def test_c_mod_of_swivel_ik_matches_the_manipulability_module():
-    from agriq_drake.kinematics import manipulability
-
     X = mut.forward_kinematics(random_q(50, seed=12))
     for variant in ("authors_code", "paper"):
         result = mut.swivel_ik(X, 2.0, variant=variant)
@@ -429,15 +428,20 @@ def test_best_swivel_is_within_1e_6_of_dense_sampling_at_1e_5_rad(variant):
 
 
 def test_best_swivel_single_and_batched_agree():
-    """One pose and a batch refine with different zoom grids; both land within 1e-6."""
-    X = mut.forward_kinematics(random_q(20, seed=18))
+    """One pose and a batch run the same compiled search: the same numbers exactly,
+    on one thread or shared between threads."""
+    X = mut.forward_kinematics(random_q(40, seed=18))
     batch = mut.best_swivel_ik(X)
-    assert batch.q.shape == (20, 7) and batch.swivel_breaks.shape == (20, 8, 10)
-    for i in range(20):
+    threaded = MODEL._best_swivel(X, manipulability.DEFAULT_VARIANT, manipulability.DEFAULT_ALPHA, "c_mod",
+                                  threads=4)
+    assert batch.q.shape == (40, 7) and batch.swivel_breaks.shape == (40, 8, 10)
+    for name in ("q", "swivel", "branch", "c_mod", "success", "swivel_breaks", "swivel_segment_valid"):
+        np.testing.assert_array_equal(getattr(threaded, name), getattr(batch, name))
+    for i in range(40):
         one = mut.best_swivel_ik(X[i])
         assert one.success and one.q.shape == (7,) and one.swivel_breaks.shape == (8, 10)
-        assert one.c_mod == pytest.approx(batch.c_mod[i], abs=1e-6)
-        np.testing.assert_array_equal(one.swivel_segment_valid, batch.swivel_segment_valid[i])
+        for name in ("q", "swivel", "branch", "c_mod", "swivel_breaks", "swivel_segment_valid"):
+            np.testing.assert_array_equal(getattr(one, name), getattr(batch, name)[i])
         position, rotation = pose_errors(mut.forward_kinematics(one.q), X[i])
         assert position < 1e-9 and rotation < 1e-9
 
