@@ -11,6 +11,7 @@ implementation of the same equations (the compiled core of
 - 400 from the singular families (80 each): q2 = pi, q4 = pi (the stretched arm),
   q6 = pi, the wrist centre in the base xz-plane, and the shoulder-wrist line
   along x_R (the reference u's fallback), each with a uniform swivel;
+  (``make_inputs(scale)`` draws ``scale`` times as many of each, from another seed)
 - 100 rigid poses at uniform positions in a 2.4 m cube about the shoulder (most
   of them out of reach or without an orientation within the limits).
 
@@ -21,6 +22,10 @@ reason, the feasible set's breaks and segment validity); the whole body's X_OE a
 6 x 12 Jacobian on 500 seeded q.
 
     python tests/kinematics/reference/make_reference.py   # rewrites the file
+
+The committed file holds the outputs of the numpy implementation (commit 63d9f8a)
+that the compiled core replaced; rewriting it makes the current code its own
+reference.
 """
 
 import math
@@ -43,16 +48,16 @@ def _configurations(rng, count):
     return rng.uniform(lower, upper, size=(count, 7))
 
 
-def _singular_families(rng):
-    """q of the five singular families, FAMILY each."""
+def _singular_families(rng, family):
+    """q of four singular families, ``family`` each."""
     families = []
     for joint in (1, 3, 5):  # q2 = pi, q4 = pi, q6 = pi
-        q = _configurations(rng, FAMILY)
+        q = _configurations(rng, family)
         q[:, joint] = math.pi
         families.append(q)
     # Wrist centre in the xz-plane of {R}: joint 1 turned so that W_y = 0.
     model = jaco2.default_model()
-    q = _configurations(rng, FAMILY)
+    q = _configurations(rng, family)
     X = jaco2.forward_kinematics(q)
     W = X[:, :3, 3] + model.d[6] * X[:, :3, 2]
     q[:, 0] -= np.arctan2(W[:, 1], W[:, 0])  # joint 1 turns about -z_R
@@ -61,21 +66,21 @@ def _singular_families(rng):
     return np.concatenate(families)
 
 
-def _along_x(rng):
+def _along_x(rng, family):
     """Poses whose wrist centre lies exactly on the x_R line through the shoulder."""
     model = jaco2.default_model()
-    X = np.tile(np.eye(4), (FAMILY, 1, 1))
-    reach = rng.uniform(0.3, 0.8, FAMILY) * np.where(rng.uniform(size=FAMILY) < 0.5, 1.0, -1.0)
+    X = np.tile(np.eye(4), (family, 1, 1))
+    reach = rng.uniform(0.3, 0.8, family) * np.where(rng.uniform(size=family) < 0.5, 1.0, -1.0)
     X[:, :3, :3] = np.array([[0, 0, 1], [0, 1, 0], [-1, 0, 0]])  # z_E = x_R
-    W = np.column_stack([reach, np.zeros(FAMILY), np.full(FAMILY, model.shoulder[2])])
+    W = np.column_stack([reach, np.zeros(family), np.full(family, model.shoulder[2])])
     X[:, :3, 3] = W - model.d[6] * X[:, :3, 2]
     return X
 
 
-def _rigid_poses(rng):
+def _rigid_poses(rng, count):
     model = jaco2.default_model()
-    X = np.tile(np.eye(4), (RIGID, 1, 1))
-    for i in range(RIGID):
+    X = np.tile(np.eye(4), (count, 1, 1))
+    for i in range(count):
         angles = rng.uniform(-math.pi, math.pi, 3)
         cz, sz = math.cos(angles[0]), math.sin(angles[0])
         cy, sy = math.cos(angles[1]), math.sin(angles[1])
@@ -84,18 +89,18 @@ def _rigid_poses(rng):
         Ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
         Rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
         X[i, :3, :3] = Rz @ Ry @ Rx
-    X[:, :3, 3] = model.shoulder + rng.uniform(-1.2, 1.2, size=(RIGID, 3))
+    X[:, :3, 3] = model.shoulder + rng.uniform(-1.2, 1.2, size=(count, 3))
     return X
 
 
-def _whole_body_configurations(rng):
+def _whole_body_configurations(rng, count):
     params = load_robot_parameters()
-    arm = _configurations(rng, WHOLE_BODY)
+    arm = _configurations(rng, count)
     delta = params.base.articulation_limit
     gamma_lower, gamma_upper = params.pitch.limits
-    return np.column_stack([rng.uniform(-10, 10, WHOLE_BODY), rng.uniform(-10, 10, WHOLE_BODY),
-                            rng.uniform(-math.pi, math.pi, WHOLE_BODY), rng.uniform(-delta, delta, WHOLE_BODY),
-                            rng.uniform(gamma_lower, gamma_upper, WHOLE_BODY), arm])
+    return np.column_stack([rng.uniform(-10, 10, count), rng.uniform(-10, 10, count),
+                            rng.uniform(-math.pi, math.pi, count), rng.uniform(-delta, delta, count),
+                            rng.uniform(gamma_lower, gamma_upper, count), arm])
 
 
 def compute(inputs):
@@ -115,15 +120,17 @@ def compute(inputs):
     return out
 
 
-def make_inputs():
-    rng = np.random.default_rng(SEED)
-    q_random = _configurations(rng, RANDOM)
-    q_family = _singular_families(rng)
+def make_inputs(scale=1):
+    """The fixture's inputs (``scale`` times as many of each kind: 2,000 poses each)."""
+    rng = np.random.default_rng(SEED if scale == 1 else [SEED, scale])
+    random, family = RANDOM * scale, FAMILY * scale
+    q_random = _configurations(rng, random)
+    q_family = _singular_families(rng, family)
     q = np.concatenate([q_random, q_family])
-    X = np.concatenate([jaco2.forward_kinematics(q), _along_x(rng), _rigid_poses(rng)])
+    X = np.concatenate([jaco2.forward_kinematics(q), _along_x(rng, family), _rigid_poses(rng, RIGID * scale)])
     swivel = rng.uniform(0, 2 * math.pi, X.shape[0])
-    swivel[:RANDOM // 2] = jaco2.swivel_angle(q_random[:RANDOM // 2])
-    return {"q": q, "X": X, "swivel": swivel, "wb_q": _whole_body_configurations(rng)}
+    swivel[:random // 2] = jaco2.swivel_angle(q_random[:random // 2])
+    return {"q": q, "X": X, "swivel": swivel, "wb_q": _whole_body_configurations(rng, WHOLE_BODY * scale)}
 
 
 def main():
