@@ -496,104 +496,17 @@ def _dot(a0, a1, a2, b0, b1, b2):
 
 
 @njit(cache=True)
-def solve(m, g, cos_phi, sin_phi, elbow_sign, q, linear, angular, with_q7):
-    """The primary-shoulder, primary-wrist branch for one elbow sign.
+def solve(m, g, cos_phi, sin_phi, elbow_sign, q, linear, angular, full):
+    """The primary-shoulder, primary-wrist branch for one elbow sign (the module
+    docstring of jaco2 derives it).
 
-    Writes q (7,) and the Jacobian's linear and angular columns (7, 3) each.
-    ``with_q7=False`` skips q7 (left 0) and takes z6 = -z_E, which neither the
-    Jacobian's linear rows nor the limits need.
+    Writes q (7,) and the Jacobian's linear and angular columns (7, 3) each. Each
+    joint's cosine and sine come from the components its atan2 reads
+    (cos atan2(y, x) = x / hypot(x, y)), not from the angle. With ``full=False``
+    (what the best-swivel search scores) only the limited joints' angles are
+    computed (the others are left 0), q7 is 0 and z6 = -z_E, which neither the
+    limits nor the linear rows need.
     """
-    d3, d4, d5 = m[M_D + 2], m[M_D + 3], m[M_D + 4]
-    Sz = m[M_SHOULDER_Z]
-    n0, n1, n2 = g[G_N], g[G_N + 1], g[G_N + 2]
-    u0, u1, u2 = g[G_U], g[G_U + 1], g[G_U + 2]
-    v0, v1, v2 = g[G_V], g[G_V + 1], g[G_V + 2]
-    ca, sa = g[G_CA], g[G_SA]
-    W0, W1, W2 = g[G_W], g[G_W + 1], g[G_W + 2]
-    # Unit vector shoulder -> elbow; z2 = -e, whose frame-0 coordinates are
-    # (gx, gy, gz) = (-e_x, e_y, e_z) since (x0, y0, z0) = (x_R, -y_R, -z_R).
-    ec, es = sa * cos_phi, sa * sin_phi
-    gx = -(ca * n0 + ec * u0 + es * v0)
-    gy = ca * n1 + ec * u1 + es * v1
-    gz = ca * n2 + ec * u2 + es * v2
-    rho2 = math.sqrt(gx * gx + gy * gy)
-    q1 = math.atan2(-gy, -gx) if rho2 > SINGULAR_TOLERANCE else 0.0
-    q2 = math.atan2(rho2, -gz)
-    c1, s1, c2, s2 = math.cos(q1), math.sin(q1), math.cos(q2), math.sin(q2)
-    z1 = (-s1, -c1, 0.0)
-    x2 = (c2 * c1, -c2 * s1, s2)
-    y2 = (s1, c1, 0.0)
-    z2 = (-s2 * c1, s2 * s1, c2)
-    o3 = (d3 * z2[0], d3 * z2[1], Sz + d3 * z2[2])
-    r3 = (W0 - o3[0], W1 - o3[1], W2 - o3[2])
-    cos_q4 = g[G_COS_Q4]
-    sin_q4 = elbow_sign * math.sqrt(max(1.0 - cos_q4 * cos_q4, 0.0))
-    q3 = (math.atan2(_dot(r3[0], r3[1], r3[2], y2[0], y2[1], y2[2]), _dot(r3[0], r3[1], r3[2], x2[0], x2[1], x2[2]))
-          - math.atan2(d4, -d5 * sin_q4))
-    c, s = math.cos(q3), math.sin(q3)
-    x3 = (c * x2[0] + s * y2[0], c * x2[1] + s * y2[1], c * x2[2] + s * y2[2])
-    y3 = (-z2[0], -z2[1], -z2[2])
-    z3 = (c * y2[0] - s * x2[0], c * y2[1] - s * x2[1], c * y2[2] - s * x2[2])
-    o4 = (o3[0] + d4 * z3[0], o3[1] + d4 * z3[1], o3[2] + d4 * z3[2])
-    inv_d5 = 1.0 / d5
-    t = ((W0 - o4[0]) * inv_d5, (W1 - o4[1]) * inv_d5, (W2 - o4[2]) * inv_d5)
-    q4 = math.atan2(-_dot(t[0], t[1], t[2], x3[0], x3[1], x3[2]), _dot(t[0], t[1], t[2], y3[0], y3[1], y3[2]))
-    c, s = math.cos(q4), math.sin(q4)
-    x4 = (c * x3[0] + s * y3[0], c * x3[1] + s * y3[1], c * x3[2] + s * y3[2])
-    y4 = (-z3[0], -z3[1], -z3[2])
-    z4 = (c * y3[0] - s * x3[0], c * y3[1] - s * x3[1], c * y3[2] - s * x3[2])
-    zE0, zE1, zE2 = g[G_Z], g[G_Z + 1], g[G_Z + 2]
-    hx = -_dot(zE0, zE1, zE2, x4[0], x4[1], x4[2])  # z6 = -z_E in frame 4
-    hy = -_dot(zE0, zE1, zE2, y4[0], y4[1], y4[2])
-    hz = -_dot(zE0, zE1, zE2, z4[0], z4[1], z4[2])
-    rho6 = math.sqrt(hx * hx + hy * hy)
-    q5 = math.atan2(-hy, -hx) if rho6 > SINGULAR_TOLERANCE else 0.0
-    q6 = math.atan2(rho6, -hz)
-    c, s = math.cos(q5), math.sin(q5)
-    x5 = (c * x4[0] + s * y4[0], c * x4[1] + s * y4[1], c * x4[2] + s * y4[2])
-    y5 = (-z4[0], -z4[1], -z4[2])
-    z5 = (c * y4[0] - s * x4[0], c * y4[1] - s * x4[1], c * y4[2] - s * x4[2])
-    if with_q7:
-        c, s = math.cos(q6), math.sin(q6)
-        x6 = (c * x5[0] + s * y5[0], c * x5[1] + s * y5[1], c * x5[2] + s * y5[2])
-        y6 = (-z5[0], -z5[1], -z5[2])
-        z6 = (c * y5[0] - s * x5[0], c * y5[1] - s * x5[1], c * y5[2] - s * x5[2])
-        xE0, xE1, xE2 = g[G_X], g[G_X + 1], g[G_X + 2]
-        q7 = math.atan2(_dot(xE0, xE1, xE2, y6[0], y6[1], y6[2]), _dot(xE0, xE1, xE2, x6[0], x6[1], x6[2]))
-    else:
-        z6 = (-zE0, -zE1, -zE2)  # by construction
-        q7 = 0.0
-    q[0], q[1], q[2], q[3], q[4], q[5], q[6] = q1, q2, q3, q4, q5, q6, q7
-    # Columns z_j x (tip - o_j) and z_j, j = 0..6; z0 = -z_R, o0 = 0,
-    # o1 = o2 = S, o5 = o6 = W; the last linear column vanishes (tip on z6).
-    p0, p1, p2 = g[G_P], g[G_P + 1], g[G_P + 2]
-    rS = (p0, p1, p2 - Sz)
-    rW = (p0 - W0, p1 - W1, p2 - W2)
-    r3p = (p0 - o3[0], p1 - o3[1], p2 - o3[2])
-    r4p = (p0 - o4[0], p1 - o4[1], p2 - o4[2])
-    linear[0, 0], linear[0, 1], linear[0, 2] = p1, -p0, 0.0
-    _cross_into(z1, rS, linear, 1)
-    _cross_into(z2, rS, linear, 2)
-    _cross_into(z3, r3p, linear, 3)
-    _cross_into(z4, r4p, linear, 4)
-    _cross_into(z5, rW, linear, 5)
-    linear[6, 0], linear[6, 1], linear[6, 2] = 0.0, 0.0, 0.0
-    angular[0, 0], angular[0, 1], angular[0, 2] = 0.0, 0.0, -1.0
-    _set_row(angular, 1, z1)
-    _set_row(angular, 2, z2)
-    _set_row(angular, 3, z3)
-    _set_row(angular, 4, z4)
-    _set_row(angular, 5, z5)
-    _set_row(angular, 6, z6)
-
-
-@njit(cache=True)
-def solve_for_score(m, g, cos_phi, sin_phi, elbow_sign, q, linear, angular):
-    """What the search's score needs of solve's branch: the angles of the limited
-    joints (the others are left 0) and the Jacobian's columns, with q7 = 0 and
-    z6 = -z_E. The same construction as solve, with each joint's cosine and sine
-    taken from the components its atan2 reads (cos atan2(y, x) = x / hypot(x, y))
-    instead of from the angle, so that only limited joints cost an atan2."""
     d3, d4, d5 = m[M_D + 2], m[M_D + 3], m[M_D + 4]
     Sz = m[M_SHOULDER_Z]
     n0, n1, n2 = g[G_N], g[G_N + 1], g[G_N + 2]
@@ -608,12 +521,12 @@ def solve_for_score(m, g, cos_phi, sin_phi, elbow_sign, q, linear, angular):
     rho2 = math.sqrt(gx * gx + gy * gy)
     if rho2 > SINGULAR_TOLERANCE:
         c1, s1 = -gx / rho2, -gy / rho2
-        q1 = math.atan2(-gy, -gx) if m[M_LIMITED] != 0.0 else 0.0
+        q1 = math.atan2(-gy, -gx) if full or m[M_LIMITED] != 0.0 else 0.0
     else:
         c1, s1, q1 = 1.0, 0.0, 0.0
     norm = math.sqrt(rho2 * rho2 + gz * gz)
     c2, s2 = -gz / norm, rho2 / norm
-    q2 = math.atan2(rho2, -gz) if m[M_LIMITED + 1] != 0.0 else 0.0
+    q2 = math.atan2(rho2, -gz) if full or m[M_LIMITED + 1] != 0.0 else 0.0
     z1 = (-s1, -c1, 0.0)
     x2 = (c2 * c1, -c2 * s1, s2)
     y2 = (s1, c1, 0.0)
@@ -634,7 +547,7 @@ def solve_for_score(m, g, cos_phi, sin_phi, elbow_sign, q, linear, angular):
     cb3, sb3 = xb / hb, d4 / hb
     c = ca3 * cb3 + sa3 * sb3  # q3 = atan2(ya, xa) - atan2(d4, xb)
     s = sa3 * cb3 - ca3 * sb3
-    q3 = math.atan2(ya, xa) - math.atan2(d4, xb) if m[M_LIMITED + 2] != 0.0 else 0.0
+    q3 = math.atan2(ya, xa) - math.atan2(d4, xb) if full or m[M_LIMITED + 2] != 0.0 else 0.0
     x3 = (c * x2[0] + s * y2[0], c * x2[1] + s * y2[1], c * x2[2] + s * y2[2])
     y3 = (-z2[0], -z2[1], -z2[2])
     z3 = (c * y2[0] - s * x2[0], c * y2[1] - s * x2[1], c * y2[2] - s * x2[2])
@@ -648,7 +561,7 @@ def solve_for_score(m, g, cos_phi, sin_phi, elbow_sign, q, linear, angular):
         c, s = x4c / h4, y4c / h4
     else:
         c, s = 1.0, 0.0
-    q4 = math.atan2(y4c, x4c) if m[M_LIMITED + 3] != 0.0 else 0.0
+    q4 = math.atan2(y4c, x4c) if full or m[M_LIMITED + 3] != 0.0 else 0.0
     x4 = (c * x3[0] + s * y3[0], c * x3[1] + s * y3[1], c * x3[2] + s * y3[2])
     y4 = (-z3[0], -z3[1], -z3[2])
     z4 = (c * y3[0] - s * x3[0], c * y3[1] - s * x3[1], c * y3[2] - s * x3[2])
@@ -659,12 +572,25 @@ def solve_for_score(m, g, cos_phi, sin_phi, elbow_sign, q, linear, angular):
     rho6 = math.sqrt(hx * hx + hy * hy)
     if rho6 > SINGULAR_TOLERANCE:
         c, s = -hx / rho6, -hy / rho6
-        q5 = math.atan2(-hy, -hx) if m[M_LIMITED + 4] != 0.0 else 0.0
+        q5 = math.atan2(-hy, -hx) if full or m[M_LIMITED + 4] != 0.0 else 0.0
     else:
         c, s, q5 = 1.0, 0.0, 0.0
-    q6 = math.atan2(rho6, -hz) if m[M_LIMITED + 5] != 0.0 else 0.0
+    q6 = math.atan2(rho6, -hz) if full or m[M_LIMITED + 5] != 0.0 else 0.0
     z5 = (c * y4[0] - s * x4[0], c * y4[1] - s * x4[1], c * y4[2] - s * x4[2])
-    q[0], q[1], q[2], q[3], q[4], q[5], q[6] = q1, q2, q3, q4, q5, q6, 0.0
+    if full:
+        x5 = (c * x4[0] + s * y4[0], c * x4[1] + s * y4[1], c * x4[2] + s * y4[2])
+        y5 = (-z4[0], -z4[1], -z4[2])
+        norm6 = math.sqrt(rho6 * rho6 + hz * hz)
+        c, s = -hz / norm6, rho6 / norm6
+        x6 = (c * x5[0] + s * y5[0], c * x5[1] + s * y5[1], c * x5[2] + s * y5[2])
+        y6 = (-z5[0], -z5[1], -z5[2])
+        z6 = (c * y5[0] - s * x5[0], c * y5[1] - s * x5[1], c * y5[2] - s * x5[2])
+        xE0, xE1, xE2 = g[G_X], g[G_X + 1], g[G_X + 2]
+        q7 = math.atan2(_dot(xE0, xE1, xE2, y6[0], y6[1], y6[2]), _dot(xE0, xE1, xE2, x6[0], x6[1], x6[2]))
+    else:
+        z6 = (-zE0, -zE1, -zE2)  # by construction
+        q7 = 0.0
+    q[0], q[1], q[2], q[3], q[4], q[5], q[6] = q1, q2, q3, q4, q5, q6, q7
     p0, p1, p2 = g[G_P], g[G_P + 1], g[G_P + 2]
     rS = (p0, p1, p2 - Sz)
     rW = (p0 - W0, p1 - W1, p2 - W2)
@@ -681,7 +607,7 @@ def solve_for_score(m, g, cos_phi, sin_phi, elbow_sign, q, linear, angular):
     _set_row(angular, 3, z3)
     _set_row(angular, 4, z4)
     _set_row(angular, 5, z5)
-    _set_row(angular, 6, (-zE0, -zE1, -zE2))
+    _set_row(angular, 6, z6)
 
 
 @njit(cache=True)
@@ -880,7 +806,7 @@ def score_at(m, g, cos_phi, sin_phi, branch, alpha, paper, qe, linear, angular, 
     if g[G_REASON] != REACHABLE:
         return 0.0
     elbow = (branch >> 1) & 1
-    solve_for_score(m, g, cos_phi, sin_phi, 1.0 if elbow == 0 else -1.0, qe, linear, angular)
+    solve(m, g, cos_phi, sin_phi, 1.0 if elbow == 0 else -1.0, qe, linear, angular, False)
     for j in range(7):
         if m[M_LIMITED + j] != 0.0:
             x = _branch_joint(m, qe[j], branch, j)

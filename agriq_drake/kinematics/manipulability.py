@@ -26,6 +26,8 @@ The paper reading stays available by name.
 Only joints with finite limits are penalised; at or beyond a limit p_j = 0.
 """
 
+import math
+
 import numpy as np
 
 from agriq_drake.kinematics import _core
@@ -46,7 +48,7 @@ def check_variant(variant):
 
 def _check_alpha(alpha):
     alpha = float(alpha)
-    if not (np.isfinite(alpha) and alpha > 0.0):
+    if not (math.isfinite(alpha) and alpha > 0.0):
         raise ValueError(f"alpha: expected a finite number > 0, received {alpha!r}")
     return alpha
 

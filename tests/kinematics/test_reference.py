@@ -33,7 +33,9 @@ GRAM_ROUNDING = 4.0  # c's rounding from the Gram eigenvalues is about eps / c (
 # Where c_mod is flat to rounding at its maximum, the search's zoom may settle a few
 # of its last stages' steps away: the angle is determined to this, its c_mod to 1e-12.
 BRACKET = 1e-5  # rad
-SLIVER = 1e-6
+# A limit tangent to a sinusoid of small amplitude (the q6 = pi family) cuts a
+# sliver whose width is that of rounding amplified by 1 / sqrt(amplitude).
+SLIVER = 1e-5  # rad
 NUMBERS = ("fk", "jacobian", "wb_X_OE", "wb_jacobian")
 INDICES = ("ik_c_mod", "ik_c_mod_paper", "best_c_mod")  # c_mod: 1e-12 + GRAM_ROUNDING eps / c
 ANGLES = ("ik_q", "swivel_angle")  # compared modulo 2 pi
