@@ -240,7 +240,11 @@ def campaign_client(workers=None, scheduler=None, *, warm=True):
 
 
 def _warm_up():
-    """Import what a run needs, once per worker process, before the first run's clock starts."""
+    """Import what a run needs, once per worker process, before the first run's clock starts.
+    A worker is one of one per core: its kinematics run on one thread."""
     import agriq_drake.builders  # noqa: F401 - pydrake's systems, the stations, the controller
     import agriq_drake.campaign.run  # noqa: F401
     import agriq_drake.runtime.simulate  # noqa: F401
+    from agriq_drake.kinematics import _core
+
+    _core.set_threads(1)
