@@ -51,8 +51,8 @@ END_INSET = 1e-9
 M_D, M_LOWER, M_UPPER, M_OFFSET, M_LIMITED = 0, 7, 14, 21, 28
 M_SHOULDER_Z, M_UPPER_ARM, M_FOREARM_SQ, M_REACH_MAX, M_REACH_MIN, M_FLIP_SYMMETRIC = 35, 36, 37, 38, 39, 40
 M_COS2, M_COS6 = 41, 57  # (8, 2) each: interval of cos q2, cos q6 per branch
-M_WHOLE = 73  # whole body: module distance, hinge (3), mount (3)
-MODEL_SIZE = 80
+M_WHOLE = 73  # whole body: module distance, hinge (3), mount (3), articulation limit, pitch range (2)
+MODEL_SIZE = 83
 
 # Geometry layout.
 G_P, G_Z, G_X, G_W, G_N, G_U, G_V = 0, 3, 6, 9, 12, 15, 18
@@ -155,10 +155,12 @@ def pack_model(arm, whole=None):
     m[M_COS2:M_COS2 + 16] = np.asarray(arm._cos_bounds_2).ravel()
     m[M_COS6:M_COS6 + 16] = np.asarray(arm._cos_bounds_6).ravel()
     if whole is not None:
-        module_distance, hinge, mount = whole
+        module_distance, hinge, mount, articulation_limit, pitch_range = whole
         m[M_WHOLE] = module_distance
         m[M_WHOLE + 1:M_WHOLE + 4] = hinge
         m[M_WHOLE + 4:M_WHOLE + 7] = mount
+        m[M_WHOLE + 7] = articulation_limit
+        m[M_WHOLE + 8:M_WHOLE + 10] = pitch_range
     return m
 
 
@@ -1043,6 +1045,16 @@ def whole_body_pose(m, q, X, J, want_jacobian):
         J[2, col] = a[0] * r[1] - a[1] * r[0]
         J[3, col], J[4, col], J[5, col] = a[0], a[1], a[2]
     J[3, 11], J[4, 11], J[5, 11] = axes[6, 0], axes[6, 1], axes[6, 2]
+
+
+@njit(cache=True)
+def whole_body_checked(m, q, X, J, want_jacobian):
+    """whole_body_pose of one q (12,) if it is finite with delta and gamma in their
+    ranges (returns True); otherwise False and nothing written."""
+    if not coordinates_ok(q, m[M_WHOLE + 7], m[M_WHOLE + 8], m[M_WHOLE + 9]):
+        return False
+    whole_body_pose(m, q, X, J, want_jacobian)
+    return True
 
 
 @njit(cache=True, nogil=True)

@@ -35,6 +35,12 @@ PLATFORM_COUNT = 5
 _ROWS = 4096
 
 
+def _one_q(q):
+    """Whether q is one contiguous float64 q (12,), which the compiled check can take."""
+    return (type(q) is np.ndarray and q.shape == (COORDINATE_COUNT,) and q.dtype == np.float64
+            and q.flags.c_contiguous)
+
+
 def _rotation_z(angle):
     c, s = np.cos(angle), np.sin(angle)
     R = np.zeros(np.shape(angle) + (3, 3))
@@ -74,16 +80,17 @@ class AgriQKinematics:
         self.module_distance = params.base.module_distance
         self.hinge = np.array(params.pitch.hinge_position, dtype=float)  # p_BH in {B}
         self.mount = np.array(params.mount.offset, dtype=float)  # {R} from the hinge, panel frame
-        self._packed = _core.pack_model(self.arm, (self.module_distance, self.hinge, self.mount))
+        self._packed = _core.pack_model(self.arm, (self.module_distance, self.hinge, self.mount,
+                                                   self.base.articulation_limit,
+                                                   (self.base.pitch_lower, self.base.pitch_upper)))
 
     # ------------------------------------------------------------------------------
     # Validation.
 
     def check_coordinates(self, q, name="q"):
         """q as (..., 12) floats with delta and gamma inside their ranges."""
-        if (type(q) is np.ndarray and q.shape == (COORDINATE_COUNT,) and q.dtype == np.float64
-                and _core.coordinates_ok(q, self.base.articulation_limit, self.base.pitch_lower,
-                                         self.base.pitch_upper)):
+        if _one_q(q) and _core.coordinates_ok(q, self.base.articulation_limit, self.base.pitch_lower,
+                                              self.base.pitch_upper):
             return q  # one valid q: checked in compiled code; otherwise the messages below
         q = _checks.check_vectors(q, name, COORDINATE_COUNT, "coordinates")
         self.base.check_articulation(q[..., 3], f"{name}[3] (delta)")
@@ -146,6 +153,10 @@ class AgriQKinematics:
 
     def X_OE(self, q):
         """End effector {E} in {O} (eq. 14): (..., 4, 4)."""
+        if _one_q(q):  # one q: checked and computed in one compiled call
+            X, J = np.empty((4, 4)), np.empty((1, 1))
+            if _core.whole_body_checked(self._packed, q, X, J, False):
+                return X
         return self._chain(self.check_coordinates(q))
 
     # ------------------------------------------------------------------------------
@@ -157,8 +168,11 @@ class AgriQKinematics:
         Rows [linear velocity of the origin of {E}; angular velocity of {E}],
         columns d/d(x1, y1, phi1, delta, gamma, q1..q7).
         """
-        q = self.check_coordinates(q)
-        return self._jacobian(q)
+        if _one_q(q):  # one q: checked and computed in one compiled call
+            X, J = np.empty((4, 4)), np.empty((6, COORDINATE_COUNT))
+            if _core.whole_body_checked(self._packed, q, X, J, True):
+                return J
+        return self._jacobian(self.check_coordinates(q))
 
     def _jacobian(self, q):
         return self._chain(q, jacobian=True)[1]
