@@ -26,6 +26,7 @@ Targets of issue 16: (1) at most 1.5x the baseline's wall time (build and loop),
 """
 
 import argparse
+import contextlib
 import json
 import os
 import shutil
@@ -110,6 +111,45 @@ def make_baseline(rev, folder):
     return python
 
 
+def baseline_parser(doc, default):
+    """An argument parser with --baseline (default ``default``) and --json."""
+    parser = argparse.ArgumentParser(description=doc.split("\n\n")[0])
+    parser.add_argument("--baseline", default=default, help=f"commit to compare with ({default})")
+    parser.add_argument("--json", type=Path, help="also write the figures to this file")
+    return parser
+
+
+def print_header(rev, head, dirty, what):
+    """Print the machine and the two trees; the machine's facts."""
+    info = machine_info()
+    print(f"machine: {info['cpu']}, {info['cores']} cores; Python {info['python']}, Drake {info['drake']}")
+    print(f"this tree: {head}{' with uncommitted changes' if dirty else ''}; baseline: {rev}; {what}", flush=True)
+    return info
+
+
+def resolve_trees(parser, baseline):
+    """(the baseline's short commit, this tree's short HEAD, whether this tree has
+    uncommitted changes); a parser error naming --baseline if it is no commit here."""
+    try:
+        rev = _run(["git", "-C", str(ROOT), "rev-parse", "--short", f"{baseline}^{{commit}}"]).stdout.strip()
+    except subprocess.CalledProcessError:
+        parser.error(f"--baseline: expected a commit of this repository, received {baseline!r}")
+    head = _run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"]).stdout.strip()
+    dirty = bool(_run(["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no"]).stdout.strip())
+    return rev, head, dirty
+
+
+@contextlib.contextmanager
+def baseline_tree(rev):
+    """A worktree of ``rev`` with its venv (``make_baseline``), removed on exit: (folder, python)."""
+    with tempfile.TemporaryDirectory(prefix="agriq_baseline_") as tmp:
+        folder = Path(tmp) / "tree"
+        try:
+            yield folder, make_baseline(rev, folder)
+        finally:
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(folder)], capture_output=True)
+
+
 def start(root, python, core, what):
     """One tree's worker pinned to ``core``; the Popen."""
     return subprocess.Popen(["taskset", "-c", str(core), str(python), "-c", WORKER, what], cwd=root,
@@ -158,41 +198,28 @@ def ticks(root, python, core):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--baseline", default=DEFAULT_BASELINE, help=f"commit to compare with ({DEFAULT_BASELINE})")
+    parser = baseline_parser(__doc__, DEFAULT_BASELINE)
     parser.add_argument("--rounds", type=int, default=2, help="tick runs of each tree, taking turns (2)")
-    parser.add_argument("--json", type=Path, help="also write the figures to this file")
     args = parser.parse_args(argv)
     if args.rounds < 1:
         parser.error(f"--rounds: expected a whole number >= 1, received {args.rounds}")
     if shutil.which("taskset") is None:
         parser.error("expected taskset (util-linux) to pin the two trees to one core, received none on PATH")
-    try:
-        rev = _run(["git", "-C", str(ROOT), "rev-parse", "--short", f"{args.baseline}^{{commit}}"]).stdout.strip()
-    except subprocess.CalledProcessError:
-        parser.error(f"--baseline: expected a commit of this repository, received {args.baseline!r}")
-    head = _run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"]).stdout.strip()
-    dirty = bool(_run(["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no"]).stdout.strip())
-    info = machine_info()
-    print(f"machine: {info['cpu']}, {info['cores']} cores; Python {info['python']}, Drake {info['drake']}")
-    print(f"this tree: {head}{' with uncommitted changes' if dirty else ''}; baseline: {rev}; {args.rounds} rounds")
+    rev, head, dirty = resolve_trees(parser, args.baseline)
+    info = print_header(rev, head, dirty, f"{args.rounds} rounds")
     began = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="agriq_baseline_") as tmp:
-        folder = Path(tmp) / "tree"
-        try:
-            trees = {"ours": (ROOT, sys.executable), "baseline": (folder, make_baseline(rev, folder))}
-            task = lockstep_task(trees, core=0)
-            for name, f in task.items():
-                print(f"(1) {name}: build {f['build_s']:.1f} s, loop {f['loop_s']:.1f} s for {f['simulated_s']:.1f} s "
-                      f"simulated ({f['turns']} turns), {f['placed']} placed", flush=True)
-            tick_runs = {"ours": [], "baseline": []}
-            for k in range(args.rounds):
-                for name in (("ours", "baseline") if k % 2 == 0 else ("baseline", "ours")):
-                    tick_runs[name].append(ticks(*trees[name], core=0))
-                print(f"(2) round {k + 1}: tick {tick_runs['ours'][-1]['tick_mean_ms']:.3f} ms against "
-                      f"{tick_runs['baseline'][-1]['tick_mean_ms']:.3f} ms", flush=True)
-        finally:
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(folder)], capture_output=True)
+    with baseline_tree(rev) as baseline:
+        trees = {"ours": (ROOT, sys.executable), "baseline": baseline}
+        task = lockstep_task(trees, core=0)
+        for name, f in task.items():
+            print(f"(1) {name}: build {f['build_s']:.1f} s, loop {f['loop_s']:.1f} s for {f['simulated_s']:.1f} s "
+                  f"simulated ({f['turns']} turns), {f['placed']} placed", flush=True)
+        tick_runs = {"ours": [], "baseline": []}
+        for k in range(args.rounds):
+            for name in (("ours", "baseline") if k % 2 == 0 else ("baseline", "ours")):
+                tick_runs[name].append(ticks(*trees[name], core=0))
+            print(f"(2) round {k + 1}: tick {tick_runs['ours'][-1]['tick_mean_ms']:.3f} ms against "
+                  f"{tick_runs['baseline'][-1]['tick_mean_ms']:.3f} ms", flush=True)
     ours_tick = statistics.mean(r["tick_mean_ms"] for r in tick_runs["ours"])
     base_tick = statistics.mean(r["tick_mean_ms"] for r in tick_runs["baseline"])
     wall_ratio = task["ours"]["wall_s"] / task["baseline"]["wall_s"]

@@ -29,7 +29,6 @@ at most 10 s; the warm import at most 0.5 s more than the baseline's.
     python benchmarks/core.py --baseline REV --rounds 3 --json out.json
 """
 
-import argparse
 import json
 import os
 import shutil
@@ -43,8 +42,9 @@ from pathlib import Path
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from _common import ROOT, format_table, machine_info, verdict  # noqa: E402
-from against import make_baseline  # noqa: E402
+import numpy as np  # noqa: E402
+from _common import ROOT, format_table, verdict  # noqa: E402
+from against import baseline_parser, baseline_tree, print_header, resolve_trees  # noqa: E402
 
 # The last commit of main with the numpy kinematics core.
 DEFAULT_BASELINE = "63d9f8a"
@@ -56,47 +56,29 @@ BEST_CALLS = 300
 DRAKE_POSES = 100
 WARMUP = 100
 
-# Run in each tree, from its root, with its own interpreter; prints one JSON line.
+# Run in each tree, from its root, with its own interpreter, on the inputs of ``make_inputs``
+# (a file); prints one JSON line. ``time_single_calls`` is each tree's own benchmarks/ik.py's.
 WORKER = textwrap.dedent("""
-    import gc, json, math, sys, time
+    import json, sys, time
     import numpy as np
+    sys.path.insert(0, "benchmarks")
+    from ik import time_single_calls
     from agriq_drake.kinematics import jaco2, whole_body
-    from agriq_drake.params import load_robot_parameters
 
-    what, seed, calls, best_calls, warmup = sys.argv[1], *map(int, sys.argv[2:6])
-    rng = np.random.default_rng(seed)
-    model = jaco2.default_model()
-    lower = np.where(model.limited, model.lower, 0.0)
-    upper = np.where(model.limited, model.upper, 2 * math.pi)
-    q = rng.uniform(lower, upper, size=(calls, 7))
-    X = jaco2.forward_kinematics(q)
-    swivel = jaco2.swivel_angle(q)
-    params = load_robot_parameters()
-    delta, (g_lo, g_hi) = params.base.articulation_limit, params.pitch.limits
-    q12 = np.column_stack([rng.uniform(-10, 10, calls), rng.uniform(-10, 10, calls),
-                           rng.uniform(-math.pi, math.pi, calls), rng.uniform(-delta, delta, calls),
-                           rng.uniform(g_lo, g_hi, calls), q])
+    what, inputs, warmup, best_calls = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+    with np.load(inputs) as data:
+        X, swivel, q12 = data["X"], data["swivel"], data["q12"]
     kinematics = whole_body.default_kinematics()
 
     def per_call(function, args):
-        for a in args[:warmup]:
-            function(*a)
-        gc.collect()
-        ns = np.empty(len(args))
-        clock = time.perf_counter_ns
-        for i, a in enumerate(args):
-            start = clock()
-            function(*a)
-            ns[i] = clock() - start
-        return float(np.median(ns)) / 1e3  # us
+        return float(np.median(time_single_calls(function, args, warmup))) / 1e3  # us
 
     out = {}
     if what == "calls":
-        out["swivel_us"] = per_call(jaco2.swivel_ik, [(X[i], float(swivel[i])) for i in range(calls)])
+        out["swivel_us"] = per_call(jaco2.swivel_ik, [(X[i], float(swivel[i])) for i in range(len(X))])
         out["best_us"] = per_call(jaco2.best_swivel_ik, [(X[i],) for i in range(best_calls)])
-        out["jacobian_us"] = per_call(kinematics.jacobian, [(q12[i],) for i in range(calls)])
+        out["jacobian_us"] = per_call(kinematics.jacobian, [(q12[i],) for i in range(len(q12))])
     elif what == "map":
-        sys.path.insert(0, "benchmarks")
         from planning import PLANE_X, Q_P, TILT_DEG, across_row, pose
         from agriq_drake.planning.manipulability_map import slice_map
         X_MAP = pose(across_row(TILT_DEG), [PLANE_X, -0.5, 0.8])  # the planning suite's map
@@ -134,9 +116,24 @@ def _run(command, **kwargs):
     return subprocess.run(command, check=True, capture_output=True, text=True, **kwargs)
 
 
-def measure(root, python, what, pin=True):
+def make_inputs():
+    """Seeded poses FK(q) with the swivel angles of q, and whole-body q: q uniform within
+    the joint limits (continuous joints in [0, 2 pi)), the platform as in benchmarks/whole_body.py."""
+    from ik import random_configurations
+    from whole_body import random_q
+
+    from agriq_drake.kinematics import jaco2
+    from agriq_drake.params import load_robot_parameters
+
+    rng = np.random.default_rng(SEED)
+    q = random_configurations(rng, CALLS)
+    return {"X": jaco2.forward_kinematics(q), "swivel": jaco2.swivel_angle(q),
+            "q12": random_q(load_robot_parameters(), rng, CALLS)}
+
+
+def measure(root, python, what, inputs_file, pin=True):
     command = ([] if not pin else ["taskset", "-c", "0"]) + [
-        str(python), "-c", WORKER, what, str(SEED), str(CALLS), str(BEST_CALLS), str(WARMUP)]
+        str(python), "-c", WORKER, what, str(inputs_file), str(WARMUP), str(BEST_CALLS)]
     result = subprocess.run(command, cwd=root, capture_output=True, text=True)
     if result.returncode != 0:
         raise RuntimeError(f"{root}: {what} failed (exit {result.returncode}): {result.stderr[-2000:]}")
@@ -153,43 +150,35 @@ def fresh_seconds(root, python, code, env=None, repeats=5):
     return statistics.median(seconds)
 
 
-def drake_figures():
-    """Drake IK + SNOPT per pose (ms) on the per-call poses, and the plant's Jacobian (us)."""
-    import math
-
-    import numpy as np
+def drake_figures(inputs):
+    """Drake IK + SNOPT per pose (ms) on the per-call poses, and the plant's Jacobian on the
+    per-call q (us)."""
     from drake_ik_baseline import CANDLE_DEG, default_baseline, solve_with_drake_ik
+    from ik import time_single_calls
     from pydrake.multibody.tree import JacobianWrtVariable
     from whole_body import make_plant
 
     from agriq_drake import description
-    from agriq_drake.kinematics import jaco2
 
-    rng = np.random.default_rng(SEED)
-    model = jaco2.default_model()
-    lower = np.where(model.limited, model.lower, 0.0)
-    upper = np.where(model.limited, model.upper, 2 * math.pi)
-    q = rng.uniform(lower, upper, size=(CALLS, 7))
-    X = jaco2.forward_kinematics(q)
+    X = inputs["X"]
     default_baseline().solve(X[0], np.radians(CANDLE_DEG), 1e-6, 1e-6)  # build the plant, warm up SNOPT
     results = solve_with_drake_ik(X[:DRAKE_POSES])
-    drake_ms = 1e3 * statistics.median(r["seconds"] for r in results)
     plant, instance = make_plant()
     context = plant.CreateDefaultContext()
-    frame = plant.GetFrameByName(description.END_EFFECTOR_FRAME, instance)
+    frame, world = plant.GetFrameByName(description.END_EFFECTOR_FRAME, instance), plant.world_frame()
     positions, _ = description.coordinate_indices(plant, instance)
-    x = np.zeros(plant.num_positions())
-    x[positions[5:]] = q[0]
-    ns = []
-    for k in range(CALLS + WARMUP):
-        x[positions[5:]] = q[k % CALLS]
-        start = time.perf_counter_ns()
+    plant_q = np.zeros((CALLS, plant.num_positions()))
+    plant_q[:, positions] = inputs["q12"]
+    zero = np.zeros(3)
+
+    def plant_jacobian(x):
         plant.SetPositions(context, x)
-        plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, frame, np.zeros(3), plant.world_frame(),
-                                          plant.world_frame())
-        ns.append(time.perf_counter_ns() - start)
-    return {"drake_ik_ms": drake_ms, "drake_ik_success": sum(r["success"] for r in results) / len(results),
-            "plant_jacobian_us": statistics.median(ns[WARMUP:]) / 1e3}
+        return plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, frame, zero, world, world)
+
+    ns = time_single_calls(plant_jacobian, [(x,) for x in plant_q], WARMUP)
+    return {"drake_ik_ms": 1e3 * statistics.median(r["seconds"] for r in results),
+            "drake_ik_success": sum(r["success"] for r in results) / len(results),
+            "plant_jacobian_us": float(np.median(ns)) / 1e3}
 
 
 def compile_seconds():
@@ -203,48 +192,37 @@ def compile_seconds():
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--baseline", default=DEFAULT_BASELINE, help=f"commit to compare with ({DEFAULT_BASELINE})")
+    parser = baseline_parser(__doc__, DEFAULT_BASELINE)
     parser.add_argument("--rounds", type=int, default=2, help="per-call runs of each tree, taking turns (2)")
-    parser.add_argument("--json", type=Path, help="also write the figures to this file")
     args = parser.parse_args(argv)
     if args.rounds < 1:
         parser.error(f"--rounds: expected a whole number >= 1, received {args.rounds}")
     if shutil.which("taskset") is None:
         parser.error("expected taskset (util-linux) to pin the trees to one core, received none on PATH")
-    try:
-        rev = _run(["git", "-C", str(ROOT), "rev-parse", "--short", f"{args.baseline}^{{commit}}"]).stdout.strip()
-    except subprocess.CalledProcessError:
-        parser.error(f"--baseline: expected a commit of this repository, received {args.baseline!r}")
-    head = _run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"]).stdout.strip()
-    dirty = bool(_run(["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no"]).stdout.strip())
-    info = machine_info()
-    print(f"machine: {info['cpu']}, {info['cores']} cores; Python {info['python']}, Drake {info['drake']}")
-    print(f"this tree: {head}{' with uncommitted changes' if dirty else ''}; baseline: {rev}; {args.rounds} rounds",
-          flush=True)
+    rev, head, dirty = resolve_trees(parser, args.baseline)
+    info = print_header(rev, head, dirty, f"{args.rounds} rounds")
     began = time.perf_counter()
     figures = {"ours": {}, "baseline": {}}
-    with tempfile.TemporaryDirectory(prefix="agriq_baseline_") as tmp:
-        folder = Path(tmp) / "tree"
-        try:
-            trees = {"ours": (ROOT, sys.executable), "baseline": (folder, make_baseline(rev, folder))}
-            calls = {"ours": [], "baseline": []}
-            for k in range(args.rounds):
-                for name in (("ours", "baseline") if k % 2 == 0 else ("baseline", "ours")):
-                    calls[name].append(measure(*trees[name], "calls"))
-                print(f"  round {k + 1}: swivel_ik {calls['ours'][-1]['swivel_us']:.2f} us against "
-                      f"{calls['baseline'][-1]['swivel_us']:.2f} us", flush=True)
-            for name in ("ours", "baseline"):
-                figures[name] = {key: statistics.median(r[key] for r in calls[name]) for key in calls[name][0]}
-            for name in ("baseline", "ours"):
-                figures[name].update(measure(*trees[name], "map", pin=False))
-                figures[name]["import_s"] = fresh_seconds(trees[name][0], trees[name][1], IMPORT)
-                figures[name]["first_call_s"] = fresh_seconds(trees[name][0], trees[name][1], FIRST_CALL)
-                print(f"  {name}: map {figures[name]['map_s']:.2f} s, import {figures[name]['import_s']:.2f} s",
-                      flush=True)
-        finally:
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(folder)], capture_output=True)
-    anchors = drake_figures()
+    inputs = make_inputs()
+    with tempfile.TemporaryDirectory(prefix="agriq_core_") as tmp, baseline_tree(rev) as baseline:
+        inputs_file = Path(tmp) / "inputs.npz"
+        np.savez(inputs_file, **inputs)
+        trees = {"ours": (ROOT, sys.executable), "baseline": baseline}
+        calls = {"ours": [], "baseline": []}
+        for k in range(args.rounds):
+            for name in (("ours", "baseline") if k % 2 == 0 else ("baseline", "ours")):
+                calls[name].append(measure(*trees[name], "calls", inputs_file))
+            print(f"  round {k + 1}: swivel_ik {calls['ours'][-1]['swivel_us']:.2f} us against "
+                  f"{calls['baseline'][-1]['swivel_us']:.2f} us", flush=True)
+        for name in ("ours", "baseline"):
+            figures[name] = {key: statistics.median(r[key] for r in calls[name]) for key in calls[name][0]}
+        for name in ("baseline", "ours"):
+            figures[name].update(measure(*trees[name], "map", inputs_file, pin=False))
+            figures[name]["import_s"] = fresh_seconds(trees[name][0], trees[name][1], IMPORT)
+            figures[name]["first_call_s"] = fresh_seconds(trees[name][0], trees[name][1], FIRST_CALL)
+            print(f"  {name}: map {figures[name]['map_s']:.2f} s, import {figures[name]['import_s']:.2f} s",
+                  flush=True)
+    anchors = drake_figures(inputs)
     compile_s, cold_s, warm_s = compile_seconds()
     ours, base = figures["ours"], figures["baseline"]
     ratios = {"swivel_vs_baseline": base["swivel_us"] / ours["swivel_us"],

@@ -13,7 +13,6 @@ with the checks and limits of ``tests/kinematics/test_reference.py``.
     python benchmarks/core_agreement.py --scale 5 --json out.json
 """
 
-import argparse
 import importlib.util
 import json
 import os
@@ -28,8 +27,8 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from _common import ROOT, machine_info  # noqa: E402
-from against import make_baseline  # noqa: E402
+from _common import ROOT  # noqa: E402
+from against import baseline_parser, baseline_tree, print_header, resolve_trees  # noqa: E402
 
 DEFAULT_BASELINE = "63d9f8a"
 REFERENCE = Path(ROOT) / "tests" / "kinematics" / "reference"
@@ -94,37 +93,22 @@ def worst_cases(reference, got, checks, count=5):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--baseline", default=DEFAULT_BASELINE, help=f"commit to compare with ({DEFAULT_BASELINE})")
+    parser = baseline_parser(__doc__, DEFAULT_BASELINE)
     parser.add_argument("--scale", type=int, default=50, help="times the fixture's 2,000 poses (50)")
-    parser.add_argument("--json", type=Path, help="also write the figures to this file")
     args = parser.parse_args(argv)
     if args.scale < 1:
         parser.error(f"--scale: expected a whole number >= 1, received {args.scale}")
-    try:
-        rev = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", f"{args.baseline}^{{commit}}"],
-                             check=True, capture_output=True, text=True).stdout.strip()
-    except subprocess.CalledProcessError:
-        parser.error(f"--baseline: expected a commit of this repository, received {args.baseline!r}")
-    head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
-                          text=True).stdout.strip()
-    info = machine_info()
+    rev, head, dirty = resolve_trees(parser, args.baseline)
     generator = _load(REFERENCE / "make_reference.py", "make_reference")
     checks = _load(REFERENCE.parent / "test_reference.py", "test_reference")
     inputs = generator.make_inputs(args.scale)
     poses, whole = inputs["X"].shape[0], inputs["wb_q"].shape[0]
-    print(f"machine: {info['cpu']}, {info['cores']} cores; this tree {head}, baseline {rev}; "
-          f"{poses:,} poses, {whole:,} whole-body q", flush=True)
+    info = print_header(rev, head, dirty, f"{poses:,} poses, {whole:,} whole-body q")
     began = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="agriq_agreement_") as tmp:
+    with tempfile.TemporaryDirectory(prefix="agriq_agreement_") as tmp, baseline_tree(rev) as (folder, python):
         tmp = Path(tmp)
         np.savez(tmp / "inputs.npz", **inputs)
-        folder = tmp / "tree"
-        try:
-            python = make_baseline(rev, folder)
-            reference, base_s = compute_in(folder, python, tmp / "inputs.npz", tmp / "baseline.npz")
-        finally:
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(folder)], capture_output=True)
+        reference, base_s = compute_in(folder, python, tmp / "inputs.npz", tmp / "baseline.npz")
         got, ours_s = compute_in(ROOT, sys.executable, tmp / "inputs.npz", tmp / "ours.npz")
     reference.update(inputs)
     errors = checks.agreement(reference, got)

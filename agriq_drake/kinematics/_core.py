@@ -498,6 +498,23 @@ def _dot(a0, a1, a2, b0, b1, b2):
 
 
 @njit(cache=True)
+def _direction(x, y):
+    """(cos, sin) of atan2(y, x): (x, y) / hypot(x, y), or (1, 0) at the origin."""
+    h = math.sqrt(x * x + y * y)
+    if h > 0.0:
+        return x / h, y / h
+    return 1.0, 0.0
+
+
+@njit(cache=True)
+def _next_axes(x, y, z, c, s):
+    """Axes of DH frame i in {R} from those of frame i-1, for alpha_i = -pi/2, a_i = 0
+    and q_i of cosine c and sine s."""
+    return ((c * x[0] + s * y[0], c * x[1] + s * y[1], c * x[2] + s * y[2]), (-z[0], -z[1], -z[2]),
+            (c * y[0] - s * x[0], c * y[1] - s * x[1], c * y[2] - s * x[2]))
+
+
+@njit(cache=True)
 def solve(m, g, cos_phi, sin_phi, elbow_sign, q, linear, angular, full):
     """The primary-shoulder, primary-wrist branch for one elbow sign (the module
     docstring of jaco2 derives it).
@@ -539,34 +556,22 @@ def solve(m, g, cos_phi, sin_phi, elbow_sign, q, linear, angular, full):
     sin_q4 = elbow_sign * math.sqrt(max(1.0 - cos_q4 * cos_q4, 0.0))
     ya = _dot(r3[0], r3[1], r3[2], y2[0], y2[1], y2[2])
     xa = _dot(r3[0], r3[1], r3[2], x2[0], x2[1], x2[2])
-    ha = math.sqrt(xa * xa + ya * ya)
-    if ha > 0.0:
-        ca3, sa3 = xa / ha, ya / ha
-    else:
-        ca3, sa3 = 1.0, 0.0
+    ca3, sa3 = _direction(xa, ya)
     xb = -d5 * sin_q4
     hb = math.sqrt(xb * xb + d4 * d4)
     cb3, sb3 = xb / hb, d4 / hb
     c = ca3 * cb3 + sa3 * sb3  # q3 = atan2(ya, xa) - atan2(d4, xb)
     s = sa3 * cb3 - ca3 * sb3
     q3 = math.atan2(ya, xa) - math.atan2(d4, xb) if full or m[M_LIMITED + 2] != 0.0 else 0.0
-    x3 = (c * x2[0] + s * y2[0], c * x2[1] + s * y2[1], c * x2[2] + s * y2[2])
-    y3 = (-z2[0], -z2[1], -z2[2])
-    z3 = (c * y2[0] - s * x2[0], c * y2[1] - s * x2[1], c * y2[2] - s * x2[2])
+    x3, y3, z3 = _next_axes(x2, y2, z2, c, s)
     o4 = (o3[0] + d4 * z3[0], o3[1] + d4 * z3[1], o3[2] + d4 * z3[2])
     inv_d5 = 1.0 / d5
     t = ((W0 - o4[0]) * inv_d5, (W1 - o4[1]) * inv_d5, (W2 - o4[2]) * inv_d5)
     y4c = -_dot(t[0], t[1], t[2], x3[0], x3[1], x3[2])
     x4c = _dot(t[0], t[1], t[2], y3[0], y3[1], y3[2])
-    h4 = math.sqrt(x4c * x4c + y4c * y4c)
-    if h4 > 0.0:
-        c, s = x4c / h4, y4c / h4
-    else:
-        c, s = 1.0, 0.0
+    c, s = _direction(x4c, y4c)
     q4 = math.atan2(y4c, x4c) if full or m[M_LIMITED + 3] != 0.0 else 0.0
-    x4 = (c * x3[0] + s * y3[0], c * x3[1] + s * y3[1], c * x3[2] + s * y3[2])
-    y4 = (-z3[0], -z3[1], -z3[2])
-    z4 = (c * y3[0] - s * x3[0], c * y3[1] - s * x3[1], c * y3[2] - s * x3[2])
+    x4, y4, z4 = _next_axes(x3, y3, z3, c, s)
     zE0, zE1, zE2 = g[G_Z], g[G_Z + 1], g[G_Z + 2]
     hx = -_dot(zE0, zE1, zE2, x4[0], x4[1], x4[2])
     hy = -_dot(zE0, zE1, zE2, y4[0], y4[1], y4[2])
@@ -578,15 +583,10 @@ def solve(m, g, cos_phi, sin_phi, elbow_sign, q, linear, angular, full):
     else:
         c, s, q5 = 1.0, 0.0, 0.0
     q6 = math.atan2(rho6, -hz) if full or m[M_LIMITED + 5] != 0.0 else 0.0
-    z5 = (c * y4[0] - s * x4[0], c * y4[1] - s * x4[1], c * y4[2] - s * x4[2])
+    x5, y5, z5 = _next_axes(x4, y4, z4, c, s)
     if full:
-        x5 = (c * x4[0] + s * y4[0], c * x4[1] + s * y4[1], c * x4[2] + s * y4[2])
-        y5 = (-z4[0], -z4[1], -z4[2])
         norm6 = math.sqrt(rho6 * rho6 + hz * hz)
-        c, s = -hz / norm6, rho6 / norm6
-        x6 = (c * x5[0] + s * y5[0], c * x5[1] + s * y5[1], c * x5[2] + s * y5[2])
-        y6 = (-z5[0], -z5[1], -z5[2])
-        z6 = (c * y5[0] - s * x5[0], c * y5[1] - s * x5[1], c * y5[2] - s * x5[2])
+        x6, y6, z6 = _next_axes(x5, y5, z5, -hz / norm6, rho6 / norm6)
         xE0, xE1, xE2 = g[G_X], g[G_X + 1], g[G_X + 2]
         q7 = math.atan2(_dot(xE0, xE1, xE2, y6[0], y6[1], y6[2]), _dot(xE0, xE1, xE2, x6[0], x6[1], x6[2]))
     else:
