@@ -111,12 +111,27 @@ def make_baseline(rev, folder):
     return python
 
 
-def baseline_parser(doc, default):
-    """An argument parser with --baseline (default ``default``) and --json."""
+def baseline_parser(doc, default, rounds=None):
+    """An argument parser with --baseline (default ``default``) and --json, and with
+    ``rounds`` (its help) --rounds, checked by ``parse_pinned``."""
     parser = argparse.ArgumentParser(description=doc.split("\n\n")[0])
     parser.add_argument("--baseline", default=default, help=f"commit to compare with ({default})")
     parser.add_argument("--json", type=Path, help="also write the figures to this file")
+    if rounds:
+        parser.add_argument("--rounds", type=int, default=2, help=rounds)
     return parser
+
+
+def parse_pinned(parser, argv):
+    """The arguments of a run whose trees take turns on one core: --rounds checked,
+    taskset found, the trees resolved and the header printed. (args, rev, head, dirty, info)."""
+    args = parser.parse_args(argv)
+    if args.rounds < 1:
+        parser.error(f"--rounds: expected a whole number >= 1, received {args.rounds}")
+    if shutil.which("taskset") is None:
+        parser.error("expected taskset (util-linux) to pin the two trees to one core, received none on PATH")
+    rev, head, dirty = resolve_trees(parser, args.baseline)
+    return args, rev, head, dirty, print_header(rev, head, dirty, f"{args.rounds} rounds")
 
 
 def print_header(rev, head, dirty, what):
@@ -198,15 +213,8 @@ def ticks(root, python, core):
 
 
 def main(argv=None):
-    parser = baseline_parser(__doc__, DEFAULT_BASELINE)
-    parser.add_argument("--rounds", type=int, default=2, help="tick runs of each tree, taking turns (2)")
-    args = parser.parse_args(argv)
-    if args.rounds < 1:
-        parser.error(f"--rounds: expected a whole number >= 1, received {args.rounds}")
-    if shutil.which("taskset") is None:
-        parser.error("expected taskset (util-linux) to pin the two trees to one core, received none on PATH")
-    rev, head, dirty = resolve_trees(parser, args.baseline)
-    info = print_header(rev, head, dirty, f"{args.rounds} rounds")
+    parser = baseline_parser(__doc__, DEFAULT_BASELINE, rounds="tick runs of each tree, taking turns (2)")
+    args, rev, head, dirty, info = parse_pinned(parser, argv)
     began = time.perf_counter()
     with baseline_tree(rev) as baseline:
         trees = {"ours": (ROOT, sys.executable), "baseline": baseline}

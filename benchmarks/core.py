@@ -31,7 +31,6 @@ at most 10 s; the warm import at most 0.5 s more than the baseline's.
 
 import json
 import os
-import shutil
 import statistics
 import subprocess
 import sys
@@ -44,7 +43,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import numpy as np  # noqa: E402
 from _common import ROOT, format_table, verdict  # noqa: E402
-from against import baseline_parser, baseline_tree, print_header, resolve_trees  # noqa: E402
+from against import baseline_parser, baseline_tree, parse_pinned  # noqa: E402
 
 # The last commit of main with the numpy kinematics core.
 DEFAULT_BASELINE = "63d9f8a"
@@ -192,15 +191,8 @@ def compile_seconds():
 
 
 def main(argv=None):
-    parser = baseline_parser(__doc__, DEFAULT_BASELINE)
-    parser.add_argument("--rounds", type=int, default=2, help="per-call runs of each tree, taking turns (2)")
-    args = parser.parse_args(argv)
-    if args.rounds < 1:
-        parser.error(f"--rounds: expected a whole number >= 1, received {args.rounds}")
-    if shutil.which("taskset") is None:
-        parser.error("expected taskset (util-linux) to pin the trees to one core, received none on PATH")
-    rev, head, dirty = resolve_trees(parser, args.baseline)
-    info = print_header(rev, head, dirty, f"{args.rounds} rounds")
+    parser = baseline_parser(__doc__, DEFAULT_BASELINE, rounds="per-call runs of each tree, taking turns (2)")
+    args, rev, head, dirty, info = parse_pinned(parser, argv)
     began = time.perf_counter()
     figures = {"ours": {}, "baseline": {}}
     inputs = make_inputs()
