@@ -243,7 +243,8 @@ def run(quick, seed):
 
 SUITE = Suite("whole_body", "Whole-body kinematics benchmark",
               ("agriq_drake/kinematics/whole_body.py", "agriq_drake/kinematics/base.py",
-               "agriq_drake/kinematics/jaco2.py", "agriq_drake/kinematics/_checks.py"), run)
+               "agriq_drake/kinematics/jaco2.py", "agriq_drake/kinematics/_checks.py",
+               "agriq_drake/kinematics/_core.py"), run)
 
 
 def main(argv=None):
