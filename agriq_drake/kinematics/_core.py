@@ -20,7 +20,10 @@ on both cores just as well. benchmarks/RESULTS.md
 gives the measured figures against the numpy implementation it replaced.
 
 A model is passed as one float array (``pack_model``); a geometry as a float
-array of ``GEOMETRY_SIZE`` (indices ``G_*``).
+array of ``GEOMETRY_SIZE`` (indices ``G_*``). numba compiles a kernel once per
+distinct argument type, and a constant int or bool passed from one kernel to another
+is typed by its value: such constants are passed as ``np.int64(...)`` or
+``np.bool_(...)``, so each kernel is compiled once (tests/kinematics/test_core.py).
 """
 
 import concurrent.futures
@@ -135,6 +138,12 @@ def run(kernel, count, min_per_thread, *args, threads=None):
     futures = [_pool.submit(kernel, *args, int(bounds[i]), int(bounds[i + 1])) for i in range(threads)]
     for future in futures:
         future.result()
+
+
+def kernel_array(x):
+    """x as the kernels take it: float64, C-contiguous and writable (a read-only or
+    strided array is copied), so that each kernel is compiled for one array type."""
+    return np.require(x, dtype=np.float64, requirements=("C", "W"))
 
 
 def pack_model(arm, whole=None):
@@ -411,9 +420,9 @@ def forward_kinematics_batch(m, q, X, J, want_jacobian, start, stop):
     """X (N, 4, 4) or, with ``want_jacobian``, J (N, 6, 7) of q (N, 7), rows start..stop."""
     for k in range(start, stop):
         if want_jacobian:
-            forward_kinematics_pose(m, q[k], X[0], J[k], True)
+            forward_kinematics_pose(m, q[k], X[0], J[k], want_jacobian)
         else:
-            forward_kinematics_pose(m, q[k], X[k], J[0], False)
+            forward_kinematics_pose(m, q[k], X[k], J[0], want_jacobian)
 
 
 # ----------------------------------------------------------------------------------
@@ -597,31 +606,24 @@ def solve(m, g, cos_phi, sin_phi, elbow_sign, q, linear, angular, full):
     rS = (p0, p1, p2 - Sz)
     rW = (p0 - W0, p1 - W1, p2 - W2)
     linear[0, 0], linear[0, 1], linear[0, 2] = p1, -p0, 0.0
-    _cross_into(z1, rS, linear, 1)
-    _cross_into(z2, rS, linear, 2)
-    _cross_into(z3, (p0 - o3[0], p1 - o3[1], p2 - o3[2]), linear, 3)
-    _cross_into(z4, (p0 - o4[0], p1 - o4[1], p2 - o4[2]), linear, 4)
-    _cross_into(z5, rW, linear, 5)
+    linear[1, 0], linear[1, 1], linear[1, 2] = _cross(z1, rS)
+    linear[2, 0], linear[2, 1], linear[2, 2] = _cross(z2, rS)
+    linear[3, 0], linear[3, 1], linear[3, 2] = _cross(z3, (p0 - o3[0], p1 - o3[1], p2 - o3[2]))
+    linear[4, 0], linear[4, 1], linear[4, 2] = _cross(z4, (p0 - o4[0], p1 - o4[1], p2 - o4[2]))
+    linear[5, 0], linear[5, 1], linear[5, 2] = _cross(z5, rW)
     linear[6, 0], linear[6, 1], linear[6, 2] = 0.0, 0.0, 0.0
     angular[0, 0], angular[0, 1], angular[0, 2] = 0.0, 0.0, -1.0
-    _set_row(angular, 1, z1)
-    _set_row(angular, 2, z2)
-    _set_row(angular, 3, z3)
-    _set_row(angular, 4, z4)
-    _set_row(angular, 5, z5)
-    _set_row(angular, 6, z6)
+    angular[1, 0], angular[1, 1], angular[1, 2] = z1
+    angular[2, 0], angular[2, 1], angular[2, 2] = z2
+    angular[3, 0], angular[3, 1], angular[3, 2] = z3
+    angular[4, 0], angular[4, 1], angular[4, 2] = z4
+    angular[5, 0], angular[5, 1], angular[5, 2] = z5
+    angular[6, 0], angular[6, 1], angular[6, 2] = z6
 
 
 @njit(cache=True)
-def _cross_into(a, b, out, row):
-    out[row, 0] = a[1] * b[2] - a[2] * b[1]
-    out[row, 1] = a[2] * b[0] - a[0] * b[2]
-    out[row, 2] = a[0] * b[1] - a[1] * b[0]
-
-
-@njit(cache=True)
-def _set_row(out, row, a):
-    out[row, 0], out[row, 1], out[row, 2] = a[0], a[1], a[2]
+def _cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
 @njit(cache=True)
@@ -655,7 +657,7 @@ def swivel_ik_pose(m, X, phi, alpha, paper, q8, valid, c_mod):
     pen = np.empty(7)
     any_valid = False
     for elbow in range(2):
-        solve(m, g, cos_phi, sin_phi, 1.0 if elbow == 0 else -1.0, qe, linear, angular, True)
+        solve(m, g, cos_phi, sin_phi, 1.0 if elbow == 0 else -1.0, qe, linear, angular, np.bool_(True))
         shared = -1.0
         for flips in range(4):
             b = 4 * (flips >> 1) + 2 * elbow + (flips & 1)
@@ -715,7 +717,7 @@ def _forearm(m, g, elbow_sign, z4):
     q = np.empty(7)
     linear = np.empty((7, 3))
     angular = np.empty((7, 3))
-    solve(m, g, 1.0, 0.0, elbow_sign, q, linear, angular, False)
+    solve(m, g, 1.0, 0.0, elbow_sign, q, linear, angular, np.bool_(False))
     z4[0], z4[1], z4[2] = angular[4, 0], angular[4, 1], angular[4, 2]
     return q[3]
 
@@ -766,7 +768,7 @@ def feasible_segments(m, g, cuts, segment_valid, special):
         B6[elbow] = _dot(zE0, zE1, zE2, z4[0], z4[1], z4[2]) - a6
         C6[elbow] = _dot(zE0, zE1, zE2, n1 * z4[2] - n2 * z4[1], n2 * z4[0] - n0 * z4[2], n0 * z4[1] - n1 * z4[0])
         q4 = _wrap(q4, m[M_OFFSET + 3])
-        q4_ok[elbow] = _within(m, 3, q4)
+        q4_ok[elbow] = m[M_LOWER + 3] <= q4 <= m[M_UPPER + 3]
     phase2 = math.atan2(C2, B2)
     row = np.empty(10)
     for b in range(BRANCH_COUNT):
@@ -774,8 +776,8 @@ def feasible_segments(m, g, cuts, segment_valid, special):
         lo2, hi2 = m[M_COS2 + 2 * b], m[M_COS2 + 2 * b + 1]
         lo6, hi6 = m[M_COS6 + 2 * b], m[M_COS6 + 2 * b + 1]
         row[0] = 0.0
-        _sinusoid_roots(A2, B2, C2, lo2, hi2, row, 1)
-        _sinusoid_roots(A6[e], B6[e], C6[e], lo6, hi6, row, 5)
+        _sinusoid_roots(A2, B2, C2, lo2, hi2, row, np.int64(1))
+        _sinusoid_roots(A6[e], B6[e], C6[e], lo6, hi6, row, np.int64(5))
         row[9] = TWO_PI
         _insertion_sort(row)
         for k in range(10):
@@ -808,7 +810,7 @@ def score_at(m, g, cos_phi, sin_phi, branch, alpha, paper, qe, linear, angular, 
     if g[G_REASON] != REACHABLE:
         return 0.0
     elbow = (branch >> 1) & 1
-    solve(m, g, cos_phi, sin_phi, 1.0 if elbow == 0 else -1.0, qe, linear, angular, False)
+    solve(m, g, cos_phi, sin_phi, 1.0 if elbow == 0 else -1.0, qe, linear, angular, np.bool_(False))
     for j in range(7):
         if m[M_LIMITED + j] != 0.0:
             x = _branch_joint(m, qe[j], branch, j)

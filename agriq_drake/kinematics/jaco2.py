@@ -85,7 +85,7 @@ def check_pose(X, name="X_RE"):
     if X.ndim < 2 or X.shape[-2:] != (4, 4):
         raise ValueError(f"{name}: expected shape (..., 4, 4), received shape {X.shape}")
     if X.ndim == 2:
-        X = np.ascontiguousarray(X)
+        X = _core.kernel_array(X)
         if not _core.pose_is_rigid(X, ORTHONORMAL_TOLERANCE):
             _check_one_pose(X, name)  # raises the message
         return X
@@ -193,7 +193,7 @@ _BEST_ROWS = 8
 def _flat(x, tail):
     """x as a C-contiguous float array (N, *tail) and its batch shape."""
     batch = x.shape[:x.ndim - len(tail)]
-    return np.ascontiguousarray(x.reshape((-1,) + tail), dtype=float), batch
+    return _core.kernel_array(x.reshape((-1,) + tail)), batch
 
 
 @dataclasses.dataclass
@@ -323,13 +323,13 @@ class Jaco2Model:
     def _frames(self, q):
         """Rotations (8, 3, 3) and origins (8, 3) of DH frames 0..7 in {R}, one q (7,)."""
         R, p = np.empty((8, 3, 3)), np.empty((8, 3))
-        _core.arm_frames(self._packed, np.ascontiguousarray(q, dtype=float), R, p)
+        _core.arm_frames(self._packed, _core.kernel_array(q), R, p)
         return R, p
 
     def _forward(self, q, jacobian):
         if q.ndim == 1:
             X, J = np.empty((4, 4)), np.empty((6, 7))
-            _core.forward_kinematics_pose(self._packed, np.ascontiguousarray(q), X, J, jacobian)
+            _core.forward_kinematics_pose(self._packed, _core.kernel_array(q), X, J, jacobian)
             return J if jacobian else X
         flat, batch = _flat(q, (7,))
         count = flat.shape[0]
@@ -399,13 +399,13 @@ class Jaco2Model:
                                   reason=np.array(reason))
         X, _ = _flat(X_RE, (4, 4))
         count = X.shape[0]
-        phi = np.ascontiguousarray(np.broadcast_to(phi, batch).reshape(-1), dtype=float)
+        phi = _core.kernel_array(np.broadcast_to(phi, batch).reshape(-1))
         q, valid, c_mod = np.empty((count, 8, 7)), np.empty((count, 8), bool), np.empty((count, 8))
         reason = np.empty(count, np.int64)
         _core.run(_core.swivel_ik_batch, count, _IK_ROWS, self._packed, X, phi, alpha, paper, q, valid, c_mod,
                   reason)
         return SwivelIkResult(q=q.reshape(batch + (8, 7)), valid=valid.reshape(batch + (8,)),
-                              c_mod=c_mod.reshape(batch + (8,)), swivel=phi.reshape(batch),
+                              c_mod=c_mod.reshape(batch + (8,)), swivel=phi.reshape(batch).copy(),
                               reason=reason.reshape(batch))
 
     def swivel_angle(self, q):
@@ -462,7 +462,7 @@ class Jaco2Model:
             q, breaks = np.empty(7), np.empty((BRANCH_COUNT, 10))
             segment_valid = np.empty((BRANCH_COUNT, 9), bool)
             swivel, branch, c_mod, success, reason = _core.best_swivel_pose(
-                self._packed, np.ascontiguousarray(X_RE), alpha, paper, q, breaks, segment_valid)
+                self._packed, _core.kernel_array(X_RE), alpha, paper, q, breaks, segment_valid)
             return BestSwivelResult(q=q, swivel=np.array(swivel), branch=np.array(branch), c_mod=np.array(c_mod),
                                     success=np.array(success), reason=np.array(reason), swivel_breaks=breaks,
                                     swivel_segment_valid=segment_valid)

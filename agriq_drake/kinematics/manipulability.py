@@ -71,10 +71,10 @@ def penalty_factors(q, lower, upper, *, alpha=DEFAULT_ALPHA, variant=DEFAULT_VAR
     alpha = _check_alpha(alpha)
     q = np.asarray(q, dtype=float)
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
-    flat = np.ascontiguousarray(q.reshape(-1, q.shape[-1]))
+    flat = _core.kernel_array(q.reshape(-1, q.shape[-1]))
     out = np.empty(flat.shape)
-    _core.run(_core.penalty_batch, flat.shape[0], _ROWS, flat, np.ascontiguousarray(lower),
-              np.ascontiguousarray(upper), alpha, variant == "paper", out)
+    _core.run(_core.penalty_batch, flat.shape[0], _ROWS, flat, _core.kernel_array(lower),
+              _core.kernel_array(upper), alpha, variant == "paper", out)
     return out.reshape(q.shape)
 
 
@@ -96,7 +96,7 @@ def inverse_condition_number(J):
         raise ValueError(f"J: expected shape (..., m, n) with m <= n, received {J.shape}")
     if not np.all(np.isfinite(J)):
         raise ValueError("J: expected finite entries, received NaN or Inf")
-    flat = np.ascontiguousarray(J.reshape((-1,) + J.shape[-2:]))
+    flat = _core.kernel_array(J.reshape((-1,) + J.shape[-2:]))
     out = np.empty(flat.shape[0])
     _core.run(_core.inverse_condition_batch, flat.shape[0], _ROWS, flat, out)
     return out.reshape(J.shape[:-2])

@@ -36,9 +36,9 @@ _ROWS = 4096
 
 
 def _one_q(q):
-    """Whether q is one contiguous float64 q (12,), which the compiled check can take."""
+    """Whether q is one contiguous, writable float64 q (12,), which the compiled check takes."""
     return (type(q) is np.ndarray and q.shape == (COORDINATE_COUNT,) and q.dtype == np.float64
-            and q.flags.c_contiguous)
+            and q.flags.c_contiguous and q.flags.writeable)
 
 
 def _rotation_z(angle):
@@ -185,10 +185,10 @@ class AgriQKinematics:
         """
         if q.ndim == 1:
             X, J = np.empty((4, 4)), np.empty((6, COORDINATE_COUNT))
-            _core.whole_body_pose(self._packed, np.ascontiguousarray(q), X, J, jacobian)
+            _core.whole_body_pose(self._packed, _core.kernel_array(q), X, J, jacobian)
             return (X, J) if jacobian else X
         batch = q.shape[:-1]
-        flat = np.ascontiguousarray(q.reshape(-1, COORDINATE_COUNT), dtype=float)
+        flat = _core.kernel_array(q.reshape(-1, COORDINATE_COUNT))
         count = flat.shape[0]
         X = np.empty((count, 4, 4))
         J = np.empty((count if jacobian else 1, 6, COORDINATE_COUNT))
