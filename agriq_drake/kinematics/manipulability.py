@@ -70,7 +70,13 @@ def penalty_factors(q, lower, upper, *, alpha=DEFAULT_ALPHA, variant=DEFAULT_VAR
     check_variant(variant)
     alpha = _check_alpha(alpha)
     q = np.asarray(q, dtype=float)
+    if q.ndim < 1:
+        raise ValueError(f"q: expected shape (..., n), received shape {q.shape}")
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    for name, limit in (("lower", lower), ("upper", upper)):
+        if limit.shape != q.shape[-1:]:
+            raise ValueError(f"{name}: expected shape {q.shape[-1:]} (one limit per joint of q), "
+                             f"received shape {limit.shape}")
     flat = _core.kernel_array(q.reshape(-1, q.shape[-1]))
     out = np.empty(flat.shape)
     _core.run(_core.penalty_batch, flat.shape[0], _ROWS, flat, _core.kernel_array(lower),

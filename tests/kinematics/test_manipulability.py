@@ -76,6 +76,15 @@ def test_bad_arguments_are_named():
         mut.inverse_condition_number(np.full((3, 7), np.nan))
     with pytest.raises(ValueError, match=r"J: expected shape \(\.\.\., 6, n\), received \(3, 7\)"):
         mut.modified_manipulability(np.zeros((3, 7)), np.zeros(7), MODEL.lower, MODEL.upper)
+    # The compiled kernel reads one limit per joint: a short limit array is refused first.
+    with pytest.raises(ValueError, match=r"lower: expected shape \(7,\) \(one limit per joint of q\), "
+                                         r"received shape \(3,\)"):
+        mut.penalty_factors(np.zeros(7), MODEL.lower[:3], MODEL.upper)
+    with pytest.raises(ValueError, match=r"upper: expected shape \(2,\) \(one limit per joint of q\), "
+                                         r"received shape \(7,\)"):
+        mut.penalty_factors(np.zeros((4, 2)), [0.0, 0.0], MODEL.upper)
+    with pytest.raises(ValueError, match=r"q: expected shape \(\.\.\., n\), received shape \(\)"):
+        mut.penalty_factors(1.0, [0.0], [2.0])
 
 
 def test_why_the_default_is_the_authors_code():
