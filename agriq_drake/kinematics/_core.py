@@ -16,8 +16,7 @@ as pure wheels (no compiler at install) and keeps one implementation for one
 pose and for a million. Batches are shared between threads rather than with
 numba's ``prange``: measured, every ``parallel=True`` entry point added seconds
 of compile time to a cold cache, and threads over ``nogil`` kernels run the maps
-on both cores just as well. benchmarks/RESULTS.md
-gives the measured figures against the numpy implementation it replaced.
+on both cores just as well. docs/kinematics_core.md gives the measured figures.
 
 A model is passed as one float array (``pack_model``); a geometry as a float
 array of ``GEOMETRY_SIZE`` (indices ``G_*``). numba compiles a kernel once per
