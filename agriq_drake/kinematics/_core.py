@@ -888,7 +888,8 @@ def best_swivel_pose(m, X, alpha, paper, q_out, breaks, segment_valid):
                 elif second < 0 or s > uniform[second]:
                     second = k
         w = index * starts
-        for slot, k in ((0, first), (1, second)):
+        for slot in range(BEST_LOCAL_MAXIMA):
+            k = first if slot == 0 else second
             owner[w + slot] = b
             if k >= 0:
                 center[w + slot] = GRID_ANGLES[k]
@@ -918,11 +919,9 @@ def best_swivel_pose(m, X, alpha, paper, q_out, breaks, segment_valid):
                     s = score(m, g, phi, b, alpha, paper, qe, linear, angular, pen)
                     if s > best_end:
                         best_end, best_end_phi = s, phi
-        for slot, phi, s in ((2, best_middle_phi, best_middle), (3, best_special_phi, best_special),
-                             (4, best_end_phi, best_end)):
-            owner[w + slot] = b
-            center[w + slot] = phi
-            value[w + slot] = s
+        owner[w + 2], center[w + 2], value[w + 2] = b, best_middle_phi, best_middle
+        owner[w + 3], center[w + 3], value[w + 3] = b, best_special_phi, best_special
+        owner[w + 4], center[w + 4], value[w + 4] = b, best_end_phi, best_end
     # Every start with a valid sample is refined by nested grids.
     pick, pick_value = -1, 0.0
     for w in range(count * starts):
