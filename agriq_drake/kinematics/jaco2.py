@@ -3,9 +3,9 @@ closed-form swivel-angle IK over all eight branches, and the swivel angle of bes
 modified manipulability (paper sec. 3.1-3.2, eq. 21-26; its ref. [27]).
 
 All functions are batched over leading axes; the arithmetic runs in the compiled
-kernels of :mod:`agriq_drake.kinematics._core`, one pose at a time, on all cores. Frames follow the
-Kinova DH convention of docs/frames.md: {R} is the arm base frame b, DH frame 0 is
-{R} turned by pi about x, and the end effector {E} is DH frame 7.
+kernels of :mod:`agriq_drake.kinematics._core`, one pose at a time, on all cores.
+Frames follow the Kinova DH convention of docs/frames.md: {R} is the arm base frame
+b, DH frame 0 is {R} turned by pi about x, and the end effector {E} is DH frame 7.
 
 The IK, derived here from the geometry
 ---------------------------------------
@@ -183,8 +183,10 @@ def _cross3(a, b):
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-# Rows per thread below which a batch runs on one thread (measured: a thread's
-# start costs about as much as this many rows).
+# Rows per thread below which a batch runs on one thread: about where a second
+# thread starts to pay (measured on the 2-core VM: one thread against two, swivel_ik
+# on 512 poses 1.0 / 0.76 ms, best_swivel_ik on 16 poses 3.3 / 2.4 ms, FK on 8,192 q
+# 3.4 / 1.9 ms; each call to the thread pool costs about 0.1 ms).
 _FAST_ROWS = 4096
 _IK_ROWS = 512
 _BEST_ROWS = 8
