@@ -924,25 +924,45 @@ def best_swivel_pose(m, X, alpha, paper, q_out, breaks, segment_valid):
         owner[w + 4], center[w + 4], value[w + 4] = b, best_end_phi, best_end
     # Every start with a valid sample is refined by nested grids.
     pick, pick_value = -1, 0.0
+    zoom = np.empty(ZOOM_POINTS)
+    middle = ZOOM_POINTS // 2
     for w in range(count * starts):
         if not value[w] > 0.0:
             continue
         c, v, half = center[w], value[w], TWO_PI / BEST_GRID
+        # A stage's outermost points are one step of the stage before from its new
+        # centre: the values of those two neighbours are known and reused.
+        has_left = has_right = False
+        left = right = 0.0
         for stage in range(ZOOM_STAGES):
-            found, found_phi = -1.0, c
+            found, found_phi, found_k = -1.0, c, middle
             cc, sc = math.cos(c), math.sin(c)
             for k in range(ZOOM_POINTS):
-                if k == ZOOM_POINTS // 2:  # the centre: its value is v, which only a higher one replaces
+                if k == middle:  # the centre: its value is v, which only a higher one replaces
+                    zoom[k] = v
                     continue
                 trial = c + half * ZOOM_OFFSETS[k]
-                # cos and sin of trial = c + step, from those of c and of the step.
-                ck, sk = ZOOM_COS[stage, k], ZOOM_SIN[stage, k]
-                s = score_at(m, g, cc * ck - sc * sk, sc * ck + cc * sk, owner[w], alpha, paper, qe, linear,
-                             angular, pen)
+                if k == 0 and has_left:
+                    s = left
+                elif k == ZOOM_POINTS - 1 and has_right:
+                    s = right
+                else:
+                    # cos and sin of trial = c + step, from those of c and of the step.
+                    ck, sk = ZOOM_COS[stage, k], ZOOM_SIN[stage, k]
+                    s = score_at(m, g, cc * ck - sc * sk, sc * ck + cc * sk, owner[w], alpha, paper, qe, linear,
+                                 angular, pen)
+                zoom[k] = s
                 if s > found:
-                    found, found_phi = s, trial
+                    found, found_phi, found_k = s, trial, k
             if found > v:
                 c, v = found_phi, found
+            else:
+                found_k = middle
+            has_left, has_right = found_k > 0, found_k < ZOOM_POINTS - 1
+            if has_left:
+                left = zoom[found_k - 1]
+            if has_right:
+                right = zoom[found_k + 1]
             half *= 2.0 / (ZOOM_POINTS - 1)
         if pick < 0 or v > pick_value or (v == pick_value and owner[w] < owner[pick]):
             pick, pick_value = w, v
