@@ -14,9 +14,8 @@ Jacobian on 500 q. Whatever implements the equations must return them:
   eigenvalues (it matters only where c is below about 1e-4, near a singularity);
   the best swivel angle to ``BRACKET`` (its c_mod as above); the best branch
   except where two branches tie (their c_mod equal as above); the feasible
-  swivel set as a set
-  (a limit touching its sinusoid tangentially can add or drop a sliver of
-  ``SLIVER`` rad).
+  swivel set as a set (a limit touching its sinusoid tangentially can add or
+  drop a sliver of ``SLIVER`` rad).
 """
 
 import importlib.util
