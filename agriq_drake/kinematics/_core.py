@@ -134,7 +134,12 @@ def run(kernel, count, min_per_thread, *args, threads=None):
     if _pool is None or _pool_pid != os.getpid():  # a forked child has no threads of its parent's pool
         _pool, _pool_pid = concurrent.futures.ThreadPoolExecutor(max_workers=max(_cores(), limit)), os.getpid()
     bounds = np.linspace(0, count, threads + 1).astype(np.int64)
-    futures = [_pool.submit(kernel, *args, int(bounds[i]), int(bounds[i + 1])) for i in range(threads)]
+    futures = []
+    try:
+        for i in range(threads):
+            futures.append(_pool.submit(kernel, *args, int(bounds[i]), int(bounds[i + 1])))
+    except RuntimeError:  # the pool is shut down (the interpreter is exiting): the rest on this thread
+        kernel(*args, int(bounds[len(futures)]), count)
     for future in futures:
         future.result()
 

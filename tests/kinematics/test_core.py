@@ -108,3 +108,17 @@ def test_a_forked_child_runs_threaded_batches():
 def test_a_bad_thread_count_is_named(bad):
     with pytest.raises(ValueError, match=rf"threads: expected a count >= 1 or None, received {bad!r}"):
         _core.set_threads(bad)
+
+
+def test_a_batch_still_runs_when_the_thread_pool_is_shut_down():
+    """At the interpreter's exit the pool refuses new work; the batch then runs on the
+    calling thread and gives the same numbers."""
+    X = jaco2.forward_kinematics(np.tile(Q, (4 * jaco2._IK_ROWS, 1)))
+    _core.set_threads(2)
+    try:
+        expected = jaco2.swivel_ik(X, 0.7).c_mod
+        _core._pool.shutdown()
+        np.testing.assert_array_equal(jaco2.swivel_ik(X, 0.7).c_mod, expected)
+    finally:
+        _core._pool = None
+        _core.set_threads(None)
