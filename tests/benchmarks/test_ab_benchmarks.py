@@ -1,0 +1,34 @@
+"""The A/B benchmarks against an earlier commit refuse bad arguments with one line and exit 2,
+before any worktree is made."""
+
+import pathlib
+import subprocess
+import sys
+
+import pytest
+
+_ROOT = pathlib.Path(__file__).resolve().parents[2]
+
+
+@pytest.mark.parametrize("script, arguments, message", [
+    ("core.py", ["--rounds", "0"], "--rounds: expected a whole number >= 1, received 0"),
+    ("core.py", ["--baseline", "no-such-commit"],
+     "--baseline: expected a commit of this repository, received 'no-such-commit'"),
+    ("core_agreement.py", ["--scale", "0"], "--scale: expected a whole number >= 1, received 0"),
+    ("core_agreement.py", ["--baseline", "no-such-commit"],
+     "--baseline: expected a commit of this repository, received 'no-such-commit'"),
+    ("against.py", ["--rounds", "-1"], "--rounds: expected a whole number >= 1, received -1"),
+])
+def test_a_bad_argument_is_one_line_and_exit_2(script, arguments, message):
+    before = _worktrees()
+    result = subprocess.run([sys.executable, str(_ROOT / "benchmarks" / script), *arguments], cwd=_ROOT,
+                            capture_output=True, text=True, timeout=600)
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines()[-1].endswith(message)
+    assert "Traceback" not in result.stderr
+    assert _worktrees() == before  # refused before any baseline was checked out
+
+
+def _worktrees():
+    return subprocess.run(["git", "-C", str(_ROOT), "worktree", "list", "--porcelain"], capture_output=True,
+                          text=True).stdout
