@@ -152,7 +152,7 @@ def kernel_array(x):
 
 def pack_model(arm, whole=None):
     """The float array the kernels read: a Jaco2Model and, optionally, the whole
-    body's module distance, hinge and mount."""
+    body's (module distance, hinge, mount, articulation limit, pitch range)."""
     m = np.zeros(MODEL_SIZE)
     m[M_D:M_D + 7] = arm.d
     m[M_LOWER:M_LOWER + 7] = arm.lower
@@ -274,7 +274,7 @@ def _extreme_eigenvalues_jacobi(A):
 @njit(cache=True)
 def inverse_condition(J):
     """sigma_min / sigma_max of an m x n matrix (m <= n), from the Gram matrix's
-    eigenvalues: closed form for m = 3, LAPACK otherwise."""
+    eigenvalues: closed form for m = 3, Jacobi rotations otherwise."""
     m, n = J.shape
     gram = np.zeros((m, m))
     for a in range(m):
@@ -350,16 +350,21 @@ def _penalties(m, q, alpha, paper, pen):
 # ----------------------------------------------------------------------------------
 # Argument checks of one pose or one q (the public modules raise the message).
 
+POSE_OK, POSE_NOT_FINITE, POSE_LAST_ROW, POSE_NOT_ROTATION = 0, 1, 2, 3
+
+
 @njit(cache=True)
-def pose_is_rigid(X, tolerance):
-    """Whether X (4, 4) is finite, has the last row (0, 0, 0, 1) and a rotation block
-    whose rows are orthonormal within ``tolerance`` with det >= 0."""
+def pose_problem(X, tolerance):
+    """What is wrong with X (4, 4) as a rigid transform: (POSE_OK, ...) when it is
+    finite, has the last row (0, 0, 0, 1) and a rotation block whose rows are
+    orthonormal within ``tolerance`` with det >= 0; otherwise the first problem. Also
+    returns the rows' orthonormality error and the determinant (for the message)."""
     for r in range(4):
         for k in range(4):
             if not math.isfinite(X[r, k]):
-                return False
+                return POSE_NOT_FINITE, 0.0, 0.0
     if X[3, 0] != 0.0 or X[3, 1] != 0.0 or X[3, 2] != 0.0 or X[3, 3] != 1.0:
-        return False
+        return POSE_LAST_ROW, 0.0, 0.0
     a0, a1, a2 = X[0, 0], X[0, 1], X[0, 2]
     b0, b1, b2 = X[1, 0], X[1, 1], X[1, 2]
     c0, c1, c2 = X[2, 0], X[2, 1], X[2, 2]
@@ -367,7 +372,9 @@ def pose_is_rigid(X, tolerance):
                 abs(c0 * c0 + c1 * c1 + c2 * c2 - 1.0), abs(a0 * b0 + a1 * b1 + a2 * b2),
                 abs(a0 * c0 + a1 * c1 + a2 * c2), abs(b0 * c0 + b1 * c1 + b2 * c2))
     determinant = a0 * (b1 * c2 - b2 * c1) + a1 * (b2 * c0 - b0 * c2) + a2 * (b0 * c1 - b1 * c0)
-    return error <= tolerance and determinant >= 0.0
+    if error <= tolerance and determinant >= 0.0:
+        return POSE_OK, error, determinant
+    return POSE_NOT_ROTATION, error, determinant
 
 
 @njit(cache=True)
@@ -408,7 +415,7 @@ def forward_kinematics_pose(m, q, X, J, want_jacobian):
     p = np.empty((8, 3))
     arm_frames(m, q, R, p)
     if not want_jacobian:
-        _pose_into(R, p, 7, X)
+        _end_effector_pose(R, p, X)
         return
     for j in range(7):
         ax, ay, az = R[j, 0, 2], R[j, 1, 2], R[j, 2, 2]
@@ -487,10 +494,10 @@ def geometry(m, X, g):
 
 
 @njit(cache=True)
-def _pose_into(R, p, frame, X):
-    """X (4, 4) from rotation R[frame] and origin p[frame]."""
+def _end_effector_pose(R, p, X):
+    """X (4, 4) of DH frame 7 from the frames of arm_frames."""
     for r in range(3):
-        X[r, 0], X[r, 1], X[r, 2], X[r, 3] = R[frame, r, 0], R[frame, r, 1], R[frame, r, 2], p[frame, r]
+        X[r, 0], X[r, 1], X[r, 2], X[r, 3] = R[7, r, 0], R[7, r, 1], R[7, r, 2], p[7, r]
     X[3, 0], X[3, 1], X[3, 2], X[3, 3] = 0.0, 0.0, 0.0, 1.0
 
 
@@ -694,7 +701,7 @@ def swivel_angle_pose(m, q):
     p = np.empty((8, 3))
     arm_frames(m, q, R, p)
     X = np.empty((4, 4))
-    _pose_into(R, p, 7, X)
+    _end_effector_pose(R, p, X)
     g = np.empty(GEOMETRY_SIZE)
     geometry(m, X, g)
     e = (p[3, 0], p[3, 1], p[3, 2] - m[M_SHOULDER_Z])  # elbow point minus shoulder

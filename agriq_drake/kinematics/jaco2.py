@@ -86,8 +86,13 @@ def check_pose(X, name="X_RE"):
         raise ValueError(f"{name}: expected shape (..., 4, 4), received shape {X.shape}")
     if X.ndim == 2:
         X = _core.kernel_array(X)
-        if not _core.pose_is_rigid(X, ORTHONORMAL_TOLERANCE):
-            _check_one_pose(X, name)  # raises the message
+        problem, error, determinant = _core.pose_problem(X, ORTHONORMAL_TOLERANCE)
+        if problem == _core.POSE_NOT_FINITE:
+            raise ValueError(f"{name}: expected finite entries, received {_checks.first_bad(X)}")
+        if problem == _core.POSE_LAST_ROW:
+            _raise_last_row(name, X[3].tolist(), ())
+        if problem == _core.POSE_NOT_ROTATION:
+            _raise_rotation(name, error, determinant, ())
         return X
     if not np.all(np.isfinite(X)):
         raise ValueError(f"{name}: expected finite entries, received {_checks.first_bad(X)}")
@@ -103,27 +108,6 @@ def check_pose(X, name="X_RE"):
         index = np.unravel_index(np.argmax(np.where(bad, error + 1.0, 0.0)), bad.shape)
         _raise_rotation(name, float(error[index]), float(determinant[index]), index)
     return X
-
-
-def _check_one_pose(X, name):
-    """check_pose for one 4 x 4 pose, on Python floats (a few microseconds)."""
-    r = X.tolist()
-    for row in r:
-        for x in row:
-            if not math.isfinite(x):
-                raise ValueError(f"{name}: expected finite entries, received {_checks.first_bad(X)}")
-    if r[3] != [0.0, 0.0, 0.0, 1.0]:
-        _raise_last_row(name, r[3], ())
-    a, b, c = r[0][:3], r[1][:3], r[2][:3]
-    error = max(abs(a[0] * a[0] + a[1] * a[1] + a[2] * a[2] - 1.0),
-                abs(b[0] * b[0] + b[1] * b[1] + b[2] * b[2] - 1.0),
-                abs(c[0] * c[0] + c[1] * c[1] + c[2] * c[2] - 1.0),
-                abs(a[0] * b[0] + a[1] * b[1] + a[2] * b[2]),
-                abs(a[0] * c[0] + a[1] * c[1] + a[2] * c[2]),
-                abs(b[0] * c[0] + b[1] * c[1] + b[2] * c[2]))
-    determinant = _dot3(a, _cross3(b, c))
-    if error > ORTHONORMAL_TOLERANCE or determinant < 0.0:
-        _raise_rotation(name, error, determinant, ())
 
 
 def _at(index):
@@ -173,14 +157,6 @@ def _cross(a, b):
     return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
                      a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
                      a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
-
-
-def _dot3(a, b):
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-def _cross3(a, b):
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
 # Rows per thread below which a batch runs on one thread: about where a second
