@@ -106,6 +106,16 @@ def _cores():
     return _core_count[pid]
 
 
+# Rows per thread below which a batch runs on one thread: about where a second
+# thread starts to pay (measured on the 2-core VM: one thread against two, swivel_ik
+# on 512 poses 1.0 / 0.76 ms, best_swivel_ik on 16 poses 3.3 / 2.4 ms, FK on 8,192 q
+# 3.4 / 1.9 ms; each call to the thread pool costs about 0.1 ms). FAST_ROWS is for
+# the light kernels (FK, the swivel angle, penalties, c, the whole body).
+FAST_ROWS = 4096
+IK_ROWS = 512
+BEST_ROWS = 8
+
+
 _pool = None
 _pool_pid = None
 _threads = None

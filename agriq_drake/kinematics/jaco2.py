@@ -159,13 +159,6 @@ def _cross(a, b):
                      a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
 
 
-# Rows per thread below which a batch runs on one thread: about where a second
-# thread starts to pay (measured on the 2-core VM: one thread against two, swivel_ik
-# on 512 poses 1.0 / 0.76 ms, best_swivel_ik on 16 poses 3.3 / 2.4 ms, FK on 8,192 q
-# 3.4 / 1.9 ms; each call to the thread pool costs about 0.1 ms).
-_FAST_ROWS = 4096
-_IK_ROWS = 512
-_BEST_ROWS = 8
 
 
 def _flat(x, tail):
@@ -313,7 +306,7 @@ class Jaco2Model:
         count = flat.shape[0]
         X = np.empty((1 if jacobian else count, 4, 4))
         J = np.empty((count if jacobian else 1, 6, 7))
-        _core.run(_core.forward_kinematics_batch, count, _FAST_ROWS, self._packed, flat, X, J, jacobian)
+        _core.run(_core.forward_kinematics_batch, count, _core.FAST_ROWS, self._packed, flat, X, J, jacobian)
         return (J if jacobian else X).reshape(batch + ((6, 7) if jacobian else (4, 4)))
 
     def forward_kinematics(self, q):
@@ -380,7 +373,7 @@ class Jaco2Model:
         phi = _core.kernel_array(np.broadcast_to(phi, batch).reshape(-1))
         q, valid, c_mod = np.empty((count, 8, 7)), np.empty((count, 8), bool), np.empty((count, 8))
         reason = np.empty(count, np.int64)
-        _core.run(_core.swivel_ik_batch, count, _IK_ROWS, self._packed, X, phi, alpha, paper, q, valid, c_mod,
+        _core.run(_core.swivel_ik_batch, count, _core.IK_ROWS, self._packed, X, phi, alpha, paper, q, valid, c_mod,
                   reason)
         return SwivelIkResult(q=q.reshape(batch + (8, 7)), valid=valid.reshape(batch + (8,)),
                               c_mod=c_mod.reshape(batch + (8,)), swivel=phi.reshape(batch).copy(),
@@ -390,7 +383,7 @@ class Jaco2Model:
         """Swivel angle (rad, in [0, 2 pi)) of a configuration, the inverse of the IK's phi."""
         flat, batch = _flat(check_joint_positions(q), (7,))
         out = np.empty(flat.shape[0])
-        _core.run(_core.swivel_angle_batch, flat.shape[0], _FAST_ROWS, self._packed, flat, out)
+        _core.run(_core.swivel_angle_batch, flat.shape[0], _core.FAST_ROWS, self._packed, flat, out)
         return out.reshape(batch) if batch else out[0]
 
     # ------------------------------------------------------------------------------
@@ -450,7 +443,7 @@ class Jaco2Model:
         segment_valid = np.empty((count, BRANCH_COUNT, 9), bool)
         swivel, branch, c_mod = np.empty(count), np.empty(count, np.int64), np.empty(count)
         success, reason = np.empty(count, bool), np.empty(count, np.int64)
-        _core.run(_core.best_swivel_batch, count, _BEST_ROWS, self._packed, X, alpha, paper, q, swivel, branch,
+        _core.run(_core.best_swivel_batch, count, _core.BEST_ROWS, self._packed, X, alpha, paper, q, swivel, branch,
                   c_mod, success, reason, breaks, segment_valid, threads=threads)
         return BestSwivelResult(q=q.reshape(batch + (7,)), swivel=swivel.reshape(batch),
                                 branch=branch.reshape(batch), c_mod=c_mod.reshape(batch),

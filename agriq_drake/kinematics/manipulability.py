@@ -36,8 +36,6 @@ VARIANTS = ("paper", "authors_code")
 DEFAULT_VARIANT = "authors_code"
 # alpha = 4 as chosen in the paper after Vahrenkamp et al. [25] (sec. 3.1).
 DEFAULT_ALPHA = 4.0
-# Rows per thread below which a batch runs on one thread.
-_ROWS = 4096
 
 
 def check_variant(variant):
@@ -79,7 +77,7 @@ def penalty_factors(q, lower, upper, *, alpha=DEFAULT_ALPHA, variant=DEFAULT_VAR
                              f"received shape {limit.shape}")
     flat = _core.kernel_array(q.reshape(-1, q.shape[-1]))
     out = np.empty(flat.shape)
-    _core.run(_core.penalty_batch, flat.shape[0], _ROWS, flat, _core.kernel_array(lower),
+    _core.run(_core.penalty_batch, flat.shape[0], _core.FAST_ROWS, flat, _core.kernel_array(lower),
               _core.kernel_array(upper), alpha, variant == "paper", out)
     return out.reshape(q.shape)
 
@@ -104,7 +102,7 @@ def inverse_condition_number(J):
         raise ValueError("J: expected finite entries, received NaN or Inf")
     flat = _core.kernel_array(J.reshape((-1,) + J.shape[-2:]))
     out = np.empty(flat.shape[0])
-    _core.run(_core.inverse_condition_batch, flat.shape[0], _ROWS, flat, out)
+    _core.run(_core.inverse_condition_batch, flat.shape[0], _core.FAST_ROWS, flat, out)
     return out.reshape(J.shape[:-2])
 
 

@@ -31,8 +31,6 @@ from agriq_drake.kinematics.jaco2 import Jaco2Model
 
 COORDINATE_COUNT = 12  # q = (x1, y1, phi1, delta, gamma, q1..q7)
 PLATFORM_COUNT = 5
-# Rows per thread below which a batch runs on one thread.
-_ROWS = 4096
 
 
 def _one_q(q):
@@ -192,7 +190,7 @@ class AgriQKinematics:
         count = flat.shape[0]
         X = np.empty((count, 4, 4))
         J = np.empty((count if jacobian else 1, 6, COORDINATE_COUNT))
-        _core.run(_core.whole_body_batch, count, _ROWS, self._packed, flat, X, J, jacobian)
+        _core.run(_core.whole_body_batch, count, _core.FAST_ROWS, self._packed, flat, X, J, jacobian)
         X = X.reshape(batch + (4, 4))
         return (X, J.reshape(batch + (6, COORDINATE_COUNT))) if jacobian else X
 

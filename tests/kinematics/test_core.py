@@ -76,7 +76,7 @@ def test_a_batch_shared_between_threads_gives_the_numbers_of_one_thread():
     rng = np.random.default_rng(3)
     lower = np.where(MODEL.limited, MODEL.lower, 0.0)
     upper = np.where(MODEL.limited, MODEL.upper, 2 * np.pi)
-    q = rng.uniform(lower, upper, size=(3 * jaco2._IK_ROWS, 7))
+    q = rng.uniform(lower, upper, size=(3 * _core.IK_ROWS, 7))
     X = jaco2.forward_kinematics(q)
     try:
         _core.set_threads(1)
@@ -94,7 +94,7 @@ def _threaded_in_child(X):
 
 
 def test_a_forked_child_runs_threaded_batches():
-    X = jaco2.forward_kinematics(np.tile(Q, (4 * jaco2._IK_ROWS, 1)))
+    X = jaco2.forward_kinematics(np.tile(Q, (4 * _core.IK_ROWS, 1)))
     _core.set_threads(2)
     try:
         expected = _threaded_in_child(X)  # the parent's pool exists before the fork
@@ -113,7 +113,7 @@ def test_a_bad_thread_count_is_named(bad):
 def test_a_batch_still_runs_when_the_thread_pool_is_shut_down():
     """At the interpreter's exit the pool refuses new work; the batch then runs on the
     calling thread and gives the same numbers."""
-    X = jaco2.forward_kinematics(np.tile(Q, (4 * jaco2._IK_ROWS, 1)))
+    X = jaco2.forward_kinematics(np.tile(Q, (4 * _core.IK_ROWS, 1)))
     _core.set_threads(2)
     try:
         expected = jaco2.swivel_ik(X, 0.7).c_mod
