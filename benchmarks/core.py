@@ -43,7 +43,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import numpy as np  # noqa: E402
 from _common import ROOT, format_table, verdict  # noqa: E402
-from against import baseline_parser, baseline_tree, parse_pinned  # noqa: E402
+from against import _run, baseline_parser, baseline_tree, parse_pinned  # noqa: E402
 
 # The last commit of main with the numpy kinematics core.
 DEFAULT_BASELINE = "63d9f8a"
@@ -109,10 +109,6 @@ EVERY_KERNEL = textwrap.dedent("""
     manipulability.inverse_condition_number(np.ones((6, 7)))
     whole_body.default_kinematics().jacobian(np.r_[0, 0, 0, 0, 0, q])
 """)
-
-
-def _run(command, **kwargs):
-    return subprocess.run(command, check=True, capture_output=True, text=True, **kwargs)
 
 
 def make_inputs():
