@@ -102,3 +102,42 @@ def test_a_receiver_taken_in_by_a_loop_commits_at_each_take_in_and_never_on_its_
     assert receiver.committed(context).examined_time == 0.06 and receiver.accepted(context) == 1
     with pytest.raises(ValueError, match="commit_each_step: expected True for a receiver that reads its input"):
         TargetReceiver(commit_each_step=False)
+
+
+def test_a_queue_checks_each_status_as_it_arrives_and_the_take_in_only_orders_and_commits():
+    """The queue runs its receiver's check in the bus's handler (while the loop still waits for
+    the period's other status); the take-in uses that verdict and never checks again, and a
+    message the check rejects reads the same reason either way."""
+    from pydrake.lcm import DrakeLcm
+
+    from agriq_drake.lcmtypes import AGRIQ_TARGET
+    from agriq_drake.stations.lcm import TargetReceiver
+    from agriq_drake.stations.lcm.messages import DatagramQueue
+    from agriq_drake.stations.lcm.receiver import ReceiverMemory
+
+    class Counting(TargetReceiver):
+        checks = 0
+
+        def _check(self, message):
+            Counting.checks += 1
+            return super()._check(message)
+
+    lcm = DrakeLcm("memq://")
+    queue = DatagramQueue(lcmt_agriq_target)
+    queue.subscription = lcm.Subscribe(AGRIQ_TARGET, queue.hear)
+    receiver = Counting(frame_name="world", queue=queue, commit_each_step=False)
+    context = receiver.CreateDefaultContext()
+    wrong_frame = lcmt_agriq_target.decode(target(2))
+    wrong_frame.frame_name = "camera"
+    for data in (target(1), target(0), wrong_frame.encode()):  # the second older: rejected
+        lcm.Publish(AGRIQ_TARGET, data)
+    lcm.HandleSubscriptions(0)
+    assert Counting.checks == 3  # each checked in the handler, as it was heard
+    assert receiver.take_in(context)
+    assert Counting.checks == 3  # ... and not again at the take-in
+    assert receiver.accepted(context) == 1 and receiver.rejections(context) == 2
+    # The wrong frame's reason, from the queue's verdict, is the one a receiver gives the datagram itself.
+    direct = TargetReceiver(frame_name="world")
+    examined = direct._examine(ReceiverMemory(), wrong_frame.encode(), 0.0)
+    assert examined.rejections == 1 and examined.last_rejection.startswith("frame_name")
+    assert receiver.committed(context).last_rejection == examined.last_rejection

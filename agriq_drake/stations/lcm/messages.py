@@ -312,12 +312,14 @@ class Datagrams(typing.NamedTuple):
     batch before (``items``, bytes, oldest first), the number of the last one heard on
     the channel (``serial``, 1 for the first; 0 before any), and each item as
     :func:`decode_message` decoded it (``decoded``, the same order; a reader never changes
-    them): a receiver examines a batch once, by its serial, and each datagram in it in
-    order, without decoding it again."""
+    them) and, from a queue with an inspector (:meth:`DatagramQueue.inspect_with`), what it
+    said of each (``inspected``): a receiver examines a batch once, by its serial, and each
+    datagram in it in order, without decoding or checking it again."""
 
     serial: int
     items: tuple
     decoded: tuple = ()
+    inspected: tuple = ()
 
     # Immutable by contract (an int, a tuple of bytes and the messages no reader changes):
     # Drake's copies of the subscriber's state (two at every update) are the batch itself.
@@ -332,11 +334,15 @@ class DatagramQueue:
     """The datagrams of one channel, kept as they arrive until a receiver takes them in.
 
     :meth:`hear` is an LCM handler of the channel (``lcm.Subscribe(channel, queue.hear)``): it
-    keeps every datagram, in order. :meth:`take` gives those heard since the last take as one
-    :class:`Datagrams` batch, each decoded and verified by :func:`decode_message`: a datagram
-    it rejects is left out (so a receiver examines a batch's items without checking them
-    again) and counted (:meth:`failures`, and :meth:`last_failure`: the reason, naming the
-    field, logged at most once per ``LOG_PERIOD``). A datagram byte-identical to the previous
+    decodes and verifies each datagram as it arrives (:func:`decode_message`) and keeps every
+    one that decodes, in order; one it rejects is left out (so a receiver examines a batch's
+    items without checking them again) and counted (:meth:`failures`, and
+    :meth:`last_failure`: the reason, naming the field, logged at most once per
+    ``LOG_PERIOD``). With an inspector (:meth:`inspect_with`: the receiver that takes from the
+    queue checks each message there) the message is also checked as it arrives. So a status
+    is decoded and checked while the loop that takes it in still waits for the other status
+    of its period, not between its arrival and the command that answers it. :meth:`take`
+    gives those heard since the last take as one :class:`Datagrams` batch. A datagram byte-identical to the previous
     good one is counted as a duplicate (:meth:`duplicates`); its content is the same, so the
     receivers, which key freshness on ``utime``, see nothing new. Counts are per queue (one
     per channel taken in), not per Context, like a subscriber's receive buffer; the receivers
@@ -356,8 +362,10 @@ class DatagramQueue:
         self._duplicates = 0
         self._last_failure = ""
         self._last_good = None
-        self._heard = []      # datagrams heard since the last batch
+        self._heard = []      # (datagram, message, inspection) of each good one heard since the last batch
+        self._last_heard = None  # the last datagram heard since the last batch, good or not
         self._serial = 0      # datagrams heard (or given) so far
+        self._inspect = None
 
     def __repr__(self):
         return f"DatagramQueue({self._lcm_type.__name__})"
@@ -381,48 +389,62 @@ class DatagramQueue:
         with self._lock:
             return self._last_failure
 
+    def inspect_with(self, inspect):
+        """Call ``inspect(message)`` on each message as it is heard and decodes; a batch carries
+        what it returned (:attr:`Datagrams.inspected`). ``inspect`` must not raise and must
+        depend on the message alone (a receiver's check of it)."""
+        self._inspect = inspect
+
     def hear(self, data):
-        """Keep ``data``, a datagram of the channel, for the next batch (an LCM handler)."""
+        """Decode, verify and keep ``data``, a datagram of the channel, for the next batch (an LCM handler)."""
+        data = bytes(data)
         with self._lock:
-            self._heard.append(bytes(data))
             self._serial += 1
+            self._last_heard = data
+        self._keep(data)
+
+    def _keep(self, data):
+        """Decode and verify ``data``; keep it for the next batch if it decodes, else count why not."""
+        try:
+            message = decode_message(self._lcm_type, data)
+        except MessageRejected as error:
+            self._count_failure(str(error))
+            return
+        except Exception as error:  # noqa: BLE001 - nothing may escape into the Simulator
+            self._count_failure(f"datagram: expected a decodable {self._lcm_type.__name__}, received one that "
+                                f"raised {type(error).__name__}: {error}")
+            return
+        inspection = None if self._inspect is None else self._inspect(message)
+        with self._lock:
+            if data == self._last_good:
+                self._duplicates += 1
+            self._last_good = data
+            self._heard.append((data, message, inspection))
 
     def drop_backlog(self):
-        """Forget the datagrams heard so far but the newest (what queued while no one took
-        the bus in: the first arrival after a pause is kept, however old)."""
+        """Forget the datagrams heard so far but the newest good one (what queued while no one
+        took the bus in: the first arrival after a pause is kept, however old)."""
         with self._lock:
             self._heard = self._heard[-1:]
 
     def take(self, newest=None):
-        """The :class:`Datagrams` batch of the datagrams heard since the last take, or None if
-        none of them decodes (or none came). ``newest``: the datagram a subscriber holds, added
-        if it is not the last one heard (a queue driven directly, without :meth:`hear`)."""
+        """The :class:`Datagrams` batch of the good datagrams heard since the last take, or None if
+        none came. ``newest``: the datagram a subscriber holds, decoded and added if it is not the
+        last one heard (a queue driven directly, without :meth:`hear`)."""
+        if newest is not None:
+            with self._lock:
+                given = self._last_heard != newest
+                if given:
+                    self._serial += 1
+            if given:
+                self._keep(bytes(newest))
         with self._lock:
-            heard, self._heard = self._heard, []
-            if newest is not None and (not heard or heard[-1] != newest):
-                heard.append(newest)
-                self._serial += 1
+            heard, self._heard, self._last_heard = self._heard, [], None
             serial = self._serial
         if not heard:
             return None
-        items, decoded = [], []
-        for data in heard:
-            try:
-                message = decode_message(self._lcm_type, data)  # only a datagram that decodes is kept
-            except MessageRejected as error:
-                self._count_failure(str(error))
-                continue
-            except Exception as error:  # noqa: BLE001 - nothing may escape into the Simulator
-                self._count_failure(f"datagram: expected a decodable {self._lcm_type.__name__}, received one that "
-                                    f"raised {type(error).__name__}: {error}")
-                continue
-            with self._lock:
-                if data == self._last_good:
-                    self._duplicates += 1
-                self._last_good = data
-            items.append(data)
-            decoded.append(message)
-        return Datagrams(serial, tuple(items), tuple(decoded)) if items else None
+        items, decoded, inspected = zip(*heard)
+        return Datagrams(serial, items, decoded, inspected if self._inspect is not None else ())
 
     def _count_failure(self, reason):
         with self._lock:

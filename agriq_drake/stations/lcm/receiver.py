@@ -27,7 +27,7 @@ from pydrake.systems.framework import LeafSystem, ValueProducer
 from agriq_drake.stations.lcm.messages import (LOG_PERIOD, Datagrams, MessageRejected, decode_message, message_key,
                                                reject)
 from agriq_drake.timing import TIMING, expired
-from agriq_drake.values import FrozenValue
+from agriq_drake.values import FrozenValue, freeze
 
 __all__ = ["ReceiverMemory", "ValidatingReceiver"]
 
@@ -144,6 +144,8 @@ class ValidatingReceiver(LeafSystem):
                              "receiver on a queue is taken in by hand), received False")
         self._queue = queue
         self._lcm_type = lcm_type
+        if queue is not None:
+            queue.inspect_with(self._inspect)  # each message checked as it arrives
         self._ordered = bool(ordered)
         self._always_accept = always_accept
         for name, value in (("stream_jump_back", stream_jump_back), ("stream_jump_ahead", stream_jump_ahead)):
@@ -273,25 +275,43 @@ class ValidatingReceiver(LeafSystem):
         return calc
 
     # --- machinery -----------------------------------------------------------------------
-    def _examine(self, memory, message, now, decoded=None):
-        """The memory after ``message`` (a datagram or a message), examined at ``now``;
-        ``decoded``: the message a datagram decodes to, as :func:`decode_message` verified it
-        (a :class:`Datagrams` item's), used as it is."""
-        key = message_key(message)  # a subscriber gives the datagram itself: its own key
-        if key == memory.examined_key or key == b"":  # the same message again, or an empty (default) datagram
-            return memory
+    def _inspect(self, message):
+        """What a message says, ordering aside: (its utime, the values its check extracted), or
+        the reason (a str) it is rejected whatever came before it. ``message`` is a datagram or
+        a message. It depends on the message alone, so a queue runs it as the message arrives
+        (:meth:`DatagramQueue.inspect_with`)."""
         try:
-            if decoded is not None:
-                message = decoded
-            elif isinstance(message, (bytes, bytearray, memoryview)):
+            if isinstance(message, (bytes, bytearray, memoryview)):
                 message = decode_message(self._lcm_type, message)
             if not isinstance(message, self._lcm_type):
                 reject("message", f"a {self._lcm_type.__name__}", f"a {type(message).__name__}")
             utime = message.utime
             if not isinstance(utime, numbers.Integral) or isinstance(utime, bool):
                 reject("utime", "an integer (us)", repr(utime))
-            utime = int(utime)
-            values = self._check(message)
+            return int(utime), freeze(self._check(message))  # frozen once, not at each memory made from it
+        except MessageRejected as error:
+            return str(error)
+        except Exception as error:  # noqa: BLE001 - a malformed object must not stop the loop
+            return self._unchecked(error)
+
+    def _unchecked(self, error):
+        return (f"message: expected a {self._lcm_type.__name__} that can be checked, received one that raised "
+                f"{type(error).__name__}: {error}")
+
+    def _examine(self, memory, message, now, decoded=None, inspected=None):
+        """The memory after ``message`` (a datagram or a message), examined at ``now``;
+        ``decoded``: the message a datagram decodes to, as :func:`decode_message` verified it
+        (a :class:`Datagrams` item's), used as it is; ``inspected``: what :meth:`_inspect` said
+        of it (a batch's, from a queue that inspected it as it arrived)."""
+        key = message_key(message)  # a subscriber gives the datagram itself: its own key
+        if key == memory.examined_key or key == b"":  # the same message again, or an empty (default) datagram
+            return memory
+        if inspected is None:
+            inspected = self._inspect(decoded if decoded is not None else message)
+        if isinstance(inspected, str):
+            return memory.replace(examined_key=key, rejections=memory.rejections + 1, last_rejection=inspected)
+        utime, values = inspected
+        try:
             if not self._ordered or (self._always_accept is not None and self._always_accept(values)):
                 return self._accept(memory, key, values, utime, now)  # whatever its utime
             if memory.utime is not None:
@@ -309,8 +329,7 @@ class ValidatingReceiver(LeafSystem):
         except MessageRejected as error:
             reason = str(error)
         except Exception as error:  # noqa: BLE001 - a malformed object must not stop the loop
-            reason = (f"message: expected a {self._lcm_type.__name__} that can be checked, received one that raised "
-                      f"{type(error).__name__}: {error}")
+            reason = self._unchecked(error)
         else:
             return self._accept(memory, key, values, utime, now)
         return memory.replace(examined_key=key, rejections=memory.rejections + 1, last_rejection=reason)
@@ -377,8 +396,9 @@ class ValidatingReceiver(LeafSystem):
 
     def _examine_batch(self, memory, batch, now):
         """The memory after each datagram of ``batch`` (a :class:`Datagrams`), in order."""
-        for item, decoded in zip(batch.items, batch.decoded):
-            memory = self._examine(memory, item, now, decoded)
+        inspected = batch.inspected or (None,) * len(batch.items)
+        for item, decoded, inspection in zip(batch.items, batch.decoded, inspected):
+            memory = self._examine(memory, item, now, decoded, inspection)
         return memory.replace(examined_batch=batch.serial)
 
     def _calc_held(self, context, value):
