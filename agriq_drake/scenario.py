@@ -164,6 +164,10 @@ class Realtime:
     lock_memory: bool = True
     # CPUs the control thread may run on; empty: any.
     cpus: typing.List[int] = dataclasses.field(default_factory=list)
+    # While the controller runs, no CPU sleeps in an idle state slower than this to leave (us;
+    # a PM QoS request on /dev/cpu_dma_latency, as cyclictest makes): 0 keeps idle CPUs
+    # polling; -1 leaves the idle states alone.
+    cpu_dma_latency_us: int = 0
 
 
 @dataclasses.dataclass
@@ -327,6 +331,10 @@ def check_scenario(scenario):
         if not 1 <= realtime.priority <= 99:
             fail("station.realtime.priority", "a SCHED_FIFO priority in [1, 99]", realtime.priority)
         cpus = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else set()
+        if isinstance(realtime.cpu_dma_latency_us, bool) or not isinstance(realtime.cpu_dma_latency_us, int) \
+                or realtime.cpu_dma_latency_us < -1:
+            fail("station.realtime.cpu_dma_latency_us", "an integer number of us >= 0, or -1 (leave the idle "
+                 "states alone)", realtime.cpu_dma_latency_us)
         if any(cpu not in cpus for cpu in realtime.cpus):
             fail("station.realtime.cpus", f"CPUs of this machine (of {sorted(cpus)})", realtime.cpus)
     if isinstance(station, Hardware) and station.lcm_bus not in scenario.lcm_buses:

@@ -12,8 +12,8 @@ that ends; keeps the e-stop's latch in its file across restarts
 (:mod:`agriq_drake.runtime.estop_latch`); and judges the robot's state status after status
 (:class:`agriq_drake.runtime.restarts.RestartWatch`): a state that jumped ends the task,
 each target not placed saying so. With the hardware scenario's ``realtime.enabled``
-(``agriq deploy --realtime``) the control thread runs SCHED_FIFO with its memory locked
-(:mod:`agriq_drake.runtime.realtime`).
+(``agriq deploy --realtime``) the control thread runs SCHED_FIFO with its memory locked, and
+the CPUs are kept out of deep idle states while it runs (:mod:`agriq_drake.runtime.realtime`).
 
 Two ways to keep time: ``loop="status"`` (the default) lets the robot's statuses drive it
 (:class:`agriq_drake.runtime.status_loop.StatusDrivenLoop`); ``loop="clock"`` is Drake's
@@ -205,6 +205,7 @@ def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, rea
     duration = duration if duration is not None else scenario.simulation_duration
     where = "a worker process" if control.controller.planning.background else "the control loop"
     code, phase, last, stop = 1, Phase.START, None, None
+    release_realtime = None
     previous = _handle_stop_signals(_raise_terminated)  # SIGTERM and SIGHUP stop the robot as Ctrl-C does
     try:
         # Printed once the handlers are in place: from here a signal stops the robot.
@@ -213,7 +214,7 @@ def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, rea
         simulator.Initialize()
         realtime = scenario.station.realtime if isinstance(scenario.station, Hardware) else None
         if realtime is not None and realtime.enabled:
-            done, warnings = enter_realtime(realtime)
+            done, warnings, release_realtime = enter_realtime(realtime)
             for warning in warnings:
                 print(f"{prog}: warning: real-time: {warning}; going on without it", file=sys.stderr)
             if done:
@@ -281,5 +282,7 @@ def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, rea
                      base_time=_stop_stamp(control, AGRIQ_BASE_STATUS, AGRIQ_BASE_COMMAND, context), period=period)
         print(f"{prog}: published zero velocities to the arm and the base", file=sys.stderr)
         control.controller.planning.close()
+        if release_realtime is not None:
+            release_realtime()  # the CPUs' idle states as before the run
         _restore_signals({**ignored, **previous})  # SIGINT as it was, SIGTERM and SIGHUP as before the run
     return code
