@@ -57,7 +57,9 @@ the row) against the hardware emulator:
     - (1) runs twice (once with ``--quick``): deploy as it is, then ``deploy
       --realtime`` (SCHED_FIFO, memory locked; what it read back is in the row). For each, status -> command (causal
       where the depth is known, else raw) against that run's echo: p50 at most the
-      echo's p50 + 1 ms and p99 at most the echo's p99 + 3 ms (issue 17, C13).
+      echo's p50 + 1 ms and p99 at most the echo's p99 + 3 ms (issue 17, C13); and deploy's
+      main-thread CPU at p50: at most 2 ms per tick, at most 1 ms on the status -> command
+      path (issue 17, C14).
 (1b) the pipeline depth ``d`` of each device, in this process, on ``memq://``
     (no real time), driven as deploy drives it: the controller and the hardware
     station on one bus, stepped by deploy's StatusDrivenLoop (wait, take the
@@ -165,6 +167,8 @@ QUICK = dict(realtime_s=60.0, publishes=100, warmup_s=0.3, arm_probes_s=(0.3,), 
 STOP_AFTER_ENV = "AGRIQ_LCM_STOP_AFTER"  # "N@T": deploy stops once it has published N ticks after T s
 # Issue 17 C13: status -> command p50 at most the echo's p50 plus this, p99 the echo's p99 plus that (ms).
 ECHO_MARGIN_P50_MS, ECHO_MARGIN_P99_MS = 1.0, 3.0
+# Issue 17 C14: deploy's main-thread CPU per tick, and on its status -> command path, p50 at most (ms).
+TICK_CPU_P50_MS, PATH_CPU_P50_MS = 2.0, 1.0
 # (0): a clock reading later than the one before by more than this is a gap (the thread did not run).
 GAP_S = 5e-4
 
@@ -1126,6 +1130,17 @@ def run(quick, seed):
                              verdict(ok) if full else "n/a",
                              f"echo p50 {echo['p50']:.2f}, p99 {echo['p99']:.2f} ms, same run"
                              + (f"; {run_['realtime_said']}" if run_.get("realtime_said") else "")))
+            # Issue 17 C14: what deploy's main thread spends, per tick and on the path.
+            work = run_.get("ticks")
+            if work:
+                tick_cpu, path_cpu = work["cpu"]["p50"], work["path_cpu"]["p50"]
+                ok = tick_cpu <= TICK_CPU_P50_MS and path_cpu <= PATH_CPU_P50_MS
+                checks[f"deploy_cpu_{key}"] = ok
+                rows.append(("1", f"deploy's CPU per tick / on the status -> command path, p50, {how}",
+                             f"{tick_cpu:.2f} / {path_cpu:.2f} ms",
+                             f"<= {TICK_CPU_P50_MS:g} / {PATH_CPU_P50_MS:g} ms", verdict(ok) if full else "n/a",
+                             f"main-thread CPU (time.thread_time); tick p99 {work['cpu']['p99']:.2f}, path p99 "
+                             f"{work['path_cpu']['p99']:.2f} ms over {work['ticks']} ticks"))
     else:
         why = rt.get("skipped") or rt.get("error")
         rows.append(("1", "latency over udpm in real time", "-", f"<= {TARGET_LATENCY_MS:g} ms",

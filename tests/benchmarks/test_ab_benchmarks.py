@@ -1,5 +1,5 @@
-"""The A/B benchmarks against an earlier commit refuse bad arguments with one line and exit 2,
-before any worktree is made."""
+"""The A/B benchmarks (against an earlier commit, or one tree run several ways) refuse bad
+arguments with one line and exit 2, before any worktree is made or any worker started."""
 
 import pathlib
 import subprocess
@@ -18,6 +18,8 @@ _ROOT = pathlib.Path(__file__).resolve().parents[2]
     ("core_agreement.py", ["--baseline", "no-such-commit"],
      "--baseline: expected a commit of this repository, received 'no-such-commit'"),
     ("against.py", ["--rounds", "-1"], "--rounds: expected a whole number >= 1, received -1"),
+    ("deploy_idle.py", ["--seconds", "1"], "--seconds: expected a number > 3, received 1.0"),
+    ("deploy_idle.py", ["--idle_ms", "nan"], "--idle_ms: expected a number > 0, received nan"),
 ])
 def test_a_bad_argument_is_one_line_and_exit_2(script, arguments, message):
     before = _worktrees()
