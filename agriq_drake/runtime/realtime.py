@@ -14,8 +14,8 @@ CPU enter an idle state slower to leave than ``cpu_dma_latency_us`` (0: the CPUs
 idle). The request holds while the file stays open and ends when it is closed or the process
 exits, however it exits: it changes nothing that outlives the controller. Between two
 statuses the control thread sleeps for most of the 10 ms period; a CPU that went deep idle
-meanwhile runs the next tick slower (``benchmarks/RESULTS.md``, "deploy's tick after an
-idle period"). Writing the file needs root (the device is ``0600 root``); without it, a
+meanwhile runs the next tick slower (``benchmarks/RESULTS.md``, "Deploy's tick after an
+idle CPU"; ``benchmarks/deploy_idle.py``). Writing the file needs root (the device is ``0600 root``); without it, a
 warning line, as for the others.
 
 :func:`enter_realtime` acts on the calling thread (``sched_setscheduler`` with pid 0), so
