@@ -332,9 +332,9 @@ def check_scenario(scenario):
             fail("station.realtime.priority", "a SCHED_FIFO priority in [1, 99]", realtime.priority)
         cpus = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else set()
         if isinstance(realtime.cpu_dma_latency_us, bool) or not isinstance(realtime.cpu_dma_latency_us, int) \
-                or realtime.cpu_dma_latency_us < -1:
-            fail("station.realtime.cpu_dma_latency_us", "an integer number of us >= 0, or -1 (leave the idle "
-                 "states alone)", realtime.cpu_dma_latency_us)
+                or not -1 <= realtime.cpu_dma_latency_us <= 2**31 - 1:
+            fail("station.realtime.cpu_dma_latency_us", "an integer number of us in [0, 2**31 - 1], or -1 (leave "
+                 "the idle states alone)", realtime.cpu_dma_latency_us)
         if any(cpu not in cpus for cpu in realtime.cpus):
             fail("station.realtime.cpus", f"CPUs of this machine (of {sorted(cpus)})", realtime.cpus)
     if isinstance(station, Hardware) and station.lcm_bus not in scenario.lcm_buses:

@@ -14,7 +14,7 @@ and taking turns every ``CHUNK`` ticks so that all of them see the same machine:
   thread never leaves the CPU: what remains of the slowdown is not the sleep's);
 - idle, PM QoS: the idle way, while this process holds a request of 0 us on ``/dev/cpu_dma_latency``
   (what ``agriq deploy --realtime`` holds: ``agriq_drake.runtime.realtime``), only during
-  that worker's turns. Needs root; without it the third row is left out, and said so.
+  that worker's turns. Needs root; without it that row is left out, and said so.
 
 Per tick, the main thread's CPU (``time.thread_time``): the status -> command path and the
 whole tick (the wait and the pause not included), p50 and mean, and the ratios to back to back.
@@ -29,6 +29,7 @@ import os
 import struct
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -54,10 +55,12 @@ def run(seconds, idle_s, qos):
             f"spinning {ms}": (SPIN % idle_s, False)}
     if qos:
         ways[f"idle {ms}, PM QoS 0 us"] = (SLEEP % idle_s, True)
+    # Each worker's stderr to a file of its own: a pipe no one reads while it runs could fill and stall it.
+    errors = {name: tempfile.TemporaryFile("w+") for name in ways}
     workers = {name: subprocess.Popen(["taskset", "-c", "0", sys.executable, "-c",
                                        (PAUSE % {"pause": pause} if pause else "") + WORKER, str(seconds)],
                                       cwd=ROOT, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                      stderr=subprocess.PIPE, text=True)
+                                      stderr=errors[name], text=True)
                for name, (pause, _) in ways.items()}
     figures = {name: [] for name in ways}
     running, held = list(ways), None
@@ -78,17 +81,18 @@ def run(seconds, idle_s, qos):
                 if not line.startswith("["):
                     workers[name].wait(timeout=600)
                     if workers[name].returncode != 0:
-                        raise RuntimeError(f"{name}: exit {workers[name].returncode}: "
-                                           f"{workers[name].stderr.read()[-2000:]}")
+                        errors[name].seek(0)
+                        raise RuntimeError(f"{name}: exit {workers[name].returncode}: {errors[name].read()[-2000:]}")
                     running.remove(name)
                     continue
                 figures[name].extend(json.loads(line))
     finally:
         if held is not None:
             os.close(held)
-        for worker in workers.values():
+        for name, worker in workers.items():
             if worker.poll() is None:
                 worker.kill()
+            errors[name].close()
     return {name: np.array(rows[SKIP:]) for name, rows in figures.items()}
 
 
@@ -107,7 +111,7 @@ def main(argv=None):
                             text=True).stdout.strip()
     print(f"deploy's loop after an idle CPU, {commit}, lockstep on core 0, {args.seconds:g} s of the task each, "
           f"turns of {CHUNK} ticks\nmachine: {info['cpu']}, {info['cores']} cores, Python {info['python']}, "
-          f"drake {info['drake']}" + ("" if qos else f"\n{PM_QOS} not writable (not root): no PM QoS row"))
+          f"drake {info['drake']}" + ("" if qos else f"\n{PM_QOS} not writable by this process: no PM QoS row"))
     figures = run(args.seconds, args.idle_ms / 1e3, qos)
     summary = {}
     for name, rows in figures.items():

@@ -55,7 +55,8 @@ the row) against the hardware emulator:
       transport plus one Python process's receive, decode, encode and publish. Ratios
       controller / echo.
     - (1) runs twice (once with ``--quick``): deploy as it is, then ``deploy
-      --realtime`` (SCHED_FIFO, memory locked; what it read back is in the row). For each, status -> command (causal
+      --realtime`` (SCHED_FIFO, memory locked, the CPU-latency PM QoS request; what it read
+      back is in the row). For each, status -> command (causal
       where the depth is known, else raw) against that run's echo: p50 at most the
       echo's p50 + 1 ms and p99 at most the echo's p99 + 3 ms (issue 17, C13); and deploy's
       main-thread CPU at p50: at most 2 ms per tick, at most 1 ms on the status -> command
@@ -1002,7 +1003,7 @@ def run(quick, seed):
         if quick:  # a smoke run runs (1) once
             f["realtime_fifo"] = {"skipped": "not in --quick"}
         else:
-            step(f"(1) the same with agriq deploy --realtime (SCHED_FIFO, memory locked), {length}")
+            step(f"(1) the same with agriq deploy --realtime (SCHED_FIFO, memory locked, PM QoS), {length}")
             f["realtime_fifo"] = bench_realtime(
                 {**sizes, "deploy_args": [*sizes.get("deploy_args", ()), "--realtime"]}, f["depth"])
     else:
@@ -1132,7 +1133,12 @@ def run(quick, seed):
                              + (f"; {run_['realtime_said']}" if run_.get("realtime_said") else "")))
             # Issue 17 C14: what deploy's main thread spends, per tick and on the path.
             work = run_.get("ticks")
-            if work:
+            if not work:
+                checks[f"deploy_cpu_{key}"] = False
+                rows.append(("1", f"deploy's CPU per tick / on the status -> command path, {how}", "-",
+                             f"<= {TICK_CPU_P50_MS:g} / {PATH_CPU_P50_MS:g} ms", "FAIL" if full else "n/a",
+                             "no tick was timed in this run"))
+            else:
                 tick_cpu, path_cpu = work["cpu"]["p50"], work["path_cpu"]["p50"]
                 ok = tick_cpu <= TICK_CPU_P50_MS and path_cpu <= PATH_CPU_P50_MS
                 checks[f"deploy_cpu_{key}"] = ok

@@ -276,13 +276,16 @@ def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, rea
         code = 1
     finally:
         ignored = _handle_stop_signals(signal.SIG_IGN)  # nothing interrupts the stop path
-        q_arm = station.GetOutputPort("arm.position_measured").Eval(station_context)
-        publish_stop(lcm, q_arm, start_time=context.get_time(),
-                     arm_time=_stop_stamp(control, KINOVA_JACO_STATUS, KINOVA_JACO_COMMAND, context),
-                     base_time=_stop_stamp(control, AGRIQ_BASE_STATUS, AGRIQ_BASE_COMMAND, context), period=period)
-        print(f"{prog}: published zero velocities to the arm and the base", file=sys.stderr)
-        control.controller.planning.close()
-        if release_realtime is not None:
-            release_realtime()  # the CPUs' idle states as before the run
-        _restore_signals({**ignored, **previous})  # SIGINT as it was, SIGTERM and SIGHUP as before the run
+        try:
+            q_arm = station.GetOutputPort("arm.position_measured").Eval(station_context)
+            publish_stop(lcm, q_arm, start_time=context.get_time(),
+                         arm_time=_stop_stamp(control, KINOVA_JACO_STATUS, KINOVA_JACO_COMMAND, context),
+                         base_time=_stop_stamp(control, AGRIQ_BASE_STATUS, AGRIQ_BASE_COMMAND, context),
+                         period=period)
+            print(f"{prog}: published zero velocities to the arm and the base", file=sys.stderr)
+            control.controller.planning.close()
+        finally:
+            if release_realtime is not None:
+                release_realtime()  # the CPUs' idle states as before the run
+            _restore_signals({**ignored, **previous})  # SIGINT as it was, SIGTERM and SIGHUP as before the run
     return code

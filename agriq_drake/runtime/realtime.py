@@ -13,10 +13,11 @@ One more step is what rt-tests' ``cyclictest`` does by default: a PM QoS request
 CPU enter an idle state slower to leave than ``cpu_dma_latency_us`` (0: the CPUs poll when
 idle). The request holds while the file stays open and ends when it is closed or the process
 exits, however it exits: it changes nothing that outlives the controller. Between two
-statuses the control thread sleeps for most of the 10 ms period; a CPU that went deep idle
-meanwhile runs the next tick slower (``benchmarks/RESULTS.md``, "Deploy's tick after an
-idle CPU"; ``benchmarks/deploy_idle.py``). Writing the file needs root (the device is ``0600 root``); without it, a
-warning line, as for the others.
+statuses the control thread sleeps for most of the 10 ms period, and the tick after it runs
+slower than the same work back to back, mostly because other work refilled the core's caches
+meanwhile; a CPU kept from halting loses less of them (``benchmarks/RESULTS.md``, "Deploy's
+tick after an idle CPU"; ``benchmarks/deploy_idle.py``). Writing the file needs root (the
+device is ``0600 root``); without it, a warning line, as for the others.
 
 :func:`enter_realtime` acts on the calling thread (``sched_setscheduler`` with pid 0), so
 ``agriq deploy`` calls it from its control loop's thread; the planning worker, a process of
@@ -24,6 +25,7 @@ its own, keeps the ordinary class and cannot preempt the loop.
 """
 
 import ctypes
+import errno
 import os
 import struct
 
@@ -69,17 +71,22 @@ def enter_realtime(config, *, device=PM_QOS_CPU_LATENCY):
         try:
             fd = os.open(device, os.O_RDWR | os.O_CLOEXEC)
         except OSError as error:
-            warnings.append(f"CPU idle latency not limited to {limit} us ({error.strerror}: writing {device} "
-                            f"needs root)")
+            needs = ": writing it needs root" if error.errno in (errno.EACCES, errno.EPERM) else ""
+            warnings.append(f"CPU idle latency not limited to {limit} us ({error.strerror}: {device}{needs})")
         else:
             held.append(fd)
-            os.write(fd, struct.pack("i", limit))
-            with open(device, "rb") as current:  # the kernel's target now: the least of every request
-                target = struct.unpack("i", current.read(4))[0]
-            if target <= limit:
-                done.append(f"CPU idle latency at most {target} us")
+            try:
+                os.write(fd, struct.pack("i", limit))
+                # The kernel's target now, read on the request's own file: the least of every request.
+                target = struct.unpack("i", os.pread(fd, 4, 0))[0]
+            except (OSError, struct.error) as error:
+                os.close(held.pop())
+                warnings.append(f"CPU idle latency not limited to {limit} us ({device}: {error})")
             else:
-                warnings.append(f"CPU idle latency of at most {limit} us asked, {device} reads back {target} us")
+                if target <= limit:
+                    done.append(f"CPU idle latency at most {target} us")
+                else:
+                    warnings.append(f"CPU idle latency of at most {limit} us asked, {device} reads back {target} us")
 
     def release():
         while held:

@@ -38,47 +38,73 @@ def test_deploy_realtime_sets_the_policy_and_reads_it_back_or_says_why_not():
         assert "warning: real-time: CPU idle latency not limited to 0 us (" in done.stderr, done.stderr
 
 
-def test_the_cpu_latency_request_holds_while_the_controller_runs_and_ends_with_it():
-    """The PM QoS request is read back from the kernel while held, and released: the kernel's
-    target afterwards is what it was before (the request outlives nothing)."""
-    import struct
+# A process of its own enters real time (so no pytest worker becomes SCHED_FIFO) on the given
+# PM QoS device, and says after each step whether it holds a file of that device open.
+QOS_PROBE = """
+import os, sys
+from agriq_drake.runtime.realtime import enter_realtime
+from agriq_drake.scenario import Realtime
+device = sys.argv[1]
+def holds():
+    return any(os.path.realpath(os.path.join("/proc/self/fd", fd)) == os.path.realpath(device)
+               for fd in os.listdir("/proc/self/fd"))
+done, warnings, release = enter_realtime(Realtime(lock_memory=False, priority=1, cpu_dma_latency_us=3), device=device)
+print(repr((done, warnings, holds())), flush=True)
+sys.stdin.readline()
+release()
+print(repr(holds()), flush=True)
+"""
 
-    from agriq_drake.runtime.realtime import PM_QOS_CPU_LATENCY, enter_realtime
-    from agriq_drake.scenario import Realtime
 
-    if not qos_permitted():
-        done, warnings, release = enter_realtime(Realtime(lock_memory=False, priority=1, cpu_dma_latency_us=3))
-        release()
-        assert any(w.startswith("CPU idle latency not limited to 3 us (") for w in warnings), warnings
-        return
+def _probe(device, while_held=None):
+    """The probe's (done, warnings, holding) after entering, and its holding after the release;
+    ``while_held()`` is called while it holds its request."""
+    import ast
 
-    def target():
-        with open(PM_QOS_CPU_LATENCY, "rb") as device:
-            return struct.unpack("i", device.read(4))[0]
-
-    probe = [sys.executable, "-c", "from agriq_drake.runtime.realtime import enter_realtime\n"
-             "from agriq_drake.scenario import Realtime\n"
-             "import sys\n"
-             "done, warnings, release = enter_realtime(Realtime(lock_memory=False, priority=1, cpu_dma_latency_us=3))\n"
-             "print(done, warnings, flush=True)\n"
-             "sys.stdin.readline()\n"
-             "release()\n"
-             "print('released', flush=True)\n"
-             "sys.stdin.readline()\n"]
-    before = target()
-    child = subprocess.Popen(probe, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    child = subprocess.Popen([sys.executable, "-c", QOS_PROBE, device], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                             text=True)
     try:
-        line = child.stdout.readline()
-        assert "CPU idle latency at most" in line, line
-        assert target() <= 3  # held: the kernel's target is at most the request
+        entered = ast.literal_eval(child.stdout.readline())
+        if while_held is not None:
+            while_held()
         child.stdin.write("\n")
         child.stdin.flush()
-        assert child.stdout.readline().strip() == "released"
-        assert target() == before  # released while the process still runs
+        released = ast.literal_eval(child.stdout.readline())
     finally:
         child.stdin.close()
         child.wait()
-    assert target() == before
+    return entered, released
+
+
+def test_the_cpu_latency_request_is_read_back_while_held_and_released_with_its_file():
+    """While held, the kernel's target (the least of every request of the machine) is at most the
+    request; the release closes the request's file, which is what ends it."""
+    import struct
+
+    from agriq_drake.runtime.realtime import PM_QOS_CPU_LATENCY
+
+    if not qos_permitted():
+        (done, warnings, holding), released = _probe(PM_QOS_CPU_LATENCY)
+        assert any(w.startswith("CPU idle latency not limited to 3 us (") for w in warnings), warnings
+        assert not holding and not released
+        return
+    targets = []
+
+    def read_target():
+        with open(PM_QOS_CPU_LATENCY, "rb") as device:
+            targets.append(struct.unpack("i", device.read(4))[0])
+
+    (done, warnings, holding), released = _probe(PM_QOS_CPU_LATENCY, read_target)
+    assert any(d.startswith("CPU idle latency at most") for d in done), (done, warnings)
+    assert holding and targets[0] <= 3  # held: no request of the machine can raise the target above it
+    assert not released  # the request's file is closed: the kernel drops the request with it
+
+
+def test_without_the_pm_qos_device_one_warning_and_nothing_held(tmp_path):
+    (done, warnings, holding), released = _probe(str(tmp_path / "no_such_device"))
+    lines = [w for w in warnings if w.startswith("CPU idle latency")]
+    assert lines == [f"CPU idle latency not limited to 3 us (No such file or directory: {tmp_path / 'no_such_device'})"]
+    assert not any("CPU idle latency" in d for d in done) and not holding and not released
 
 
 def qos_permitted():
@@ -115,7 +141,9 @@ def test_without_the_privileges_each_part_warns_once_and_the_controller_runs_on(
     ("{station: !Hardware {realtime: {cpus: [4096]}}}",
      "scenario.station.realtime.cpus: expected CPUs of this machine"),
     ("{station: !Hardware {realtime: {cpu_dma_latency_us: -5}}}",
-     "scenario.station.realtime.cpu_dma_latency_us: expected an integer number of us >= 0, or -1"),
+     "scenario.station.realtime.cpu_dma_latency_us: expected an integer number of us in [0, 2**31 - 1], or -1"),
+    ("{station: !Hardware {realtime: {cpu_dma_latency_us: 3000000000}}}",
+     "received 3000000000"),
 ])
 def test_a_bad_realtime_setting_is_one_line_and_exit_2(text, message):
     done = subprocess.run([sys.executable, "-m", "agriq_drake.cli", "deploy", "--scenario_text", text],

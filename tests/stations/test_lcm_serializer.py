@@ -137,7 +137,41 @@ def test_a_queue_checks_each_status_as_it_arrives_and_the_take_in_only_orders_an
     assert Counting.checks == 3  # ... and not again at the take-in
     assert receiver.accepted(context) == 1 and receiver.rejections(context) == 2
     # The wrong frame's reason, from the queue's verdict, is the one a receiver gives the datagram itself.
+    reason = "frame_name: expected 'world', received 'camera'"
+    assert receiver.committed(context).last_rejection == reason
     direct = TargetReceiver(frame_name="world")
-    examined = direct._examine(ReceiverMemory(), wrong_frame.encode(), 0.0)
-    assert examined.rejections == 1 and examined.last_rejection.startswith("frame_name")
-    assert receiver.committed(context).last_rejection == examined.last_rejection
+    assert direct._examine(ReceiverMemory(), wrong_frame.encode(), 0.0).last_rejection == reason
+
+
+def test_a_queue_counts_each_datagram_once_whatever_path_it_came_by():
+    """take(newest) adds a subscriber's datagram only if it is not the last one heard; one heard
+    before the inspector was set is checked at the take-in instead; an inspector that raises makes
+    a failure of that datagram; a queue has one inspector."""
+    from agriq_drake.stations.lcm import TargetReceiver
+    from agriq_drake.stations.lcm.messages import DatagramQueue
+
+    queue = DatagramQueue(lcmt_agriq_target)
+    queue.hear(target(1))  # before any inspector
+    receiver = TargetReceiver(frame_name="world", queue=queue, commit_each_step=False)
+    queue.hear(target(2))
+    batch = queue.take(target(2))  # the last one heard: not added again
+    assert batch.serial == 2 and batch.items == (target(1), target(2)) and batch.inspected == ()
+    context = receiver.CreateDefaultContext()
+    queue.hear(target(1))
+    queue.hear(b"garbage")
+    batch = queue.take(b"garbage")  # the last heard, a bad one: counted once, not twice
+    assert batch.serial == 4 and batch.items == (target(1),) and queue.failures() == 1
+    assert len(batch.inspected) == 1 and batch.inspected[0][0] == 1  # (utime, values): inspected as heard
+    batch = queue.take(target(3))  # a subscriber's datagram the queue never heard: decoded and inspected
+    assert batch.serial == 5 and batch.items == (target(3),) and batch.inspected[0][0] == 3
+    assert receiver.take_in(context) is False  # everything was taken above, outside the receiver
+
+    def raising(message):
+        raise RuntimeError("a fault of the check")
+
+    other = DatagramQueue(lcmt_agriq_target)
+    other.inspect_with(raising)
+    other.hear(target(4))
+    assert other.take() is None and other.failures() == 1 and "a fault of the check" in other.last_failure()
+    with pytest.raises(ValueError, match="a queue feeds one receiver"):
+        TargetReceiver(frame_name="world", queue=other)

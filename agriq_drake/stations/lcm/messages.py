@@ -339,9 +339,9 @@ class DatagramQueue:
     items without checking them again) and counted (:meth:`failures`, and
     :meth:`last_failure`: the reason, naming the field, logged at most once per
     ``LOG_PERIOD``). With an inspector (:meth:`inspect_with`: the receiver that takes from the
-    queue checks each message there) the message is also checked as it arrives. So a status
-    is decoded and checked while the loop that takes it in still waits for the other status
-    of its period, not between its arrival and the command that answers it. :meth:`take`
+    queue checks each message there) the message is also checked as it arrives. So the first status of a period is decoded and
+    checked while the loop that takes it in still waits for the other one, not between the
+    tick's wake-up and the command that answers it. :meth:`take`
     gives those heard since the last take as one :class:`Datagrams` batch. A datagram byte-identical to the previous
     good one is counted as a duplicate (:meth:`duplicates`); its content is the same, so the
     receivers, which key freshness on ``utime``, see nothing new. Counts are per queue (one
@@ -391,35 +391,56 @@ class DatagramQueue:
 
     def inspect_with(self, inspect):
         """Call ``inspect(message)`` on each message as it is heard and decodes; a batch carries
-        what it returned (:attr:`Datagrams.inspected`). ``inspect`` must not raise and must
-        depend on the message alone (a receiver's check of it)."""
+        what it returned (:attr:`Datagrams.inspected`). ``inspect`` depends on the message alone
+        (a receiver's check of it); a message on which it raises is counted as a failure. A
+        queue has one inspector: the receiver that takes from it."""
+        if self._inspect is not None and self._inspect != inspect:
+            raise ValueError(f"inspect: expected the one inspector of {self!r} (a queue feeds one receiver), "
+                             f"received a second one, {inspect!r}")
         self._inspect = inspect
 
     def hear(self, data):
         """Decode, verify and keep ``data``, a datagram of the channel, for the next batch (an LCM handler)."""
         data = bytes(data)
-        with self._lock:
-            self._serial += 1
-            self._last_heard = data
-        self._keep(data)
+        self._keep(data, self._examined(data))
 
-    def _keep(self, data):
-        """Decode and verify ``data``; keep it for the next batch if it decodes, else count why not."""
+    def _examined(self, data):
+        """(message, inspection) of a datagram that decodes and, with an inspector, is inspected;
+        else the reason (a str) it is not kept."""
         try:
             message = decode_message(self._lcm_type, data)
         except MessageRejected as error:
-            self._count_failure(str(error))
-            return
+            return str(error)
         except Exception as error:  # noqa: BLE001 - nothing may escape into the Simulator
-            self._count_failure(f"datagram: expected a decodable {self._lcm_type.__name__}, received one that "
-                                f"raised {type(error).__name__}: {error}")
-            return
-        inspection = None if self._inspect is None else self._inspect(message)
+            return (f"datagram: expected a decodable {self._lcm_type.__name__}, received one that raised "
+                    f"{type(error).__name__}: {error}")
+        if self._inspect is None:
+            return message, None
+        try:
+            return message, self._inspect(message)
+        except Exception as error:  # noqa: BLE001 - an inspector's fault is this datagram's, not the bus's
+            return f"datagram: expected a {self._lcm_type.__name__} its receiver can check, received one on which " \
+                   f"the check raised {type(error).__name__}: {error}"
+
+    def _keep(self, data, examined):
+        """Count ``data`` heard and keep it for the next batch, or count why not: in one critical
+        section, so that a batch's serial counts exactly the datagrams heard before it."""
         with self._lock:
-            if data == self._last_good:
-                self._duplicates += 1
-            self._last_good = data
-            self._heard.append((data, message, inspection))
+            self._serial += 1
+            self._last_heard = data
+            if isinstance(examined, str):
+                self._failures += 1
+                self._last_failure = examined
+                log = self._failure_log_due()
+            else:
+                if data == self._last_good:
+                    self._duplicates += 1
+                self._last_good = data
+                self._heard.append((data, *examined))
+                return
+        if log is not None:
+            _LOGGER.warning("%s subscriber: %d undecodable datagram(s) since the last report; the latest: %s",
+                            self._lcm_type.__name__, log, examined)
 
     def drop_backlog(self):
         """Forget the datagrams heard so far but the newest good one (what queued while no one
@@ -432,31 +453,29 @@ class DatagramQueue:
         none came. ``newest``: the datagram a subscriber holds, decoded and added if it is not the
         last one heard (a queue driven directly, without :meth:`hear`)."""
         if newest is not None:
+            newest = bytes(newest)
             with self._lock:
                 given = self._last_heard != newest
-                if given:
-                    self._serial += 1
             if given:
-                self._keep(bytes(newest))
+                self._keep(newest, self._examined(newest))
         with self._lock:
             heard, self._heard, self._last_heard = self._heard, [], None
             serial = self._serial
         if not heard:
             return None
         items, decoded, inspected = zip(*heard)
-        return Datagrams(serial, items, decoded, inspected if self._inspect is not None else ())
+        if any(inspection is None for inspection in inspected):  # some heard before the inspector was set
+            inspected = ()
+        return Datagrams(serial, items, decoded, inspected)
 
-    def _count_failure(self, reason):
-        with self._lock:
-            self._failures += 1
-            self._last_failure = reason
-            now = time.monotonic()  # no Context here: the process's clock bounds the rate
-            if now - self._logged_at < LOG_PERIOD:
-                return
-            count, self._logged_at, self._logged_failures = (self._failures - self._logged_failures, now,
-                                                            self._failures)
-        _LOGGER.warning("%s subscriber: %d undecodable datagram(s) since the last report; the latest: %s",
-                        self._lcm_type.__name__, count, reason)
+    def _failure_log_due(self):
+        """With the lock held: the count to log now (failures since the last line), or None within
+        ``LOG_PERIOD`` of the last line (the process's clock: no Context here)."""
+        now = time.monotonic()
+        if now - self._logged_at < LOG_PERIOD:
+            return None
+        count, self._logged_at, self._logged_failures = (self._failures - self._logged_failures, now, self._failures)
+        return count
 
 
 class TolerantSerializer(PySerializer):
