@@ -339,11 +339,11 @@ class DatagramQueue:
     items without checking them again) and counted (:meth:`failures`, and
     :meth:`last_failure`: the reason, naming the field, logged at most once per
     ``LOG_PERIOD``). With an inspector (:meth:`inspect_with`: the receiver that takes from the
-    queue checks each message there) the message is also checked as it arrives. So the first status of a period is decoded and
-    checked while the loop that takes it in still waits for the other one, not between the
-    tick's wake-up and the command that answers it. :meth:`take`
-    gives those heard since the last take as one :class:`Datagrams` batch. A datagram byte-identical to the previous
-    good one is counted as a duplicate (:meth:`duplicates`); its content is the same, so the
+    queue checks each message there) the message is also checked as it arrives. So the first
+    status of a period is decoded and checked while the loop that takes it in still waits for
+    the other one, not between the tick's wake-up and the command that answers it.
+    :meth:`take` gives those heard since the last take as one :class:`Datagrams` batch. A
+    datagram byte-identical to the previous good one is counted as a duplicate (:meth:`duplicates`); its content is the same, so the
     receivers, which key freshness on ``utime``, see nothing new. Counts are per queue (one
     per channel taken in), not per Context, like a subscriber's receive buffer; the receivers
     count their rejections per Context. A datagram is taken once: of two Contexts of one
@@ -444,7 +444,8 @@ class DatagramQueue:
 
     def drop_backlog(self):
         """Forget the datagrams heard so far but the newest good one (what queued while no one
-        took the bus in: the first arrival after a pause is kept, however old)."""
+        took the bus in: the first arrival after a pause is kept, however old). Each was decoded
+        and counted as it was heard."""
         with self._lock:
             self._heard = self._heard[-1:]
 
