@@ -144,6 +144,8 @@ def test_without_the_privileges_each_part_warns_once_and_the_controller_runs_on(
      "scenario.station.realtime.cpu_dma_latency_us: expected an integer number of us in [0, 2**31 - 1], or -1"),
     ("{station: !Hardware {realtime: {cpu_dma_latency_us: 3000000000}}}",
      "received 3000000000"),
+    ("{station: !Hardware {realtime: {cpu_dma_latency_us: 1.5}}}",
+     "Expected a <class 'int'> value for 'cpu_dma_latency_us'"),
 ])
 def test_a_bad_realtime_setting_is_one_line_and_exit_2(text, message):
     done = subprocess.run([sys.executable, "-m", "agriq_drake.cli", "deploy", "--scenario_text", text],
