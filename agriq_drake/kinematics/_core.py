@@ -3,8 +3,8 @@
 The equations are those of :mod:`agriq_drake.kinematics.jaco2` (its module
 docstring derives the IK), :mod:`~agriq_drake.kinematics.manipulability` (eq. 21-26)
 and :mod:`~agriq_drake.kinematics.whole_body` (eq. 14-18). Each kernel works on one
-pose in scalar arithmetic and is compiled by numba (``@njit(cache=True)``: machine
-code, cached next to this file after the first call of an install); the batched
+pose in scalar arithmetic and is compiled by numba (:func:`njit`: machine code,
+cached next to this file after the first call of an install); the batched
 entry points loop over a range of rows with the GIL released, and ``run`` shares
 a large batch between one thread per core. The public modules check their
 arguments and call these; nothing here validates.
@@ -30,7 +30,41 @@ import math
 import os
 
 import numpy as np
-from numba import njit
+from numba import njit as _numba_njit
+from numba.core import config as _numba_config
+from numba.core.compiler import Compiler as _NumbaCompiler
+
+class _LightPasses(_NumbaCompiler):
+    """numba's default pipeline, with LLVM's optimization passes over the IR at level 1.
+
+    At numba's default, 3, a cold cache compiles every kernel in about 14 s on a 2-core
+    machine; at 1, in about 9 s, and the kernels run as fast (docs/kinematics_core.md,
+    measured with benchmarks/core.py): they are short scalar code that -O3's loop passes
+    find nothing to unroll or vectorize in. Only these kernels' compiles are affected
+    (numba compiles under one lock, and the level is restored after each); the target
+    machine's code generation keeps numba's level. With ``NUMBA_OPT`` set in the
+    environment numba's own setting is used throughout.
+    """
+
+    def _compile_core(self):
+        if "NUMBA_OPT" in os.environ:
+            return super()._compile_core()
+        saved = _numba_config.OPT
+        _numba_config.OPT = type(saved)(PASS_LEVEL)
+        try:
+            return super()._compile_core()
+        finally:
+            _numba_config.OPT = saved
+
+
+# LLVM's optimization level for the kernels' IR passes (_LightPasses).
+PASS_LEVEL = 1
+
+
+def njit(**options):
+    """numba's ``njit`` with the machine code cached next to this file and compiled by :class:`_LightPasses`."""
+    return _numba_njit(cache=True, pipeline_class=_LightPasses, **options)
+
 
 TWO_PI = 2.0 * math.pi
 INV_TWO_PI = 1.0 / TWO_PI
@@ -190,12 +224,12 @@ def pack_model(arm, whole=None):
 # ----------------------------------------------------------------------------------
 # Scalar helpers.
 
-@njit(cache=True)
+@njit()
 def _clip(x, lo, hi):
     return lo if x < lo else (hi if x > hi else x)
 
 
-@njit(cache=True)
+@njit()
 def _wrap(x, offset):
     """x into [offset, offset + 2 pi)."""
     w = x - TWO_PI * math.floor((x - offset) * INV_TWO_PI)
@@ -204,12 +238,12 @@ def _wrap(x, offset):
     return w
 
 
-@njit(cache=True)
+@njit()
 def _mod_two_pi(x):
     return x % TWO_PI
 
 
-@njit(cache=True)
+@njit()
 def penalty(x, lo, hi, alpha, paper):
     """Chan-Dubey p_j of one limited joint (eq. 24), in either variant."""
     to_hi = hi - x
@@ -226,7 +260,7 @@ def penalty(x, lo, hi, alpha, paper):
     return 1.0 / math.sqrt(1.0 + gradient)
 
 
-@njit(cache=True)
+@njit()
 def inverse_condition_sym3(a00, a11, a22, a01, a02, a12):
     """sqrt(lambda_min / lambda_max) of a symmetric 3 x 3 Gram matrix, from the
     trigonometric solution of its characteristic cubic (Smith 1961)."""
@@ -246,7 +280,7 @@ def inverse_condition_sym3(a00, a11, a22, a01, a02, a12):
     return math.sqrt(max(smallest, 0.0) / largest)
 
 
-@njit(cache=True)
+@njit()
 def _extreme_eigenvalues_jacobi(A):
     """Largest and smallest eigenvalue of a symmetric matrix (overwritten), by
     cyclic Jacobi rotations until the off-diagonal part is below rounding."""
@@ -281,7 +315,7 @@ def _extreme_eigenvalues_jacobi(A):
     return largest, smallest
 
 
-@njit(cache=True)
+@njit()
 def inverse_condition(J):
     """sigma_min / sigma_max of an m x n matrix (m <= n), from the Gram matrix's
     eigenvalues: closed form for m = 3, Jacobi rotations otherwise."""
@@ -302,7 +336,7 @@ def inverse_condition(J):
     return math.sqrt(max(smallest, 0.0) / largest)
 
 
-@njit(cache=True)
+@njit()
 def c_mod_of_columns(linear, angular, pen, paper):
     """c_mod from the Jacobian's columns (7, 3) each and the penalties (7,).
 
@@ -330,7 +364,7 @@ def c_mod_of_columns(linear, angular, pen, paper):
     return inverse_condition(J)
 
 
-@njit(cache=True, nogil=True)
+@njit(nogil=True)
 def penalty_batch(q, lower, upper, alpha, paper, out, start, stop):
     """p_j of rows start..stop of q (N, n); 1 where a joint is not limited."""
     for k in range(start, stop):
@@ -341,14 +375,14 @@ def penalty_batch(q, lower, upper, alpha, paper, out, start, stop):
                 out[k, j] = 1.0
 
 
-@njit(cache=True, nogil=True)
+@njit(nogil=True)
 def inverse_condition_batch(J, out, start, stop):
     """sigma_min / sigma_max of rows start..stop of J (N, m, n)."""
     for k in range(start, stop):
         out[k] = inverse_condition(J[k])
 
 
-@njit(cache=True)
+@njit()
 def _penalties(m, q, alpha, paper, pen):
     for j in range(7):
         if m[M_LIMITED + j] != 0.0:
@@ -363,7 +397,7 @@ def _penalties(m, q, alpha, paper, pen):
 POSE_OK, POSE_NOT_FINITE, POSE_LAST_ROW, POSE_NOT_ROTATION = 0, 1, 2, 3
 
 
-@njit(cache=True)
+@njit()
 def pose_problem(X, tolerance):
     """What is wrong with X (4, 4) as a rigid transform: (POSE_OK, ...) when it is
     finite, has the last row (0, 0, 0, 1) and a rotation block whose rows are
@@ -387,7 +421,7 @@ def pose_problem(X, tolerance):
     return POSE_NOT_ROTATION, error, determinant
 
 
-@njit(cache=True)
+@njit()
 def coordinates_ok(q, articulation_limit, pitch_lower, pitch_upper):
     """Whether the whole body's q (12,) is finite with delta and gamma in their ranges."""
     for k in range(q.shape[0]):
@@ -399,7 +433,7 @@ def coordinates_ok(q, articulation_limit, pitch_lower, pitch_upper):
 # ----------------------------------------------------------------------------------
 # Forward kinematics and the arm's geometric Jacobian.
 
-@njit(cache=True)
+@njit()
 def arm_frames(m, q, R, p):
     """Rotations R (8, 3, 3) and origins p (8, 3) of DH frames 0..7 in {R}."""
     for r in range(3):  # X_b0: rotation pi about x
@@ -418,7 +452,7 @@ def arm_frames(m, q, R, p):
             p[i + 1, r] = p[i, r] + m[M_D + i] * z
 
 
-@njit(cache=True)
+@njit()
 def forward_kinematics_pose(m, q, X, J, want_jacobian):
     """X (4, 4) or, with ``want_jacobian``, J (6, 7) of q (7,)."""
     R = np.empty((8, 3, 3))
@@ -436,7 +470,7 @@ def forward_kinematics_pose(m, q, X, J, want_jacobian):
         J[3, j], J[4, j], J[5, j] = ax, ay, az
 
 
-@njit(cache=True, nogil=True)
+@njit(nogil=True)
 def forward_kinematics_batch(m, q, X, J, want_jacobian, start, stop):
     """X (N, 4, 4) or, with ``want_jacobian``, J (N, 6, 7) of q (N, 7), rows start..stop."""
     for k in range(start, stop):
@@ -449,7 +483,7 @@ def forward_kinematics_batch(m, q, X, J, want_jacobian, start, stop):
 # ----------------------------------------------------------------------------------
 # Swivel IK.
 
-@njit(cache=True)
+@njit()
 def geometry(m, X, g):
     """Fill g with the quantities of pose X that do not depend on the swivel angle."""
     d7, Sz = m[M_D + 6], m[M_SHOULDER_Z]
@@ -503,7 +537,7 @@ def geometry(m, X, g):
     g[G_CA], g[G_SA], g[G_COS_Q4], g[G_REASON] = ca, sa, cos_q4, reason
 
 
-@njit(cache=True)
+@njit()
 def _end_effector_pose(R, p, X):
     """X (4, 4) of DH frame 7 from the frames of arm_frames."""
     for r in range(3):
@@ -511,7 +545,7 @@ def _end_effector_pose(R, p, X):
     X[3, 0], X[3, 1], X[3, 2], X[3, 3] = 0.0, 0.0, 0.0, 1.0
 
 
-@njit(cache=True)
+@njit()
 def _insertion_sort(a):
     for i in range(1, a.shape[0]):
         x = a[i]
@@ -522,12 +556,12 @@ def _insertion_sort(a):
         a[k + 1] = x
 
 
-@njit(cache=True)
+@njit()
 def _dot(a0, a1, a2, b0, b1, b2):
     return a0 * b0 + a1 * b1 + a2 * b2
 
 
-@njit(cache=True)
+@njit()
 def _direction(x, y):
     """(cos, sin) of atan2(y, x): (x, y) / hypot(x, y), or (1, 0) at the origin."""
     h = math.sqrt(x * x + y * y)
@@ -536,7 +570,7 @@ def _direction(x, y):
     return 1.0, 0.0
 
 
-@njit(cache=True)
+@njit()
 def _next_axes(x, y, z, c, s):
     """Axes of DH frame i in {R} from those of frame i-1, for alpha_i = -pi/2, a_i = 0
     and q_i of cosine c and sine s."""
@@ -544,7 +578,7 @@ def _next_axes(x, y, z, c, s):
             (c * y[0] - s * x[0], c * y[1] - s * x[1], c * y[2] - s * x[2]))
 
 
-@njit(cache=True)
+@njit()
 def solve(m, g, cos_phi, sin_phi, elbow_sign, q, linear, angular, full):
     """The primary-shoulder, primary-wrist branch for one elbow sign (the module
     docstring of jaco2 derives it).
@@ -642,23 +676,23 @@ def solve(m, g, cos_phi, sin_phi, elbow_sign, q, linear, angular, full):
     angular[6, 0], angular[6, 1], angular[6, 2] = z6
 
 
-@njit(cache=True)
+@njit()
 def _cross(a, b):
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-@njit(cache=True)
+@njit()
 def _branch_joint(m, value, b, j):
     """Joint j of branch b from the primary branch's value, wrapped."""
     return _wrap(value * BRANCH_SIGN[b, j] + BRANCH_OFFSET[b, j], m[M_OFFSET + j])
 
 
-@njit(cache=True)
+@njit()
 def _within(m, j, x):
     return m[M_LOWER + j] <= x <= m[M_UPPER + j]
 
 
-@njit(cache=True)
+@njit()
 def swivel_ik_pose(m, X, phi, alpha, paper, q8, valid, c_mod):
     """All eight branches of pose X at swivel phi; returns the reason."""
     g = np.empty(GEOMETRY_SIZE)
@@ -698,13 +732,13 @@ def swivel_ik_pose(m, X, phi, alpha, paper, q8, valid, c_mod):
     return REACHABLE if any_valid else JOINT_LIMITS
 
 
-@njit(cache=True, nogil=True)
+@njit(nogil=True)
 def swivel_ik_batch(m, X, phi, alpha, paper, q8, valid, c_mod, reason, start, stop):
     for k in range(start, stop):
         reason[k] = swivel_ik_pose(m, X[k], phi[k], alpha, paper, q8[k], valid[k], c_mod[k])
 
 
-@njit(cache=True)
+@njit()
 def swivel_angle_pose(m, q):
     """Swivel angle (rad, in [0, 2 pi)) of configuration q."""
     R = np.empty((8, 3, 3))
@@ -723,7 +757,7 @@ def swivel_angle_pose(m, q):
     return _mod_two_pi(math.atan2(on_v, on_u))
 
 
-@njit(cache=True, nogil=True)
+@njit(nogil=True)
 def swivel_angle_batch(m, q, out, start, stop):
     for k in range(start, stop):
         out[k] = swivel_angle_pose(m, q[k])
@@ -732,7 +766,7 @@ def swivel_angle_batch(m, q, out, start, stop):
 # ----------------------------------------------------------------------------------
 # Feasible swivel set.
 
-@njit(cache=True)
+@njit()
 def _forearm(m, g, elbow_sign, z4):
     """q4 and the forearm axis z4 at phi = 0 (the first half of solve)."""
     q = np.empty(7)
@@ -743,7 +777,7 @@ def _forearm(m, g, elbow_sign, z4):
     return q[3]
 
 
-@njit(cache=True)
+@njit()
 def _sinusoid_roots(A, B, C, lo, hi, out, start):
     """Angles in [0, 2 pi) where A + B cos phi + C sin phi equals lo, then hi:
     two roots per bound, or 0 twice where there is none (a harmless extra cut)."""
@@ -762,7 +796,7 @@ def _sinusoid_roots(A, B, C, lo, hi, out, start):
             out[start + 2 * k + 1] = 0.0
 
 
-@njit(cache=True)
+@njit()
 def feasible_segments(m, g, cuts, segment_valid, special):
     """The analytic feasible swivel set of each branch (see Jaco2Model.best_swivel_ik).
 
@@ -819,13 +853,13 @@ def feasible_segments(m, g, cuts, segment_valid, special):
 # ----------------------------------------------------------------------------------
 # Best swivel.
 
-@njit(cache=True)
+@njit()
 def score(m, g, phi, branch, alpha, paper, qe, linear, angular, pen):
     """c_mod of ``branch`` at swivel phi; 0 where not valid (or unreachable)."""
     return score_at(m, g, math.cos(phi), math.sin(phi), branch, alpha, paper, qe, linear, angular, pen)
 
 
-@njit(cache=True)
+@njit()
 def score_at(m, g, cos_phi, sin_phi, branch, alpha, paper, qe, linear, angular, pen):
     """score, given the swivel angle's cosine and sine."""
     if g[G_REASON] != REACHABLE:
@@ -843,7 +877,7 @@ def score_at(m, g, cos_phi, sin_phi, branch, alpha, paper, qe, linear, angular, 
     return c_mod_of_columns(linear, angular, pen, paper)
 
 
-@njit(cache=True, nogil=True)
+@njit(nogil=True)
 def branch_scores(m, X, phis, branch, alpha, paper, out):
     """c_mod of one branch of pose X at each swivel angle of phis (0 where not
     valid): one branch over a grid, as the authors' 'optimize' method samples it."""
@@ -857,7 +891,7 @@ def branch_scores(m, X, phis, branch, alpha, paper, out):
         out[k] = score(m, g, phis[k], branch, alpha, paper, qe, linear, angular, pen)
 
 
-@njit(cache=True)
+@njit()
 def best_swivel_pose(m, X, alpha, paper, q_out, breaks, segment_valid):
     """The solution of highest c_mod over all branches and feasible swivel angles.
 
@@ -1006,7 +1040,7 @@ def best_swivel_pose(m, X, alpha, paper, q_out, breaks, segment_valid):
     return swivel, branch, c8[branch], True, REACHABLE
 
 
-@njit(cache=True, nogil=True)
+@njit(nogil=True)
 def best_swivel_batch(m, X, alpha, paper, q, swivel, branch, c_mod, success, reason, breaks, segment_valid,
                       start, stop):
     for k in range(start, stop):
@@ -1017,7 +1051,7 @@ def best_swivel_batch(m, X, alpha, paper, q, swivel, branch, c_mod, success, rea
 # ----------------------------------------------------------------------------------
 # Whole body (eq. 14-18).
 
-@njit(cache=True)
+@njit()
 def whole_body_pose(m, q, X, J, want_jacobian):
     """X_OE (4, 4) and, with ``want_jacobian``, J (6, 12) of q = (x1, y1, phi1,
     delta, gamma, q1..q7), in {O}: one pass over the base, the hinge and the
@@ -1089,7 +1123,7 @@ def whole_body_pose(m, q, X, J, want_jacobian):
     J[3, 11], J[4, 11], J[5, 11] = axes[6, 0], axes[6, 1], axes[6, 2]
 
 
-@njit(cache=True)
+@njit()
 def whole_body_checked(m, q, X, J, want_jacobian):
     """whole_body_pose of one q (12,) if it is finite with delta and gamma in their
     ranges (returns True); otherwise False and nothing written."""
@@ -1099,7 +1133,7 @@ def whole_body_checked(m, q, X, J, want_jacobian):
     return True
 
 
-@njit(cache=True, nogil=True)
+@njit(nogil=True)
 def whole_body_batch(m, q, X, J, want_jacobian, start, stop):
     for k in range(start, stop):
         whole_body_pose(m, q[k], X[k], J[min(k, J.shape[0] - 1)], want_jacobian)
