@@ -21,7 +21,8 @@ safety.estop                    AGRIQ_ESTOP                queue, EstopReceiver
 ==============================  =========================  ============================
 
 Each channel taken in has a :class:`~agriq_drake.stations.lcm.messages.DatagramQueue`
-subscribed on the bus (it keeps every datagram, decodes and verifies it) and a
+subscribed on the bus (it keeps every datagram, decodes and verifies it: as it arrives, or
+for the target, which no command reads, when it is taken in) and a
 validating receiver that takes its batches itself, at each step's commit or when a loop
 calls its ``take_in`` (no subscriber system in between: one Python system per channel).
 With ``publish_commands="forced"`` the receivers have no per-step commit: the loop that
@@ -232,8 +233,8 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic", para
     ranges = status_ranges(parameters)
     receivers, queues = {}, {}
 
-    def take_in(channel, lcm_type, make_receiver, name):
-        queue = DatagramQueue(lcm_type)
+    def take_in(channel, lcm_type, make_receiver, name, deferred=False):
+        queue = DatagramQueue(lcm_type, deferred=deferred)
         queue.subscription = lcm.Subscribe(channel, queue.hear)
         receiver = builder.AddNamedSystem(f"{name}_receiver", make_receiver(queue))
         receivers[channel], queues[channel] = receiver, queue
@@ -295,8 +296,10 @@ def MakeHardwareStation(scenario, lcm=None, *, publish_commands="periodic", para
     estop = take_in(AGRIQ_ESTOP, lcmt_agriq_estop,
                     lambda queue: EstopReceiver(queue=queue, commit_each_step=not forced), "estop")
     builder.ExportOutput(estop.GetOutputPort("safety.estop"), "safety.estop")
+    # No command reads the target (the planners do, in the updates): its datagrams are examined
+    # when taken in, after the tick's commands are out, not in the handler before them.
     target = take_in(AGRIQ_TARGET, lcmt_agriq_target,
-                     lambda queue: TargetReceiver(queue=queue, commit_each_step=not forced), "target")
+                     lambda queue: TargetReceiver(queue=queue, commit_each_step=not forced), "target", deferred=True)
     builder.ExportOutput(target.GetOutputPort("perception.X_RT"), "perception.X_RT")
     builder.ExportOutput(target.GetOutputPort("perception.target_id"), "perception.target_id")
     diagram = builder.Build()

@@ -175,3 +175,55 @@ def test_a_queue_counts_each_datagram_once_whatever_path_it_came_by():
     assert other.take() is None and other.failures() == 1 and "a fault of the check" in other.last_failure()
     with pytest.raises(ValueError, match="a queue feeds one receiver"):
         TargetReceiver(frame_name="world", queue=other)
+
+
+def test_a_deferred_queue_examines_its_datagrams_when_taken_with_the_same_batch_and_counts():
+    """A deferred queue's handler only keeps the bytes: nothing is decoded, checked or counted
+    until the take, which then gives what an ordinary queue would have (the same items,
+    verdicts, failures and duplicates, in arrival order); drop_backlog examines first."""
+    from agriq_drake.stations.lcm import TargetReceiver
+    from agriq_drake.stations.lcm.messages import DatagramQueue
+
+    class Counting(TargetReceiver):
+        checks = 0
+
+        def _check(self, message):
+            type(self).checks += 1
+            return super()._check(message)
+
+    queues = {"heard": DatagramQueue(lcmt_agriq_target), "deferred": DatagramQueue(lcmt_agriq_target, deferred=True)}
+    assert not queues["heard"].deferred and queues["deferred"].deferred
+    receivers = {name: type(f"Counting_{name}", (Counting,), {})(frame_name="world", queue=queue,
+                                                                commit_each_step=False)
+                 for name, queue in queues.items()}
+    for queue in queues.values():
+        for data in (target(1), b"garbage", target(2), target(2)):
+            queue.hear(data)
+    assert type(receivers["heard"]).checks == 3 and queues["heard"].failures() == 1
+    assert type(receivers["deferred"]).checks == 0 and queues["deferred"].failures() == 0  # bytes only
+    assert queues["deferred"].duplicates() == 0
+    batches = {name: queue.take() for name, queue in queues.items()}
+    assert type(receivers["deferred"]).checks == 3  # examined at the take, each once
+    for batch in batches.values():
+        assert batch.serial == 4 and batch.items == (target(1), target(2), target(2))
+        assert [message.utime for message in batch.decoded] == [1, 2, 2]
+        assert [(utime, values[0]) for utime, values in batch.inspected] == [(1, 0), (2, 0), (2, 0)]
+    assert queues["deferred"].failures() == 1 and queues["deferred"].duplicates() == 1
+    assert "datagram" in queues["deferred"].last_failure()
+    assert queues["deferred"].take() is None
+    for data in (target(3), target(4), b"garbage"):
+        queues["deferred"].hear(data)
+    queues["deferred"].drop_backlog()  # the newest good one stays, the bad one is counted
+    assert queues["deferred"].take().items == (target(4),) and queues["deferred"].failures() == 2
+
+
+def test_the_hardware_station_defers_only_the_target_which_no_command_reads():
+    from pydrake.lcm import DrakeLcm
+
+    from agriq_drake.lcmtypes import AGRIQ_BASE_STATUS, AGRIQ_ESTOP, AGRIQ_TARGET, KINOVA_JACO_STATUS
+    from agriq_drake.scenario import Hardware, Scenario
+    from agriq_drake.stations.hardware_station import MakeHardwareStation
+
+    station = MakeHardwareStation(Scenario(station=Hardware()), DrakeLcm("memq://"), publish_commands="forced")
+    deferred = {channel: queue.deferred for channel, queue in station.queues.items()}
+    assert deferred == {KINOVA_JACO_STATUS: False, AGRIQ_BASE_STATUS: False, AGRIQ_ESTOP: False, AGRIQ_TARGET: True}

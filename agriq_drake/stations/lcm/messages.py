@@ -342,6 +342,11 @@ class DatagramQueue:
     queue checks each message there) the message is also checked as it arrives. So the first
     status of a period is decoded and checked while the loop that takes it in still waits for
     the other one, not between the tick's wake-up and the command that answers it.
+    A ``deferred`` queue does none of that in the handler: it keeps the bytes, and decodes,
+    verifies, inspects and counts them when they are taken, in the order they came (the
+    counts then include a datagram once it is taken). That is for a channel no command
+    of the tick reads (the perceived target): its examination waits until the commands
+    are out instead of delaying them.
     :meth:`take` gives those heard since the last take as one :class:`Datagrams` batch. A
     datagram byte-identical to the previous good one is counted as a duplicate (:meth:`duplicates`); its content is the same, so the
     receivers, which key freshness on ``utime``, see nothing new. Counts are per queue (one
@@ -354,8 +359,10 @@ class DatagramQueue:
     :class:`TolerantSerializer` keeps one for its ``LcmSubscriberSystem``.
     """
 
-    def __init__(self, lcm_type):
+    def __init__(self, lcm_type, *, deferred=False):
         self._lcm_type = lcm_type
+        self._deferred = bool(deferred)
+        self._raw = []        # a deferred queue's datagrams heard and not yet examined
         self._logged_at, self._logged_failures = -math.inf, 0
         self._lock = threading.Lock()
         self._failures = 0
@@ -373,6 +380,11 @@ class DatagramQueue:
     @property
     def lcm_type(self):
         return self._lcm_type
+
+    @property
+    def deferred(self):
+        """Whether datagrams are examined when taken rather than as they are heard."""
+        return self._deferred
 
     def failures(self):
         """How many datagrams could not be decoded."""
@@ -400,9 +412,21 @@ class DatagramQueue:
         self._inspect = inspect
 
     def hear(self, data):
-        """Decode, verify and keep ``data``, a datagram of the channel, for the next batch (an LCM handler)."""
+        """Decode, verify and keep ``data``, a datagram of the channel, for the next batch (an LCM
+        handler); a deferred queue only keeps its bytes, examined at the next take."""
         data = bytes(data)
+        if self._deferred:
+            with self._lock:
+                self._raw.append(data)
+            return
         self._keep(data, self._examined(data))
+
+    def _examine_deferred(self):
+        """Examine and keep (or count as failures) the datagrams a deferred queue heard, in order."""
+        with self._lock:
+            raw, self._raw = self._raw, []
+        for data in raw:
+            self._keep(data, self._examined(data))
 
     def _examined(self, data):
         """(message, inspection) of a datagram that decodes and, with an inspector, is inspected;
@@ -444,8 +468,9 @@ class DatagramQueue:
 
     def drop_backlog(self):
         """Forget the datagrams heard so far but the newest good one (what queued while no one
-        took the bus in: the first arrival after a pause is kept, however old). Each was decoded
-        and counted as it was heard."""
+        took the bus in: the first arrival after a pause is kept, however old). Each is decoded
+        and counted first: as it was heard, or here for a deferred queue."""
+        self._examine_deferred()
         with self._lock:
             self._heard = self._heard[-1:]
 
@@ -453,6 +478,7 @@ class DatagramQueue:
         """The :class:`Datagrams` batch of the good datagrams heard since the last take, or None if
         none came. ``newest``: the datagram a subscriber holds, decoded and added if it is not the
         last one heard (a queue driven directly, without :meth:`hear`)."""
+        self._examine_deferred()
         if newest is not None:
             newest = bytes(newest)
             with self._lock:

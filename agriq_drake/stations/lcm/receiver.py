@@ -145,7 +145,7 @@ class ValidatingReceiver(LeafSystem):
         self._queue = queue
         self._lcm_type = lcm_type
         if queue is not None:
-            queue.inspect_with(self._inspect)  # each message checked as it arrives
+            queue.inspect_with(self._inspect)  # each message checked where its queue examines it
         self._ordered = bool(ordered)
         self._always_accept = always_accept
         for name, value in (("stream_jump_back", stream_jump_back), ("stream_jump_ahead", stream_jump_ahead)):
