@@ -15,6 +15,8 @@ scheduler's address (``tcp://HOST:PORT``). What Dask gives, and what is on top o
   name and renamed, so a file there is whole), so an interrupted campaign loses nothing
   finished, and a campaign started again on its folder runs only what is missing (a run
   recorded as failed is finished too: delete its file to run it again);
+- every worker, one that joins or is restarted later too, is set up by the campaign's
+  ``WorkerPlugin`` (:mod:`agriq_drake.campaign.worker`) before its first run;
 - a run's record depends on the campaign's seed and the run's index only (the draw is
   seeded with both, the planner runs inline), so the records are the same whatever the
   number of workers, their order or the machines.
@@ -192,6 +194,7 @@ def run_campaign(config, folder, *, workers=None, scheduler=None, progress=None,
             # nothing recorded for the runs it did not finish: started again, it runs them.
             campaign.write(record)
             records[index] = record
+            future.release()  # written: its worker need not hold it any longer
             if shown is not None:
                 shown.update(record)
     finally:
@@ -220,7 +223,9 @@ def _lost(text, index, error):
 def campaign_client(workers=None, scheduler=None, *, warm=True):
     """(a distributed.Client, the LocalCluster it made or None): on the running cluster at
     ``scheduler``, else on a LocalCluster of ``workers`` single-threaded worker processes (one
-    per core by default). ``warm``: each worker imports what a run needs before the first one."""
+    per core by default). ``warm``: every worker, one that joins or is restarted later too, is
+    set up by :class:`~agriq_drake.campaign.worker.CampaignWorker` (the imports of a run, one
+    kinematics thread) before its first run."""
     from distributed import Client, LocalCluster
 
     cluster = None
@@ -234,17 +239,7 @@ def campaign_client(workers=None, scheduler=None, *, warm=True):
                                dashboard_address=":0", silence_logs=logging.ERROR)
         client = Client(cluster)
     if warm:
-        client.run(_warm_up)
+        from agriq_drake.campaign.worker import PLUGIN_NAME, CampaignWorker
+
+        client.register_plugin(CampaignWorker(), name=PLUGIN_NAME)
     return client, cluster
-
-
-
-def _warm_up():
-    """Import what a run needs, once per worker process, before the first run's clock starts.
-    A worker is one of one per core: its kinematics run on one thread."""
-    import agriq_drake.builders  # noqa: F401 - pydrake's systems, the stations, the controller
-    import agriq_drake.campaign.run  # noqa: F401
-    import agriq_drake.runtime.simulate  # noqa: F401
-    from agriq_drake.kinematics import _core
-
-    _core.set_threads(1)

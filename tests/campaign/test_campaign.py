@@ -13,6 +13,7 @@ import csv
 import json
 import os
 import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -267,3 +268,46 @@ def test_a_campaign_cut_short_on_a_longer_one_s_folder_counts_only_its_own_runs(
                            progress=False)  # runs 0 and 1 are there: nothing runs, no cluster starts
     assert sorted(records) == [0, 1]
     assert sorted(folder.finished()) == [0, 1, 2, 3]  # nothing of the longer campaign is lost
+
+
+# A one-worker campaign client; the worker is killed and restarted by its nanny; each worker's
+# kinematics threads, before and after, as one JSON line.
+RESTARTED_WORKER = """
+import json, os, signal, time
+from agriq_drake.campaign.engine import campaign_client
+
+def threads():
+    from agriq_drake.kinematics import _core
+    return [os.getpid(), _core._threads]
+
+if __name__ == "__main__":
+    client, cluster = campaign_client(1)
+    before = list(client.run(threads).values())
+    os.kill(before[0][0], signal.SIGKILL)
+    while True:  # until the nanny's new process has registered (set up by the plugin by then)
+        try:
+            after = list(client.run(threads).values())
+        except OSError:  # the killed worker, still listed
+            after = []
+        if after and after[0][0] != before[0][0]:
+            break
+        time.sleep(0.1)
+    print(json.dumps([before, after]))
+    client.close()
+    cluster.close()
+"""
+
+
+@pytest.mark.slow
+def test_a_worker_restarted_by_its_nanny_is_set_up_as_the_first_one_was(tmp_path):
+    """The campaign's WorkerPlugin sets up every worker that joins, a restarted one too: its
+    kinematics run on one thread (one per core would oversubscribe the cores)."""
+    from helpers.commands import in_network_namespace
+
+    script = tmp_path / "restarted_worker.py"
+    script.write_text(RESTARTED_WORKER)
+    done = run_command(in_network_namespace([sys.executable, str(script)]))
+    assert done.returncode == 0, done.stderr[-2000:]
+    (before,), (after,) = json.loads(done.stdout.strip().splitlines()[-1])
+    assert before[0] != after[0]  # another process
+    assert before[1] == after[1] == 1
