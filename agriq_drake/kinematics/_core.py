@@ -37,10 +37,9 @@ from numba.core.compiler import Compiler as _NumbaCompiler
 class _LightPasses(_NumbaCompiler):
     """numba's default pipeline, with LLVM's optimization passes over the IR at level 1.
 
-    At numba's default, 3, a cold cache compiles every kernel in about 14 s on a 2-core
-    machine; at 1, in about 9 s, and the kernels run as fast (docs/kinematics_core.md,
-    measured with benchmarks/core.py): they are short scalar code that -O3's loop passes
-    find nothing to unroll or vectorize in. Only these kernels' compiles are affected
+    At numba's default, 3, a cold cache compiled every kernel in 13.7 s on the project's
+    2-core machine; at 1, in 8.4-12.0 s, and the kernels run as fast (docs/kinematics_core.md):
+    they are short scalar code in which -O3's loop passes find nothing to unroll or vectorize. Only these kernels' compiles are affected
     (numba compiles under one lock, and the level is restored after each); the target
     machine's code generation keeps numba's level. With ``NUMBA_OPT`` set in the
     environment numba's own setting is used throughout.
