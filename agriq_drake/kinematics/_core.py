@@ -34,15 +34,20 @@ from numba import njit as _numba_njit
 from numba.core import config as _numba_config
 from numba.core.compiler import Compiler as _NumbaCompiler
 
+# LLVM's optimization level for the kernels' IR passes (_LightPasses).
+PASS_LEVEL = 1
+
+
 class _LightPasses(_NumbaCompiler):
-    """numba's default pipeline, with LLVM's optimization passes over the IR at level 1.
+    """numba's default pipeline, with LLVM's optimization passes over the IR at ``PASS_LEVEL``.
 
     At numba's default, 3, a cold cache compiled every kernel in 13.7 s on the project's
     2-core machine; at 1, in 8.4-12.0 s, and the kernels run as fast (docs/kinematics_core.md):
-    they are short scalar code in which -O3's loop passes find nothing to unroll or vectorize. Only these kernels' compiles are affected
-    (numba compiles under one lock, and the level is restored after each); the target
-    machine's code generation keeps numba's level. With ``NUMBA_OPT`` set in the
-    environment numba's own setting is used throughout.
+    they are short scalar code in which -O3's loop passes find nothing to unroll or
+    vectorize. Only these kernels' compiles are affected (numba compiles under one lock,
+    and the level is restored after each); the target machine's code generation keeps
+    numba's level. With ``NUMBA_OPT`` set in the environment numba's own setting is used
+    throughout.
     """
 
     def _compile_core(self):
@@ -54,10 +59,6 @@ class _LightPasses(_NumbaCompiler):
             return super()._compile_core()
         finally:
             _numba_config.OPT = saved
-
-
-# LLVM's optimization level for the kernels' IR passes (_LightPasses).
-PASS_LEVEL = 1
 
 
 def njit(**options):
