@@ -348,8 +348,9 @@ class DatagramQueue:
     of the tick reads (the perceived target): its examination waits until the commands
     are out instead of delaying them.
     :meth:`take` gives those heard since the last take as one :class:`Datagrams` batch. A
-    datagram byte-identical to the previous good one is counted as a duplicate (:meth:`duplicates`); its content is the same, so the
-    receivers, which key freshness on ``utime``, see nothing new. Counts are per queue (one
+    datagram byte-identical to the previous good one is counted as a duplicate
+    (:meth:`duplicates`); its content is the same, so the receivers, which key freshness on
+    ``utime``, see nothing new. Counts are per queue (one
     per channel taken in), not per Context, like a subscriber's receive buffer; the receivers
     count their rejections per Context. A datagram is taken once: of two Contexts of one
     receiver (a Context and its clone), the first to take in gets it.
@@ -402,8 +403,8 @@ class DatagramQueue:
             return self._last_failure
 
     def inspect_with(self, inspect):
-        """Call ``inspect(message)`` on each message as it is heard and decodes; a batch carries
-        what it returned (:attr:`Datagrams.inspected`). ``inspect`` depends on the message alone
+        """Call ``inspect(message)`` on each message that decodes, as it is heard (as it is taken,
+        for a deferred queue); a batch carries what it returned (:attr:`Datagrams.inspected`). ``inspect`` depends on the message alone
         (a receiver's check of it); a message on which it raises is counted as a failure. A
         queue has one inspector: the receiver that takes from it."""
         if self._inspect is not None and self._inspect != inspect:
@@ -423,6 +424,8 @@ class DatagramQueue:
 
     def _examine_deferred(self):
         """Examine and keep (or count as failures) the datagrams a deferred queue heard, in order."""
+        if not self._deferred:
+            return
         with self._lock:
             raw, self._raw = self._raw, []
         for data in raw:
