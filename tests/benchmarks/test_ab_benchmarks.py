@@ -1,5 +1,6 @@
-"""The A/B benchmarks (against an earlier commit, or one tree run several ways) refuse bad
-arguments with one line and exit 2, before any worktree is made or any worker started."""
+"""The benchmarks of one question (against an earlier commit, one tree run several ways, one
+process measured) refuse bad arguments with one line and exit 2, before any worktree is made,
+any worker started or any run done."""
 
 import pathlib
 import subprocess
@@ -20,6 +21,11 @@ _ROOT = pathlib.Path(__file__).resolve().parents[2]
     ("against.py", ["--rounds", "-1"], "--rounds: expected a whole number >= 1, received -1"),
     ("deploy_idle.py", ["--seconds", "1"], "--seconds: expected a number > 3, received 1.0"),
     ("deploy_idle.py", ["--idle_ms", "nan"], "--idle_ms: expected a number > 0, received nan"),
+    ("tick_cost.py", ["--seconds", "1"], "--seconds: expected more than 3 s, received 1.0"),
+    ("campaign_memory.py", ["--runs", "2"], "--runs: expected at least 4, received 2"),
+    ("campaign_memory.py", ["--campaign_name", "Nope"], "campaign_name: expected one of ['Default', 'Dynamic', "
+                                                       "'Field', 'Smoke'] in "
+                                                       f"{_ROOT / 'diagrams' / 'campaigns.yaml'}, received 'Nope'"),
 ])
 def test_a_bad_argument_is_one_line_and_exit_2(script, arguments, message):
     before = _worktrees()
