@@ -574,6 +574,40 @@ def test_rejections_are_logged_at_a_bounded_rate(caplog):
 
 @settings(max_examples=300, deadline=None)
 @given(st.data())
+def test_a_target_checked_on_floats_gives_what_the_named_checks_give(data):
+    """check_target's float path and checked_target agree bit for bit, or reject alike."""
+    from agriq_drake.stations.lcm.target import checked_target
+
+    floats = st.floats(allow_nan=True, allow_infinity=True)
+    quaternion = np.array([data.draw(st.floats(-1.0, 1.0)) for _ in range(4)]) + [1e-3, 0.0, 0.0, 0.0]
+    quaternion *= data.draw(st.sampled_from([1.0, 1.0 + 5e-7, 1.0 + 2e-6])) / np.linalg.norm(quaternion)
+    message = target(target_id=data.draw(st.integers(-2, 6)))
+    message.quaternion = [float(v) for v in quaternion]
+    message.position = [data.draw(st.floats(-3.0, 3.0)) for _ in range(3)]
+    message = lcmt_agriq_target.decode(message.encode())
+    field = data.draw(st.sampled_from(["position", "quaternion", "frame_name", None]))
+    if field == "frame_name":
+        message.frame_name = data.draw(st.sampled_from(["arm_base", "world", ""]))
+    elif field is not None:  # one value anywhere, finite or not
+        values = list(getattr(message, field))
+        values[data.draw(st.integers(0, len(values) - 1))] = data.draw(floats)
+        setattr(message, field, values)
+    outcomes = []
+    for check in (mut.check_target, checked_target):
+        try:
+            outcomes.append(check(message))
+        except mut.MessageRejected as error:
+            outcomes.append(str(error))
+    fast, checked = outcomes
+    if isinstance(checked, str):
+        assert fast == checked
+    else:
+        assert fast[0] == checked[0] and type(fast[0]) is int
+        assert fast[1].GetAsMatrix4().tobytes() == checked[1].GetAsMatrix4().tobytes()
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.data())
 def test_a_status_checked_on_floats_gives_what_the_named_checks_give(data):
     """check_jaco_status's float path and checked_jaco_status agree bit for bit, or reject alike."""
     from agriq_drake.params import load_robot_parameters

@@ -7,6 +7,7 @@ same signals :class:`~agriq_drake.stations.perception.SimulatedPerception` gives
 in simulation (id -1: no target, X_RT the identity).
 """
 
+import math
 import numbers
 
 import numpy as np
@@ -20,7 +21,7 @@ from agriq_drake.stations.lcm.messages import finite_array, reject
 from agriq_drake.stations.lcm.receiver import ValidatingReceiver
 from agriq_drake.stations.perception import NO_TARGET
 
-__all__ = ["ARM_BASE_FRAME", "DEFAULT_QUATERNION_TOLERANCE", "TargetReceiver", "check_target"]
+__all__ = ["ARM_BASE_FRAME", "DEFAULT_QUATERNION_TOLERANCE", "TargetReceiver", "check_target", "checked_target"]
 
 # | |q| - 1 | allowed before normalizing: a double-precision sender is within 1e-12;
 # 1e-6 also admits one that went through single precision.
@@ -31,6 +32,33 @@ def _finite_vector(message, field, size):
     return finite_array(getattr(message, field), field, size)
 
 
+def _quaternion_norm(w, x, y, z):
+    """|q| of (w, x, y, z) floats: one formula for both paths of :func:`check_target`."""
+    return math.sqrt(w * w + x * x + y * y + z * z)
+
+
+def _target_on_floats(message, frame_name, quaternion_tolerance):
+    """:func:`check_target`'s result for a target whose every check passes, computed on the
+    decoder's floats (the same numbers); None as soon as one does not: the checked path then
+    rejects it with its reason."""
+    target_id, position, quaternion = message.target_id, message.position, message.quaternion
+    if (type(target_id) is not int or target_id < NO_TARGET or message.frame_name != frame_name
+            or type(position) not in (tuple, list) or len(position) != 3
+            or type(quaternion) not in (tuple, list) or len(quaternion) != 4):
+        return None
+    for value in (*position, *quaternion):
+        if type(value) is not float or not math.isfinite(value):
+            return None
+    w, x, y, z = quaternion
+    norm = _quaternion_norm(w, x, y, z)
+    if not abs(norm - 1.0) <= quaternion_tolerance:
+        return None
+    if target_id == NO_TARGET:
+        return NO_TARGET, RigidTransform()
+    rotation = RotationMatrix(Quaternion(w / norm, x / norm, y / norm, z / norm))
+    return target_id, RigidTransform(rotation, np.array(position))
+
+
 def check_target(message, *, frame_name=ARM_BASE_FRAME, quaternion_tolerance=DEFAULT_QUATERNION_TOLERANCE):
     """``(target_id, X_FT)`` of an ``lcmt_agriq_target``, or :class:`MessageRejected`.
 
@@ -38,8 +66,18 @@ def check_target(message, *, frame_name=ARM_BASE_FRAME, quaternion_tolerance=DEF
     equal to ``frame_name``; ``position`` 3 finite numbers (m); ``quaternion``
     (w, x, y, z) 4 finite numbers whose norm is within ``quaternion_tolerance`` of
     1 (it is then normalized). For id -1 the pose must still pass, and X_FT is
-    the identity.
+    the identity. A target as a decoder gives it (every number a float) that passes is
+    checked on floats; any other goes through the checks that name what is wrong, with
+    the same result.
     """
+    found = _target_on_floats(message, frame_name, quaternion_tolerance)
+    if found is not None:
+        return found
+    return checked_target(message, frame_name=frame_name, quaternion_tolerance=quaternion_tolerance)
+
+
+def checked_target(message, *, frame_name=ARM_BASE_FRAME, quaternion_tolerance=DEFAULT_QUATERNION_TOLERANCE):
+    """:func:`check_target` through its checks of any numbers, each naming the field it rejects."""
     target_id = message.target_id
     if isinstance(target_id, bool) or not isinstance(target_id, numbers.Integral) or target_id < NO_TARGET:
         reject("target_id", f"an integer >= 0, or {NO_TARGET} for no target", repr(target_id))
@@ -47,13 +85,14 @@ def check_target(message, *, frame_name=ARM_BASE_FRAME, quaternion_tolerance=DEF
         reject("frame_name", repr(frame_name), repr(message.frame_name))
     position = _finite_vector(message, "position", 3)
     quaternion = _finite_vector(message, "quaternion", 4)
-    norm = float(np.linalg.norm(quaternion))
+    norm = _quaternion_norm(*quaternion.tolist())
     if not abs(norm - 1.0) <= quaternion_tolerance:
         reject("quaternion", f"a unit quaternion (| |q| - 1 | <= {quaternion_tolerance:g})",
                f"|q| = {norm!r}")
     if target_id == NO_TARGET:
         return NO_TARGET, RigidTransform()
-    rotation = RotationMatrix(Quaternion(quaternion / norm))
+    w, x, y, z = quaternion.tolist()
+    rotation = RotationMatrix(Quaternion(w / norm, x / norm, y / norm, z / norm))
     return int(target_id), RigidTransform(rotation, position)
 
 
