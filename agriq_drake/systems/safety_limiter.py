@@ -265,9 +265,14 @@ class SafetyLimiter(LeafSystem):
     # --- the rules -------------------------------------------------------------------------
     def _value(self, context, name, default=None):
         port = self._in[name]
-        if not port.HasValue(context):
+        try:
+            return port.Eval(context)  # a fresh float array (pydrake copies a vector port's value)
+        except RuntimeError:
+            # An input with no value (not connected, not fixed) raises: it reads as ``default``;
+            # anything else that raised (HasValue evaluates the same upstream) raises on.
+            if port.HasValue(context):
+                raise
             return default
-        return port.Eval(context)  # a fresh float array (pydrake copies a vector port's value)
 
     def _kept(self, context, name):
         """:meth:`_value` of an input the memory may keep: a fresh array, frozen without a copy."""
