@@ -12,8 +12,9 @@ from agriq_drake.params import ARM_JOINT_COUNT
 from agriq_drake.planning import arm_moves
 from agriq_drake.planning.arm_moves import ARRIVAL_TOLERANCE, ArmInputs, ArmLimits, Reference
 from agriq_drake.systems.faults import GuardedLeafSystem
-from agriq_drake.systems.port_reads import PortReads
+from agriq_drake.systems.port_reads import PortReads, value_or
 from agriq_drake.timing import TIMING
+from agriq_drake.values import sealed
 
 __all__ = ["ArmTrajectory", "ARRIVAL_TOLERANCE", "DEFAULT_ACCELERATION_LIMIT", "DEFAULT_PERIOD"]
 
@@ -23,6 +24,8 @@ __all__ = ["ArmTrajectory", "ARRIVAL_TOLERANCE", "DEFAULT_ACCELERATION_LIMIT", "
 DEFAULT_ACCELERATION_LIMIT = 1.0
 # s; the Jaco2 expects joint commands streamed at 100 Hz.
 DEFAULT_PERIOD = TIMING.control_period
+# What an unconnected flag reads as (value_or): status valid, not stopped.
+_ONE, _ZERO = sealed(np.ones(1)), sealed(np.zeros(1))
 
 
 class ArmTrajectory(GuardedLeafSystem):
@@ -196,8 +199,8 @@ class ArmTrajectory(GuardedLeafSystem):
         readers = dict(measured=lambda c: np.array(self._position_measured.Eval(c)),
                        goal=lambda c: np.array(self._goal.Eval(c)),
                        goal_valid=lambda c: self._goal_valid.Eval(c)[0] > 0.5,
-                       status_valid=lambda c: not valid.HasValue(c) or valid.Eval(c)[0] > 0.5,  # unconnected: valid
-                       stopped=lambda c: stopped.HasValue(c) and stopped.Eval(c)[0] > 0.5)  # unconnected: never
+                       status_valid=lambda c: value_or(valid, c, _ONE)[0] > 0.5,  # unconnected: valid
+                       stopped=lambda c: value_or(stopped, c, _ZERO)[0] > 0.5)  # unconnected: never
         assert tuple(readers) == ArmInputs._fields
         return readers
 

@@ -13,11 +13,15 @@ from agriq_drake.planning import pick_sequence
 from agriq_drake.planning.pick import check_places
 from agriq_drake.planning.pick_sequence import ARM_MOVES, Inputs, Phase, TargetOutcome, Task
 from agriq_drake.systems.faults import GuardedLeafSystem
-from agriq_drake.systems.port_reads import PortReads
+from agriq_drake.systems.port_reads import PortReads, value_or
 from agriq_drake.timing import TIMING
+from agriq_drake.values import sealed
 
 # Phase, ARM_MOVES and TargetOutcome are what the phase and report outputs carry.
 __all__ = ["PickSupervisor", "Phase", "ARM_MOVES", "TargetOutcome"]
+
+# What an unconnected optional flag reads as (value_or): true.
+_ONE = sealed(np.ones(1))
 
 
 class PickSupervisor(GuardedLeafSystem):
@@ -157,7 +161,7 @@ class PickSupervisor(GuardedLeafSystem):
 
     @staticmethod
     def _optional_flag(port, context):
-        return not port.HasValue(context) or port.Eval(context)[0] > 0.5
+        return value_or(port, context, _ONE)[0] > 0.5  # unconnected: true
 
     def _inputs(self, context):
         """The tick's :class:`~agriq_drake.planning.pick_sequence.Inputs`, each port read when the

@@ -1,6 +1,21 @@
-"""PortReads: the inputs of one tick, each read from its port when first asked for."""
+"""PortReads: the inputs of one tick, each read from its port when first asked for; value_or:
+an optional input's value in one read."""
 
-__all__ = ["PortReads"]
+__all__ = ["PortReads", "value_or"]
+
+
+def value_or(port, context, default=None):
+    """``port.Eval(context)``, or ``default`` if the input has no value (not connected, not fixed).
+
+    One crossing into Drake where ``HasValue`` then ``Eval`` make two: an input with no value
+    makes Eval raise RuntimeError, and only then is HasValue asked (it evaluates the same
+    upstream, so any other error raises again from it)."""
+    try:
+        return port.Eval(context)
+    except RuntimeError:
+        if port.HasValue(context):
+            raise
+        return default
 
 
 class PortReads:

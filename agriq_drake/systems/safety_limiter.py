@@ -38,6 +38,7 @@ from agriq_drake.checks import check_time
 from agriq_drake.params import ARM_JOINT_COUNT, HAND_FINGER_COUNT
 from agriq_drake.planning.base_placement import PITCH_MARGIN as PLANNER_PITCH_MARGIN
 from agriq_drake.planning.pick import LIMIT_MARGIN
+from agriq_drake.systems.port_reads import value_or
 from agriq_drake.timing import TIMING
 from agriq_drake.values import FrozenValue, sealed
 
@@ -264,15 +265,7 @@ class SafetyLimiter(LeafSystem):
 
     # --- the rules -------------------------------------------------------------------------
     def _value(self, context, name, default=None):
-        port = self._in[name]
-        try:
-            return port.Eval(context)  # a fresh float array (pydrake copies a vector port's value)
-        except RuntimeError:
-            # An input with no value (not connected, not fixed) raises: it reads as ``default``;
-            # anything else that raised (HasValue evaluates the same upstream) raises on.
-            if port.HasValue(context):
-                raise
-            return default
+        return value_or(self._in[name], context, default)  # a fresh float array (pydrake copies a vector port's)
 
     def _kept(self, context, name):
         """:meth:`_value` of an input the memory may keep: a fresh array, frozen without a copy."""

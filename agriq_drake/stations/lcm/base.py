@@ -14,6 +14,7 @@ from agriq_drake.lcmtypes import lcmt_agriq_base_command, lcmt_agriq_base_status
 from agriq_drake.stations.lcm.messages import finite_number, finite_or_zero, utime_from_seconds
 from agriq_drake.stations.lcm.ranges import check_range
 from agriq_drake.stations.lcm.receiver import ValidatingReceiver
+from agriq_drake.systems.port_reads import value_or
 from agriq_drake.timing import TIMING
 
 __all__ = ["BaseCommandSender", "BaseStatusReceiver", "check_base_status"]
@@ -80,7 +81,8 @@ class BaseCommandSender(LeafSystem):
                                        lambda: AbstractValue.Make(lcmt_agriq_base_command()), self._calc_command)
 
     def _calc_command(self, context, output):
-        time = self._time.Eval(context)[0] if self._time.HasValue(context) else context.get_time()
+        time = value_or(self._time, context)
+        time = context.get_time() if time is None else time[0]
         wheels = np.asarray(self._wheels.Eval(context), dtype=float)
         wheels = finite_or_zero(wheels)
         pitch_rate = float(self._pitch_rate.Eval(context)[0])

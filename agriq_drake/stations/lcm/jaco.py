@@ -36,6 +36,7 @@ from agriq_drake.params import ARM_JOINT_COUNT
 from agriq_drake.stations.lcm.messages import reject, utime_from_seconds
 from agriq_drake.stations.lcm.ranges import check_range
 from agriq_drake.stations.lcm.receiver import ValidatingReceiver
+from agriq_drake.systems.port_reads import value_or
 from agriq_drake.timing import TIMING
 from agriq_drake.values import sealed
 
@@ -264,14 +265,15 @@ class JacoCommandSender(LeafSystem):
         return position, velocity
 
     def _calc_command(self, context, output):
-        time = self._time.Eval(context)[0] if self._time.HasValue(context) else context.get_time()
+        time = value_or(self._time, context)
+        time = context.get_time() if time is None else time[0]
         position, velocity = self._sanitized(self._position.Eval(context), self._velocity.Eval(context))
-        finger_position = np.zeros(self._num_fingers)
-        finger_velocity = np.zeros(self._num_fingers)
-        if self._finger_position.HasValue(context):
-            finger_position = np.asarray(self._finger_position.Eval(context), dtype=float)
-        if self._finger_velocity.HasValue(context):
-            finger_velocity = np.asarray(self._finger_velocity.Eval(context), dtype=float)
+        finger_position = value_or(self._finger_position, context)
+        finger_position = np.zeros(self._num_fingers) if finger_position is None else np.asarray(finger_position,
+                                                                                                  dtype=float)
+        finger_velocity = value_or(self._finger_velocity, context)
+        finger_velocity = np.zeros(self._num_fingers) if finger_velocity is None else np.asarray(finger_velocity,
+                                                                                                  dtype=float)
         finger_position, finger_velocity = self._sanitized(finger_position, finger_velocity)
         message = lcmt_jaco_command()
         message.utime = utime_from_seconds(time, context.get_time())

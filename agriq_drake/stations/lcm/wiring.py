@@ -8,6 +8,7 @@ from pydrake.systems.framework import EventStatus, LeafSystem, TriggerType
 from pydrake.systems.lcm import LcmPublisherSystem
 
 from agriq_drake.stations.lcm.messages import MakeTolerantLcmSubscriber
+from agriq_drake.systems.port_reads import value_or
 
 __all__ = ["GatedLcmPublisher", "publish", "subscribe", "Subscription", "Publication"]
 
@@ -86,7 +87,8 @@ class GatedLcmPublisher(LeafSystem):
     def _publish(self, context):
         if self._send.Eval(context)[0] > 0.5:
             message = self._message.Eval(context)
-            stream = float(self._stream.Eval(context)[0]) if self._stream.HasValue(context) else None
+            stream = value_or(self._stream, context)
+            stream = None if stream is None else float(stream[0])
             if self._last_utime is not None and stream == self._last_stream and message.utime <= self._last_utime:
                 message = copy.copy(message)
                 message.utime = self._last_utime + 1
