@@ -22,6 +22,8 @@ _ROOT = pathlib.Path(__file__).resolve().parents[2]
     ("deploy_idle.py", ["--seconds", "1"], "--seconds: expected a number > 3, received 1.0"),
     ("deploy_idle.py", ["--idle_ms", "nan"], "--idle_ms: expected a number > 0, received nan"),
     ("tick_cost.py", ["--seconds", "1"], "--seconds: expected more than 3 s, received 1.0"),
+    ("tick_pieces.py", ["--seconds", "2"], "--seconds: expected a number >= 5, received 2.0"),
+    ("tick_pieces.py", ["--seconds", "nan"], "--seconds: expected a number >= 5, received nan"),
     ("campaign_memory.py", ["--runs", "2"], "--runs: expected at least 4, received 2"),
     ("campaign_memory.py", ["--campaign_name", "Nope"], "campaign_name: expected one of ['Default', 'Dynamic', "
                                                        "'Field', 'Smoke'] in "
