@@ -572,13 +572,30 @@ def test_rejections_are_logged_at_a_bounded_rate(caplog):
     assert "base_status_receiver" in lines[0].getMessage() and "expected" in lines[0].getMessage()
 
 
+def replace_one_value(data, message, field):
+    """One value of the array ``message.field``, anywhere, replaced by any float (finite or not)."""
+    values = list(getattr(message, field))
+    values[data.draw(st.integers(0, len(values) - 1))] = data.draw(st.floats(allow_nan=True, allow_infinity=True))
+    setattr(message, field, values)
+
+
+def outcomes(message, *checks, **arguments):
+    """What each check gives ``message``: its result, or the reason it rejects it."""
+    found = []
+    for check in checks:
+        try:
+            found.append(check(message, **arguments))
+        except mut.MessageRejected as error:
+            found.append(str(error))
+    return found
+
+
 @settings(max_examples=300, deadline=None)
 @given(st.data())
 def test_a_target_checked_on_floats_gives_what_the_named_checks_give(data):
     """check_target's float path and checked_target agree bit for bit, or reject alike."""
     from agriq_drake.stations.lcm.target import checked_target
 
-    floats = st.floats(allow_nan=True, allow_infinity=True)
     quaternion = np.array([data.draw(st.floats(-1.0, 1.0)) for _ in range(4)]) + [1e-3, 0.0, 0.0, 0.0]
     quaternion *= data.draw(st.sampled_from([1.0, 1.0 + 5e-7, 1.0 + 2e-6])) / np.linalg.norm(quaternion)
     message = target(target_id=data.draw(st.integers(-2, 6)))
@@ -588,17 +605,9 @@ def test_a_target_checked_on_floats_gives_what_the_named_checks_give(data):
     field = data.draw(st.sampled_from(["position", "quaternion", "frame_name", None]))
     if field == "frame_name":
         message.frame_name = data.draw(st.sampled_from(["arm_base", "world", ""]))
-    elif field is not None:  # one value anywhere, finite or not
-        values = list(getattr(message, field))
-        values[data.draw(st.integers(0, len(values) - 1))] = data.draw(floats)
-        setattr(message, field, values)
-    outcomes = []
-    for check in (mut.check_target, checked_target):
-        try:
-            outcomes.append(check(message))
-        except mut.MessageRejected as error:
-            outcomes.append(str(error))
-    fast, checked = outcomes
+    elif field is not None:
+        replace_one_value(data, message, field)
+    fast, checked = outcomes(message, mut.check_target, checked_target)
     if isinstance(checked, str):
         assert fast == checked
     else:
@@ -620,18 +629,11 @@ def test_a_status_checked_on_floats_gives_what_the_named_checks_give(data):
     message = lcmt_jaco_status.decode(jaco_status(position=position).encode())
     field = data.draw(st.sampled_from(["joint_position", "joint_velocity", "finger_position", "finger_velocity",
                                        "joint_torque", None]))
-    if field is not None:  # one value anywhere, finite or not, in or out of range
-        values = list(getattr(message, field))
-        values[data.draw(st.integers(0, len(values) - 1))] = data.draw(st.floats(allow_nan=True, allow_infinity=True))
-        setattr(message, field, values)
+    if field is not None:  # in or out of range
+        replace_one_value(data, message, field)
     scale = data.draw(st.sampled_from([1.0, 2.0, 1e300]))
-    outcomes = []
-    for check in (mut.check_jaco_status, checked_jaco_status):
-        try:
-            outcomes.append(check(message, joint_velocity_scale=scale, ranges=ranges))
-        except mut.MessageRejected as error:
-            outcomes.append(str(error))
-    fast, checked = outcomes
+    fast, checked = outcomes(message, mut.check_jaco_status, checked_jaco_status, joint_velocity_scale=scale,
+                             ranges=ranges)
     if isinstance(checked, str):
         assert fast == checked
     else:
