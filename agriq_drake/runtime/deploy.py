@@ -222,6 +222,7 @@ def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, rea
         latch = _Latch(scenario, control.controller.safety, context, prog)
         limiter_context = control.controller.safety.GetMyContextFromRoot(context)
         restarts, restarted = RestartWatch(control.station.receivers, station, context, files.parameters), None
+        phase_port, target_port = controller.GetOutputPort("phase"), controller.GetOutputPort("target")
         # Everything built so far lives as long as the run: keep it out of the garbage
         # collector's full passes, whose pauses would land inside ticks.
         gc.collect()
@@ -247,8 +248,8 @@ def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, rea
                     restarted = f"not verified: the robot restarted at {context.get_time():.2f} s"
                     break
             stop = _report_stop(stop, control.controller.safety, limiter_context, prog)
-            phase = Phase(int(controller.GetOutputPort("phase").Eval(controller_context)[0]))
-            current = int(controller.GetOutputPort("target").Eval(controller_context)[0])
+            phase = Phase(int(phase_port.Eval(controller_context)[0]))
+            current = int(target_port.Eval(controller_context)[0])
             if (current, phase) != last:
                 where = names[current] if current < len(names) else "-"
                 waiting = " (waiting for the first valid arm and base status)" if phase == Phase.START else ""

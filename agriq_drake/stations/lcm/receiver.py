@@ -237,8 +237,9 @@ class ValidatingReceiver(LeafSystem):
         batch = self._queue.take()
         state = context.get_mutable_abstract_state(self._memory_index)
         before, now = state.get_value(), context.get_time()
-        memory = before if batch is None else self._examine_batch(before, batch, now)
-        state.set_value(memory.replace(examined_time=now))
+        memory = (before.replace(examined_time=now) if batch is None
+                  else self._examine_batch(before, batch, now, examined_time=now))
+        state.set_value(memory)
         if batch is not None:
             self._report(now, before, memory)
         return batch is not None
@@ -394,12 +395,13 @@ class ValidatingReceiver(LeafSystem):
             return
         value.set_value(self._examine(memory, message, now))
 
-    def _examine_batch(self, memory, batch, now):
-        """The memory after each datagram of ``batch`` (a :class:`Datagrams`), in order."""
+    def _examine_batch(self, memory, batch, now, **changes):
+        """The memory after each datagram of ``batch`` (a :class:`Datagrams`), in order, with
+        ``changes`` (field -> value) made with the batch's own in one replace."""
         inspected = batch.inspected or (None,) * len(batch.items)
         for item, decoded, inspection in zip(batch.items, batch.decoded, inspected):
             memory = self._examine(memory, item, now, decoded, inspection)
-        return memory.replace(examined_batch=batch.serial)
+        return memory.replace(examined_batch=batch.serial, **changes)
 
     def _calc_held(self, context, value):
         value.set_value(context.get_abstract_state(self._memory_index).get_value())
@@ -408,11 +410,11 @@ class ValidatingReceiver(LeafSystem):
         before = context.get_abstract_state(self._memory_index).get_value()
         now = context.get_time()
         if self._queue is None:
-            memory = self._memory.Eval(context)
+            memory = self._memory.Eval(context).replace(examined_time=now)
         else:
             batch = self._queue.take()
-            memory = before if batch is None else self._examine_batch(before, batch, now)
-        memory = memory.replace(examined_time=now)
+            memory = (before.replace(examined_time=now) if batch is None
+                      else self._examine_batch(before, batch, now, examined_time=now))
         state.get_mutable_abstract_state(self._memory_index).set_value(memory)
         self._report(now, before, memory)
 
