@@ -35,6 +35,7 @@ import collections
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -49,11 +50,11 @@ ROLE = "__tick_pieces_role__"
 URL = "udpm://239.255.76.67:7667?ttl=0"
 SKIP = 200  # ticks left out at the start (the first target's approach builds up)
 STARTUP_TIMEOUT_S = 60.0
-PIECES = ("wait", "take-in", "publish", "updates", "checks")
 
 
 def _deploy_main(out, *argv):
-    """Deploy on ``argv`` with its loop's pieces timed; writes {piece: [CPU s per tick]} to ``out``."""
+    """Deploy on ``argv`` with its loop's pieces timed; writes {"ticks": [{piece: CPU s, "whole": CPU s}]}
+    to ``out``, one entry per loop iteration."""
     from agriq_drake import cli
     from agriq_drake.runtime import deploy, restarts, status_loop
     from agriq_drake.stations.lcm import receiver
@@ -146,7 +147,7 @@ def _netns_main(config_json):
                                     timeout=seconds + 4 * STARTUP_TIMEOUT_S)
         (folder / "deploy_exit.txt").write_text(str(deploy.returncode))
     finally:
-        emulator.send_signal(2)
+        emulator.send_signal(signal.SIGINT)
         try:
             emulator.wait(timeout=20)
         except subprocess.TimeoutExpired:
@@ -209,7 +210,7 @@ def main(argv=None):
         return 1
     figures = summarize(rows)
     whole_mean = figures["whole"][1]
-    print(f"\n{len(rows)} ticks (deploy exited {exit_code})\n")
+    print(f"\n{len(rows)} ticks; deploy's exit status {exit_code} (1 also when the task outlasts --seconds)\n")
     print(f"  {'piece':34s} {'p50':>9s} {'mean':>9s} {'share of the mean':>18s}")
     order = ["wait"] + sorted(k for k in figures if k.startswith("take-in")) + ["publish", "updates", "checks"]
     accounted = 0.0
