@@ -22,6 +22,7 @@ import json
 import math
 import os
 import platform
+import signal
 import subprocess
 import sys
 import time
@@ -202,6 +203,18 @@ class Steps:
 
     def max_other(self):
         return max((x["other_cores"] for x in self.log), default=math.nan)
+
+
+def interrupt(process, timeout=20.0):
+    """Stop a child ``subprocess.Popen`` as Ctrl-C does (SIGINT), killed if it is not gone after
+    ``timeout`` s; its exit code."""
+    if process.poll() is None:
+        process.send_signal(signal.SIGINT)
+    try:
+        return process.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        return process.wait()
 
 
 # ----------------------------------------------------------------------------------

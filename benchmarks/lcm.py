@@ -369,14 +369,7 @@ def _netns_main(config_json):
                 pump(lambda: False, 0.3)  # deploy's last commands and stops
     finally:
         for name, process in processes.items():
-            if process.poll() is None:
-                process.send_signal(signal.SIGINT)
-            try:
-                process.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait()
-            record["returncodes"][name] = process.returncode
+            record["returncodes"][name] = _common.interrupt(process)
             text = (folder / f"{name}.log").read_text()
             record["logs"][name] = text[-3000:]
             if name == "deploy":  # what deploy --realtime read back, or why not

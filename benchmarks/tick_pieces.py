@@ -35,7 +35,6 @@ import collections
 import json
 import os
 import shutil
-import signal
 import subprocess
 import sys
 import tempfile
@@ -44,7 +43,7 @@ from pathlib import Path
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from _common import ROOT, machine_info  # noqa: E402
+from _common import ROOT, interrupt, machine_info  # noqa: E402
 
 ROLE = "__tick_pieces_role__"
 URL = "udpm://239.255.76.67:7667?ttl=0"
@@ -147,12 +146,7 @@ def _netns_main(config_json):
                                     timeout=seconds + 4 * STARTUP_TIMEOUT_S)
         (folder / "deploy_exit.txt").write_text(str(deploy.returncode))
     finally:
-        emulator.send_signal(signal.SIGINT)
-        try:
-            emulator.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            emulator.kill()
-            emulator.wait()
+        interrupt(emulator)
     return 0
 
 
