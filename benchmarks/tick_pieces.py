@@ -31,10 +31,10 @@ into parts; the wrappers that time them cost a few us per piece and are in the f
 """
 
 import argparse
-import collections
 import json
 import os
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -155,19 +155,11 @@ def _role_main(argv):
     return {"netns": _netns_main, "deploy": _deploy_main}[role](*rest)
 
 
-def _percentile(values, q):
-    ordered = sorted(values)
-    return ordered[min(len(ordered) - 1, int(q / 100 * len(ordered)))] if ordered else float("nan")
-
-
 def summarize(rows):
     """{piece: (p50 s, mean s)} over ``rows`` (one per tick), the whole iteration's under "whole"."""
-    names = collections.OrderedDict((k, None) for row in rows for k in row)
-    out = {}
-    for name in names:
-        values = [row.get(name, 0.0) for row in rows]
-        out[name] = (_percentile(values, 50), sum(values) / len(values))
-    return out
+    names = dict.fromkeys(k for row in rows for k in row)
+    return {name: (statistics.median(row.get(name, 0.0) for row in rows),
+                   statistics.fmean(row.get(name, 0.0) for row in rows)) for name in names}
 
 
 def main(argv=None):

@@ -404,8 +404,9 @@ class DatagramQueue:
 
     def inspect_with(self, inspect):
         """Call ``inspect(message)`` on each message that decodes, as it is heard (as it is taken,
-        for a deferred queue); a batch carries what it returned (:attr:`Datagrams.inspected`). ``inspect`` depends on the message alone
-        (a receiver's check of it); a message on which it raises is counted as a failure. A
+        for a deferred queue); a batch carries what it returned (:attr:`Datagrams.inspected`).
+        ``inspect`` depends on the message alone (a receiver's check of it); a message on which
+        it raises is counted as a failure. A
         queue has one inspector: the receiver that takes from it."""
         if self._inspect is not None and self._inspect != inspect:
             raise ValueError(f"inspect: expected the one inspector of {self!r} (a queue feeds one receiver), "
