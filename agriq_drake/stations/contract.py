@@ -13,6 +13,7 @@ from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, PassThrough
 
 from agriq_drake.params import ARM_JOINT_COUNT, HAND_FINGER_COUNT
+from agriq_drake.systems.port_reads import value_or
 
 __all__ = ["STATION_INPUTS", "STATION_OUTPUTS", "STATUS_VALID", "ESTOP_REQUEST", "SIM_ONLY_OUTPUTS",
            "SIM_ONLY_INPUTS", "READS", "DRIVES", "OptionalSignal", "export_station_ports", "connect_controller"]
@@ -81,7 +82,7 @@ class OptionalSignal(LeafSystem):
         self.DeclareVectorOutputPort("y", size, self._calc)
 
     def _calc(self, context, output):
-        output.SetFromVector(self._u.Eval(context) if self._u.HasValue(context) else self._default)
+        output.SetFromVector(value_or(self._u, context, self._default))
 
 
 def export_station_ports(builder, perception, *, commands, measurements, hand):

@@ -19,6 +19,7 @@ from pydrake.systems.framework import LeafSystem
 
 from agriq_drake.checks import check_time
 from agriq_drake.params import HAND_FINGER_COUNT
+from agriq_drake.systems.port_reads import value_or
 from agriq_drake.timing import TIMING
 
 __all__ = ["KinematicFingers", "FingerDrive", "FINGER_LEAD", "add_kinematic_hand"]
@@ -81,8 +82,9 @@ class KinematicFingers(LeafSystem):
         v[~np.isfinite(v)] = 0.0
         v = np.clip(v, -self._speed, self._speed)
         upper = np.full(HAND_FINGER_COUNT, self._closed)
-        if self._stop.HasValue(context):
-            stop = np.asarray(self._stop.Eval(context), dtype=float)
+        stop = value_or(self._stop, context)
+        if stop is not None:
+            stop = np.asarray(stop, dtype=float)
             met = np.isfinite(stop)
             # A finger already past its object stays where it is (it cannot be pushed open).
             upper[met] = np.clip(np.maximum(stop[met], q[met]), 0.0, self._closed)

@@ -13,6 +13,7 @@ from agriq_drake.params import ARM_JOINT_COUNT
 from agriq_drake.planning.pick import DEFAULT_APPROACH_DISTANCE, check_places, place_cell, plan_pick
 from agriq_drake.systems.faults import GuardedLeafSystem
 from agriq_drake.systems.planning_worker import InFlight, InlinePlanning
+from agriq_drake.systems.port_reads import value_or
 from agriq_drake.values import FrozenValue
 from agriq_drake.timing import TIMING
 
@@ -208,9 +209,10 @@ class SwivelIkSystem(GuardedLeafSystem):
 
     def _cell(self, context):
         """The container cell the target's sample goes to; None: every cell (or no container)."""
-        if self._q_place is None or not self._released.HasValue(context):
+        released = None if self._q_place is None else value_or(self._released, context)
+        if released is None:
             return None
-        released = self._released.Eval(context)[0]
+        released = released[0]
         if not (np.isfinite(released) and released >= 0.0):
             raise ValueError(f"place.released: expected a count >= 0, received {released!r}")
         return place_cell(released, len(self._q_place))

@@ -40,6 +40,7 @@ from agriq_drake.stations.lcm.messages import (finite_array, finite_number, fini
 from agriq_drake.stations.lcm.receiver import ValidatingReceiver
 from agriq_drake.stations.lcm.target import ARM_BASE_FRAME
 from agriq_drake.stations.perception import NO_TARGET
+from agriq_drake.systems.port_reads import value_or
 from agriq_drake.timing import TIMING, expired
 
 __all__ = ["ARM_COMMAND_EXPIRY", "BASE_COMMAND_EXPIRY", "KINOVA_BUFFER", "BaseCommandReceiver", "BaseStatusSender",
@@ -269,14 +270,15 @@ class JacoStatusSender(LeafSystem):
         message.joint_position = finite_or_zero(self._position.Eval(context)).tolist()
         message.joint_velocity = finite_or_zero(self._velocity.Eval(context)).tolist()
         zeros = [0.0] * JACO_JOINT_COUNT
-        message.joint_torque = (finite_or_zero(self._torque.Eval(context)).tolist() if self._torque.HasValue(context)
-                                else zeros)
+        torque = value_or(self._torque, context)
+        message.joint_torque = zeros if torque is None else finite_or_zero(torque).tolist()
         message.joint_torque_external = message.joint_current = zeros
         message.num_fingers = JACO_FINGER_COUNT
         message.finger_position = (finite_or_zero(self._fingers.Eval(context)) * FINGER_URDF_TO_SDK).tolist()
         fingers = [0.0] * JACO_FINGER_COUNT
-        message.finger_velocity = ((finite_or_zero(self._finger_velocity.Eval(context)) * FINGER_URDF_TO_SDK).tolist()
-                                   if self._finger_velocity.HasValue(context) else fingers)
+        finger_velocity = value_or(self._finger_velocity, context)
+        message.finger_velocity = (fingers if finger_velocity is None
+                                   else (finite_or_zero(finger_velocity) * FINGER_URDF_TO_SDK).tolist())
         message.finger_torque = message.finger_torque_external = message.finger_current = fingers
         output.set_value(message)
 

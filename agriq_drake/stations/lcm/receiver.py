@@ -26,6 +26,7 @@ from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from agriq_drake.stations.lcm.messages import (LOG_PERIOD, Datagrams, MessageRejected, decode_message, message_key,
                                                reject)
+from agriq_drake.systems.port_reads import value_or
 from agriq_drake.timing import TIMING, expired
 from agriq_drake.values import FrozenValue, freeze
 
@@ -382,12 +383,13 @@ class ValidatingReceiver(LeafSystem):
 
     def _calc_memory(self, context, value):
         memory = context.get_abstract_state(self._memory_index).get_value()
-        if not self._message.HasValue(context):  # unconnected: nothing received
+        message = value_or(self._message, context)
+        if message is None:  # unconnected: nothing received
             value.set_value(memory)
             return
         # The context time is read, not declared: a message is examined once, when the input
         # changes to it (a per-step dependency would recompute every output each step).
-        message, now = self._message.Eval(context), context.get_time()
+        now = context.get_time()
         if isinstance(message, Datagrams):
             if message.serial != memory.examined_batch:
                 memory = self._examine_batch(memory, message, now)
