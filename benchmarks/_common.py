@@ -11,6 +11,8 @@ summary table of ``benchmarks/run.py``.
 ``main()`` runs one or more suites under one header (machine, code state, command),
 prints the summary table when it ran more than one, and with ``--json PATH`` writes
 one file holding each suite's record under ``suites``.
+
+``KernelStampedListener`` hears a udpm bus with each datagram's kernel receive time.
 """
 
 import argparse
@@ -23,6 +25,7 @@ import math
 import os
 import platform
 import signal
+import struct
 import subprocess
 import sys
 import time
@@ -215,6 +218,86 @@ def interrupt(process, timeout=20.0):
     except subprocess.TimeoutExpired:
         process.kill()
         return process.wait()
+
+
+# ----------------------------------------------------------------------------------
+# The udpm bus heard with the kernel's receive stamps (benchmarks/lcm.py, field_trial.py).
+
+# Linux's SO_TIMESTAMPNS (= SCM_TIMESTAMPNS; asm-generic/socket.h, 64-bit time_t): the kernel's
+# receive time of each datagram, a struct timespec of CLOCK_REALTIME, in the ancillary data.
+SO_TIMESTAMPNS = 35
+LCM_SHORT_MAGIC = 0x4C433032  # "LC02": an LCM message in one datagram (lcm/udpm_util.h)
+
+
+def _clock_offset_ns(samples=20):
+    """CLOCK_REALTIME minus CLOCK_MONOTONIC (time.perf_counter), ns: of ``samples`` readings of the
+    first between two of the second, the one bracketed most tightly (good to a few microseconds)."""
+    best = None
+    for _ in range(samples):
+        before = time.perf_counter_ns()
+        real = time.time_ns()
+        after = time.perf_counter_ns()
+        if best is None or after - before < best[0]:
+            best = (after - before, real - (before + after) // 2)
+    return best[1]
+
+
+class KernelStampedListener:
+    """A listener of the udpm bus ``url`` from a plain multicast socket, each datagram stamped
+    with the kernel's receive time (SO_TIMESTAMPNS), not with when this process got round to reading
+    it, so that its own scheduling is in none of the latencies. The stamps are moved to
+    time.perf_counter's clock (CLOCK_MONOTONIC, every process's clock here) by the offset of the two
+    clocks measured at the start. ``arrivals[channel]`` lists (arrival s, utime); ``delays`` the wall
+    time from each kernel stamp to this process's read (the listener's own lag). Falls back to
+    user-space stamps where the option is refused (``kernel_stamps`` False)."""
+
+    def __init__(self, url, channels):
+        import socket
+        from urllib.parse import urlsplit
+
+        where = urlsplit(url)
+        self._socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
+        self._socket.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self._socket.bind(("", where.port))
+        self._socket.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP,
+                                struct.pack("4s4s", socket.inet_aton(where.hostname), socket.inet_aton("0.0.0.0")))
+        try:
+            self._socket.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
+            self.kernel_stamps = True
+        except OSError:
+            self.kernel_stamps = False
+        self._offset_ns = _clock_offset_ns()
+        self.arrivals = {channel: [] for channel in channels}
+        self.delays = []
+
+    def pump(self, until, timeout):
+        """Read datagrams until ``until()`` is true or ``timeout`` s pass; returns ``until()``."""
+        import select
+        import socket
+
+        end = time.perf_counter() + timeout
+        while not until() and time.perf_counter() < end:
+            if not select.select([self._socket], [], [], 0.01)[0]:
+                continue
+            data, ancillary, _, _ = self._socket.recvmsg(65536, 64)
+            read = time.perf_counter_ns()
+            stamp = read
+            for level, kind, payload in ancillary:
+                if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS and len(payload) >= 16:
+                    seconds, nanoseconds = struct.unpack("qq", payload[:16])
+                    stamp = seconds * 10 ** 9 + nanoseconds - self._offset_ns
+            if len(data) < 9 or struct.unpack_from(">I", data, 0)[0] != LCM_SHORT_MAGIC:
+                continue  # a fragment of a large message: none of the channels measured
+            name_end = data.find(b"\0", 8)
+            channel = data[8:name_end].decode(errors="replace") if name_end > 0 else ""
+            payload = data[name_end + 1:]
+            if channel in self.arrivals and len(payload) >= 16:  # fingerprint, then int64 utime
+                self.arrivals[channel].append((stamp / 1e9, struct.unpack_from(">q", payload, 8)[0]))
+                self.delays.append((read - stamp) / 1e9)
+        return until()
+
+    def close(self):
+        self._socket.close()
 
 
 # ----------------------------------------------------------------------------------

@@ -15,8 +15,8 @@ one ``udpm://`` bus, while a listener logs every command on the bus with its arr
    for ``NOISE_S`` s. Counted: deploy's safety stops in that window (target 0).
 2. **Outage and restart.** The emulator is killed (SIGKILL) for ``OUTAGE_S`` s and a new
    one started (its robot back at the start, its clock a new stream). Counted: the
-   gaps between deploy's commands during the outage (the loop's rate; contract: every
-   10 ms, never more than 20 ms apart), whether deploy said why the robot stopped, how
+   gaps between deploy's commands during the outage, from their datagrams' kernel receive
+   stamps (the loop's rate; contract: every 10 ms, never more than 20 ms apart), whether deploy said why the robot stopped, how
    it judged the new stream, its exit code and its table (target: not "placed").
 3. **Signals and the e-stop across a restart.** ``agriq estop`` (STOP), then SIGTERM to
    deploy (target: exit 143, its last commands zero); a new deploy (target: it starts
@@ -40,6 +40,10 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+from _common import KernelStampedListener  # noqa: E402
 
 NOISE_S = 5.0
 OUTAGE_S = 5.0
@@ -167,17 +171,22 @@ def inside(folder):
                         "bad_datagrams_per_s": round(sent[0] / (noise_end - noise_start)),
                         "safety_stops": stops}
 
-    # Act 2: outage, then a restarted robot side.
+    # Act 2: outage, then a restarted robot side. The commands' gaps are those of the kernel's
+    # receive stamps, so that this process's own scheduling is in none of them.
+    listener = KernelStampedListener(URL, ["KINOVA_JACO_COMMAND"])
     emulator.kill()
     emulator.wait()
-    outage_start = time.monotonic()
-    time.sleep(OUTAGE_S)
-    outage_end = time.monotonic()
-    arrivals = np.array([t for t, _ in bus.commands("KINOVA_JACO_COMMAND", outage_start + 0.2, outage_end)])
+    outage_start = time.perf_counter()
+    listener.pump(lambda: False, OUTAGE_S)
+    outage_end = time.perf_counter()
+    listener.close()
+    arrivals = np.array([t for t, _ in listener.arrivals["KINOVA_JACO_COMMAND"]
+                         if outage_start + 0.2 <= t < outage_end])
     gaps = np.diff(arrivals) * 1e3 if len(arrivals) > 1 else np.array([math.inf])
     err = (folder / "deploy1.err").read_text()
     figures["outage"] = {"seconds": round(outage_end - outage_start, 2), "commands": int(len(arrivals)),
                          "gap_ms_p50": round(float(np.median(gaps)), 2), "gap_ms_max": round(float(gaps.max()), 2),
+                         "kernel_stamps": listener.kernel_stamps,
                          "said_why": "status not valid" in err.split("safety stop cleared")[-1]}
     emulator = start(emulate, folder / "emulate2.err", env)
     restarted_at = time.monotonic()

@@ -17,7 +17,7 @@ the row) against the hardware emulator:
     CallbackTimer), and an echo process (the baseline), plus a
     listener in a fourth that stamps the arrival of every message with the kernel's
     receive time of its datagram (SO_TIMESTAMPNS on a plain multicast socket:
-    KernelStampedListener), moved to time.perf_counter's clock (CLOCK_MONOTONIC: one
+    _common.KernelStampedListener), moved to time.perf_counter's clock (CLOCK_MONOTONIC: one
     clock for every process of the machine), so that the listener's own scheduling
     is in no latency (its lag from that stamp to its read is reported apart).
     The timers run inside deploy and their cost is in its figures (one Python call
@@ -239,80 +239,6 @@ def bench_clock_gaps(seconds):
 # ----------------------------------------------------------------------------------
 # (1) The child processes: the namespace's first process (listener), deploy, echo.
 
-# Linux's SO_TIMESTAMPNS (= SCM_TIMESTAMPNS; asm-generic/socket.h, 64-bit time_t): the kernel's
-# receive time of each datagram, a struct timespec of CLOCK_REALTIME, in the ancillary data.
-SO_TIMESTAMPNS = 35
-LCM_SHORT_MAGIC = 0x4C433032  # "LC02": an LCM message in one datagram (lcm/udpm_util.h)
-
-
-def _clock_offset_ns(samples=20):
-    """CLOCK_REALTIME minus CLOCK_MONOTONIC (time.perf_counter), ns: of ``samples`` readings of the
-    first between two of the second, the one bracketed most tightly (good to a few microseconds)."""
-    best = None
-    for _ in range(samples):
-        before = time.perf_counter_ns()
-        real = time.time_ns()
-        after = time.perf_counter_ns()
-        if best is None or after - before < best[0]:
-            best = (after - before, real - (before + after) // 2)
-    return best[1]
-
-
-class KernelStampedListener:
-    """The suite's listener: the udpm bus read from a plain multicast socket, each datagram stamped
-    with the kernel's receive time (SO_TIMESTAMPNS), not with when this process got round to reading
-    it, so that its own scheduling is in none of the latencies. The stamps are moved to
-    time.perf_counter's clock (CLOCK_MONOTONIC, every process's clock here) by the offset of the two
-    clocks measured at the start. ``arrivals[channel]`` lists (arrival s, utime); ``delays`` the wall
-    time from each kernel stamp to this process's read (the listener's own lag). Falls back to
-    user-space stamps where the option is refused (``kernel_stamps`` False)."""
-
-    def __init__(self, url, channels):
-        import socket
-        from urllib.parse import urlsplit
-
-        where = urlsplit(url)
-        self._socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
-        self._socket.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        self._socket.bind(("", where.port))
-        self._socket.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP,
-                                struct.pack("4s4s", socket.inet_aton(where.hostname), socket.inet_aton("0.0.0.0")))
-        try:
-            self._socket.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
-            self.kernel_stamps = True
-        except OSError:
-            self.kernel_stamps = False
-        self._offset_ns = _clock_offset_ns()
-        self.arrivals = {channel: [] for channel in channels}
-        self.delays = []
-
-    def pump(self, until, timeout):
-        """Read datagrams until ``until()`` is true or ``timeout`` s pass; returns ``until()``."""
-        import select
-        import socket
-
-        end = time.perf_counter() + timeout
-        while not until() and time.perf_counter() < end:
-            if not select.select([self._socket], [], [], 0.01)[0]:
-                continue
-            data, ancillary, _, _ = self._socket.recvmsg(65536, 64)
-            read = time.perf_counter_ns()
-            stamp = read
-            for level, kind, payload in ancillary:
-                if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS and len(payload) >= 16:
-                    seconds, nanoseconds = struct.unpack("qq", payload[:16])
-                    stamp = seconds * 10 ** 9 + nanoseconds - self._offset_ns
-            if len(data) < 9 or struct.unpack_from(">I", data, 0)[0] != LCM_SHORT_MAGIC:
-                continue  # a fragment of a large message: none of the channels measured
-            name_end = data.find(b"\0", 8)
-            channel = data[8:name_end].decode(errors="replace") if name_end > 0 else ""
-            payload = data[name_end + 1:]
-            if channel in self.arrivals and len(payload) >= 16:  # fingerprint, then int64 utime
-                self.arrivals[channel].append((stamp / 1e9, struct.unpack_from(">q", payload, 8)[0]))
-                self.delays.append((read - stamp) / 1e9)
-        return until()
-
-
 def _netns_main(config_json):
     """In the new network namespace: route multicast on lo, start emulate, echo and deploy, listen."""
     from agriq_drake.lcmtypes import AGRIQ_BASE_COMMAND, AGRIQ_BASE_STATUS, KINOVA_JACO_COMMAND, KINOVA_JACO_STATUS
@@ -332,7 +258,7 @@ def _netns_main(config_json):
             return finish(error=f"{' '.join(command)}: exit {done.returncode}: {done.stderr.strip()}")
     url = config["url"]
     channels = (KINOVA_JACO_STATUS, KINOVA_JACO_COMMAND, AGRIQ_BASE_STATUS, AGRIQ_BASE_COMMAND, ARM_ECHO, BASE_ECHO)
-    listener = KernelStampedListener(url, channels)
+    listener = _common.KernelStampedListener(url, channels)
     arrivals, pump = listener.arrivals, listener.pump
 
     text = json.dumps({"lcm_buses": {"default": {"lcm_url": url}}})
