@@ -16,8 +16,9 @@ one ``udpm://`` bus, while a listener logs every command on the bus with its arr
 2. **Outage and restart.** The emulator is killed (SIGKILL) for ``OUTAGE_S`` s and a new
    one started (its robot back at the start, its clock a new stream). Counted: the
    gaps between deploy's commands during the outage, from their datagrams' kernel receive
-   stamps (the loop's rate; contract: every 10 ms, never more than 20 ms apart), whether deploy said why the robot stopped, how
-   it judged the new stream, its exit code and its table (target: not "placed").
+   stamps (the loop's rate; contract: every 10 ms, never more than 20 ms apart), whether
+   deploy said why the robot stopped, how it judged the new stream, its exit code and its
+   table (target: not "placed").
 3. **Signals and the e-stop across a restart.** ``agriq estop`` (STOP), then SIGTERM to
    deploy (target: exit 143, its last commands zero); a new deploy (target: it starts
    latched and says so; no base command moves in ``LATCHED_S`` s); ``agriq estop
