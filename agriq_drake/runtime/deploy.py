@@ -56,17 +56,37 @@ class Terminated(KeyboardInterrupt):
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
-def _raise_terminated(signum, frame):
-    raise Terminated(signum)
+def _stop_exception(signum):
+    """What a stop signal raises: KeyboardInterrupt for SIGINT (as Python's own handler), else Terminated."""
+    return KeyboardInterrupt() if signum == signal.SIGINT else Terminated(signum)
+
+
+class _StopSignals:
+    """The handler of the stop signals during a run: it raises the signal's exception where the
+    signal lands, and remembers the signal. Python drops an exception raised inside an object's
+    ``__del__`` or a weakref callback ("Exception ignored in ..."; a SIGTERM landed in
+    llvmlite's ``ObjectRef.__del__`` during a first compile), so the loop also calls
+    :meth:`check` at every tick: a signal whose exception was dropped stops the run there."""
+
+    def __init__(self):
+        self.received = None
+
+    def __call__(self, signum, frame):
+        self.received = signum
+        raise _stop_exception(signum)
+
+    def check(self):
+        """Raise the stop signal's exception if one was received."""
+        if self.received is not None:
+            raise _stop_exception(self.received)
 
 
 def _handle_stop_signals(handler):
-    """Set ``handler`` for SIGTERM and SIGHUP (and, with SIG_IGN, SIGINT too); the handlers it
-    replaced. Outside the main thread signals cannot be handled: nothing is changed."""
+    """Set ``handler`` for SIGINT, SIGTERM and SIGHUP; the handlers it replaced. Outside the
+    main thread signals cannot be handled: nothing is changed."""
     if threading.current_thread() is not threading.main_thread():
         return {}
-    numbers = STOP_SIGNALS if handler is signal.SIG_IGN else STOP_SIGNALS[1:]
-    return {number: signal.signal(number, handler) for number in numbers}
+    return {number: signal.signal(number, handler) for number in STOP_SIGNALS}
 
 
 def _restore_signals(previous):
@@ -206,7 +226,8 @@ def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, rea
     where = "a worker process" if control.controller.planning.background else "the control loop"
     code, phase, last, stop = 1, Phase.START, None, None
     release_realtime = None
-    previous = _handle_stop_signals(_raise_terminated)  # SIGTERM and SIGHUP stop the robot as Ctrl-C does
+    stop_signals = _StopSignals()
+    previous = _handle_stop_signals(stop_signals)  # SIGTERM and SIGHUP stop the robot as Ctrl-C (SIGINT) does
     try:
         # Printed once the handlers are in place: from here a signal stops the robot.
         print(f"{prog}: controller on {scenario.lcm_url()}, {len(names)} targets, planning in {where}; "
@@ -231,6 +252,7 @@ def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, rea
             _drop_backlog(lcm, control.station, period)
         started = time.monotonic()
         while context.get_time() < duration:
+            stop_signals.check()
             if loop == "clock":
                 simulator.AdvanceTo(min(context.get_time() + 0.1, duration))
             else:
@@ -257,6 +279,7 @@ def run_on_robot(scenario, lcm, *, files=None, loop="status", duration=None, rea
                 last = (current, phase)
             if phase == Phase.DONE:
                 break
+        stop_signals.check()  # a signal in the last tick whose exception was dropped
         rows = table_rows(names, controller.GetOutputPort("report").Eval(controller_context), {})
         if restarted is not None:  # what was placed before stays placed; the rest says why not
             for row in rows:

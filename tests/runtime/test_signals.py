@@ -43,6 +43,46 @@ def test_a_signal_stops_the_robot_as_ctrl_c_does(signum):
     assert "published zero velocities to the arm and the base" in err, err
 
 
+# A signal that lands where Python drops exceptions: inside an object's __del__ ("Exception
+# ignored in ..."), as one did inside llvmlite's during a first compile. The handler's exception
+# is lost there; the run must stop all the same.
+SIGNAL_IN_DEL = """
+import os, signal, sys
+from pydrake.lcm import DrakeLcm
+from agriq_drake.deploy_command import hardware_scenario_file
+from agriq_drake.runtime.deploy import run_on_robot
+from agriq_drake.runtime.status_loop import LoopObserver
+from agriq_drake.scenario import load_scenario
+
+class SignalInDel:
+    def __del__(self):
+        os.kill(os.getpid(), signal.SIGNAME)
+        for _ in range(1000):  # the handler runs here, inside __del__
+            pass
+
+class Observer(LoopObserver):
+    wakes = 0
+    def woke(self, arrived):
+        self.wakes += 1
+        if self.wakes == 5:
+            SignalInDel()  # made and dropped at once: its __del__ runs now
+
+scenario = load_scenario(hardware_scenario_file(), scenario_text=SCENARIO)
+sys.exit(run_on_robot(scenario, DrakeLcm("memq://"), duration=3.0, loop_observer=Observer()))
+"""
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_a_signal_whose_exception_python_drops_still_stops_the_robot(signum):
+    script = SIGNAL_IN_DEL.replace("SIGNAME", signal.Signals(signum).name).replace("SCENARIO", repr(DEPLOY[-1]))
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert "Exception ignored in" in done.stderr, done.stderr  # the signal did land in __del__
+    assert done.returncode == 128 + signum, done.stderr
+    said = f"{signal.Signals(signum).name}; stopping the robot" if signum != signal.SIGINT else "interrupted; stopping"
+    assert said in done.stderr, done.stderr
+    assert "published zero velocities to the arm and the base" in done.stderr, done.stderr
+
+
 WORKER_PARENT = """
 import sys
 from agriq_drake.systems.planning_worker import BackgroundPlanning
