@@ -64,8 +64,8 @@ def _stop_exception(signum):
 class _StopSignals:
     """The handler of the stop signals during a run: it raises the signal's exception where the
     signal lands, and remembers the signal. Python drops an exception raised inside an object's
-    ``__del__`` or a weakref callback ("Exception ignored in ..."; a SIGTERM landed in
-    llvmlite's ``ObjectRef.__del__`` during a first compile), so the loop also calls
+    ``__del__`` or a weakref callback ("Exception ignored in ..."; llvmlite's
+    ``ObjectRef.__del__`` runs during numba's compiles, for one), so the loop also calls
     :meth:`check` at every tick: a signal whose exception was dropped stops the run there."""
 
     def __init__(self):

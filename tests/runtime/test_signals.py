@@ -44,8 +44,8 @@ def test_a_signal_stops_the_robot_as_ctrl_c_does(signum):
 
 
 # A signal that lands where Python drops exceptions: inside an object's __del__ ("Exception
-# ignored in ..."), as one did inside llvmlite's during a first compile. The handler's exception
-# is lost there; the run must stop all the same.
+# ignored in ..."; llvmlite's ObjectRef.__del__ runs during numba's compiles). The handler's
+# exception is lost there; the run must stop all the same.
 SIGNAL_IN_DEL = """
 import os, signal, sys
 from pydrake.lcm import DrakeLcm
