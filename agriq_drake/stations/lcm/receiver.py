@@ -238,8 +238,7 @@ class ValidatingReceiver(LeafSystem):
         batch = self._queue.take()
         state = context.get_mutable_abstract_state(self._memory_index)
         before, now = state.get_value(), context.get_time()
-        memory = (before.replace(examined_time=now) if batch is None
-                  else self._examine_batch(before, batch, now, examined_time=now))
+        memory = self._committed_with(before, batch, now)
         state.set_value(memory)
         if batch is not None:
             self._report(now, before, memory)
@@ -405,6 +404,13 @@ class ValidatingReceiver(LeafSystem):
             memory = self._examine(memory, item, now, decoded, inspection)
         return memory.replace(examined_batch=batch.serial, **changes)
 
+    def _committed_with(self, memory, batch, now):
+        """The memory a commit at ``now`` writes: ``memory`` after ``batch`` (a queue's take, None
+        if nothing came), stamped with ``now`` as its last commit."""
+        if batch is None:
+            return memory.replace(examined_time=now)
+        return self._examine_batch(memory, batch, now, examined_time=now)
+
     def _calc_held(self, context, value):
         value.set_value(context.get_abstract_state(self._memory_index).get_value())
 
@@ -414,9 +420,7 @@ class ValidatingReceiver(LeafSystem):
         if self._queue is None:
             memory = self._memory.Eval(context).replace(examined_time=now)
         else:
-            batch = self._queue.take()
-            memory = (before.replace(examined_time=now) if batch is None
-                      else self._examine_batch(before, batch, now, examined_time=now))
+            memory = self._committed_with(before, self._queue.take(), now)
         state.get_mutable_abstract_state(self._memory_index).set_value(memory)
         self._report(now, before, memory)
 
