@@ -81,8 +81,7 @@ class BaseCommandSender(LeafSystem):
                                        lambda: AbstractValue.Make(lcmt_agriq_base_command()), self._calc_command)
 
     def _calc_command(self, context, output):
-        time = value_or(self._time, context)
-        time = context.get_time() if time is None else time[0]
+        time = value_or(self._time, context, (context.get_time(),))[0]
         wheels = np.asarray(self._wheels.Eval(context), dtype=float)
         wheels = finite_or_zero(wheels)
         pitch_rate = float(self._pitch_rate.Eval(context)[0])

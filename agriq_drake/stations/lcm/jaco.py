@@ -247,6 +247,7 @@ class JacoCommandSender(LeafSystem):
                 raise ValueError(f"{name}: expected an integer >= 0, received {value!r}")
         self._num_joints = int(num_joints)
         self._num_fingers = int(num_fingers)
+        self._no_fingers = sealed(np.zeros(self._num_fingers))  # an unconnected finger input
         self._position = self.DeclareVectorInputPort("position", self._num_joints)
         self._velocity = self.DeclareVectorInputPort("velocity", self._num_joints)
         self._finger_position = self.DeclareVectorInputPort("finger_position", self._num_fingers)
@@ -265,16 +266,10 @@ class JacoCommandSender(LeafSystem):
         return position, velocity
 
     def _calc_command(self, context, output):
-        time = value_or(self._time, context)
-        time = context.get_time() if time is None else time[0]
+        time = value_or(self._time, context, (context.get_time(),))[0]
         position, velocity = self._sanitized(self._position.Eval(context), self._velocity.Eval(context))
-        finger_position = value_or(self._finger_position, context)
-        finger_position = np.zeros(self._num_fingers) if finger_position is None else np.asarray(finger_position,
-                                                                                                  dtype=float)
-        finger_velocity = value_or(self._finger_velocity, context)
-        finger_velocity = np.zeros(self._num_fingers) if finger_velocity is None else np.asarray(finger_velocity,
-                                                                                                  dtype=float)
-        finger_position, finger_velocity = self._sanitized(finger_position, finger_velocity)
+        finger_position, finger_velocity = self._sanitized(value_or(self._finger_position, context, self._no_fingers),
+                                                           value_or(self._finger_velocity, context, self._no_fingers))
         message = lcmt_jaco_command()
         message.utime = utime_from_seconds(time, context.get_time())
         message.num_joints = self._num_joints
