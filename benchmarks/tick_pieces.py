@@ -82,11 +82,10 @@ def _deploy_main(out, *argv):
     wait = status_loop.StatusDrivenLoop.wait
 
     def wait_wrapper(self, *args, **kwargs):  # an iteration starts at each wait
-        now = time.thread_time()
-        if ticks:
-            ticks[-1]["_end"] = now
-        ticks.append({"_start": now})
         started = time.thread_time()
+        if ticks:
+            ticks[-1]["_end"] = started
+        ticks.append({"_start": started})
         try:
             return wait(self, *args, **kwargs)
         finally:
