@@ -61,14 +61,14 @@ class SignalInDel:
             pass
 
 class Observer(LoopObserver):
-    wakes = 0
-    def woke(self, arrived):
-        self.wakes += 1
-        if self.wakes == 5:
+    sent = False
+    def woke(self, arrived):  # the first wait's end, however slowly the machine got there
+        if not self.sent:
+            self.sent = True
             SignalInDel()  # made and dropped at once: its __del__ runs now
 
 scenario = load_scenario(hardware_scenario_file(), scenario_text=SCENARIO)
-sys.exit(run_on_robot(scenario, DrakeLcm("memq://"), duration=3.0, loop_observer=Observer()))
+sys.exit(run_on_robot(scenario, DrakeLcm("memq://"), duration=60.0, loop_observer=Observer()))
 """
 
 
